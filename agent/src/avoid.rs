@@ -1,0 +1,80 @@
+//! Potential-field collision avoidance (paper section 3, after Khatib 1986). Within d_o of the
+//! nearest sensed teammate the policy's action is replaced by the 8-way action best aligned with
+//! the repulsive force; when a teammate is sensed in the robot's own cell the action is random.
+
+use marlas_shared::{Action, Cell};
+use rand::Rng as _;
+
+/// What avoidance decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Avoidance {
+    /// Nobody within d_o: keep the controller's action.
+    Inactive,
+    /// Replace the action.
+    Replace(Action),
+}
+
+/// `sensed` are the cells where teammates were detected this tick.
+pub fn avoid(own: Cell, sensed: &[Cell], avoid_radius: f64, rng: &mut marlas_shared::rng::Rng) -> Avoidance {
+    let near: Vec<(Cell, f64)> = sensed
+        .iter()
+        .map(|&c| (c, own.distance(c)))
+        .filter(|&(_, d)| d <= avoid_radius)
+        .collect();
+    if near.is_empty() {
+        return Avoidance::Inactive;
+    }
+    if near.iter().any(|&(_, d)| d == 0.0) {
+        return Avoidance::Replace(Action::ALL[rng.random_range(0..8)]);
+    }
+    // Khatib's repulsive force: eta (1/d - 1/d_o) / d^2 along the unit vector away from the other.
+    let (mut fr, mut fc) = (0.0f64, 0.0f64);
+    for &(c, d) in &near {
+        let gain = (1.0 / d - 1.0 / avoid_radius.max(d + 1e-9)) / (d * d) + 1e-6;
+        fr += gain * (f64::from(own.row) - f64::from(c.row)) / d;
+        fc += gain * (f64::from(own.col) - f64::from(c.col)) / d;
+    }
+    if fr.abs() < 1e-12 && fc.abs() < 1e-12 {
+        // Forces cancel (teammates on opposite sides): any move is as good; pick at random.
+        return Avoidance::Replace(Action::ALL[rng.random_range(0..8)]);
+    }
+    let mut best = (Action::N, f64::NEG_INFINITY);
+    for a in Action::ALL {
+        let (dr, dc) = a.delta();
+        let norm = ((dr * dr + dc * dc) as f64).sqrt();
+        let align = (fr * dr as f64 + fc * dc as f64) / norm;
+        if align > best.1 {
+            best = (a, align);
+        }
+    }
+    Avoidance::Replace(best.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use marlas_shared::rng::{Stream, stream};
+
+    #[test]
+    fn pushes_away_from_the_nearest_teammate() {
+        let mut rng = stream(1, Stream::Robot(0));
+        let own = Cell::new(5, 5);
+        assert_eq!(avoid(own, &[Cell::new(5, 6)], 2.0, &mut rng), Avoidance::Replace(Action::W));
+        assert_eq!(avoid(own, &[Cell::new(6, 6)], 2.0, &mut rng), Avoidance::Replace(Action::NW));
+        assert_eq!(avoid(own, &[Cell::new(5, 9)], 2.0, &mut rng), Avoidance::Inactive);
+        // Two teammates: the nearer one dominates.
+        assert_eq!(avoid(own, &[Cell::new(4, 5), Cell::new(7, 5)], 2.0, &mut rng), Avoidance::Replace(Action::S));
+    }
+
+    #[test]
+    fn shared_cell_gives_a_random_move() {
+        let mut rng = stream(1, Stream::Robot(0));
+        let mut seen = std::collections::BTreeSet::new();
+        for _ in 0..64 {
+            if let Avoidance::Replace(a) = avoid(Cell::new(5, 5), &[Cell::new(5, 5)], 2.0, &mut rng) {
+                seen.insert(a);
+            }
+        }
+        assert!(seen.len() >= 6, "random escapes should vary, saw {seen:?}");
+    }
+}

@@ -1,0 +1,316 @@
+//! The robot's brain: one deterministic state machine that takes the world's observation and the
+//! teammates' histories and gives the robot's history and action. No IO, no clock: the in-process
+//! simulator, training and the networked agent all drive this same code.
+//!
+//! A tick is three calls, in this order: [`Brain::observe`] (filters advance, own history grows,
+//! returns the history to send to the linked teammates), [`Brain::receive`] for each teammate's
+//! history (in any order: they are applied sorted by sender in `decide`), then [`Brain::decide`]
+//! (belief map, features, controller, collision avoidance).
+
+use std::sync::Arc;
+
+use marlas_shared::config::ModelConfig;
+use marlas_shared::protocol::agent_to_agent::HistoryMsg;
+use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup};
+use marlas_shared::protocol::{CompactHistory, HistoryError};
+use marlas_shared::rng::{Rng, Stream, stream};
+use marlas_shared::{Action, Cell, Grid, RobotId};
+use rand::Rng as _;
+use thiserror::Error;
+
+use crate::avoid::{Avoidance, avoid};
+use crate::features::{FEATURES, FeatureScratch, extract};
+use crate::filter::{Disk, Scratch};
+use crate::map::BeliefMap;
+use crate::policy::Mlp;
+use crate::teammates::{SensorModel, Teammate};
+
+/// How a robot picks its action before collision avoidance.
+#[derive(Debug, Clone)]
+pub enum Controller {
+    /// The learned MARLAS policy.
+    Marlas(Arc<Mlp>),
+    /// Move to the best-valued neighbouring cell of the belief map (ties broken at random).
+    Greedy,
+    /// A uniform random walk.
+    Random,
+}
+
+impl Controller {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Controller::Marlas(_) => "marlas",
+            Controller::Greedy => "greedy",
+            Controller::Random => "random",
+        }
+    }
+}
+
+/// Stochastic sampling (training) or the most probable action (deployment).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Selection {
+    Sample,
+    Argmax,
+}
+
+/// A history that the brain will not use.
+#[derive(Debug, Error, PartialEq)]
+pub enum Reject {
+    #[error("history from robot {0}, which is not a teammate")]
+    UnknownSender(RobotId),
+    #[error("history from robot {sender} for tick {tick}, expected tick {expected}")]
+    WrongTick { sender: RobotId, tick: u32, expected: u32 },
+    #[error("history from robot {0}, which the world did not link this tick")]
+    NotLinked(RobotId),
+    #[error("history from robot {sender} is malformed: {source}")]
+    Malformed { sender: RobotId, source: HistoryError },
+    #[error("history from robot {sender} has {len} positions, more than l = {max} or than ticks elapsed")]
+    TooLong { sender: RobotId, len: usize, max: usize },
+    #[error("second history from robot {0} this tick")]
+    Duplicate(RobotId),
+    #[error("history from robot {0} before any observation")]
+    NoTick(RobotId),
+}
+
+/// A setup the brain cannot run with.
+#[derive(Debug, Error, PartialEq)]
+pub enum SetupError {
+    #[error("robot id {id} is not in a team of {agents}")]
+    BadId { id: RobotId, agents: usize },
+    #[error("setup lists {starts} start cells for {agents} robots")]
+    Starts { starts: usize, agents: usize },
+    #[error("invalid configuration: {0}")]
+    Config(#[from] marlas_shared::config::ConfigError),
+    #[error("start cell {0} is outside the prior map")]
+    StartOutside(Cell),
+}
+
+/// What the brain chose, with what training needs to learn from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    pub action: Action,
+    /// True when the controller's choice stood (collision avoidance did not replace it).
+    pub from_policy: bool,
+}
+
+pub struct Brain {
+    id: RobotId,
+    grid: Grid,
+    cfg: ModelConfig,
+    sensor: SensorModel,
+    controller: Controller,
+    selection: Selection,
+    teammates: Vec<Teammate>,
+    map: BeliefMap,
+    history: std::collections::VecDeque<Cell>,
+    rng: Rng,
+    tick: Option<u32>,
+    own: Cell,
+    sensed: Vec<Cell>,
+    links: Vec<RobotId>,
+    inbox: Vec<(RobotId, Vec<Cell>)>,
+    scratch: Scratch,
+    feature_scratch: FeatureScratch,
+    features: [f32; FEATURES],
+}
+
+impl Brain {
+    pub fn new(id: RobotId, setup: &Setup, controller: Controller, selection: Selection) -> Result<Self, SetupError> {
+        let grid = setup.prior.grid();
+        let cfg = setup.config.clone();
+        cfg.validate(grid)?;
+        if usize::from(id) >= cfg.agents {
+            return Err(SetupError::BadId { id, agents: cfg.agents });
+        }
+        if setup.starts.len() != cfg.agents {
+            return Err(SetupError::Starts { starts: setup.starts.len(), agents: cfg.agents });
+        }
+        if let Some(&c) = setup.starts.iter().find(|c| !grid.contains(i64::from(c.row), i64::from(c.col))) {
+            return Err(SetupError::StartOutside(c));
+        }
+        let teammates = (0..cfg.agents as RobotId).filter(|&j| j != id).map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)])).collect();
+        let sensor = SensorModel { disk: Disk::new(cfg.sense_radius), false_positive: cfg.false_positive, false_negative: cfg.false_negative };
+        let own = setup.starts[usize::from(id)];
+        Ok(Self {
+            id,
+            grid,
+            map: BeliefMap::new(&setup.prior, cfg.history_len),
+            history: std::collections::VecDeque::with_capacity(cfg.history_len + 1),
+            rng: stream(setup.run_seed, Stream::Robot(id)),
+            sensor,
+            cfg,
+            controller,
+            selection,
+            teammates,
+            tick: None,
+            own,
+            sensed: Vec::new(),
+            links: Vec::new(),
+            inbox: Vec::new(),
+            scratch: Scratch::default(),
+            feature_scratch: FeatureScratch::default(),
+            features: [0.0; FEATURES],
+        })
+    }
+
+    pub fn id(&self) -> RobotId {
+        self.id
+    }
+
+    /// The features of the last decision (what the policy saw).
+    pub fn features(&self) -> &[f32; FEATURES] {
+        &self.features
+    }
+
+    /// The current belief reward map.
+    pub fn belief_map(&self) -> &[f32] {
+        self.map.fhat()
+    }
+
+    /// Starts a tick: advances every teammate filter and returns the history to send to the
+    /// teammates in `obs.links` (None when there are none).
+    pub fn observe(&mut self, obs: &Observation) -> Option<HistoryMsg> {
+        self.tick = Some(obs.tick);
+        self.own = obs.own;
+        self.links = obs.links.clone();
+        self.inbox.clear();
+        if let Some(prior) = &obs.new_prior {
+            if prior.grid() == self.grid {
+                self.map.set_prior(prior);
+            }
+        }
+        self.sensed.clear();
+        let mut det = obs.detections.iter().peekable();
+        for mate in &mut self.teammates {
+            while det.peek().is_some_and(|d| d.robot < mate.id) {
+                det.next();
+            }
+            let cells: &[Cell] = match det.peek() {
+                Some(d) if d.robot == mate.id => &d.cells,
+                _ => &[],
+            };
+            self.sensed.extend_from_slice(cells);
+            mate.observe(self.grid, &self.sensor, obs.tick, obs.own, cells, obs.estimation, &mut self.scratch);
+        }
+        self.map.mark_visited(obs.own);
+        if self.history.len() == self.cfg.history_len {
+            self.history.pop_front();
+        }
+        self.history.push_back(obs.own);
+        if self.links.is_empty() {
+            return None;
+        }
+        let positions: Vec<Cell> = self.history.iter().copied().collect();
+        Some(HistoryMsg { sender: self.id, tick: obs.tick, history: CompactHistory::encode(&positions) })
+    }
+
+    /// Accepts a teammate's history for the current tick, or says why not.
+    pub fn receive(&mut self, msg: &HistoryMsg) -> Result<(), Reject> {
+        let sender = msg.sender;
+        let Some(tick) = self.tick else { return Err(Reject::NoTick(sender)) };
+        if sender == self.id || usize::from(sender) >= self.cfg.agents {
+            return Err(Reject::UnknownSender(sender));
+        }
+        if msg.tick != tick {
+            return Err(Reject::WrongTick { sender, tick: msg.tick, expected: tick });
+        }
+        if self.links.binary_search(&sender).is_err() {
+            return Err(Reject::NotLinked(sender));
+        }
+        if self.inbox.iter().any(|(s, _)| *s == sender) {
+            return Err(Reject::Duplicate(sender));
+        }
+        let positions = msg.history.decode(self.grid).map_err(|source| Reject::Malformed { sender, source })?;
+        if positions.len() > self.cfg.history_len || positions.len() > tick as usize + 1 {
+            return Err(Reject::TooLong { sender, len: positions.len(), max: self.cfg.history_len });
+        }
+        self.inbox.push((sender, positions));
+        Ok(())
+    }
+
+    /// Ends the tick: applies the histories, updates the belief map, and chooses the action.
+    pub fn decide(&mut self) -> Decision {
+        let tick = self.tick.unwrap_or(0);
+        self.inbox.sort_by_key(|(s, _)| *s);
+        for (sender, positions) in std::mem::take(&mut self.inbox) {
+            if let Some(mate) = self.teammates.iter_mut().find(|m| m.id == sender) {
+                mate.fix(self.grid, &self.sensor, &mut self.map, tick, &positions, &mut self.scratch);
+            }
+        }
+        let grid = self.grid;
+        let slot = self.map.open_tick(tick);
+        for mate in &self.teammates {
+            mate.contribute(grid, tick, slot);
+        }
+        self.map.close_tick(tick);
+        self.map.recompute();
+        let chosen = self.choose(tick);
+        match avoid(self.own, &self.sensed, self.cfg.avoid_radius, &mut self.rng) {
+            Avoidance::Inactive => Decision { action: chosen, from_policy: true },
+            Avoidance::Replace(a) => Decision { action: a, from_policy: false },
+        }
+    }
+
+    fn choose(&mut self, tick: u32) -> Action {
+        match &self.controller {
+            Controller::Random => Action::ALL[self.rng.random_range(0..8)],
+            Controller::Greedy => {
+                let fhat = self.map.fhat();
+                let mut best = f32::NEG_INFINITY;
+                let mut ties: Vec<Action> = Vec::with_capacity(8);
+                for a in Action::ALL {
+                    let (dr, dc) = a.delta();
+                    let (r, c) = (i64::from(self.own.row) + dr, i64::from(self.own.col) + dc);
+                    if !self.grid.contains(r, c) {
+                        continue;
+                    }
+                    let v = fhat[r as usize * self.grid.w + c as usize];
+                    if v > best {
+                        best = v;
+                        ties.clear();
+                    }
+                    if v == best {
+                        ties.push(a);
+                    }
+                }
+                if ties.is_empty() {
+                    return Action::N;
+                }
+                ties[self.rng.random_range(0..ties.len())]
+            }
+            Controller::Marlas(net) => {
+                let team = self.map.team_at(tick).expect("slot opened this tick");
+                extract(self.grid, self.map.fhat(), team, self.own, &mut self.feature_scratch, &mut self.features);
+                let p = net.probabilities(&self.features);
+                let k = match self.selection {
+                    Selection::Argmax => argmax(&p),
+                    Selection::Sample => sample(&p, self.rng.random::<f32>()),
+                };
+                Action::ALL[k]
+            }
+        }
+    }
+}
+
+/// The first index of the largest probability.
+pub fn argmax(p: &[f32; 8]) -> usize {
+    let mut best = 0;
+    for k in 1..8 {
+        if p[k] > p[best] {
+            best = k;
+        }
+    }
+    best
+}
+
+/// Inverse-CDF sampling with one uniform draw in [0, 1).
+pub fn sample(p: &[f32; 8], u: f32) -> usize {
+    let mut acc = 0.0;
+    for (k, &v) in p.iter().enumerate() {
+        acc += v;
+        if u < acc {
+            return k;
+        }
+    }
+    7
+}

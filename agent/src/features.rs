@@ -1,0 +1,166 @@
+//! Multiresolution feature aggregation (paper section 3; Manjanna et al. 2018), the one place the
+//! feature layout is defined.
+//!
+//! Around the robot's cell, in the direction order of `Action::ALL` (N, NE, E, SE, S, SW, W, NW):
+//! - 8 neighbour cells (1x1);
+//! - 8 3x3 blocks of the ring around them, centred three cells away (together a 9x9 window);
+//! - 8 regions from the window to the map edges: straight regions keep the window's span across,
+//!   diagonal ones take the whole quadrant beyond both window edges.
+//!
+//! Those 24 regions are read twice: over the belief reward map F_hat (the mean value, cells outside
+//! the map counting as zero, so walls look empty) and over the summed teammate beliefs (the
+//! expected number of teammates in the region). Input size: 48. `docs/MODEL.md`, "Features".
+
+use marlas_shared::{Action, Cell, Grid};
+
+/// Regions per map.
+pub const REGIONS: usize = 24;
+/// Length of the policy's input vector.
+pub const FEATURES: usize = 2 * REGIONS;
+
+/// A half-open rectangle of rows [r0, r1) and columns [c0, c1), already clipped to the map, with
+/// the divisor that turns its sum into the feature's mean.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rect {
+    r0: usize,
+    r1: usize,
+    c0: usize,
+    c1: usize,
+    divisor: f64,
+}
+
+fn clip(grid: Grid, r0: i64, r1: i64, c0: i64, c1: i64, full_area: Option<f64>) -> Rect {
+    let cr0 = r0.clamp(0, grid.h as i64) as usize;
+    let cr1 = r1.clamp(0, grid.h as i64) as usize;
+    let cc0 = c0.clamp(0, grid.w as i64) as usize;
+    let cc1 = c1.clamp(0, grid.w as i64) as usize;
+    let (cr1, cc1) = (cr1.max(cr0), cc1.max(cc0));
+    let clipped = ((cr1 - cr0) * (cc1 - cc0)) as f64;
+    Rect { r0: cr0, r1: cr1, c0: cc0, c1: cc1, divisor: full_area.unwrap_or(clipped).max(1.0) }
+}
+
+fn regions(grid: Grid, own: Cell) -> [Rect; REGIONS] {
+    let (r, c) = (i64::from(own.row), i64::from(own.col));
+    let (h, w) = (grid.h as i64, grid.w as i64);
+    let mut out = [Rect { r0: 0, r1: 0, c0: 0, c1: 0, divisor: 1.0 }; REGIONS];
+    for (i, a) in Action::ALL.iter().enumerate() {
+        let (dr, dc) = a.delta();
+        out[i] = clip(grid, r + dr, r + dr + 1, c + dc, c + dc + 1, Some(1.0));
+        let (br, bc) = (r + 3 * dr, c + 3 * dc);
+        out[8 + i] = clip(grid, br - 1, br + 2, bc - 1, bc + 2, Some(9.0));
+        // Beyond the 9x9 window [r-4, r+4] x [c-4, c+4].
+        let rows = match dr {
+            -1 => (0, r - 4),
+            1 => (r + 5, h),
+            _ => (r - 4, r + 5),
+        };
+        let cols = match dc {
+            -1 => (0, c - 4),
+            1 => (c + 5, w),
+            _ => (c - 4, c + 5),
+        };
+        out[16 + i] = clip(grid, rows.0, rows.1, cols.0, cols.1, None);
+    }
+    out
+}
+
+/// A summed-area table over one map, reused between steps.
+#[derive(Debug, Clone, Default)]
+pub struct Integral {
+    w1: usize,
+    sat: Vec<f64>,
+}
+
+impl Integral {
+    pub fn build(&mut self, grid: Grid, values: &[f32]) {
+        let w1 = grid.w + 1;
+        self.w1 = w1;
+        self.sat.clear();
+        self.sat.resize((grid.h + 1) * w1, 0.0);
+        for r in 0..grid.h {
+            let mut row = 0.0f64;
+            for c in 0..grid.w {
+                row += f64::from(values[r * grid.w + c]);
+                self.sat[(r + 1) * w1 + c + 1] = self.sat[r * w1 + c + 1] + row;
+            }
+        }
+    }
+
+    fn sum(&self, q: &Rect) -> f64 {
+        let w1 = self.w1;
+        self.sat[q.r1 * w1 + q.c1] - self.sat[q.r0 * w1 + q.c1] - self.sat[q.r1 * w1 + q.c0] + self.sat[q.r0 * w1 + q.c0]
+    }
+}
+
+/// Scratch for feature extraction.
+#[derive(Debug, Clone, Default)]
+pub struct FeatureScratch {
+    reward: Integral,
+    team: Integral,
+}
+
+/// Fills `out` with the 48 features for a robot at `own`.
+pub fn extract(grid: Grid, fhat: &[f32], team: &[f32], own: Cell, scratch: &mut FeatureScratch, out: &mut [f32; FEATURES]) {
+    scratch.reward.build(grid, fhat);
+    scratch.team.build(grid, team);
+    for (i, q) in regions(grid, own).iter().enumerate() {
+        out[i] = (scratch.reward.sum(q) / q.divisor) as f32;
+        out[REGIONS + i] = scratch.team.sum(q) as f32;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layout_on_a_known_map() {
+        // 12x12 map whose value is 1 + row*12 + col; robot at (5, 6).
+        let g = Grid::new(12, 12);
+        let map: Vec<f32> = (0..144).map(|k| 1.0 + k as f32).collect();
+        let mut team = vec![0.0f32; 144];
+        team[g.index(Cell::new(0, 0))] = 0.5; // NW far region
+        team[g.index(Cell::new(4, 6))] = 1.0; // N neighbour
+        team[g.index(Cell::new(8, 9))] = 0.25; // SE ring block
+        let mut out = [0.0; FEATURES];
+        extract(g, &map, &team, Cell::new(5, 6), &mut FeatureScratch::default(), &mut out);
+        let v = |r: usize, c: usize| 1.0 + (r * 12 + c) as f32;
+        // Neighbours in Action order.
+        assert_eq!(out[0], v(4, 6));
+        assert_eq!(out[1], v(4, 7));
+        assert_eq!(out[2], v(5, 7));
+        assert_eq!(out[7], v(4, 5));
+        // N ring block: rows 1..=3, cols 5..=7, mean = centre value.
+        assert!((out[8] - v(2, 6)).abs() < 1e-4);
+        // SE ring block centred at (8, 9).
+        assert!((out[11] - v(8, 9)).abs() < 1e-4);
+        // N far region: rows 0..=0 (r-4 = 1 excluded), cols 2..=10: mean of row 0 there.
+        let n_far: f32 = (2..=10).map(|c| v(0, c)).sum::<f32>() / 9.0;
+        assert!((out[16] - n_far).abs() < 1e-3);
+        // E far region: rows 1..=9, cols 11..=11.
+        let e_far: f32 = (1..=9).map(|r| v(r, 11)).sum::<f32>() / 9.0;
+        assert!((out[18] - e_far).abs() < 1e-3);
+        // Teammate features are sums.
+        assert_eq!(out[REGIONS], 1.0);
+        assert_eq!(out[REGIONS + 11], 0.25);
+        assert_eq!(out[REGIONS + 23], 0.5);
+        assert_eq!(out[REGIONS + 16], 0.0);
+    }
+
+    #[test]
+    fn outside_counts_as_zero_at_walls() {
+        let g = Grid::new(10, 10);
+        let map = vec![1.0f32; 100];
+        let team = vec![0.0f32; 100];
+        let mut out = [0.0; FEATURES];
+        extract(g, &map, &team, Cell::new(0, 0), &mut FeatureScratch::default(), &mut out);
+        assert_eq!(out[0], 0.0); // N neighbour off the map
+        assert_eq!(out[2], 1.0); // E neighbour
+        // E ring block centred at (0, 3): rows -1..=1 -> 2 of 3 rows in the map.
+        assert!((out[10] - 6.0 / 9.0).abs() < 1e-6);
+        // N far region empty.
+        assert_eq!(out[16], 0.0);
+        // SE far region: rows 5..10, cols 5..10, mean 1.
+        assert_eq!(out[19], 1.0);
+    }
+}

@@ -1,0 +1,16 @@
+//! Everything one MARLAS robot knows and does: teammate-position beliefs, its trajectory history
+//! and what it learns from teammates' histories, its belief of the reward map, the multiresolution
+//! features, the policy network, collision avoidance, and the brain that ties them into one step.
+//!
+//! This crate never depends on `marlas-coordinator`: a robot knows the world only through the
+//! messages of `marlas_shared::protocol`.
+
+pub mod avoid;
+pub mod brain;
+pub mod features;
+pub mod filter;
+pub mod map;
+pub mod policy;
+pub mod teammates;
+
+pub use brain::{Brain, Controller, Decision, Selection};

@@ -1,0 +1,214 @@
+//! The policy network (paper eq. 1): an MLP with two hidden layers of 128 tanh units and a softmax
+//! over the 8 actions, written by hand on ndarray, and its versioned weights file.
+//!
+//! File format (little-endian): magic `MARLASPL`, format version u16, layer count u16, then for
+//! each layer its input and output sizes as u32, then every layer's weights (row-major, input x
+//! output) followed by its biases, as f32. A file whose magic, version, shapes or length do not
+//! match is refused with a message that says which.
+
+use std::path::Path;
+
+use ndarray::{Array1, Array2, ArrayView1};
+use rand::Rng as _;
+use thiserror::Error;
+
+use crate::features::FEATURES;
+use marlas_shared::Action;
+
+pub const HIDDEN: usize = 128;
+pub const MAGIC: &[u8; 8] = b"MARLASPL";
+pub const FORMAT_VERSION: u16 = 1;
+
+/// One dense layer: y = x W + b.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layer {
+    pub w: Array2<f32>,
+    pub b: Array1<f32>,
+}
+
+/// The policy network.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mlp {
+    pub layers: Vec<Layer>,
+}
+
+#[derive(Debug, Error)]
+pub enum PolicyError {
+    #[error("cannot read policy file {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("policy file {path}: {problem}")]
+    Format { path: String, problem: String },
+}
+
+impl Mlp {
+    /// The layer sizes MARLAS uses: 48 -> 128 -> 128 -> 8.
+    pub fn shape() -> [usize; 4] {
+        [FEATURES, HIDDEN, HIDDEN, Action::COUNT]
+    }
+
+    /// Glorot-uniform weights, zero biases, from a seeded stream.
+    pub fn init(sizes: &[usize], rng: &mut marlas_shared::rng::Rng) -> Self {
+        let layers = sizes
+            .windows(2)
+            .map(|p| {
+                let limit = (6.0 / (p[0] + p[1]) as f64).sqrt() as f32;
+                let w = Array2::from_shape_fn((p[0], p[1]), |_| rng.random_range(-limit..limit));
+                Layer { w, b: Array1::zeros(p[1]) }
+            })
+            .collect();
+        Self { layers }
+    }
+
+    pub fn input_size(&self) -> usize {
+        self.layers.first().map_or(0, |l| l.w.nrows())
+    }
+
+    pub fn output_size(&self) -> usize {
+        self.layers.last().map_or(0, |l| l.w.ncols())
+    }
+
+    /// The logits for one input: tanh after every layer but the last.
+    pub fn logits(&self, x: ArrayView1<f32>) -> Array1<f32> {
+        let mut a = x.to_owned();
+        let last = self.layers.len() - 1;
+        for (i, l) in self.layers.iter().enumerate() {
+            let mut z = a.dot(&l.w) + &l.b;
+            if i < last {
+                z.mapv_inplace(f32::tanh);
+            }
+            a = z;
+        }
+        a
+    }
+
+    /// Action probabilities for one input.
+    pub fn probabilities(&self, x: &[f32]) -> [f32; 8] {
+        softmax(self.logits(ArrayView1::from(x)).as_slice().expect("contiguous"))
+    }
+
+    /// Serialises to the versioned file format.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&(self.layers.len() as u16).to_le_bytes());
+        for l in &self.layers {
+            out.extend_from_slice(&(l.w.nrows() as u32).to_le_bytes());
+            out.extend_from_slice(&(l.w.ncols() as u32).to_le_bytes());
+        }
+        for l in &self.layers {
+            for v in l.w.iter().chain(l.b.iter()) {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        out
+    }
+
+    /// Parses the file format; `origin` names the source in errors. The network must be the
+    /// MARLAS shape (48 -> 128 -> 128 -> 8).
+    pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, PolicyError> {
+        let bad = |problem: String| PolicyError::Format { path: origin.to_string(), problem };
+        if bytes.len() < 12 || &bytes[..8] != MAGIC {
+            return Err(bad("not a MARLAS policy file (missing MARLASPL magic)".into()));
+        }
+        let version = u16::from_le_bytes([bytes[8], bytes[9]]);
+        if version != FORMAT_VERSION {
+            return Err(bad(format!("format version {version}, this build reads version {FORMAT_VERSION}")));
+        }
+        let count = usize::from(u16::from_le_bytes([bytes[10], bytes[11]]));
+        let mut pos = 12;
+        let mut shapes = Vec::with_capacity(count);
+        for i in 0..count {
+            let Some(chunk) = bytes.get(pos..pos + 8) else {
+                return Err(bad(format!("file ends inside the shape of layer {i}")));
+            };
+            let rows = u32::from_le_bytes(chunk[..4].try_into().expect("4 bytes")) as usize;
+            let cols = u32::from_le_bytes(chunk[4..].try_into().expect("4 bytes")) as usize;
+            shapes.push((rows, cols));
+            pos += 8;
+        }
+        let expected = Self::shape();
+        let want: Vec<(usize, usize)> = expected.windows(2).map(|p| (p[0], p[1])).collect();
+        if shapes != want {
+            return Err(bad(format!("layer shapes {shapes:?}, expected {want:?} (input {FEATURES} features, {} actions)", Action::COUNT)));
+        }
+        let floats: usize = shapes.iter().map(|(r, c)| r * c + c).sum();
+        if bytes.len() - pos != floats * 4 {
+            return Err(bad(format!("{} bytes of weights, the shapes need {}", bytes.len() - pos, floats * 4)));
+        }
+        let mut next = || {
+            let v = f32::from_le_bytes(bytes[pos..pos + 4].try_into().expect("4 bytes"));
+            pos += 4;
+            v
+        };
+        let mut layers = Vec::with_capacity(count);
+        for &(rows, cols) in &shapes {
+            let w = Array2::from_shape_fn((rows, cols), |_| next());
+            let b = Array1::from_shape_fn(cols, |_| next());
+            layers.push(Layer { w, b });
+        }
+        if layers.iter().any(|l| l.w.iter().chain(l.b.iter()).any(|v| !v.is_finite())) {
+            return Err(bad("weights contain NaN or infinity".into()));
+        }
+        Ok(Self { layers })
+    }
+
+    pub fn load(path: &Path) -> Result<Self, PolicyError> {
+        let bytes = std::fs::read(path).map_err(|source| PolicyError::Io { path: path.display().to_string(), source })?;
+        Self::from_bytes(&bytes, &path.display().to_string())
+    }
+
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        let tmp = path.with_extension("tmp");
+        std::fs::write(&tmp, self.to_bytes())?;
+        std::fs::rename(tmp, path)
+    }
+}
+
+/// Numerically stable softmax over 8 logits.
+pub fn softmax(logits: &[f32]) -> [f32; 8] {
+    let m = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    let mut p = [0.0f32; 8];
+    let mut s = 0.0;
+    for (o, &l) in p.iter_mut().zip(logits) {
+        *o = (l - m).exp();
+        s += *o;
+    }
+    p.iter_mut().for_each(|v| *v /= s);
+    p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use marlas_shared::rng::{Stream, stream};
+
+    #[test]
+    fn round_trips_and_gives_a_distribution() {
+        let net = Mlp::init(&Mlp::shape(), &mut stream(1, Stream::Init));
+        let back = Mlp::from_bytes(&net.to_bytes(), "mem").unwrap();
+        assert_eq!(net, back);
+        let p = net.probabilities(&[0.3; FEATURES]);
+        assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+        assert!(p.iter().all(|&v| v > 0.0));
+    }
+
+    #[test]
+    fn wrong_files_are_refused_with_reasons() {
+        let net = Mlp::init(&Mlp::shape(), &mut stream(1, Stream::Init));
+        let bytes = net.to_bytes();
+        let err = |b: &[u8]| Mlp::from_bytes(b, "p.bin").unwrap_err().to_string();
+        assert!(err(b"hello world!!").contains("magic"));
+        let mut v = bytes.clone();
+        v[8] = 7;
+        assert!(err(&v).contains("format version 7"));
+        assert!(err(&bytes[..bytes.len() - 4]).contains("bytes of weights"));
+        let small = Mlp::init(&[10, 4, 8], &mut stream(1, Stream::Init));
+        let e = err(&small.to_bytes());
+        assert!(e.contains("layer shapes") && e.contains("p.bin"), "{e}");
+        let mut nan = bytes.clone();
+        let n = nan.len();
+        nan[n - 4..].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(err(&nan).contains("NaN"));
+    }
+}

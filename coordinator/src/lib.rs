@@ -1,0 +1,12 @@
+//! The MARLAS world coordinator: ground truth (positions, the true field and its consumption),
+//! rewards and collisions, noisy sensing, communication range, failure injection and metrics.
+//! The world is a deterministic state machine ([`world::World`]); the Zenoh process around it
+//! arrives with the runtime.
+
+pub mod metrics;
+pub mod plan;
+pub mod world;
+
+pub use metrics::Summary;
+pub use plan::FailurePlan;
+pub use world::{Truth, World};

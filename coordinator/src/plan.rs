@@ -1,0 +1,165 @@
+//! The failure plan: which communication, estimation and robot failures the world injects, and
+//! when it hands robots a fresh prior. Read from TOML (`--failures PLAN.toml`) or built from flags.
+//!
+//! ```toml
+//! global_comm = false              # every robot hears every other every tick (benchmark)
+//! [comm_failure]                   # the paper's scenario two
+//! from_tick = 20
+//! robots = [0, 3]                  # omit for all robots
+//! [estimation_failure]             # scenario three (with comm_failure)
+//! from_tick = 20
+//! [[robot_failure]]
+//! robot = 1
+//! tick = 20
+//! kind = "stop"                    # or "kill": `marlas run` SIGKILLs the process
+//! [priors]                         # a changing field: a fresh low-resolution prior
+//! every = 100
+//! resolution = 6                   # the prior is area-averaged to 6x6, then spread back
+//! ```
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use marlas_shared::RobotId;
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FailurePlan {
+    #[serde(default)]
+    pub global_comm: bool,
+    pub comm_failure: Option<Outage>,
+    pub estimation_failure: Option<Outage>,
+    #[serde(default)]
+    pub robot_failure: Vec<RobotFailure>,
+    pub priors: Option<PriorSchedule>,
+}
+
+/// Something that stops working from a tick on, for all robots or the listed ones.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Outage {
+    pub from_tick: u32,
+    pub robots: Option<Vec<RobotId>>,
+}
+
+impl Outage {
+    pub fn hits(&self, robot: RobotId, tick: u32) -> bool {
+        tick >= self.from_tick && self.robots.as_ref().is_none_or(|r| r.contains(&robot))
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FailureKind {
+    /// The world tells the robot to stop; it halts and falls silent.
+    Stop,
+    /// The robot's process is killed with SIGKILL (by `marlas run`); in-process, same as stop.
+    Kill,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotFailure {
+    pub robot: RobotId,
+    pub tick: u32,
+    pub kind: FailureKind,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PriorSchedule {
+    /// Give a fresh prior every this many ticks (none if absent).
+    pub every: Option<u32>,
+    /// And at these ticks.
+    #[serde(default)]
+    pub at: Vec<u32>,
+    /// Side of the coarse grid the prior is averaged to (the "low-resolution" prior); absent
+    /// means full resolution.
+    pub resolution: Option<usize>,
+}
+
+impl PriorSchedule {
+    pub fn due(&self, tick: u32) -> bool {
+        tick > 0 && (self.every.is_some_and(|e| e > 0 && tick % e == 0) || self.at.contains(&tick))
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum PlanError {
+    #[error("cannot read failure plan {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("failure plan {path} is not valid: {message}")]
+    Parse { path: String, message: String },
+    #[error("failure plan names robot {robot}, but the team has {agents} robots")]
+    UnknownRobot { robot: RobotId, agents: usize },
+    #[error("failure plan: priors.resolution must be at least 1")]
+    Resolution,
+}
+
+impl FailurePlan {
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, PlanError> {
+        toml::from_str(text).map_err(|e| PlanError::Parse { path: origin.to_string(), message: e.to_string() })
+    }
+
+    pub fn load(path: &std::path::Path) -> Result<Self, PlanError> {
+        let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io { path: path.display().to_string(), source })?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    pub fn validate(&self, agents: usize) -> Result<(), PlanError> {
+        let outages = self.comm_failure.iter().chain(&self.estimation_failure);
+        let named = outages.flat_map(|o| o.robots.iter().flatten().copied()).chain(self.robot_failure.iter().map(|f| f.robot));
+        for robot in named {
+            if usize::from(robot) >= agents {
+                return Err(PlanError::UnknownRobot { robot, agents });
+            }
+        }
+        if self.priors.as_ref().is_some_and(|p| p.resolution == Some(0)) {
+            return Err(PlanError::Resolution);
+        }
+        Ok(())
+    }
+
+    /// The scheduled failure of `robot` at exactly `tick`, if any.
+    pub fn failure_at(&self, robot: RobotId, tick: u32) -> Option<FailureKind> {
+        self.robot_failure.iter().find(|f| f.robot == robot && f.tick == tick).map(|f| f.kind)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_the_documented_example() {
+        let text = r#"
+            global_comm = false
+            [comm_failure]
+            from_tick = 20
+            robots = [0, 3]
+            [estimation_failure]
+            from_tick = 20
+            [[robot_failure]]
+            robot = 1
+            tick = 20
+            kind = "kill"
+            [priors]
+            every = 100
+            resolution = 6
+        "#;
+        let p = FailurePlan::from_toml(text, "plan.toml").unwrap();
+        assert!(p.comm_failure.as_ref().unwrap().hits(3, 20));
+        assert!(!p.comm_failure.as_ref().unwrap().hits(1, 20));
+        assert!(p.estimation_failure.as_ref().unwrap().hits(1, 25));
+        assert_eq!(p.failure_at(1, 20), Some(FailureKind::Kill));
+        assert!(p.priors.as_ref().unwrap().due(200) && !p.priors.as_ref().unwrap().due(0));
+        p.validate(5).unwrap();
+        assert!(matches!(p.validate(3), Err(PlanError::UnknownRobot { robot: 3, agents: 3 })));
+    }
+
+    #[test]
+    fn typos_are_refused_with_the_file_name() {
+        let e = FailurePlan::from_toml("[comm_failure]\nfrom_tik = 3\n", "bad.toml").unwrap_err().to_string();
+        assert!(e.contains("bad.toml") && e.contains("from_tik"), "{e}");
+    }
+}
