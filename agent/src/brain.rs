@@ -59,13 +59,26 @@ pub enum Reject {
     #[error("history from robot {0}, which is not a teammate")]
     UnknownSender(RobotId),
     #[error("history from robot {sender} for tick {tick}, expected tick {expected}")]
-    WrongTick { sender: RobotId, tick: u32, expected: u32 },
+    WrongTick {
+        sender: RobotId,
+        tick: u32,
+        expected: u32,
+    },
     #[error("history from robot {0}, which the world did not link this tick")]
     NotLinked(RobotId),
     #[error("history from robot {sender} is malformed: {source}")]
-    Malformed { sender: RobotId, source: HistoryError },
-    #[error("history from robot {sender} has {len} positions, more than l = {max} or than ticks elapsed")]
-    TooLong { sender: RobotId, len: usize, max: usize },
+    Malformed {
+        sender: RobotId,
+        source: HistoryError,
+    },
+    #[error(
+        "history from robot {sender} has {len} positions, more than l = {max} or than ticks elapsed"
+    )]
+    TooLong {
+        sender: RobotId,
+        len: usize,
+        max: usize,
+    },
     #[error("second history from robot {0} this tick")]
     Duplicate(RobotId),
     #[error("history from robot {0} before any observation")]
@@ -115,21 +128,43 @@ pub struct Brain {
 }
 
 impl Brain {
-    pub fn new(id: RobotId, setup: &Setup, controller: Controller, selection: Selection) -> Result<Self, SetupError> {
+    pub fn new(
+        id: RobotId,
+        setup: &Setup,
+        controller: Controller,
+        selection: Selection,
+    ) -> Result<Self, SetupError> {
         let grid = setup.prior.grid();
         let cfg = setup.config.clone();
         cfg.validate(grid)?;
         if usize::from(id) >= cfg.agents {
-            return Err(SetupError::BadId { id, agents: cfg.agents });
+            return Err(SetupError::BadId {
+                id,
+                agents: cfg.agents,
+            });
         }
         if setup.starts.len() != cfg.agents {
-            return Err(SetupError::Starts { starts: setup.starts.len(), agents: cfg.agents });
+            return Err(SetupError::Starts {
+                starts: setup.starts.len(),
+                agents: cfg.agents,
+            });
         }
-        if let Some(&c) = setup.starts.iter().find(|c| !grid.contains(i64::from(c.row), i64::from(c.col))) {
+        if let Some(&c) = setup
+            .starts
+            .iter()
+            .find(|c| !grid.contains(i64::from(c.row), i64::from(c.col)))
+        {
             return Err(SetupError::StartOutside(c));
         }
-        let teammates = (0..cfg.agents as RobotId).filter(|&j| j != id).map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)])).collect();
-        let sensor = SensorModel { disk: Disk::new(cfg.sense_radius), false_positive: cfg.false_positive, false_negative: cfg.false_negative };
+        let teammates = (0..cfg.agents as RobotId)
+            .filter(|&j| j != id)
+            .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)]))
+            .collect();
+        let sensor = SensorModel {
+            disk: Disk::new(cfg.sense_radius),
+            false_positive: cfg.false_positive,
+            false_negative: cfg.false_negative,
+        };
         let own = setup.starts[usize::from(id)];
         Ok(Self {
             id,
@@ -190,7 +225,15 @@ impl Brain {
                 _ => &[],
             };
             self.sensed.extend_from_slice(cells);
-            mate.observe(self.grid, &self.sensor, obs.tick, obs.own, cells, obs.estimation, &mut self.scratch);
+            mate.observe(
+                self.grid,
+                &self.sensor,
+                obs.tick,
+                obs.own,
+                cells,
+                obs.estimation,
+                &mut self.scratch,
+            );
         }
         self.map.mark_visited(obs.own);
         if self.history.len() == self.cfg.history_len {
@@ -201,18 +244,28 @@ impl Brain {
             return None;
         }
         let positions: Vec<Cell> = self.history.iter().copied().collect();
-        Some(HistoryMsg { sender: self.id, tick: obs.tick, history: CompactHistory::encode(&positions) })
+        Some(HistoryMsg {
+            sender: self.id,
+            tick: obs.tick,
+            history: CompactHistory::encode(&positions),
+        })
     }
 
     /// Accepts a teammate's history for the current tick, or says why not.
     pub fn receive(&mut self, msg: &HistoryMsg) -> Result<(), Reject> {
         let sender = msg.sender;
-        let Some(tick) = self.tick else { return Err(Reject::NoTick(sender)) };
+        let Some(tick) = self.tick else {
+            return Err(Reject::NoTick(sender));
+        };
         if sender == self.id || usize::from(sender) >= self.cfg.agents {
             return Err(Reject::UnknownSender(sender));
         }
         if msg.tick != tick {
-            return Err(Reject::WrongTick { sender, tick: msg.tick, expected: tick });
+            return Err(Reject::WrongTick {
+                sender,
+                tick: msg.tick,
+                expected: tick,
+            });
         }
         if self.links.binary_search(&sender).is_err() {
             return Err(Reject::NotLinked(sender));
@@ -220,9 +273,16 @@ impl Brain {
         if self.inbox.iter().any(|(s, _)| *s == sender) {
             return Err(Reject::Duplicate(sender));
         }
-        let positions = msg.history.decode(self.grid).map_err(|source| Reject::Malformed { sender, source })?;
+        let positions = msg
+            .history
+            .decode(self.grid)
+            .map_err(|source| Reject::Malformed { sender, source })?;
         if positions.len() > self.cfg.history_len || positions.len() > tick as usize + 1 {
-            return Err(Reject::TooLong { sender, len: positions.len(), max: self.cfg.history_len });
+            return Err(Reject::TooLong {
+                sender,
+                len: positions.len(),
+                max: self.cfg.history_len,
+            });
         }
         self.inbox.push((sender, positions));
         Ok(())
@@ -234,7 +294,14 @@ impl Brain {
         self.inbox.sort_by_key(|(s, _)| *s);
         for (sender, positions) in std::mem::take(&mut self.inbox) {
             if let Some(mate) = self.teammates.iter_mut().find(|m| m.id == sender) {
-                mate.fix(self.grid, &self.sensor, &mut self.map, tick, &positions, &mut self.scratch);
+                mate.fix(
+                    self.grid,
+                    &self.sensor,
+                    &mut self.map,
+                    tick,
+                    &positions,
+                    &mut self.scratch,
+                );
             }
         }
         let grid = self.grid;
@@ -246,8 +313,14 @@ impl Brain {
         self.map.recompute();
         let chosen = self.choose(tick);
         match avoid(self.own, &self.sensed, self.cfg.avoid_radius, &mut self.rng) {
-            Avoidance::Inactive => Decision { action: chosen, from_policy: true },
-            Avoidance::Replace(a) => Decision { action: a, from_policy: false },
+            Avoidance::Inactive => Decision {
+                action: chosen,
+                from_policy: true,
+            },
+            Avoidance::Replace(a) => Decision {
+                action: a,
+                from_policy: false,
+            },
         }
     }
 
@@ -280,7 +353,14 @@ impl Brain {
             }
             Controller::Marlas(net) => {
                 let team = self.map.team_at(tick).expect("slot opened this tick");
-                extract(self.grid, self.map.fhat(), team, self.own, &mut self.feature_scratch, &mut self.features);
+                extract(
+                    self.grid,
+                    self.map.fhat(),
+                    team,
+                    self.own,
+                    &mut self.feature_scratch,
+                    &mut self.features,
+                );
                 let p = net.probabilities(&self.features);
                 let k = match self.selection {
                     Selection::Argmax => argmax(&p),
@@ -313,4 +393,31 @@ pub fn sample(p: &[f32; 8], u: f32) -> usize {
         }
     }
     7
+}
+
+/// A controller name that no robot knows.
+#[derive(Debug, Error)]
+pub enum ControllerError {
+    #[error("unknown controller '{0}': use marlas, greedy or random")]
+    Unknown(String),
+    #[error(transparent)]
+    Policy(#[from] crate::policy::PolicyError),
+}
+
+impl Controller {
+    /// The controller called `name`; `marlas` uses the policy at `policy` or the shipped one.
+    pub fn from_name(
+        name: &str,
+        policy: Option<&std::path::Path>,
+    ) -> Result<Self, ControllerError> {
+        match name {
+            "marlas" => Ok(Controller::Marlas(Arc::new(match policy {
+                Some(p) => Mlp::load(p)?,
+                None => crate::policy::shipped(),
+            }))),
+            "greedy" => Ok(Controller::Greedy),
+            "random" => Ok(Controller::Random),
+            other => Err(ControllerError::Unknown(other.to_string())),
+        }
+    }
 }

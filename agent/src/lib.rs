@@ -13,4 +13,4 @@ pub mod map;
 pub mod policy;
 pub mod teammates;
 
-pub use brain::{Brain, Controller, Decision, Selection};
+pub use brain::{Brain, Controller, ControllerError, Decision, Selection};

@@ -43,7 +43,14 @@ pub struct SensorModel {
 
 impl Teammate {
     pub fn new(id: RobotId, grid: Grid, start: Cell) -> Self {
-        Self { id, belief: Belief::point(grid, start), anchor_tick: 0, anchor_cell: start, readings: Vec::new(), estimating: true }
+        Self {
+            id,
+            belief: Belief::point(grid, start),
+            anchor_tick: 0,
+            anchor_cell: start,
+            readings: Vec::new(),
+            estimating: true,
+        }
     }
 
     pub fn belief(&self) -> &[f32] {
@@ -51,8 +58,22 @@ impl Teammate {
     }
 
     /// Advances the live belief to `tick` with this tick's readings.
-    pub fn observe(&mut self, grid: Grid, sensor: &SensorModel, tick: u32, own: Cell, detected: &[Cell], estimation: bool, scratch: &mut Scratch) {
-        let reading = Reading { tick, own, detected: detected.to_vec(), estimation };
+    pub fn observe(
+        &mut self,
+        grid: Grid,
+        sensor: &SensorModel,
+        tick: u32,
+        own: Cell,
+        detected: &[Cell],
+        estimation: bool,
+        scratch: &mut Scratch,
+    ) {
+        let reading = Reading {
+            tick,
+            own,
+            detected: detected.to_vec(),
+            estimation,
+        };
         apply(&mut self.belief, grid, sensor, &reading, scratch);
         self.readings.push(reading);
         self.estimating = estimation;
@@ -72,8 +93,18 @@ impl Teammate {
     /// A history says the teammate stood at `positions[k]` at tick `first_tick + k`, ending at the
     /// current tick `now`. Corrects the belief map for every replayed tick still in its window,
     /// marks the cells visited, and re-anchors the filter.
-    pub fn fix(&mut self, grid: Grid, sensor: &SensorModel, map: &mut BeliefMap, now: u32, positions: &[Cell], scratch: &mut Scratch) {
-        let Some(&last) = positions.last() else { return };
+    pub fn fix(
+        &mut self,
+        grid: Grid,
+        sensor: &SensorModel,
+        map: &mut BeliefMap,
+        now: u32,
+        positions: &[Cell],
+        scratch: &mut Scratch,
+    ) {
+        let Some(&last) = positions.last() else {
+            return;
+        };
         let first_tick = now + 1 - positions.len() as u32;
         for &cell in positions {
             map.mark_visited(cell);
@@ -106,7 +137,15 @@ fn apply(b: &mut Belief, grid: Grid, sensor: &SensorModel, r: &Reading, scratch:
     if r.tick > 0 {
         b.action_update(grid, scratch);
     }
-    b.sensor_update(grid, &sensor.disk, r.own, &r.detected, sensor.false_positive, sensor.false_negative, scratch);
+    b.sensor_update(
+        grid,
+        &sensor.disk,
+        r.own,
+        &r.detected,
+        sensor.false_positive,
+        sensor.false_negative,
+        scratch,
+    );
 }
 
 #[cfg(test)]
@@ -117,7 +156,11 @@ mod tests {
     #[test]
     fn fix_replaces_filtered_ticks_with_truth() {
         let g = Grid::new(9, 9);
-        let sensor = SensorModel { disk: Disk::new(1.0), false_positive: 0.001, false_negative: 0.05 };
+        let sensor = SensorModel {
+            disk: Disk::new(1.0),
+            false_positive: 0.001,
+            false_negative: 0.05,
+        };
         let mut s = Scratch::default();
         let prior = Field::new(9, 9, vec![1.0; 81]).unwrap();
         let mut map = BeliefMap::new(&prior, 10);

@@ -4,7 +4,10 @@
 //! arrives with the runtime.
 
 pub mod metrics;
+pub mod output;
+// PLOT pub mod plot;
 pub mod plan;
+pub mod scenario;
 pub mod world;
 
 pub use metrics::Summary;

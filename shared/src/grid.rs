@@ -79,7 +79,8 @@ impl Grid {
     pub fn action_between(&self, from: Cell, to: Cell) -> Option<Action> {
         Action::ALL.into_iter().find(|&a| {
             let (dr, dc) = a.delta();
-            i64::from(from.row) + dr == i64::from(to.row) && i64::from(from.col) + dc == i64::from(to.col)
+            i64::from(from.row) + dr == i64::from(to.row)
+                && i64::from(from.col) + dc == i64::from(to.col)
         })
     }
 }

@@ -45,11 +45,9 @@ impl Drop for TempFile {
 
 /// A .npy file: version 1.0, the given header dict, padded like numpy does, then `body`.
 fn npy(dict: &str, body: &[u8]) -> Vec<u8> {
-    let mut header = dict.to_string();
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
+    // Preamble (10 bytes) + header + newline is a multiple of 64.
+    let pad = (64 - (11 + dict.len()) % 64) % 64;
+    let header = format!("{dict}{}\n", " ".repeat(pad));
     let mut out = b"\x93NUMPY\x01\x00".to_vec();
     out.extend_from_slice(&(header.len() as u16).to_le_bytes());
     out.extend_from_slice(header.as_bytes());
@@ -320,4 +318,29 @@ fn field_real_data_loads() {
     let png = load_path(&real("andros_crop_rgb.png")).unwrap_or_else(|e| panic!("{e:#}"));
     assert_eq!((png.h(), png.w()), (200, 200));
     assert!(png.max() <= 255.0 && png.max() > 0.0);
+}
+
+#[test]
+fn field_corrupt_files_never_panic() {
+    use png::{BitDepth, ColorType};
+    let npy_ok = npy(&dict("<f8", true, "(2, 3)"), &f8(&[1.0; 6]));
+    let png_ok = png_bytes(3, 2, ColorType::Rgb, BitDepth::Sixteen, &[7; 36]);
+    for (ext, good) in [
+        ("npy", npy_ok),
+        ("png", png_ok),
+        ("csv", b"1,2\n3,4\n".to_vec()),
+    ] {
+        // Every truncation, and every single byte set to a few awkward values.
+        let mut variants: Vec<Vec<u8>> = (0..good.len()).map(|n| good[..n].to_vec()).collect();
+        for i in 0..good.len() {
+            for b in [0u8, b'(', b',', 0xff] {
+                let mut v = good.clone();
+                v[i] = b;
+                variants.push(v);
+            }
+        }
+        for v in variants {
+            let _ = TempFile::new(&format!("x.{ext}"), &v).load();
+        }
+    }
 }

@@ -1,11 +1,15 @@
 //! Reward fields: the non-negative grid of values the robots sample, its errors and resampling.
 //!
-//! Generators (mixture of Gaussians, c-shape, Gray-Scott reaction-diffusion, a moving mixture)
-//! live in `gen`, file loaders (.csv, .npy, .png) in `load`; both are re-exported here.
+//! Generators live in `gen` (mixture of Gaussians, c-shape, a moving mixture) and `diffusion`
+//! (Gray-Scott reaction-diffusion); file loaders (.csv, .npy, .png) in `load` and `npy`. Their
+//! public items are re-exported here.
 
+mod diffusion;
 mod r#gen;
 mod load;
+mod npy;
 
+pub use diffusion::*;
 pub use r#gen::*;
 pub use load::*;
 

@@ -1,0 +1,303 @@
+//! A run's scenario, from the command line: the field, the team, the model numbers, the starts,
+//! the seed and the failure plan. `marlas sim`, `marlas run` and `marlas-coordinator` all take
+//! these same flags (one clap struct, flattened into each), so the one-process and the
+//! many-process runs of a configuration are the same run.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use thiserror::Error;
+
+use marlas_shared::config::{ConfigError, ModelConfig, StartRule};
+use marlas_shared::field::{self, FieldError, TimeVaryingMog};
+use marlas_shared::rng::{Stream, stream};
+use marlas_shared::{Cell, Grid, RobotId};
+
+use crate::plan::{FailureKind, FailurePlan, Outage, PlanError, RobotFailure};
+use crate::world::{Truth, World};
+
+/// The flags that define a run.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// The true field: mog | cshape | diffusion | tvmog (changing mixture of Gaussians) | a .csv, .npy or .png file
+    #[arg(long, default_value = "mog")]
+    pub field: String,
+    /// Seed of generated fields (the default 30x30 mog with seed 7 is the training map)
+    #[arg(long, default_value_t = field::TRAINING_SEED)]
+    pub field_seed: u64,
+    /// Grid size HxW (files are resampled to it by area averaging)
+    #[arg(long, default_value = "30x30", value_parser = parse_size)]
+    pub size: (usize, usize),
+    /// Number of robots N
+    #[arg(long, default_value_t = 5)]
+    pub agents: usize,
+    /// Time budget H (moves per robot)
+    #[arg(long, default_value_t = 200)]
+    pub horizon: u32,
+    /// Communication (and, unless --sense-radius, sensing) radius d_cr in cells
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
+    pub radius: f64,
+    /// Sensing radius for teammate detection (default: the communication radius)
+    #[arg(long)]
+    pub sense_radius: Option<f64>,
+    /// History length l exchanged between robots
+    #[arg(long, default_value_t = 50)]
+    pub history: usize,
+    /// Start cells: random | corner | row | R,C (all robots) | R,C;R,C;... (one per robot)
+    #[arg(long, default_value = "random")]
+    pub start: String,
+    /// Run seed: sensing noise, random starts and every robot's own draws derive from it
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Per-cell false-positive rate of teammate detection
+    #[arg(long, default_value_t = ModelConfig::default().false_positive)]
+    pub false_positive: f64,
+    /// False-negative rate of teammate detection
+    #[arg(long, default_value_t = ModelConfig::default().false_negative)]
+    pub false_negative: f64,
+    /// Collision-avoidance range d_o
+    #[arg(long, default_value_t = 2.0)]
+    pub avoid_radius: f64,
+    /// Collision penalty beta_col
+    #[arg(long, default_value_t = -2.0, allow_hyphen_values = true)]
+    pub beta_col: f64,
+    /// Discount factor gamma
+    #[arg(long, default_value_t = 0.9)]
+    pub gamma: f64,
+    /// A failure plan (TOML; see docs/FAILURES.md)
+    #[arg(long)]
+    pub failures: Option<PathBuf>,
+    /// Communication fails for every robot from this tick (the paper's scenario two)
+    #[arg(long)]
+    pub comm_fail_at: Option<u32>,
+    /// Teammate-position estimation stops from this tick (with --comm-fail-at: scenario three)
+    #[arg(long)]
+    pub estimation_fail_at: Option<u32>,
+    /// Every robot hears every other every tick (the global-communication benchmark)
+    #[arg(long)]
+    pub global_comm: bool,
+    /// Stop robot R at tick T (ROBOT@TICK; repeatable)
+    #[arg(long = "fail", value_parser = parse_failure)]
+    pub fail: Vec<(RobotId, u32)>,
+    /// Give robots a fresh prior every this many ticks (a changing field)
+    #[arg(long)]
+    pub prior_every: Option<u32>,
+    /// Side of the coarse grid for fresh priors
+    #[arg(long)]
+    pub prior_resolution: Option<usize>,
+}
+
+fn parse_size(s: &str) -> Result<(usize, usize), String> {
+    let (h, w) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("size '{s}' is not HxW, e.g. 30x30"))?;
+    let h: usize = h
+        .trim()
+        .parse()
+        .map_err(|_| format!("size '{s}': '{h}' is not a number"))?;
+    let w: usize = w
+        .trim()
+        .parse()
+        .map_err(|_| format!("size '{s}': '{w}' is not a number"))?;
+    if h == 0 || w == 0 || h > 4096 || w > 4096 {
+        return Err(format!("size '{s}': each side must be between 1 and 4096"));
+    }
+    Ok((h, w))
+}
+
+fn parse_failure(s: &str) -> Result<(RobotId, u32), String> {
+    let (r, t) = s
+        .split_once('@')
+        .ok_or_else(|| format!("'{s}' is not ROBOT@TICK"))?;
+    Ok((
+        r.parse().map_err(|_| format!("'{s}': bad robot id"))?,
+        t.parse().map_err(|_| format!("'{s}': bad tick"))?,
+    ))
+}
+
+fn parse_cell(s: &str) -> Option<Cell> {
+    let (r, c) = s.split_once(',')?;
+    Some(Cell::new(r.trim().parse().ok()?, c.trim().parse().ok()?))
+}
+
+/// Why a scenario cannot run.
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    #[error("field: {0}")]
+    Field(#[from] FieldError),
+    #[error("unknown field '{0}': use mog, cshape, diffusion, tvmog or a .csv/.npy/.png path")]
+    UnknownField(String),
+    #[error("configuration: {0}")]
+    Config(#[from] ConfigError),
+    #[error("{0}")]
+    Plan(#[from] PlanError),
+    #[error("start '{0}' is not random, corner, row, R,C or R,C;R,C;...")]
+    Start(String),
+}
+
+/// A fully resolved run.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub truth: Truth,
+    pub field_name: String,
+    pub config: ModelConfig,
+    pub starts: Vec<Cell>,
+    pub seed: u64,
+    pub plan: FailurePlan,
+}
+
+impl Scenario {
+    pub fn from_args(a: &RunArgs) -> Result<Self, ScenarioError> {
+        let (h, w) = a.size;
+        let truth = match a.field.as_str() {
+            "tvmog" => Truth::Varying(TimeVaryingMog::new(
+                h,
+                w,
+                field::TRAINING_COMPONENTS,
+                a.field_seed,
+            )),
+            name => match field::by_name(name, h, w, a.field_seed) {
+                Some(f) => Truth::Static(f),
+                None if name.contains('.') || name.contains('/') => {
+                    Truth::Static(field::load_resampled(std::path::Path::new(name), h, w)?)
+                }
+                None => return Err(ScenarioError::UnknownField(name.to_string())),
+            },
+        };
+        let config = ModelConfig {
+            agents: a.agents,
+            horizon: a.horizon,
+            comm_radius: a.radius,
+            sense_radius: a.sense_radius.unwrap_or(a.radius),
+            history_len: a.history,
+            false_positive: a.false_positive,
+            false_negative: a.false_negative,
+            avoid_radius: a.avoid_radius,
+            beta_col: a.beta_col,
+            gamma: a.gamma,
+            ..ModelConfig::default()
+        };
+        let grid = Grid::new(h, w);
+        config.validate(grid)?;
+        let rule = match a.start.as_str() {
+            "random" => StartRule::Random,
+            "corner" => StartRule::Corner,
+            "row" => StartRule::Row,
+            s if s.contains(';') => StartRule::Given(
+                s.split(';')
+                    .map(parse_cell)
+                    .collect::<Option<Vec<_>>>()
+                    .ok_or_else(|| ScenarioError::Start(s.into()))?,
+            ),
+            s => StartRule::Given(vec![
+                parse_cell(s)
+                    .ok_or_else(|| ScenarioError::Start(s.into()))?;
+                a.agents
+            ]),
+        };
+        let starts = rule.cells(grid, a.agents, &mut stream(a.seed, Stream::Starts))?;
+        let mut plan = match &a.failures {
+            Some(p) => FailurePlan::load(p)?,
+            None => FailurePlan::default(),
+        };
+        if let Some(t) = a.comm_fail_at {
+            plan.comm_failure = Some(Outage {
+                from_tick: t,
+                robots: None,
+            });
+        }
+        if let Some(t) = a.estimation_fail_at {
+            plan.estimation_failure = Some(Outage {
+                from_tick: t,
+                robots: None,
+            });
+        }
+        plan.global_comm |= a.global_comm;
+        plan.robot_failure
+            .extend(a.fail.iter().map(|&(robot, tick)| RobotFailure {
+                robot,
+                tick,
+                kind: FailureKind::Stop,
+            }));
+        if a.prior_every.is_some() || a.prior_resolution.is_some() {
+            let p = plan.priors.get_or_insert(crate::plan::PriorSchedule {
+                every: None,
+                at: Vec::new(),
+                resolution: None,
+            });
+            p.every = a.prior_every.or(p.every);
+            p.resolution = a.prior_resolution.or(p.resolution);
+        }
+        plan.validate(a.agents)?;
+        Ok(Self {
+            truth,
+            field_name: a.field.clone(),
+            config,
+            starts,
+            seed: a.seed,
+            plan,
+        })
+    }
+
+    pub fn world(&self) -> World {
+        World::new(
+            self.truth.clone(),
+            self.config.clone(),
+            self.starts.clone(),
+            self.seed,
+            self.plan.clone(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    fn args(v: &[&str]) -> RunArgs {
+        Cli::parse_from(std::iter::once("x").chain(v.iter().copied())).run
+    }
+
+    #[test]
+    fn defaults_are_the_training_setting() {
+        let s = Scenario::from_args(&args(&[])).unwrap();
+        assert_eq!(s.config, ModelConfig::default());
+        assert_eq!(s.starts.len(), 5);
+    }
+
+    #[test]
+    fn bad_settings_are_refused_before_work() {
+        let e = |v: &[&str]| Scenario::from_args(&args(v)).unwrap_err().to_string();
+        assert!(e(&["--radius", "-1"]).contains("comm_radius"));
+        assert!(e(&["--agents", "10", "--size", "3x3"]).contains("do not fit"));
+        assert!(e(&["--field", "nope"]).contains("unknown field"));
+        assert!(e(&["--field", "/no/such/map.csv"]).contains("/no/such/map.csv"));
+        assert!(e(&["--start", "1,2;x"]).contains("start"));
+        assert!(e(&["--fail", "9@3"]).contains("robot 9"));
+    }
+
+    #[test]
+    fn starts_and_flags() {
+        let s = Scenario::from_args(&args(&[
+            "--start",
+            "2,3",
+            "--agents",
+            "2",
+            "--comm-fail-at",
+            "20",
+            "--fail",
+            "1@5",
+        ]))
+        .unwrap();
+        assert_eq!(s.starts, vec![Cell::new(2, 3); 2]);
+        assert_eq!(s.plan.comm_failure.unwrap().from_tick, 20);
+        assert_eq!(s.plan.robot_failure.len(), 1);
+    }
+}

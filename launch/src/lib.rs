@@ -1,0 +1,5 @@
+//! The `marlas` command line as a library: the in-process simulator, output files and plots
+//! (training, experiments and process launching join as they arrive).
+
+pub mod episode;
+pub mod sim;
