@@ -15,17 +15,9 @@ pub enum Avoidance {
 }
 
 /// `sensed` are the cells where teammates were detected this tick.
-pub fn avoid(
-    own: Cell,
-    sensed: &[Cell],
-    avoid_radius: f64,
-    rng: &mut marlas_shared::rng::Rng,
-) -> Avoidance {
-    let near: Vec<(Cell, f64)> = sensed
-        .iter()
-        .map(|&c| (c, own.distance(c)))
-        .filter(|&(_, d)| d <= avoid_radius)
-        .collect();
+pub fn avoid(own: Cell, sensed: &[Cell], avoid_radius: f64, rng: &mut marlas_shared::rng::Rng) -> Avoidance {
+    let near: Vec<(Cell, f64)> =
+        sensed.iter().map(|&c| (c, own.distance(c))).filter(|&(_, d)| d <= avoid_radius).collect();
     if near.is_empty() {
         return Avoidance::Inactive;
     }
@@ -64,23 +56,11 @@ mod tests {
     fn pushes_away_from_the_nearest_teammate() {
         let mut rng = stream(1, Stream::Robot(0));
         let own = Cell::new(5, 5);
-        assert_eq!(
-            avoid(own, &[Cell::new(5, 6)], 2.0, &mut rng),
-            Avoidance::Replace(Action::W)
-        );
-        assert_eq!(
-            avoid(own, &[Cell::new(6, 6)], 2.0, &mut rng),
-            Avoidance::Replace(Action::NW)
-        );
-        assert_eq!(
-            avoid(own, &[Cell::new(5, 9)], 2.0, &mut rng),
-            Avoidance::Inactive
-        );
+        assert_eq!(avoid(own, &[Cell::new(5, 6)], 2.0, &mut rng), Avoidance::Replace(Action::W));
+        assert_eq!(avoid(own, &[Cell::new(6, 6)], 2.0, &mut rng), Avoidance::Replace(Action::NW));
+        assert_eq!(avoid(own, &[Cell::new(5, 9)], 2.0, &mut rng), Avoidance::Inactive);
         // Two teammates: the nearer one dominates.
-        assert_eq!(
-            avoid(own, &[Cell::new(4, 5), Cell::new(7, 5)], 2.0, &mut rng),
-            Avoidance::Replace(Action::S)
-        );
+        assert_eq!(avoid(own, &[Cell::new(4, 5), Cell::new(7, 5)], 2.0, &mut rng), Avoidance::Replace(Action::S));
     }
 
     #[test]
@@ -88,8 +68,7 @@ mod tests {
         let mut rng = stream(1, Stream::Robot(0));
         let mut seen = std::collections::BTreeSet::new();
         for _ in 0..64 {
-            if let Avoidance::Replace(a) = avoid(Cell::new(5, 5), &[Cell::new(5, 5)], 2.0, &mut rng)
-            {
+            if let Avoidance::Replace(a) = avoid(Cell::new(5, 5), &[Cell::new(5, 5)], 2.0, &mut rng) {
                 seen.insert(a);
             }
         }

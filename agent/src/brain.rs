@@ -30,6 +30,10 @@ use crate::teammates::{SensorModel, Teammate};
 pub enum Controller {
     /// The learned MARLAS policy.
     Marlas(Arc<Mlp>),
+    /// The paper's "independently trained" baseline: a policy trained as a single robot, run
+    /// without teammate-position estimation; its belief map learns only from the full
+    /// trajectory histories it receives, and its teammate features are zero as in training.
+    Independent(Arc<Mlp>),
     /// Move to the best-valued neighbouring cell of the belief map (ties broken at random).
     Greedy,
     /// A uniform random walk.
@@ -40,6 +44,7 @@ impl Controller {
     pub fn name(&self) -> &'static str {
         match self {
             Controller::Marlas(_) => "marlas",
+            Controller::Independent(_) => "independent",
             Controller::Greedy => "greedy",
             Controller::Random => "random",
         }
@@ -59,26 +64,13 @@ pub enum Reject {
     #[error("history from robot {0}, which is not a teammate")]
     UnknownSender(RobotId),
     #[error("history from robot {sender} for tick {tick}, expected tick {expected}")]
-    WrongTick {
-        sender: RobotId,
-        tick: u32,
-        expected: u32,
-    },
+    WrongTick { sender: RobotId, tick: u32, expected: u32 },
     #[error("history from robot {0}, which the world did not link this tick")]
     NotLinked(RobotId),
     #[error("history from robot {sender} is malformed: {source}")]
-    Malformed {
-        sender: RobotId,
-        source: HistoryError,
-    },
-    #[error(
-        "history from robot {sender} has {len} positions, more than l = {max} or than ticks elapsed"
-    )]
-    TooLong {
-        sender: RobotId,
-        len: usize,
-        max: usize,
-    },
+    Malformed { sender: RobotId, source: HistoryError },
+    #[error("history from robot {sender} has {len} positions, more than l = {max} or than ticks elapsed")]
+    TooLong { sender: RobotId, len: usize, max: usize },
     #[error("second history from robot {0} this tick")]
     Duplicate(RobotId),
     #[error("history from robot {0} before any observation")]
@@ -110,6 +102,10 @@ pub struct Brain {
     id: RobotId,
     grid: Grid,
     cfg: ModelConfig,
+    /// The history length this robot keeps and accepts (l, or the whole horizon for the
+    /// independent baseline, which exchanges full histories).
+    history_len: usize,
+    estimate_teammates: bool,
     sensor: SensorModel,
     controller: Controller,
     selection: Selection,
@@ -128,32 +124,17 @@ pub struct Brain {
 }
 
 impl Brain {
-    pub fn new(
-        id: RobotId,
-        setup: &Setup,
-        controller: Controller,
-        selection: Selection,
-    ) -> Result<Self, SetupError> {
+    pub fn new(id: RobotId, setup: &Setup, controller: Controller, selection: Selection) -> Result<Self, SetupError> {
         let grid = setup.prior.grid();
         let cfg = setup.config.clone();
         cfg.validate(grid)?;
         if usize::from(id) >= cfg.agents {
-            return Err(SetupError::BadId {
-                id,
-                agents: cfg.agents,
-            });
+            return Err(SetupError::BadId { id, agents: cfg.agents });
         }
         if setup.starts.len() != cfg.agents {
-            return Err(SetupError::Starts {
-                starts: setup.starts.len(),
-                agents: cfg.agents,
-            });
+            return Err(SetupError::Starts { starts: setup.starts.len(), agents: cfg.agents });
         }
-        if let Some(&c) = setup
-            .starts
-            .iter()
-            .find(|c| !grid.contains(i64::from(c.row), i64::from(c.col)))
-        {
+        if let Some(&c) = setup.starts.iter().find(|c| !grid.contains(i64::from(c.row), i64::from(c.col))) {
             return Err(SetupError::StartOutside(c));
         }
         let teammates = (0..cfg.agents as RobotId)
@@ -166,11 +147,15 @@ impl Brain {
             false_negative: cfg.false_negative,
         };
         let own = setup.starts[usize::from(id)];
+        let independent = matches!(controller, Controller::Independent(_));
+        let history_len = if independent { cfg.history_len.max(cfg.horizon as usize + 1) } else { cfg.history_len };
         Ok(Self {
             id,
             grid,
-            map: BeliefMap::new(&setup.prior, cfg.history_len),
-            history: std::collections::VecDeque::with_capacity(cfg.history_len + 1),
+            map: BeliefMap::new(&setup.prior, history_len),
+            history: std::collections::VecDeque::with_capacity(history_len + 1),
+            history_len,
+            estimate_teammates: !independent,
             rng: stream(setup.run_seed, Stream::Robot(id)),
             sensor,
             cfg,
@@ -225,18 +210,10 @@ impl Brain {
                 _ => &[],
             };
             self.sensed.extend_from_slice(cells);
-            mate.observe(
-                self.grid,
-                &self.sensor,
-                obs.tick,
-                obs.own,
-                cells,
-                obs.estimation,
-                &mut self.scratch,
-            );
+            mate.observe(self.grid, &self.sensor, obs.tick, obs.own, cells, obs.estimation && self.estimate_teammates, &mut self.scratch);
         }
         self.map.mark_visited(obs.own);
-        if self.history.len() == self.cfg.history_len {
+        if self.history.len() == self.history_len {
             self.history.pop_front();
         }
         self.history.push_back(obs.own);
@@ -244,11 +221,7 @@ impl Brain {
             return None;
         }
         let positions: Vec<Cell> = self.history.iter().copied().collect();
-        Some(HistoryMsg {
-            sender: self.id,
-            tick: obs.tick,
-            history: CompactHistory::encode(&positions),
-        })
+        Some(HistoryMsg { sender: self.id, tick: obs.tick, history: CompactHistory::encode(&positions) })
     }
 
     /// Accepts a teammate's history for the current tick, or says why not.
@@ -261,11 +234,7 @@ impl Brain {
             return Err(Reject::UnknownSender(sender));
         }
         if msg.tick != tick {
-            return Err(Reject::WrongTick {
-                sender,
-                tick: msg.tick,
-                expected: tick,
-            });
+            return Err(Reject::WrongTick { sender, tick: msg.tick, expected: tick });
         }
         if self.links.binary_search(&sender).is_err() {
             return Err(Reject::NotLinked(sender));
@@ -273,16 +242,9 @@ impl Brain {
         if self.inbox.iter().any(|(s, _)| *s == sender) {
             return Err(Reject::Duplicate(sender));
         }
-        let positions = msg
-            .history
-            .decode(self.grid)
-            .map_err(|source| Reject::Malformed { sender, source })?;
-        if positions.len() > self.cfg.history_len || positions.len() > tick as usize + 1 {
-            return Err(Reject::TooLong {
-                sender,
-                len: positions.len(),
-                max: self.cfg.history_len,
-            });
+        let positions = msg.history.decode(self.grid).map_err(|source| Reject::Malformed { sender, source })?;
+        if positions.len() > self.history_len || positions.len() > tick as usize + 1 {
+            return Err(Reject::TooLong { sender, len: positions.len(), max: self.history_len });
         }
         self.inbox.push((sender, positions));
         Ok(())
@@ -294,14 +256,7 @@ impl Brain {
         self.inbox.sort_by_key(|(s, _)| *s);
         for (sender, positions) in std::mem::take(&mut self.inbox) {
             if let Some(mate) = self.teammates.iter_mut().find(|m| m.id == sender) {
-                mate.fix(
-                    self.grid,
-                    &self.sensor,
-                    &mut self.map,
-                    tick,
-                    &positions,
-                    &mut self.scratch,
-                );
+                mate.fix(self.grid, &self.sensor, &mut self.map, tick, &positions, &mut self.scratch);
             }
         }
         let grid = self.grid;
@@ -313,14 +268,8 @@ impl Brain {
         self.map.recompute();
         let chosen = self.choose(tick);
         match avoid(self.own, &self.sensed, self.cfg.avoid_radius, &mut self.rng) {
-            Avoidance::Inactive => Decision {
-                action: chosen,
-                from_policy: true,
-            },
-            Avoidance::Replace(a) => Decision {
-                action: a,
-                from_policy: false,
-            },
+            Avoidance::Inactive => Decision { action: chosen, from_policy: true },
+            Avoidance::Replace(a) => Decision { action: a, from_policy: false },
         }
     }
 
@@ -351,16 +300,12 @@ impl Brain {
                 }
                 ties[self.rng.random_range(0..ties.len())]
             }
-            Controller::Marlas(net) => {
+            Controller::Marlas(net) | Controller::Independent(net) => {
                 let team = self.map.team_at(tick).expect("slot opened this tick");
-                extract(
-                    self.grid,
-                    self.map.fhat(),
-                    team,
-                    self.own,
-                    &mut self.feature_scratch,
-                    &mut self.features,
-                );
+                extract(self.grid, self.map.fhat(), team, self.own, &mut self.feature_scratch, &mut self.features);
+                if !self.estimate_teammates {
+                    self.features[crate::features::REGIONS..].fill(0.0);
+                }
                 let p = net.probabilities(&self.features);
                 let k = match self.selection {
                     Selection::Argmax => argmax(&p),
@@ -398,7 +343,7 @@ pub fn sample(p: &[f32; 8], u: f32) -> usize {
 /// A controller name that no robot knows.
 #[derive(Debug, Error)]
 pub enum ControllerError {
-    #[error("unknown controller '{0}': use marlas, greedy or random")]
+    #[error("unknown controller '{0}': use marlas, independent, greedy or random")]
     Unknown(String),
     #[error(transparent)]
     Policy(#[from] crate::policy::PolicyError),
@@ -406,14 +351,15 @@ pub enum ControllerError {
 
 impl Controller {
     /// The controller called `name`; `marlas` uses the policy at `policy` or the shipped one.
-    pub fn from_name(
-        name: &str,
-        policy: Option<&std::path::Path>,
-    ) -> Result<Self, ControllerError> {
+    pub fn from_name(name: &str, policy: Option<&std::path::Path>) -> Result<Self, ControllerError> {
         match name {
             "marlas" => Ok(Controller::Marlas(Arc::new(match policy {
                 Some(p) => Mlp::load(p)?,
                 None => crate::policy::shipped(),
+            }))),
+            "independent" => Ok(Controller::Independent(Arc::new(match policy {
+                Some(p) => Mlp::load(p)?,
+                None => crate::policy::shipped_independent(),
             }))),
             "greedy" => Ok(Controller::Greedy),
             "random" => Ok(Controller::Random),

@@ -36,25 +36,13 @@ fn clip(grid: Grid, r0: i64, r1: i64, c0: i64, c1: i64, full_area: Option<f64>) 
     let cc1 = c1.clamp(0, grid.w as i64) as usize;
     let (cr1, cc1) = (cr1.max(cr0), cc1.max(cc0));
     let clipped = ((cr1 - cr0) * (cc1 - cc0)) as f64;
-    Rect {
-        r0: cr0,
-        r1: cr1,
-        c0: cc0,
-        c1: cc1,
-        divisor: full_area.unwrap_or(clipped).max(1.0),
-    }
+    Rect { r0: cr0, r1: cr1, c0: cc0, c1: cc1, divisor: full_area.unwrap_or(clipped).max(1.0) }
 }
 
 fn regions(grid: Grid, own: Cell) -> [Rect; REGIONS] {
     let (r, c) = (i64::from(own.row), i64::from(own.col));
     let (h, w) = (grid.h as i64, grid.w as i64);
-    let mut out = [Rect {
-        r0: 0,
-        r1: 0,
-        c0: 0,
-        c1: 0,
-        divisor: 1.0,
-    }; REGIONS];
+    let mut out = [Rect { r0: 0, r1: 0, c0: 0, c1: 0, divisor: 1.0 }; REGIONS];
     for (i, a) in Action::ALL.iter().enumerate() {
         let (dr, dc) = a.delta();
         out[i] = clip(grid, r + dr, r + dr + 1, c + dc, c + dc + 1, Some(1.0));
@@ -143,14 +131,7 @@ mod tests {
         team[g.index(Cell::new(4, 6))] = 1.0; // N neighbour
         team[g.index(Cell::new(8, 9))] = 0.25; // SE ring block
         let mut out = [0.0; FEATURES];
-        extract(
-            g,
-            &map,
-            &team,
-            Cell::new(5, 6),
-            &mut FeatureScratch::default(),
-            &mut out,
-        );
+        extract(g, &map, &team, Cell::new(5, 6), &mut FeatureScratch::default(), &mut out);
         let v = |r: usize, c: usize| 1.0 + (r * 12 + c) as f32;
         // Neighbours in Action order.
         assert_eq!(out[0], v(4, 6));
@@ -180,14 +161,7 @@ mod tests {
         let map = vec![1.0f32; 100];
         let team = vec![0.0f32; 100];
         let mut out = [0.0; FEATURES];
-        extract(
-            g,
-            &map,
-            &team,
-            Cell::new(0, 0),
-            &mut FeatureScratch::default(),
-            &mut out,
-        );
+        extract(g, &map, &team, Cell::new(0, 0), &mut FeatureScratch::default(), &mut out);
         assert_eq!(out[0], 0.0); // N neighbour off the map
         assert_eq!(out[2], 1.0); // E neighbour
         // E ring block centred at (0, 3): rows -1..=1 -> 2 of 3 rows in the map.

@@ -72,11 +72,7 @@ impl Belief {
             for c in 0..w {
                 let mut s = rows[r * w + c];
                 s += if r == 0 { rows[c] } else { rows[up * w + c] };
-                s += if r + 1 == h {
-                    rows[r * w + c]
-                } else {
-                    rows[down * w + c]
-                };
+                s += if r + 1 == h { rows[r * w + c] } else { rows[down * w + c] };
                 p[r * w + c] = (s - p[r * w + c]) * eighth;
             }
         }
@@ -149,12 +145,11 @@ mod tests {
         for r in 0..5 {
             for c in 0..5 {
                 let v = b.p[r * 5 + c];
-                let expect =
-                    if (r, c) != (2, 2) && (r as i32 - 2).abs() <= 1 && (c as i32 - 2).abs() <= 1 {
-                        0.125
-                    } else {
-                        0.0
-                    };
+                let expect = if (r, c) != (2, 2) && (r as i32 - 2).abs() <= 1 && (c as i32 - 2).abs() <= 1 {
+                    0.125
+                } else {
+                    0.0
+                };
                 assert!((v - expect).abs() < 1e-6, "cell ({r},{c}) = {v}");
             }
         }
@@ -168,22 +163,14 @@ mod tests {
         b.action_update(g, &mut Scratch::default());
         let expect = [3.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0].map(|x: f32| x / 8.0);
         for k in 0..9 {
-            assert!(
-                (b.p[k] - expect[k]).abs() < 1e-6,
-                "index {k}: {} vs {}",
-                b.p[k],
-                expect[k]
-            );
+            assert!((b.p[k] - expect[k]).abs() < 1e-6, "index {k}: {} vs {}", b.p[k], expect[k]);
         }
         // Matches moving the point with Grid::step for every action.
         let mut direct = [0.0f32; 9];
         for a in marlas_shared::Action::ALL {
             direct[g.index(g.step(Cell::new(0, 0), a))] += 0.125;
         }
-        assert_eq!(
-            direct.map(|x| (x * 8.0) as i32),
-            expect.map(|x| (x * 8.0).round() as i32)
-        );
+        assert_eq!(direct.map(|x| (x * 8.0) as i32), expect.map(|x| (x * 8.0).round() as i32));
     }
 
     #[test]
@@ -203,39 +190,21 @@ mod tests {
         let g = Grid::new(20, 20);
         let disk = Disk::new(3.0);
         let mut s = Scratch::default();
-        let mut b = Belief {
-            p: vec![1.0 / 400.0; 400],
-        };
-        b.sensor_update(
-            g,
-            &disk,
-            Cell::new(10, 10),
-            &[Cell::new(11, 10)],
-            0.001,
-            0.05,
-            &mut s,
-        );
+        let mut b = Belief { p: vec![1.0 / 400.0; 400] };
+        b.sensor_update(g, &disk, Cell::new(10, 10), &[Cell::new(11, 10)], 0.001, 0.05, &mut s);
         assert!((sum(&b) - 1.0).abs() < 1e-5);
         let at = b.p[g.index(Cell::new(11, 10))];
-        assert!(
-            at > 0.7,
-            "a detection should hold most of the mass, got {at}"
-        );
+        assert!(at > 0.7, "a detection should hold most of the mass, got {at}");
 
         // No detection: the disk's cells lose mass but keep some (false negatives), the rest
         // of the map gains it.
-        let mut b = Belief {
-            p: vec![1.0 / 400.0; 400],
-        };
+        let mut b = Belief { p: vec![1.0 / 400.0; 400] };
         b.sensor_update(g, &disk, Cell::new(10, 10), &[], 0.001, 0.05, &mut s);
         let inside = b.p[g.index(Cell::new(10, 10))];
         let outside = b.p[g.index(Cell::new(0, 0))];
         assert!(inside > 0.0 && inside < outside);
         let ratio = inside / outside;
-        assert!(
-            (ratio - (0.05 / 0.999) as f32).abs() < 1e-4,
-            "ratio {ratio}"
-        );
+        assert!((ratio - (0.05 / 0.999) as f32).abs() < 1e-4, "ratio {ratio}");
         assert!((sum(&b) - 1.0).abs() < 1e-5);
     }
 }

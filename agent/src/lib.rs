@@ -9,8 +9,10 @@ pub mod avoid;
 pub mod brain;
 pub mod features;
 pub mod filter;
+pub mod grad;
 pub mod map;
 pub mod policy;
+pub mod runtime;
 pub mod teammates;
 
 pub use brain::{Brain, Controller, ControllerError, Decision, Selection};

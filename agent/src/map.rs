@@ -67,12 +67,7 @@ impl BeliefMap {
         let slot = tick as usize % self.ring.len();
         if self.ring_tick[slot].is_some() {
             let old = &self.ring[slot];
-            for ((c, w), &s) in self
-                .committed
-                .iter_mut()
-                .zip(self.window.iter_mut())
-                .zip(old)
-            {
+            for ((c, w), &s) in self.committed.iter_mut().zip(self.window.iter_mut()).zip(old) {
                 *c *= (1.0 - s).max(0.0);
                 *w -= s;
             }
@@ -112,11 +107,7 @@ impl BeliefMap {
     /// A fresh prior (a changing field): rebuild from it, keeping every cell known visited at zero.
     pub fn set_prior(&mut self, prior: &Field) {
         for (k, c) in self.committed.iter_mut().enumerate() {
-            *c = if self.known_visited[k] {
-                0.0
-            } else {
-                prior.data()[k] as f32
-            };
+            *c = if self.known_visited[k] { 0.0 } else { prior.data()[k] as f32 };
         }
     }
 

@@ -35,10 +35,7 @@ pub struct Mlp {
 #[derive(Debug, Error)]
 pub enum PolicyError {
     #[error("cannot read policy file {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
     #[error("policy file {path}: {problem}")]
     Format { path: String, problem: String },
 }
@@ -56,10 +53,7 @@ impl Mlp {
             .map(|p| {
                 let limit = (6.0 / (p[0] + p[1]) as f64).sqrt() as f32;
                 let w = Array2::from_shape_fn((p[0], p[1]), |_| rng.random_range(-limit..limit));
-                Layer {
-                    w,
-                    b: Array1::zeros(p[1]),
-                }
+                Layer { w, b: Array1::zeros(p[1]) }
             })
             .collect();
         Self { layers }
@@ -89,11 +83,7 @@ impl Mlp {
 
     /// Action probabilities for one input.
     pub fn probabilities(&self, x: &[f32]) -> [f32; 8] {
-        softmax(
-            self.logits(ArrayView1::from(x))
-                .as_slice()
-                .expect("contiguous"),
-        )
+        softmax(self.logits(ArrayView1::from(x)).as_slice().expect("contiguous"))
     }
 
     /// Serialises to the versioned file format.
@@ -117,20 +107,13 @@ impl Mlp {
     /// Parses the file format; `origin` names the source in errors. The network must be the
     /// MARLAS shape (48 -> 128 -> 128 -> 8).
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, PolicyError> {
-        let bad = |problem: String| PolicyError::Format {
-            path: origin.to_string(),
-            problem,
-        };
+        let bad = |problem: String| PolicyError::Format { path: origin.to_string(), problem };
         if bytes.len() < 12 || &bytes[..8] != MAGIC {
-            return Err(bad(
-                "not a MARLAS policy file (missing MARLASPL magic)".into()
-            ));
+            return Err(bad("not a MARLAS policy file (missing MARLASPL magic)".into()));
         }
         let version = u16::from_le_bytes([bytes[8], bytes[9]]);
         if version != FORMAT_VERSION {
-            return Err(bad(format!(
-                "format version {version}, this build reads version {FORMAT_VERSION}"
-            )));
+            return Err(bad(format!("format version {version}, this build reads version {FORMAT_VERSION}")));
         }
         let count = usize::from(u16::from_le_bytes([bytes[10], bytes[11]]));
         let mut pos = 12;
@@ -154,11 +137,7 @@ impl Mlp {
         }
         let floats: usize = shapes.iter().map(|(r, c)| r * c + c).sum();
         if bytes.len() - pos != floats * 4 {
-            return Err(bad(format!(
-                "{} bytes of weights, the shapes need {}",
-                bytes.len() - pos,
-                floats * 4
-            )));
+            return Err(bad(format!("{} bytes of weights, the shapes need {}", bytes.len() - pos, floats * 4)));
         }
         let mut next = || {
             let v = f32::from_le_bytes(bytes[pos..pos + 4].try_into().expect("4 bytes"));
@@ -171,20 +150,15 @@ impl Mlp {
             let b = Array1::from_shape_fn(cols, |_| next());
             layers.push(Layer { w, b });
         }
-        if layers
-            .iter()
-            .any(|l| l.w.iter().chain(l.b.iter()).any(|v| !v.is_finite()))
-        {
+        if layers.iter().any(|l| l.w.iter().chain(l.b.iter()).any(|v| !v.is_finite())) {
             return Err(bad("weights contain NaN or infinity".into()));
         }
         Ok(Self { layers })
     }
 
     pub fn load(path: &Path) -> Result<Self, PolicyError> {
-        let bytes = std::fs::read(path).map_err(|source| PolicyError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let bytes =
+            std::fs::read(path).map_err(|source| PolicyError::Io { path: path.display().to_string(), source })?;
         Self::from_bytes(&bytes, &path.display().to_string())
     }
 
@@ -246,8 +220,11 @@ mod tests {
 /// The policy the binaries use when no `--policy` is given. Until a trained policy is shipped
 /// this is the untrained network from seed 0: a documented placeholder (docs/MODEL.md).
 pub fn shipped() -> Mlp {
-    Mlp::init(
-        &Mlp::shape(),
-        &mut marlas_shared::rng::stream(0, marlas_shared::rng::Stream::Init),
-    )
+    Mlp::init(&Mlp::shape(), &mut marlas_shared::rng::stream(0, marlas_shared::rng::Stream::Init))
+}
+
+/// The shipped single-robot policy of the independently trained baseline (placeholder until
+/// trained, like [`shipped`]).
+pub fn shipped_independent() -> Mlp {
+    Mlp::init(&Mlp::shape(), &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init))
 }

@@ -68,12 +68,7 @@ impl Teammate {
         estimation: bool,
         scratch: &mut Scratch,
     ) {
-        let reading = Reading {
-            tick,
-            own,
-            detected: detected.to_vec(),
-            estimation,
-        };
+        let reading = Reading { tick, own, detected: detected.to_vec(), estimation };
         apply(&mut self.belief, grid, sensor, &reading, scratch);
         self.readings.push(reading);
         self.estimating = estimation;
@@ -137,15 +132,7 @@ fn apply(b: &mut Belief, grid: Grid, sensor: &SensorModel, r: &Reading, scratch:
     if r.tick > 0 {
         b.action_update(grid, scratch);
     }
-    b.sensor_update(
-        grid,
-        &sensor.disk,
-        r.own,
-        &r.detected,
-        sensor.false_positive,
-        sensor.false_negative,
-        scratch,
-    );
+    b.sensor_update(grid, &sensor.disk, r.own, &r.detected, sensor.false_positive, sensor.false_negative, scratch);
 }
 
 #[cfg(test)]
@@ -156,11 +143,7 @@ mod tests {
     #[test]
     fn fix_replaces_filtered_ticks_with_truth() {
         let g = Grid::new(9, 9);
-        let sensor = SensorModel {
-            disk: Disk::new(1.0),
-            false_positive: 0.001,
-            false_negative: 0.05,
-        };
+        let sensor = SensorModel { disk: Disk::new(1.0), false_positive: 0.001, false_negative: 0.05 };
         let mut s = Scratch::default();
         let prior = Field::new(9, 9, vec![1.0; 81]).unwrap();
         let mut map = BeliefMap::new(&prior, 10);

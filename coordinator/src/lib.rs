@@ -5,8 +5,9 @@
 
 pub mod metrics;
 pub mod output;
-// PLOT pub mod plot;
+pub mod plot;
 pub mod plan;
+pub mod runtime;
 pub mod scenario;
 pub mod world;
 

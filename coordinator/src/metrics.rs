@@ -49,11 +49,7 @@ pub fn pairwise_overlap(grid: Grid, trajectories: &[Vec<Cell>]) -> f64 {
     let mut total = 0usize;
     for i in 0..n {
         for j in i + 1..n {
-            total += sets[i]
-                .iter()
-                .zip(&sets[j])
-                .filter(|(a, b)| **a && **b)
-                .count();
+            total += sets[i].iter().zip(&sets[j]).filter(|(a, b)| **a && **b).count();
         }
     }
     total as f64 / (n * (n - 1) / 2) as f64
@@ -108,12 +104,7 @@ mod tests {
     #[test]
     fn overlap_by_hand() {
         let g = Grid::new(3, 3);
-        let a = vec![
-            Cell::new(0, 0),
-            Cell::new(0, 1),
-            Cell::new(0, 2),
-            Cell::new(0, 1),
-        ];
+        let a = vec![Cell::new(0, 0), Cell::new(0, 1), Cell::new(0, 2), Cell::new(0, 1)];
         let b = vec![Cell::new(0, 0), Cell::new(1, 1), Cell::new(0, 2)];
         let c = vec![Cell::new(2, 2)];
         // a&b share (0,0),(0,2) = 2; a&c 0; b&c 0 -> 2/3. Revisits count once.

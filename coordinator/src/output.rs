@@ -16,8 +16,7 @@ use marlas_shared::field::Field;
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
 }
 
 /// The streaming per-tick log.
@@ -28,22 +27,16 @@ pub struct TickLog {
 
 impl TickLog {
     pub fn create(dir: &Path) -> Result<Self> {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create output folder {}", dir.display()))?;
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
         let path = dir.join("ticks.jsonl");
         let f = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
-        Ok(Self {
-            out: BufWriter::new(f),
-            path,
-        })
+        Ok(Self { out: BufWriter::new(f), path })
     }
 
     pub fn write(&mut self, rec: &TickRecord) -> Result<()> {
         serde_json::to_writer(&mut self.out, rec)?;
         self.out.write_all(b"\n")?;
-        self.out
-            .flush()
-            .with_context(|| format!("cannot write {}", self.path.display()))
+        self.out.flush().with_context(|| format!("cannot write {}", self.path.display()))
     }
 }
 
@@ -74,16 +67,11 @@ pub fn write_final(
     trajectories: &[Vec<Cell>],
     title: &str,
 ) -> Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create output folder {}", dir.display()))?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
     write_atomic(&dir.join("summary.json"), summary_json(summary).as_bytes())?;
-    write_atomic(
-        &dir.join("trajectories.csv"),
-        trajectories_csv(trajectories).as_bytes(),
-    )?;
+    write_atomic(&dir.join("trajectories.csv"), trajectories_csv(trajectories).as_bytes())?;
     let png = dir.join("run.png");
-    let _ = (field, title);
-    std::fs::write(&png, b"").with_context(|| format!("cannot write {}", png.display()))?;
+    crate::plot::render_run(field, trajectories, title, &png).with_context(|| format!("cannot write {}", png.display()))?;
     Ok(())
 }
 
@@ -91,28 +79,13 @@ pub fn write_final(
 pub fn table(summary: &Summary) -> String {
     let mut s = String::new();
     let rows = [
-        (
-            "discounted reward",
-            format!("{:.4}", summary.discounted_reward),
-        ),
-        (
-            "  std across robots",
-            format!("{:.4}", summary.discounted_reward_std),
-        ),
-        (
-            "pair-wise overlap",
-            format!("{:.2} cells", summary.pairwise_overlap),
-        ),
-        (
-            "overlap percentage",
-            format!("{:.2} %", summary.overlap_percentage),
-        ),
+        ("discounted reward", format!("{:.4}", summary.discounted_reward)),
+        ("  std across robots", format!("{:.4}", summary.discounted_reward_std)),
+        ("pair-wise overlap", format!("{:.2} cells", summary.pairwise_overlap)),
+        ("overlap percentage", format!("{:.2} %", summary.overlap_percentage)),
         ("coverage", format!("{:.2} %", 100.0 * summary.coverage)),
         ("comm volume", format!("{:.1}", summary.comm_volume)),
-        (
-            "robots finished",
-            format!("{} of {}", summary.robots_finished, summary.robots),
-        ),
+        ("robots finished", format!("{} of {}", summary.robots_finished, summary.robots)),
     ];
     for (k, v) in rows {
         s.push_str(&format!("{k:<22} {v}\n"));

@@ -87,10 +87,7 @@ impl PriorSchedule {
 #[derive(Debug, Error)]
 pub enum PlanError {
     #[error("cannot read failure plan {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
     #[error("failure plan {path} is not valid: {message}")]
     Parse { path: String, message: String },
     #[error("failure plan names robot {robot}, but the team has {agents} robots")]
@@ -101,35 +98,25 @@ pub enum PlanError {
 
 impl FailurePlan {
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, PlanError> {
-        toml::from_str(text).map_err(|e| PlanError::Parse {
-            path: origin.to_string(),
-            message: e.to_string(),
-        })
+        toml::from_str(text).map_err(|e| PlanError::Parse { path: origin.to_string(), message: e.to_string() })
     }
 
     pub fn load(path: &std::path::Path) -> Result<Self, PlanError> {
-        let text = std::fs::read_to_string(path).map_err(|source| PlanError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| PlanError::Io { path: path.display().to_string(), source })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
     pub fn validate(&self, agents: usize) -> Result<(), PlanError> {
         let outages = self.comm_failure.iter().chain(&self.estimation_failure);
-        let named = outages
-            .flat_map(|o| o.robots.iter().flatten().copied())
-            .chain(self.robot_failure.iter().map(|f| f.robot));
+        let named =
+            outages.flat_map(|o| o.robots.iter().flatten().copied()).chain(self.robot_failure.iter().map(|f| f.robot));
         for robot in named {
             if usize::from(robot) >= agents {
                 return Err(PlanError::UnknownRobot { robot, agents });
             }
         }
-        if self
-            .priors
-            .as_ref()
-            .is_some_and(|p| p.resolution == Some(0))
-        {
+        if self.priors.as_ref().is_some_and(|p| p.resolution == Some(0)) {
             return Err(PlanError::Resolution);
         }
         Ok(())
@@ -137,10 +124,7 @@ impl FailurePlan {
 
     /// The scheduled failure of `robot` at exactly `tick`, if any.
     pub fn failure_at(&self, robot: RobotId, tick: u32) -> Option<FailureKind> {
-        self.robot_failure
-            .iter()
-            .find(|f| f.robot == robot && f.tick == tick)
-            .map(|f| f.kind)
+        self.robot_failure.iter().find(|f| f.robot == robot && f.tick == tick).map(|f| f.kind)
     }
 }
 
@@ -172,20 +156,12 @@ mod tests {
         assert_eq!(p.failure_at(1, 20), Some(FailureKind::Kill));
         assert!(p.priors.as_ref().unwrap().due(200) && !p.priors.as_ref().unwrap().due(0));
         p.validate(5).unwrap();
-        assert!(matches!(
-            p.validate(3),
-            Err(PlanError::UnknownRobot {
-                robot: 3,
-                agents: 3
-            })
-        ));
+        assert!(matches!(p.validate(3), Err(PlanError::UnknownRobot { robot: 3, agents: 3 })));
     }
 
     #[test]
     fn typos_are_refused_with_the_file_name() {
-        let e = FailurePlan::from_toml("[comm_failure]\nfrom_tik = 3\n", "bad.toml")
-            .unwrap_err()
-            .to_string();
+        let e = FailurePlan::from_toml("[comm_failure]\nfrom_tik = 3\n", "bad.toml").unwrap_err().to_string();
         assert!(e.contains("bad.toml") && e.contains("from_tik"), "{e}");
     }
 }

@@ -88,17 +88,9 @@ pub struct RunArgs {
 }
 
 fn parse_size(s: &str) -> Result<(usize, usize), String> {
-    let (h, w) = s
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("size '{s}' is not HxW, e.g. 30x30"))?;
-    let h: usize = h
-        .trim()
-        .parse()
-        .map_err(|_| format!("size '{s}': '{h}' is not a number"))?;
-    let w: usize = w
-        .trim()
-        .parse()
-        .map_err(|_| format!("size '{s}': '{w}' is not a number"))?;
+    let (h, w) = s.split_once(['x', 'X']).ok_or_else(|| format!("size '{s}' is not HxW, e.g. 30x30"))?;
+    let h: usize = h.trim().parse().map_err(|_| format!("size '{s}': '{h}' is not a number"))?;
+    let w: usize = w.trim().parse().map_err(|_| format!("size '{s}': '{w}' is not a number"))?;
     if h == 0 || w == 0 || h > 4096 || w > 4096 {
         return Err(format!("size '{s}': each side must be between 1 and 4096"));
     }
@@ -106,13 +98,8 @@ fn parse_size(s: &str) -> Result<(usize, usize), String> {
 }
 
 fn parse_failure(s: &str) -> Result<(RobotId, u32), String> {
-    let (r, t) = s
-        .split_once('@')
-        .ok_or_else(|| format!("'{s}' is not ROBOT@TICK"))?;
-    Ok((
-        r.parse().map_err(|_| format!("'{s}': bad robot id"))?,
-        t.parse().map_err(|_| format!("'{s}': bad tick"))?,
-    ))
+    let (r, t) = s.split_once('@').ok_or_else(|| format!("'{s}' is not ROBOT@TICK"))?;
+    Ok((r.parse().map_err(|_| format!("'{s}': bad robot id"))?, t.parse().map_err(|_| format!("'{s}': bad tick"))?))
 }
 
 fn parse_cell(s: &str) -> Option<Cell> {
@@ -150,12 +137,7 @@ impl Scenario {
     pub fn from_args(a: &RunArgs) -> Result<Self, ScenarioError> {
         let (h, w) = a.size;
         let truth = match a.field.as_str() {
-            "tvmog" => Truth::Varying(TimeVaryingMog::new(
-                h,
-                w,
-                field::TRAINING_COMPONENTS,
-                a.field_seed,
-            )),
+            "tvmog" => Truth::Varying(TimeVaryingMog::new(h, w, field::TRAINING_COMPONENTS, a.field_seed)),
             name => match field::by_name(name, h, w, a.field_seed) {
                 Some(f) => Truth::Static(f),
                 None if name.contains('.') || name.contains('/') => {
@@ -189,11 +171,7 @@ impl Scenario {
                     .collect::<Option<Vec<_>>>()
                     .ok_or_else(|| ScenarioError::Start(s.into()))?,
             ),
-            s => StartRule::Given(vec![
-                parse_cell(s)
-                    .ok_or_else(|| ScenarioError::Start(s.into()))?;
-                a.agents
-            ]),
+            s => StartRule::Given(vec![parse_cell(s).ok_or_else(|| ScenarioError::Start(s.into()))?; a.agents]),
         };
         let starts = rule.cells(grid, a.agents, &mut stream(a.seed, Stream::Starts))?;
         let mut plan = match &a.failures {
@@ -201,52 +179,29 @@ impl Scenario {
             None => FailurePlan::default(),
         };
         if let Some(t) = a.comm_fail_at {
-            plan.comm_failure = Some(Outage {
-                from_tick: t,
-                robots: None,
-            });
+            plan.comm_failure = Some(Outage { from_tick: t, robots: None });
         }
         if let Some(t) = a.estimation_fail_at {
-            plan.estimation_failure = Some(Outage {
-                from_tick: t,
-                robots: None,
-            });
+            plan.estimation_failure = Some(Outage { from_tick: t, robots: None });
         }
         plan.global_comm |= a.global_comm;
-        plan.robot_failure
-            .extend(a.fail.iter().map(|&(robot, tick)| RobotFailure {
-                robot,
-                tick,
-                kind: FailureKind::Stop,
-            }));
+        plan.robot_failure.extend(a.fail.iter().map(|&(robot, tick)| RobotFailure {
+            robot,
+            tick,
+            kind: FailureKind::Stop,
+        }));
         if a.prior_every.is_some() || a.prior_resolution.is_some() {
-            let p = plan.priors.get_or_insert(crate::plan::PriorSchedule {
-                every: None,
-                at: Vec::new(),
-                resolution: None,
-            });
+            let p =
+                plan.priors.get_or_insert(crate::plan::PriorSchedule { every: None, at: Vec::new(), resolution: None });
             p.every = a.prior_every.or(p.every);
             p.resolution = a.prior_resolution.or(p.resolution);
         }
         plan.validate(a.agents)?;
-        Ok(Self {
-            truth,
-            field_name: a.field.clone(),
-            config,
-            starts,
-            seed: a.seed,
-            plan,
-        })
+        Ok(Self { truth, field_name: a.field.clone(), config, starts, seed: a.seed, plan })
     }
 
     pub fn world(&self) -> World {
-        World::new(
-            self.truth.clone(),
-            self.config.clone(),
-            self.starts.clone(),
-            self.seed,
-            self.plan.clone(),
-        )
+        World::new(self.truth.clone(), self.config.clone(), self.starts.clone(), self.seed, self.plan.clone())
     }
 }
 
@@ -285,17 +240,9 @@ mod tests {
 
     #[test]
     fn starts_and_flags() {
-        let s = Scenario::from_args(&args(&[
-            "--start",
-            "2,3",
-            "--agents",
-            "2",
-            "--comm-fail-at",
-            "20",
-            "--fail",
-            "1@5",
-        ]))
-        .unwrap();
+        let s =
+            Scenario::from_args(&args(&["--start", "2,3", "--agents", "2", "--comm-fail-at", "20", "--fail", "1@5"]))
+                .unwrap();
         assert_eq!(s.starts, vec![Cell::new(2, 3); 2]);
         assert_eq!(s.plan.comm_failure.unwrap().from_tick, 20);
         assert_eq!(s.plan.robot_failure.len(), 1);

@@ -10,9 +10,7 @@
 use marlas_shared::config::ModelConfig;
 use marlas_shared::field::{Field, TimeVaryingMog};
 use marlas_shared::grid::Disk;
-use marlas_shared::protocol::coordinator_to_agent::{
-    Detection, Observation, Setup, StopReason, WorldMsg,
-};
+use marlas_shared::protocol::coordinator_to_agent::{Detection, Observation, Setup, StopReason, WorldMsg};
 use marlas_shared::rng::{Rng, Stream, stream};
 use marlas_shared::{Action, Cell, Grid, RobotId};
 use rand::Rng as _;
@@ -88,13 +86,7 @@ pub struct World {
 
 impl World {
     /// `cfg` and `plan` must already be validated against the grid and team.
-    pub fn new(
-        truth: Truth,
-        cfg: ModelConfig,
-        starts: Vec<Cell>,
-        seed: u64,
-        plan: FailurePlan,
-    ) -> Self {
+    pub fn new(truth: Truth, cfg: ModelConfig, starts: Vec<Cell>, seed: u64, plan: FailurePlan) -> Self {
         let field = truth.at(0);
         let grid = field.grid();
         let mut consumed = vec![false; grid.cells()];
@@ -169,9 +161,7 @@ impl World {
     fn prior(&self, tick: u32) -> Field {
         let f = self.truth.at(tick);
         match self.plan.priors.as_ref().and_then(|p| p.resolution) {
-            Some(r) => f
-                .resample(r.min(f.h()), r.min(f.w()))
-                .resample(f.h(), f.w()),
+            Some(r) => f.resample(r.min(f.h()), r.min(f.w())).resample(f.h(), f.w()),
             None => f,
         }
     }
@@ -198,21 +188,12 @@ impl World {
             }
         }
         self.compute_links();
-        let new_prior = self
-            .plan
-            .priors
-            .as_ref()
-            .filter(|p| p.due(t))
-            .map(|_| self.prior(t));
+        let new_prior = self.plan.priors.as_ref().filter(|p| p.due(t)).map(|_| self.prior(t));
         for i in 0..n as RobotId {
             if !self.is_active(i) {
                 continue;
             }
-            let estimation = !self
-                .plan
-                .estimation_failure
-                .as_ref()
-                .is_some_and(|o| o.hits(i, t));
+            let estimation = !self.plan.estimation_failure.as_ref().is_some_and(|o| o.hits(i, t));
             let detections = self.sense(i);
             let obs = Observation {
                 tick: t,
@@ -229,12 +210,7 @@ impl World {
     }
 
     fn comm_ok(&self, i: RobotId) -> bool {
-        self.is_active(i)
-            && !self
-                .plan
-                .comm_failure
-                .as_ref()
-                .is_some_and(|o| o.hits(i, self.tick))
+        self.is_active(i) && !self.plan.comm_failure.as_ref().is_some_and(|o| o.hits(i, self.tick))
     }
 
     fn compute_links(&mut self) {
@@ -248,9 +224,7 @@ impl World {
                 if !self.comm_ok(a) || !self.comm_ok(b) {
                     continue;
                 }
-                if self.plan.global_comm
-                    || self.positions[i].distance(self.positions[j]) <= self.cfg.comm_radius
-                {
+                if self.plan.global_comm || self.positions[i].distance(self.positions[j]) <= self.cfg.comm_radius {
                     self.links[i].push(b);
                     self.links[j].push(a);
                 }
@@ -276,9 +250,7 @@ impl World {
             let truth = self.positions[usize::from(j)];
             let truth_k = self.grid.index(truth);
             let mut cells = Vec::new();
-            if own.distance(truth) <= self.cfg.sense_radius
-                && self.rng.random::<f64>() >= self.cfg.false_negative
-            {
+            if own.distance(truth) <= self.cfg.sense_radius && self.rng.random::<f64>() >= self.cfg.false_negative {
                 cells.push(truth);
             }
             if fp > 0.0 {
@@ -381,20 +353,13 @@ impl World {
         let per_robot = metrics::discounted(&self.data, self.cfg.gamma);
         let overlap = metrics::pairwise_overlap(self.grid, &self.trajectories);
         let moves = f64::from(self.tick.max(1));
-        let failed: Vec<u16> = (0..n)
-            .filter(|&i| self.status[i] != Status::Active)
-            .map(|i| i as u16)
-            .collect();
+        let failed: Vec<u16> = (0..n).filter(|&i| self.status[i] != Status::Active).map(|i| i as u16).collect();
         Summary {
             discounted_reward: per_robot.iter().sum(),
             discounted_reward_std: metrics::std_dev(&per_robot),
             pairwise_overlap: overlap,
             overlap_percentage: 100.0 * overlap / moves,
-            coverage: if self.bound > 0.0 {
-                self.collected_total / self.bound
-            } else {
-                0.0
-            },
+            coverage: if self.bound > 0.0 { self.collected_total / self.bound } else { 0.0 },
             comm_volume: self.link_count as f64 / n as f64,
             collected: self.collected_total,
             coverage_bound: self.bound,
@@ -408,5 +373,12 @@ impl World {
             field: field_name.to_string(),
             config: self.cfg.clone(),
         }
+    }
+}
+
+impl World {
+    /// The value still unconsumed in the true field (to tell a stalled robot from a finished map).
+    pub fn remaining_value(&self) -> f64 {
+        self.field.data().iter().zip(&self.consumed).filter(|(_, c)| !**c).map(|(v, _)| v).sum()
     }
 }

@@ -46,11 +46,7 @@ pub fn run(
         outbox.clear();
         actions.iter_mut().for_each(|a| *a = None);
         for (i, msg) in world.messages() {
-            let msg = if wire {
-                decode::<WorldMsg>(&encode(&msg)).expect("own encoding decodes")
-            } else {
-                msg
-            };
+            let msg = if wire { decode::<WorldMsg>(&encode(&msg)).expect("own encoding decodes") } else { msg };
             match msg {
                 WorldMsg::Stop(_) => brains[usize::from(i)] = None,
                 WorldMsg::Observe(o) => {
@@ -64,11 +60,7 @@ pub fn run(
             }
         }
         for (links, h) in &outbox {
-            let h = if wire {
-                decode::<HistoryMsg>(&encode(h)).expect("own encoding decodes")
-            } else {
-                h.clone()
-            };
+            let h = if wire { decode::<HistoryMsg>(&encode(h)).expect("own encoding decodes") } else { h.clone() };
             for &j in links {
                 if let Some(b) = brains[usize::from(j)].as_mut() {
                     if b.receive(&h).is_err() {

@@ -3,3 +3,6 @@
 
 pub mod episode;
 pub mod sim;
+pub mod stats;
+pub mod train;
+pub mod evaluate;

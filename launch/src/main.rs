@@ -5,11 +5,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(
-    name = "marlas",
-    version,
-    about = "MARLAS: decentralised multi-robot adaptive sampling"
-)]
+#[command(name = "marlas", version, about = "MARLAS: decentralised multi-robot adaptive sampling")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -19,6 +15,10 @@ struct Cli {
 enum Command {
     /// Run one episode in one process and write its outputs
     Sim(marlas_launch::sim::SimArgs),
+    /// Train the MARLAS policy with REINFORCE (centralised training, decentralised execution)
+    Train(marlas_launch::train::TrainArgs),
+    /// Compare controllers on the training setting and the four test fields (quality table)
+    Evaluate(marlas_launch::evaluate::EvalArgs),
 }
 
 fn main() -> ExitCode {
@@ -29,9 +29,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => marlas_launch::sim::run(&args).map(|s| {
-            print!("{}", marlas_coordinator::output::table(&s));
-            println!("outputs in {}", args.out.display());
+            say(&marlas_coordinator::output::table(&s));
+            say(&format!("outputs in {}\n", args.out.display()));
         }),
+        Command::Train(args) => marlas_launch::train::run(&args).map(|_| ()),
+        Command::Evaluate(args) => marlas_launch::evaluate::run(&args).map(|_| ()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -40,4 +42,10 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Prints to stdout, ignoring a closed pipe (`marlas sim | head` must not panic).
+fn say(s: &str) {
+    use std::io::Write;
+    let _ = std::io::stdout().write_all(s.as_bytes());
 }

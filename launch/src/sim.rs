@@ -29,11 +29,7 @@ pub struct SimArgs {
 struct Log(TickLog, Option<anyhow::Error>);
 
 impl Observer for Log {
-    fn tick(
-        &mut self,
-        _w: &marlas_coordinator::World,
-        rec: &marlas_coordinator::world::TickRecord,
-    ) {
+    fn tick(&mut self, _w: &marlas_coordinator::World, rec: &marlas_coordinator::world::TickRecord) {
         if self.1.is_none() {
             if let Err(e) = self.0.write(rec) {
                 self.1 = Some(e);
@@ -48,8 +44,7 @@ pub fn run(args: &SimArgs) -> Result<Summary> {
     let controller = Controller::from_name(&args.controller, args.policy.as_deref())?;
     let mut world = scenario.world();
     let mut log = Log(TickLog::create(&args.out)?, None);
-    episode::run(&mut world, &controller, Selection::Argmax, true, &mut log)
-        .context("robots refused the setup")?;
+    episode::run(&mut world, &controller, Selection::Argmax, true, &mut log).context("robots refused the setup")?;
     if let Some(e) = log.1 {
         return Err(e);
     }
@@ -61,12 +56,6 @@ pub fn run(args: &SimArgs) -> Result<Summary> {
         scenario.config.agents,
         scenario.seed
     );
-    output::write_final(
-        &args.out,
-        &summary,
-        world.field(),
-        world.trajectories(),
-        &title,
-    )?;
+    output::write_final(&args.out, &summary, world.field(), world.trajectories(), &title)?;
     Ok(summary)
 }

@@ -57,114 +57,38 @@ impl Default for ModelConfig {
 #[derive(Debug, Error, PartialEq)]
 pub enum ConfigError {
     #[error("{name} = {value} is out of range: {expected}")]
-    OutOfRange {
-        name: &'static str,
-        value: String,
-        expected: &'static str,
-    },
+    OutOfRange { name: &'static str, value: String, expected: &'static str },
     #[error("{agents} robots do not fit on a {h}x{w} grid")]
     TooManyRobots { agents: usize, h: usize, w: usize },
     #[error("start cell {cell} of robot {robot} is outside the {h}x{w} grid")]
-    StartOutside {
-        robot: usize,
-        cell: Cell,
-        h: usize,
-        w: usize,
-    },
+    StartOutside { robot: usize, cell: Cell, h: usize, w: usize },
     #[error("{given} start cells given for {agents} robots")]
     StartCount { given: usize, agents: usize },
 }
 
-fn check(
-    ok: bool,
-    name: &'static str,
-    value: impl ToString,
-    expected: &'static str,
-) -> Result<(), ConfigError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(ConfigError::OutOfRange {
-            name,
-            value: value.to_string(),
-            expected,
-        })
-    }
+fn check(ok: bool, name: &'static str, value: impl ToString, expected: &'static str) -> Result<(), ConfigError> {
+    if ok { Ok(()) } else { Err(ConfigError::OutOfRange { name, value: value.to_string(), expected }) }
 }
 
 impl ModelConfig {
     /// Refuses settings that cannot work, before any work starts.
     pub fn validate(&self, grid: Grid) -> Result<(), ConfigError> {
         check(self.agents >= 1, "agents", self.agents, "at least 1")?;
-        check(
-            self.agents <= usize::from(u16::MAX),
-            "agents",
-            self.agents,
-            "at most 65535",
-        )?;
+        check(self.agents <= usize::from(u16::MAX), "agents", self.agents, "at most 65535")?;
         if self.agents > grid.cells() {
-            return Err(ConfigError::TooManyRobots {
-                agents: self.agents,
-                h: grid.h,
-                w: grid.w,
-            });
+            return Err(ConfigError::TooManyRobots { agents: self.agents, h: grid.h, w: grid.w });
         }
-        check(
-            grid.h <= 4096 && grid.w <= 4096,
-            "grid size",
-            format!("{}x{}", grid.h, grid.w),
-            "at most 4096x4096",
-        )?;
+        check(grid.h <= 4096 && grid.w <= 4096, "grid size", format!("{}x{}", grid.h, grid.w), "at most 4096x4096")?;
         check(self.horizon >= 1, "horizon", self.horizon, "at least 1")?;
         let finite_nonneg = |v: f64| v.is_finite() && v >= 0.0;
-        check(
-            finite_nonneg(self.comm_radius),
-            "comm_radius",
-            self.comm_radius,
-            "a finite number >= 0",
-        )?;
-        check(
-            finite_nonneg(self.sense_radius),
-            "sense_radius",
-            self.sense_radius,
-            "a finite number >= 0",
-        )?;
-        check(
-            finite_nonneg(self.avoid_radius),
-            "avoid_radius",
-            self.avoid_radius,
-            "a finite number >= 0",
-        )?;
-        check(
-            (1..=255).contains(&self.history_len),
-            "history_len",
-            self.history_len,
-            "between 1 and 255",
-        )?;
-        check(
-            (0.0..0.5).contains(&self.false_positive),
-            "false_positive",
-            self.false_positive,
-            "in [0, 0.5)",
-        )?;
-        check(
-            (0.0..0.5).contains(&self.false_negative),
-            "false_negative",
-            self.false_negative,
-            "in [0, 0.5)",
-        )?;
-        check(
-            self.beta_col.is_finite() && self.beta_col <= 0.0,
-            "beta_col",
-            self.beta_col,
-            "a finite number <= 0",
-        )?;
-        check(
-            self.gamma > 0.0 && self.gamma <= 1.0,
-            "gamma",
-            self.gamma,
-            "in (0, 1]",
-        )?;
+        check(finite_nonneg(self.comm_radius), "comm_radius", self.comm_radius, "a finite number >= 0")?;
+        check(finite_nonneg(self.sense_radius), "sense_radius", self.sense_radius, "a finite number >= 0")?;
+        check(finite_nonneg(self.avoid_radius), "avoid_radius", self.avoid_radius, "a finite number >= 0")?;
+        check((1..=255).contains(&self.history_len), "history_len", self.history_len, "between 1 and 255")?;
+        check((0.0..0.5).contains(&self.false_positive), "false_positive", self.false_positive, "in [0, 0.5)")?;
+        check((0.0..0.5).contains(&self.false_negative), "false_negative", self.false_negative, "in [0, 0.5)")?;
+        check(self.beta_col.is_finite() && self.beta_col <= 0.0, "beta_col", self.beta_col, "a finite number <= 0")?;
+        check(self.gamma > 0.0 && self.gamma <= 1.0, "gamma", self.gamma, "in (0, 1]")?;
         check(
             self.revisit_penalty.is_finite() && self.revisit_penalty <= 0.0,
             "revisit_penalty",
@@ -190,12 +114,7 @@ pub enum StartRule {
 
 impl StartRule {
     /// The start cells for `agents` robots on `grid`.
-    pub fn cells(
-        &self,
-        grid: Grid,
-        agents: usize,
-        rng: &mut crate::rng::Rng,
-    ) -> Result<Vec<Cell>, ConfigError> {
+    pub fn cells(&self, grid: Grid, agents: usize, rng: &mut crate::rng::Rng) -> Result<Vec<Cell>, ConfigError> {
         use rand::seq::index::sample;
         match self {
             StartRule::Corner => Ok(vec![Cell::new(0, 0); agents]),
@@ -207,32 +126,17 @@ impl StartRule {
                 .collect()),
             StartRule::Random => {
                 if agents > grid.cells() {
-                    return Err(ConfigError::TooManyRobots {
-                        agents,
-                        h: grid.h,
-                        w: grid.w,
-                    });
+                    return Err(ConfigError::TooManyRobots { agents, h: grid.h, w: grid.w });
                 }
-                Ok(sample(rng, grid.cells(), agents)
-                    .into_iter()
-                    .map(|k| grid.cell_of(k))
-                    .collect())
+                Ok(sample(rng, grid.cells(), agents).into_iter().map(|k| grid.cell_of(k)).collect())
             }
             StartRule::Given(cells) => {
                 if cells.len() != agents {
-                    return Err(ConfigError::StartCount {
-                        given: cells.len(),
-                        agents,
-                    });
+                    return Err(ConfigError::StartCount { given: cells.len(), agents });
                 }
                 for (robot, &cell) in cells.iter().enumerate() {
                     if !grid.contains(i64::from(cell.row), i64::from(cell.col)) {
-                        return Err(ConfigError::StartOutside {
-                            robot,
-                            cell,
-                            h: grid.h,
-                            w: grid.w,
-                        });
+                        return Err(ConfigError::StartOutside { robot, cell, h: grid.h, w: grid.w });
                     }
                 }
                 Ok(cells.clone())
@@ -249,29 +153,10 @@ mod tests {
     fn defaults_are_valid_and_bad_values_refused() {
         let g = Grid::new(30, 30);
         ModelConfig::default().validate(g).unwrap();
-        let bad = ModelConfig {
-            comm_radius: -1.0,
-            ..ModelConfig::default()
-        };
-        assert!(matches!(
-            bad.validate(g),
-            Err(ConfigError::OutOfRange {
-                name: "comm_radius",
-                ..
-            })
-        ));
-        let crowd = ModelConfig {
-            agents: 10,
-            ..ModelConfig::default()
-        };
-        assert_eq!(
-            crowd.validate(Grid::new(3, 3)),
-            Err(ConfigError::TooManyRobots {
-                agents: 10,
-                h: 3,
-                w: 3
-            })
-        );
+        let bad = ModelConfig { comm_radius: -1.0, ..ModelConfig::default() };
+        assert!(matches!(bad.validate(g), Err(ConfigError::OutOfRange { name: "comm_radius", .. })));
+        let crowd = ModelConfig { agents: 10, ..ModelConfig::default() };
+        assert_eq!(crowd.validate(Grid::new(3, 3)), Err(ConfigError::TooManyRobots { agents: 10, h: 3, w: 3 }));
     }
 
     #[test]
@@ -287,10 +172,6 @@ mod tests {
         d.sort();
         d.dedup();
         assert_eq!(d.len(), 5);
-        assert!(
-            StartRule::Given(vec![Cell::new(40, 0)])
-                .cells(g, 1, &mut rng)
-                .is_err()
-        );
+        assert!(StartRule::Given(vec![Cell::new(40, 0)]).cells(g, 1, &mut rng).is_err());
     }
 }

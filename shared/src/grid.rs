@@ -79,8 +79,7 @@ impl Grid {
     pub fn action_between(&self, from: Cell, to: Cell) -> Option<Action> {
         Action::ALL.into_iter().find(|&a| {
             let (dr, dc) = a.delta();
-            i64::from(from.row) + dr == i64::from(to.row)
-                && i64::from(from.col) + dc == i64::from(to.col)
+            i64::from(from.row) + dr == i64::from(to.row) && i64::from(from.col) + dc == i64::from(to.col)
         })
     }
 }
@@ -102,16 +101,8 @@ pub enum Action {
 
 impl Action {
     pub const COUNT: usize = 8;
-    pub const ALL: [Action; 8] = [
-        Action::N,
-        Action::NE,
-        Action::E,
-        Action::SE,
-        Action::S,
-        Action::SW,
-        Action::W,
-        Action::NW,
-    ];
+    pub const ALL: [Action; 8] =
+        [Action::N, Action::NE, Action::E, Action::SE, Action::S, Action::SW, Action::W, Action::NW];
 
     /// (row delta, column delta); north is row - 1.
     pub const fn delta(self) -> (i64, i64) {

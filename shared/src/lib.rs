@@ -4,6 +4,7 @@
 pub mod config;
 pub mod field;
 pub mod grid;
+pub mod net;
 pub mod protocol;
 pub mod rng;
 

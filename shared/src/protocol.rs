@@ -34,10 +34,7 @@ pub enum DecodeError {
 
 /// Encodes a message with the current protocol version.
 pub fn encode<T: Serialize>(body: &T) -> Vec<u8> {
-    let env = Envelope {
-        version: PROTOCOL_VERSION,
-        body,
-    };
+    let env = Envelope { version: PROTOCOL_VERSION, body };
     postcard::to_stdvec(&env).expect("postcard serialisation of protocol types cannot fail")
 }
 
@@ -46,16 +43,12 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     if bytes.is_empty() {
         return Err(DecodeError::Empty);
     }
-    let (version, _) = postcard::take_from_bytes::<u16>(bytes)
-        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    let (version, _) = postcard::take_from_bytes::<u16>(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))?;
     if version != PROTOCOL_VERSION {
-        return Err(DecodeError::Version {
-            found: version,
-            expected: PROTOCOL_VERSION,
-        });
+        return Err(DecodeError::Version { found: version, expected: PROTOCOL_VERSION });
     }
-    let (env, rest) = postcard::take_from_bytes::<Envelope<T>>(bytes)
-        .map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    let (env, rest) =
+        postcard::take_from_bytes::<Envelope<T>>(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))?;
     if !rest.is_empty() {
         return Err(DecodeError::Trailing(rest.len()));
     }
@@ -132,11 +125,7 @@ pub mod agent_to_coordinator {
         /// The robot has its setup and is ready for tick 0.
         Ready { robot: RobotId },
         /// The robot's action for `tick` (an index into `Action::ALL`).
-        Act {
-            robot: RobotId,
-            tick: u32,
-            action: u8,
-        },
+        Act { robot: RobotId, tick: u32, action: u8 },
     }
 }
 
@@ -188,9 +177,7 @@ impl CompactHistory {
         for (k, pair) in positions.windows(2).enumerate() {
             let dr = i64::from(pair[1].row) - i64::from(pair[0].row);
             let dc = i64::from(pair[1].col) - i64::from(pair[0].col);
-            let code = crate::grid::Action::ALL
-                .iter()
-                .position(|a| a.delta() == (dr, dc));
+            let code = crate::grid::Action::ALL.iter().position(|a| a.delta() == (dr, dc));
             match code {
                 Some(c) => put_bits(&mut codes, k * 3, c as u8),
                 None => {
@@ -202,34 +189,19 @@ impl CompactHistory {
         if !any_stay {
             stays.clear();
         }
-        Self {
-            start,
-            moves: moves as u16,
-            codes,
-            stays,
-        }
+        Self { start, moves: moves as u16, codes, stays }
     }
 
     /// Decodes the positions, checking every one lies on `grid`.
     pub fn decode(&self, grid: Grid) -> Result<Vec<Cell>, HistoryError> {
         let moves = usize::from(self.moves);
         if self.codes.len() < (moves * 3).div_ceil(8) {
-            return Err(HistoryError::Truncated {
-                moves: self.moves,
-                bytes: self.codes.len(),
-            });
+            return Err(HistoryError::Truncated { moves: self.moves, bytes: self.codes.len() });
         }
         if !self.stays.is_empty() && self.stays.len() != moves.div_ceil(8) {
-            return Err(HistoryError::StayMask {
-                found: self.stays.len(),
-                expected: moves.div_ceil(8),
-            });
+            return Err(HistoryError::StayMask { found: self.stays.len(), expected: moves.div_ceil(8) });
         }
-        let off = |step| HistoryError::OffGrid {
-            step,
-            h: grid.h,
-            w: grid.w,
-        };
+        let off = |step| HistoryError::OffGrid { step, h: grid.h, w: grid.w };
         if !grid.contains(i64::from(self.start.row), i64::from(self.start.col)) {
             return Err(off(0));
         }
@@ -239,8 +211,7 @@ impl CompactHistory {
         for k in 0..moves {
             let stay = !self.stays.is_empty() && self.stays[k / 8] & (1 << (k % 8)) != 0;
             if !stay {
-                let (dr, dc) =
-                    crate::grid::Action::ALL[usize::from(get_bits(&self.codes, k * 3))].delta();
+                let (dr, dc) = crate::grid::Action::ALL[usize::from(get_bits(&self.codes, k * 3))].delta();
                 let (r, c) = (i64::from(cur.row) + dr, i64::from(cur.col) + dc);
                 if !grid.contains(r, c) {
                     return Err(off(k + 1));
@@ -262,9 +233,7 @@ fn put_bits(buf: &mut [u8], bit: usize, code: u8) {
 }
 
 fn get_bits(buf: &[u8], bit: usize) -> u8 {
-    (0..3).fold(0, |acc, i| {
-        acc | (((buf[(bit + i) / 8] >> ((bit + i) % 8)) & 1) << i)
-    })
+    (0..3).fold(0, |acc, i| acc | (((buf[(bit + i) / 8] >> ((bit + i) % 8)) & 1) << i))
 }
 
 #[cfg(test)]
@@ -290,30 +259,16 @@ mod tests {
         let path = walk();
         let h = CompactHistory::encode(&path);
         assert_eq!(h.decode(g).unwrap(), path);
-        let msg = HistoryMsg {
-            sender: 3,
-            tick: 60,
-            history: h,
-        };
+        let msg = HistoryMsg { sender: 3, tick: 60, history: h };
         let bytes = encode(&msg);
-        assert!(
-            bytes.len() <= 30,
-            "history of 50 moves took {} bytes",
-            bytes.len()
-        );
+        assert!(bytes.len() <= 30, "history of 50 moves took {} bytes", bytes.len());
         assert_eq!(decode::<HistoryMsg>(&bytes).unwrap(), msg);
     }
 
     #[test]
     fn history_with_stays_round_trips() {
         let g = Grid::new(4, 4);
-        let path = vec![
-            Cell::new(0, 0),
-            Cell::new(0, 0),
-            Cell::new(1, 1),
-            Cell::new(1, 1),
-            Cell::new(0, 1),
-        ];
+        let path = vec![Cell::new(0, 0), Cell::new(0, 0), Cell::new(1, 1), Cell::new(1, 1), Cell::new(0, 1)];
         let h = CompactHistory::encode(&path);
         assert_eq!(h.stays.len(), 1);
         assert_eq!(h.decode(g).unwrap(), path);
@@ -322,37 +277,16 @@ mod tests {
     #[test]
     fn forged_histories_are_refused() {
         let g = Grid::new(4, 4);
-        let h = CompactHistory {
-            start: Cell::new(0, 0),
-            moves: 2,
-            codes: vec![0],
-            stays: vec![],
-        };
-        assert_eq!(
-            h.decode(g),
-            Err(HistoryError::OffGrid {
-                step: 1,
-                h: 4,
-                w: 4
-            })
-        );
-        let t = CompactHistory {
-            start: Cell::new(0, 0),
-            moves: 40,
-            codes: vec![0],
-            stays: vec![],
-        };
+        let h = CompactHistory { start: Cell::new(0, 0), moves: 2, codes: vec![0], stays: vec![] };
+        assert_eq!(h.decode(g), Err(HistoryError::OffGrid { step: 1, h: 4, w: 4 }));
+        let t = CompactHistory { start: Cell::new(0, 0), moves: 40, codes: vec![0], stays: vec![] };
         assert!(matches!(t.decode(g), Err(HistoryError::Truncated { .. })));
     }
 
     #[test]
     fn golden_bytes() {
         // Pin the wire: changing these bytes is a protocol change (bump PROTOCOL_VERSION).
-        let act = AgentMsg::Act {
-            robot: 2,
-            tick: 300,
-            action: 5,
-        };
+        let act = AgentMsg::Act { robot: 2, tick: 300, action: 5 };
         assert_eq!(encode(&act), vec![1, 1, 2, 172, 2, 5]);
         let hist = HistoryMsg {
             sender: 1,
@@ -366,17 +300,8 @@ mod tests {
     fn wrong_version_garbage_and_trailing_bytes_are_refused() {
         let mut bytes = encode(&AgentMsg::Ready { robot: 1 });
         bytes[0] = 9;
-        assert_eq!(
-            decode::<AgentMsg>(&bytes),
-            Err(DecodeError::Version {
-                found: 9,
-                expected: 1
-            })
-        );
-        assert!(matches!(
-            decode::<AgentMsg>(&[1, 200, 200, 200]),
-            Err(DecodeError::Malformed(_))
-        ));
+        assert_eq!(decode::<AgentMsg>(&bytes), Err(DecodeError::Version { found: 9, expected: 1 }));
+        assert!(matches!(decode::<AgentMsg>(&[1, 200, 200, 200]), Err(DecodeError::Malformed(_))));
         let mut ok = encode(&AgentMsg::Ready { robot: 1 });
         ok.push(0);
         assert_eq!(decode::<AgentMsg>(&ok), Err(DecodeError::Trailing(1)));

@@ -73,21 +73,14 @@ fn render(h: usize, w: usize, bumps: &[Bump], weights: &[f64]) -> Field {
 pub fn mixture_of_gaussians(h: usize, w: usize, components: usize, seed: u64) -> Field {
     assert!(h > 0 && w > 0, "mixture_of_gaussians: empty shape {h}x{w}");
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let bumps: Vec<Bump> = (0..components)
-        .map(|_| Bump::random(h, w, &mut rng))
-        .collect();
+    let bumps: Vec<Bump> = (0..components).map(|_| Bump::random(h, w, &mut rng)).collect();
     let weights: Vec<f64> = bumps.iter().map(|b| b.weight).collect();
     render(h, w, &bumps, &weights)
 }
 
 /// The fixed default training map: `mixture_of_gaussians(30, 30, 6, 7)`.
 pub fn training_field() -> Field {
-    mixture_of_gaussians(
-        TRAINING_SIZE,
-        TRAINING_SIZE,
-        TRAINING_COMPONENTS,
-        TRAINING_SEED,
-    )
+    mixture_of_gaussians(TRAINING_SIZE, TRAINING_SIZE, TRAINING_COMPONENTS, TRAINING_SEED)
 }
 
 /// The paper's synthetic "c-shape": a thick C-shaped ridge, opening to the east, low elsewhere.
@@ -264,12 +257,7 @@ mod tests {
         assert_ne!(f0, TimeVaryingMog::new(30, 30, 5, 12).at(0));
         let f100 = m.at(100);
         check_unit(&f100);
-        let change: f64 = f0
-            .data()
-            .iter()
-            .zip(f100.data())
-            .map(|(a, b)| (a - b).abs())
-            .sum();
+        let change: f64 = f0.data().iter().zip(f100.data()).map(|(a, b)| (a - b).abs()).sum();
         assert!(change > 1.0, "field barely changed: {change}");
         // Far in the future the means are still on the grid, so the field is still well defined.
         check_unit(&m.at(1_000_000));
@@ -287,10 +275,7 @@ mod tests {
     #[test]
     fn field_by_name() {
         assert_eq!(by_name("cshape", 10, 12, 0), Some(cshape(10, 12)));
-        assert_eq!(
-            by_name("mog", 10, 10, 5),
-            Some(mixture_of_gaussians(10, 10, 6, 5))
-        );
+        assert_eq!(by_name("mog", 10, 10, 5), Some(mixture_of_gaussians(10, 10, 6, 5)));
         assert!(by_name("nope", 10, 10, 0).is_none());
         assert!(by_name("mog", 0, 10, 0).is_none());
     }

@@ -18,28 +18,18 @@ use super::{Field, FieldError};
 /// * PNG: 8- or 16-bit grey, grey+alpha, RGB, RGBA or palette; colour becomes the mean of R, G
 ///   and B, alpha is ignored. Values are raw levels (0-255 or 0-65535).
 pub fn load_path(path: &Path) -> Result<Field, FieldError> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let parse: fn(&[u8]) -> Result<Field, Problem> = match ext.as_deref() {
         Some("csv") => parse_csv,
         Some("npy") => parse_npy,
         Some("png") => parse_png,
         _ => {
-            return Err(FieldError::UnknownExtension {
-                path: path.to_path_buf(),
-            });
+            return Err(FieldError::UnknownExtension { path: path.to_path_buf() });
         }
     };
-    let bytes = std::fs::read(path).map_err(|error| FieldError::Io {
-        path: path.to_path_buf(),
-        error,
-    })?;
+    let bytes = std::fs::read(path).map_err(|error| FieldError::Io { path: path.to_path_buf(), error })?;
     if bytes.is_empty() {
-        return Err(FieldError::EmptyFile {
-            path: path.to_path_buf(),
-        });
+        return Err(FieldError::EmptyFile { path: path.to_path_buf() });
     }
     parse(&bytes).map_err(|p| p.at(path.to_path_buf()))
 }
@@ -64,10 +54,7 @@ impl Problem {
         match self {
             Problem::Empty => FieldError::EmptyFile { path },
             Problem::Format(problem) => FieldError::Format { path, problem },
-            Problem::Value(inner) => FieldError::InFile {
-                path,
-                inner: Box::new(inner),
-            },
+            Problem::Value(inner) => FieldError::InFile { path, inner: Box::new(inner) },
         }
     }
 }
@@ -97,9 +84,7 @@ fn parse_csv(bytes: &[u8]) -> Result<Field, Problem> {
     for (i, line) in lines.iter().enumerate() {
         let n = i + 1;
         if line.trim().is_empty() {
-            return format(format!(
-                "blank line {n} inside the CSV (only trailing blank lines are allowed)"
-            ));
+            return format(format!("blank line {n} inside the CSV (only trailing blank lines are allowed)"));
         }
         let mut count = 0;
         for (j, cell) in line.split(',').enumerate() {
@@ -110,10 +95,7 @@ fn parse_csv(bytes: &[u8]) -> Result<Field, Problem> {
                     return format(format!("empty value at line {n}, column {}", j + 1));
                 }
                 Err(_) => {
-                    return format(format!(
-                        "'{cell}' at line {n}, column {} is not a number",
-                        j + 1
-                    ));
+                    return format(format!("'{cell}' at line {n}, column {} is not a number", j + 1));
                 }
             };
             data.push(value);
@@ -122,9 +104,7 @@ fn parse_csv(bytes: &[u8]) -> Result<Field, Problem> {
         if i == 0 {
             width = count;
         } else if count != width {
-            return format(format!(
-                "ragged CSV: line {n} has {count} values, line 1 has {width}"
-            ));
+            return format(format!("ragged CSV: line {n} has {count} values, line 1 has {width}"));
         }
     }
     build(lines.len(), width, data)
@@ -135,13 +115,9 @@ fn parse_png(bytes: &[u8]) -> Result<Field, Problem> {
     let mut decoder = png::Decoder::new(bytes);
     // EXPAND turns palette images into RGB(A) and sub-byte grey into 8-bit.
     decoder.set_transformations(Transformations::EXPAND);
-    let mut reader = decoder
-        .read_info()
-        .map_err(|e| Problem::Format(format!("not a valid PNG: {e}")))?;
+    let mut reader = decoder.read_info().map_err(|e| Problem::Format(format!("not a valid PNG: {e}")))?;
     let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader
-        .next_frame(&mut buf)
-        .map_err(|e| Problem::Format(format!("bad PNG data: {e}")))?;
+    let info = reader.next_frame(&mut buf).map_err(|e| Problem::Format(format!("bad PNG data: {e}")))?;
     let channels = match info.color_type {
         ColorType::Grayscale => 1,
         ColorType::GrayscaleAlpha => 2,
@@ -153,9 +129,7 @@ fn parse_png(bytes: &[u8]) -> Result<Field, Problem> {
         BitDepth::Eight => 1,
         BitDepth::Sixteen => 2,
         other => {
-            return format(format!(
-                "unsupported PNG bit depth {other:?} after expansion"
-            ));
+            return format(format!("unsupported PNG bit depth {other:?} after expansion"));
         }
     };
     let (h, w) = (info.height as usize, info.width as usize);
@@ -174,11 +148,7 @@ fn parse_png(bytes: &[u8]) -> Result<Field, Problem> {
                 _ => f64::from(u16::from_be_bytes([px[2 * k], px[2 * k + 1]])),
             };
             // Grey is the level itself; colour is the plain mean of R, G, B (alpha ignored).
-            data.push(if channels < 3 {
-                sample(0)
-            } else {
-                (sample(0) + sample(1) + sample(2)) / 3.0
-            });
+            data.push(if channels < 3 { sample(0) } else { (sample(0) + sample(1) + sample(2)) / 3.0 });
         }
     }
     build(h, w, data)

@@ -62,10 +62,7 @@ pub enum FieldError {
     #[error("negative value {value} at row {row}, column {col}")]
     Negative { row: usize, col: usize, value: f64 },
     #[error("cannot read {}: {error}", path.display())]
-    Io {
-        path: PathBuf,
-        error: std::io::Error,
-    },
+    Io { path: PathBuf, error: std::io::Error },
     #[error("{}: empty file", path.display())]
     EmptyFile { path: PathBuf },
     #[error("{}: unknown field file extension (expected .csv, .npy or .png)", path.display())]
@@ -75,10 +72,7 @@ pub enum FieldError {
     Format { path: PathBuf, problem: String },
     /// The file parsed but its values are not a valid field (NaN, negative, ...).
     #[error("{}: {inner}", path.display())]
-    InFile {
-        path: PathBuf,
-        inner: Box<FieldError>,
-    },
+    InFile { path: PathBuf, inner: Box<FieldError> },
 }
 
 impl Field {
@@ -88,11 +82,7 @@ impl Field {
             return Err(FieldError::EmptyShape { h, w });
         }
         if h.checked_mul(w) != Some(data.len()) {
-            return Err(FieldError::WrongLength {
-                h,
-                w,
-                len: data.len(),
-            });
+            return Err(FieldError::WrongLength { h, w, len: data.len() });
         }
         for (i, &value) in data.iter().enumerate() {
             let (row, col) = (i / w + 1, i % w + 1);
@@ -109,11 +99,7 @@ impl Field {
     /// An all-zero field. Panics if `h` or `w` is 0 (a programming error, not input).
     pub fn zeros(h: usize, w: usize) -> Field {
         assert!(h > 0 && w > 0, "Field::zeros({h}, {w}): empty shape");
-        Field {
-            h,
-            w,
-            data: vec![0.0; h * w],
-        }
+        Field { h, w, data: vec![0.0; h * w] }
     }
 
     /// Builds from values a generator computed, clamping tiny negative round-off to 0.
@@ -145,12 +131,7 @@ impl Field {
     /// The value at `cell`. Panics if the cell is outside the field.
     pub fn get(&self, cell: Cell) -> f64 {
         let (r, c) = (usize::from(cell.row), usize::from(cell.col));
-        assert!(
-            r < self.h && c < self.w,
-            "cell {cell} outside a {}x{} field",
-            self.h,
-            self.w
-        );
+        assert!(r < self.h && c < self.w, "cell {cell} outside a {}x{} field", self.h, self.w);
         self.data[r * self.w + c]
     }
 
@@ -170,11 +151,7 @@ impl Field {
             return self.clone();
         }
         let data = self.data.iter().map(|v| v / max).collect();
-        Field {
-            h: self.h,
-            w: self.w,
-            data,
-        }
+        Field { h: self.h, w: self.w, data }
     }
 
     /// Resample to `h` x `w` by exact area averaging: each target cell is the area-weighted mean
@@ -236,20 +213,11 @@ mod tests {
 
     #[test]
     fn field_new_rejects_bad_input() {
-        assert!(matches!(
-            Field::new(0, 3, vec![]),
-            Err(FieldError::EmptyShape { .. })
-        ));
-        assert!(matches!(
-            Field::new(2, 2, vec![1.0; 3]),
-            Err(FieldError::WrongLength { h: 2, w: 2, len: 3 })
-        ));
+        assert!(matches!(Field::new(0, 3, vec![]), Err(FieldError::EmptyShape { .. })));
+        assert!(matches!(Field::new(2, 2, vec![1.0; 3]), Err(FieldError::WrongLength { h: 2, w: 2, len: 3 })));
         let e = Field::new(2, 3, vec![0.0, 1.0, 2.0, 3.0, f64::NAN, 5.0]).unwrap_err();
         assert!(matches!(e, FieldError::NonFinite { row: 2, col: 2, .. }));
-        assert_eq!(
-            e.to_string(),
-            "NaN at row 2, column 2 (field values must be finite)"
-        );
+        assert_eq!(e.to_string(), "NaN at row 2, column 2 (field values must be finite)");
         let e = Field::new(2, 2, vec![0.0, -2.5, 1.0, 1.0]).unwrap_err();
         assert_eq!(e.to_string(), "negative value -2.5 at row 1, column 2");
         assert!(Field::new(1, 1, vec![f64::INFINITY]).is_err());
@@ -296,12 +264,8 @@ mod tests {
 
     #[test]
     fn field_upsample_2x2_to_4x4_replicates() {
-        let f = Field::new(2, 2, vec![1.0, 2.0, 3.0, 4.0])
-            .unwrap()
-            .resample(4, 4);
-        let want = [
-            1., 1., 2., 2., 1., 1., 2., 2., 3., 3., 4., 4., 3., 3., 4., 4.,
-        ];
+        let f = Field::new(2, 2, vec![1.0, 2.0, 3.0, 4.0]).unwrap().resample(4, 4);
+        let want = [1., 1., 2., 2., 1., 1., 2., 2., 3., 3., 4., 4., 3., 3., 4., 4.];
         assert!(close(f.data(), &want), "{:?}", f.data());
         // Identity resample is exact.
         let g = Field::new(2, 3, vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6]).unwrap();

@@ -27,10 +27,7 @@ pub(super) fn parse_npy(bytes: &[u8]) -> Result<Field, Problem> {
     let Some(raw_len) = bytes.get(8..8 + len_bytes) else {
         return format("truncated .npy header");
     };
-    let header_len = raw_len
-        .iter()
-        .rev()
-        .fold(0usize, |acc, &b| acc << 8 | usize::from(b));
+    let header_len = raw_len.iter().rev().fold(0usize, |acc, &b| acc << 8 | usize::from(b));
     let Some(header) = bytes.get(start..start + header_len) else {
         return format(format!(
             ".npy header says {header_len} bytes but the file has only {} after the preamble",
@@ -39,17 +36,14 @@ pub(super) fn parse_npy(bytes: &[u8]) -> Result<Field, Problem> {
     };
     // Only ASCII matters for the keys we read; v1/v2 headers are latin-1, v3 UTF-8.
     let header = String::from_utf8_lossy(header);
-    let dict =
-        parse_header(&header).map_err(|e| Problem::Format(format!("bad .npy header: {e}")))?;
+    let dict = parse_header(&header).map_err(|e| Problem::Format(format!("bad .npy header: {e}")))?;
 
     let dtype = match dict.descr.as_str() {
         "<f8" => Dtype::F8,
         "<f4" => Dtype::F4,
         "|u1" | "<u1" | "u1" => Dtype::U1,
         other => {
-            return format(format!(
-                "unsupported .npy dtype '{other}' (need '<f8' or '<f4', or '|u1' grey levels)"
-            ));
+            return format(format!("unsupported .npy dtype '{other}' (need '<f8' or '<f4', or '|u1' grey levels)"));
         }
     };
     let shape_text = python_tuple(&dict.shape);
@@ -66,11 +60,7 @@ pub(super) fn parse_npy(bytes: &[u8]) -> Result<Field, Problem> {
     };
     let body = &bytes[start + header_len..];
     if body.len() != need {
-        let what = if body.len() < need {
-            "truncated data"
-        } else {
-            "trailing bytes after the data"
-        };
+        let what = if body.len() < need { "truncated data" } else { "trailing bytes after the data" };
         return format(format!(
             "{what}: shape {shape_text} of '{}' needs {need} bytes, found {}",
             dict.descr,
@@ -78,14 +68,10 @@ pub(super) fn parse_npy(bytes: &[u8]) -> Result<Field, Problem> {
         ));
     }
     let values: Vec<f64> = match dtype {
-        Dtype::F8 => body
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().expect("8-byte chunk")))
-            .collect(),
-        Dtype::F4 => body
-            .chunks_exact(4)
-            .map(|c| f64::from(f32::from_le_bytes(c.try_into().expect("4-byte chunk"))))
-            .collect(),
+        Dtype::F8 => body.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8-byte chunk"))).collect(),
+        Dtype::F4 => {
+            body.chunks_exact(4).map(|c| f64::from(f32::from_le_bytes(c.try_into().expect("4-byte chunk")))).collect()
+        }
         Dtype::U1 => body.iter().map(|&b| f64::from(b)).collect(),
     };
     let data = if dict.fortran_order {
@@ -107,10 +93,7 @@ struct NpyHeader {
 /// Parses the Python dict literal of a .npy header, e.g.
 /// `{'descr': '<f8', 'fortran_order': False, 'shape': (50, 50), }`.
 fn parse_header(text: &str) -> Result<NpyHeader, String> {
-    let mut p = Lexer {
-        s: text.trim_end().as_bytes(),
-        i: 0,
-    };
+    let mut p = Lexer { s: text.trim_end().as_bytes(), i: 0 };
     let (mut descr, mut fortran, mut shape) = (None, None, None);
     p.expect(b'{')?;
     while !p.eat(b'}') {
@@ -155,11 +138,7 @@ impl Lexer<'_> {
     }
 
     fn expect(&mut self, b: u8) -> Result<(), String> {
-        if self.eat(b) {
-            Ok(())
-        } else {
-            Err(format!("expected '{}' at byte {}", b as char, self.i))
-        }
+        if self.eat(b) { Ok(()) } else { Err(format!("expected '{}' at byte {}", b as char, self.i)) }
     }
 
     fn string(&mut self) -> Result<String, String> {
@@ -169,10 +148,7 @@ impl Lexer<'_> {
             _ => return Err(format!("expected a string at byte {}", self.i)),
         };
         let start = self.i + 1;
-        let len = self.s[start..]
-            .iter()
-            .position(|&b| b == quote)
-            .ok_or("unterminated string")?;
+        let len = self.s[start..].iter().position(|&b| b == quote).ok_or("unterminated string")?;
         self.i = start + len + 1;
         Ok(String::from_utf8_lossy(&self.s[start..start + len]).into_owned())
     }
@@ -198,11 +174,7 @@ impl Lexer<'_> {
                 self.i += 1;
             }
             let digits = std::str::from_utf8(&self.s[start..self.i]).unwrap_or("");
-            dims.push(
-                digits
-                    .parse()
-                    .map_err(|_| format!("expected a dimension at byte {start}"))?,
-            );
+            dims.push(digits.parse().map_err(|_| format!("expected a dimension at byte {start}"))?);
             if !self.eat(b',') {
                 self.expect(b')')?;
                 break;
@@ -216,12 +188,6 @@ impl Lexer<'_> {
 fn python_tuple(dims: &[usize]) -> String {
     match dims {
         [d] => format!("({d},)"),
-        _ => format!(
-            "({})",
-            dims.iter()
-                .map(usize::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
+        _ => format!("({})", dims.iter().map(usize::to_string).collect::<Vec<_>>().join(", ")),
     }
 }

@@ -15,10 +15,7 @@ const QUESTION: [u8; 7] = [0x0E, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04];
 
 /// The glyph for `ch`; characters the font lacks are drawn as '?' so missing text is visible.
 pub fn glyph(ch: char) -> [u8; 7] {
-    GLYPHS
-        .iter()
-        .find(|(c, _)| *c == ch)
-        .map_or(QUESTION, |(_, g)| *g)
+    GLYPHS.iter().find(|(c, _)| *c == ch).map_or(QUESTION, |(_, g)| *g)
 }
 
 const GLYPHS: &[(char, [u8; 7])] = &[

@@ -1,0 +1,299 @@
+//! The networked robot's lockstep logic with no IO: it turns decoded-or-not payloads, teammate
+//! liveliness and the passing of a deadline into what to publish. The Zenoh loop in
+//! [`super`] only moves bytes, so this file is where the runtime's rules live and are tested:
+//!
+//! - an observation is accepted only for the next tick (0, 1, 2, ... with none skipped);
+//! - a history is used only for the tick in progress, from a linked teammate, once; one for the
+//!   next tick waits in a small buffer (a teammate may observe before us), anything else is
+//!   counted and dropped;
+//! - the robot decides when every linked teammate's history has arrived or that teammate's
+//!   liveliness token is gone, or when the history deadline passes, and always before it
+//!   observes the following tick (so the brain never skips a `decide`).
+
+use std::collections::BTreeSet;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use marlas_shared::RobotId;
+use marlas_shared::net::{AgentStats, Member, bump, decode_reason};
+use marlas_shared::protocol::agent_to_agent::HistoryMsg;
+use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup, StopReason, WorldMsg};
+use marlas_shared::protocol::{decode, encode};
+
+use crate::brain::{Brain, Controller, Reject, Selection};
+
+/// Something the IO layer must do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Out {
+    /// Tell the coordinator this robot has its setup.
+    Ready,
+    /// Put these encoded `HistoryMsg` bytes on each listed teammate's history key.
+    History { to: Vec<RobotId>, bytes: Vec<u8> },
+    /// Send the action (an index into `Action::ALL`) for `tick`.
+    Act { tick: u32, action: u8 },
+    /// The world ordered a stop.
+    Stop(StopReason),
+    /// The robot cannot go on (one line, for the exit message).
+    Fatal(String),
+}
+
+struct Pending {
+    tick: u32,
+    links: Vec<RobotId>,
+    got: BTreeSet<RobotId>,
+    deadline: Instant,
+}
+
+/// One robot between the network and its brain.
+pub struct AgentCore {
+    id: RobotId,
+    policy: Option<PathBuf>,
+    history_wait: Duration,
+    brain: Option<Brain>,
+    agents: usize,
+    next_tick: u32,
+    pending: Option<Pending>,
+    early: Vec<HistoryMsg>,
+    gone: BTreeSet<RobotId>,
+    world_seen: bool,
+    stats: AgentStats,
+}
+
+impl AgentCore {
+    pub fn new(id: RobotId, policy: Option<PathBuf>, history_wait: Duration) -> Self {
+        Self {
+            id,
+            policy,
+            history_wait,
+            brain: None,
+            agents: 0,
+            next_tick: 0,
+            pending: None,
+            early: Vec::new(),
+            gone: BTreeSet::new(),
+            world_seen: false,
+            stats: AgentStats {
+                robot: id,
+                ..AgentStats::default()
+            },
+        }
+    }
+
+    pub fn has_setup(&self) -> bool {
+        self.brain.is_some()
+    }
+
+    pub fn stats(&self) -> &AgentStats {
+        &self.stats
+    }
+
+    /// When the tick in progress must be decided even if histories are missing.
+    pub fn deadline(&self) -> Option<Instant> {
+        self.pending.as_ref().map(|p| p.deadline)
+    }
+
+    /// A payload on this robot's world key.
+    pub fn on_world(&mut self, bytes: &[u8], now: Instant, out: &mut Vec<Out>) {
+        let msg = match decode::<WorldMsg>(bytes) {
+            Ok(m) => m,
+            Err(e) => {
+                tracing::debug!(robot = self.id, error = %e, "world payload dropped");
+                return bump(&mut self.stats.dropped, decode_reason(&e));
+            }
+        };
+        match msg {
+            WorldMsg::Setup(setup) => self.on_setup(&setup, out),
+            WorldMsg::Observe(obs) => self.on_observe(obs, now, out),
+            WorldMsg::Stop(reason) => out.push(Out::Stop(reason)),
+        }
+    }
+
+    fn on_setup(&mut self, setup: &Setup, out: &mut Vec<Out>) {
+        if self.brain.is_some() {
+            // The coordinator repeats the setup until it hears Ready; answer again before the
+            // first tick, ignore it afterwards.
+            if self.next_tick == 0 && self.pending.is_none() {
+                out.push(Out::Ready);
+            } else {
+                bump(&mut self.stats.dropped, "setup_after_start");
+            }
+            return;
+        }
+        let controller = match Controller::from_name(&setup.controller, self.policy.as_deref()) {
+            Ok(c) => c,
+            Err(e) => return out.push(Out::Fatal(format!("setup refused: {e}"))),
+        };
+        match Brain::new(self.id, setup, controller, Selection::Argmax) {
+            Ok(b) => {
+                self.agents = setup.config.agents;
+                self.brain = Some(b);
+                out.push(Out::Ready);
+            }
+            Err(e) => out.push(Out::Fatal(format!("setup refused: {e}"))),
+        }
+    }
+
+    fn on_observe(&mut self, obs: Observation, now: Instant, out: &mut Vec<Out>) {
+        if self.brain.is_none() {
+            return bump(&mut self.stats.dropped, "observation_before_setup");
+        }
+        if obs.tick != self.next_tick {
+            return bump(&mut self.stats.dropped, "wrong_tick_observation");
+        }
+        // The coordinator moved on without our action: decide the old tick now (its action
+        // arrives late and is dropped there) so the brain's tick sequence stays whole.
+        if self.pending.is_some() {
+            self.decide(out);
+        }
+        let brain = self.brain.as_mut().expect("checked above");
+        if let Some(h) = brain.observe(&obs) {
+            let bytes = encode(&h);
+            self.stats.histories_sent += obs.links.len() as u64;
+            self.stats.history_bytes_sent += (bytes.len() * obs.links.len()) as u64;
+            out.push(Out::History {
+                to: obs.links.clone(),
+                bytes,
+            });
+        }
+        self.next_tick = obs.tick + 1;
+        self.pending = Some(Pending {
+            tick: obs.tick,
+            links: obs.links,
+            got: BTreeSet::new(),
+            deadline: now + self.history_wait,
+        });
+        for msg in std::mem::take(&mut self.early) {
+            if msg.tick == obs.tick {
+                self.accept(&msg);
+            } else {
+                bump(&mut self.stats.dropped, "wrong_tick_history");
+            }
+        }
+        self.finish_if_complete(out);
+    }
+
+    /// A payload on this robot's history key.
+    pub fn on_history(&mut self, bytes: &[u8], out: &mut Vec<Out>) {
+        let msg = match decode::<HistoryMsg>(bytes) {
+            Ok(m) => m,
+            Err(e) => {
+                tracing::debug!(robot = self.id, error = %e, "history payload dropped");
+                return bump(&mut self.stats.dropped, decode_reason(&e));
+            }
+        };
+        let known = self.brain.is_none() || usize::from(msg.sender) < self.agents;
+        if msg.sender == self.id || !known {
+            return bump(&mut self.stats.dropped, "unknown_sender");
+        }
+        match &self.pending {
+            Some(p) if p.tick == msg.tick => {
+                self.accept(&msg);
+                self.finish_if_complete(out);
+            }
+            _ if msg.tick == self.next_tick => {
+                // One per teammate is all a tick can need; more is a flood.
+                if self.early.len() >= self.agents.max(32) {
+                    bump(&mut self.stats.dropped, "early_buffer_full");
+                } else {
+                    self.early.push(msg);
+                }
+            }
+            _ => bump(&mut self.stats.dropped, "wrong_tick_history"),
+        }
+    }
+
+    fn accept(&mut self, msg: &HistoryMsg) {
+        let (Some(brain), Some(p)) = (self.brain.as_mut(), self.pending.as_mut()) else {
+            return;
+        };
+        match brain.receive(msg) {
+            Ok(()) => {
+                p.got.insert(msg.sender);
+                self.stats.histories_accepted += 1;
+            }
+            Err(r) => {
+                tracing::debug!(robot = self.id, reason = %r, "history refused");
+                bump(&mut self.stats.dropped, reject_reason(&r));
+            }
+        }
+    }
+
+    /// A liveliness token appeared or went.
+    pub fn on_alive(&mut self, member: Member, alive: bool, out: &mut Vec<Out>) {
+        match member {
+            Member::World if alive => self.world_seen = true,
+            Member::World => out.push(Out::Fatal("the coordinator disappeared".into())),
+            Member::Robot(j) if j == self.id => {}
+            Member::Robot(j) => {
+                if alive {
+                    self.gone.remove(&j);
+                } else {
+                    self.gone.insert(j);
+                    self.finish_if_complete(out);
+                }
+            }
+        }
+    }
+
+    /// Whether the coordinator's token has been seen (a robot may start before it).
+    pub fn world_seen(&self) -> bool {
+        self.world_seen
+    }
+
+    /// The history deadline passed: decide with what arrived.
+    pub fn on_deadline(&mut self, now: Instant, out: &mut Vec<Out>) {
+        if self.pending.as_ref().is_some_and(|p| now >= p.deadline) {
+            self.decide(out);
+        }
+    }
+
+    fn finish_if_complete(&mut self, out: &mut Vec<Out>) {
+        let complete = self.pending.as_ref().is_some_and(|p| {
+            p.links
+                .iter()
+                .all(|l| p.got.contains(l) || self.gone.contains(l))
+        });
+        if complete {
+            self.decide(out);
+        }
+    }
+
+    fn decide(&mut self, out: &mut Vec<Out>) {
+        let (Some(brain), Some(p)) = (self.brain.as_mut(), self.pending.take()) else {
+            return;
+        };
+        if p.got.len() < p.links.len() {
+            self.stats.histories_missing += 1;
+            let missing: Vec<RobotId> = p
+                .links
+                .iter()
+                .copied()
+                .filter(|l| !p.got.contains(l))
+                .collect();
+            tracing::warn!(robot = self.id, tick = p.tick, ?missing, "deciding without histories");
+        }
+        let d = brain.decide();
+        self.stats.ticks_decided += 1;
+        out.push(Out::Act {
+            tick: p.tick,
+            action: d.action.index() as u8,
+        });
+    }
+}
+
+/// The counter name of a history the brain refused.
+fn reject_reason(r: &Reject) -> &'static str {
+    match r {
+        Reject::UnknownSender(_) => "unknown_sender",
+        Reject::WrongTick { .. } => "wrong_tick_history",
+        Reject::NotLinked(_) => "not_linked",
+        Reject::Malformed { .. } => "malformed_history",
+        Reject::TooLong { .. } => "history_too_long",
+        Reject::Duplicate(_) => "duplicate_history",
+        Reject::NoTick(_) => "history_before_tick",
+    }
+}
+
+#[cfg(test)]
+#[path = "lockstep_tests.rs"]
+mod tests;

@@ -1,0 +1,163 @@
+//! The agent core driven by scripted payloads: what it publishes, what it waits for, and what it
+//! counts and drops.
+
+use super::*;
+use marlas_shared::Cell;
+use marlas_shared::config::ModelConfig;
+use marlas_shared::field;
+use marlas_shared::protocol::CompactHistory;
+
+fn setup(agents: usize) -> Setup {
+    Setup {
+        run_seed: 3,
+        config: ModelConfig {
+            agents,
+            horizon: 10,
+            ..ModelConfig::default()
+        },
+        prior: field::by_name("mog", 12, 12, 7).unwrap(),
+        starts: (0..agents).map(|i| Cell::new(0, 2 * i as u16)).collect(),
+        controller: "greedy".into(),
+    }
+}
+
+fn obs(tick: u32, own: Cell, links: Vec<RobotId>) -> Vec<u8> {
+    encode(&WorldMsg::Observe(Observation {
+        tick,
+        own,
+        detections: vec![],
+        links,
+        estimation: true,
+        new_prior: None,
+    }))
+}
+
+fn history(sender: RobotId, tick: u32, at: Cell) -> Vec<u8> {
+    encode(&HistoryMsg {
+        sender,
+        tick,
+        history: CompactHistory::encode(&[at]),
+    })
+}
+
+fn ready_core(agents: usize) -> AgentCore {
+    let mut core = AgentCore::new(0, None, Duration::from_secs(1));
+    let mut out = Vec::new();
+    core.on_world(
+        &encode(&WorldMsg::Setup(Box::new(setup(agents)))),
+        Instant::now(),
+        &mut out,
+    );
+    assert_eq!(out, vec![Out::Ready]);
+    core
+}
+
+fn acts(out: &[Out]) -> Vec<u32> {
+    out.iter()
+        .filter_map(|o| match o {
+            Out::Act { tick, .. } => Some(*tick),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn waits_for_exactly_the_linked_teammates() {
+    let mut core = ready_core(3);
+    let mut out = Vec::new();
+    core.on_world(&obs(0, Cell::new(0, 0), vec![1, 2]), Instant::now(), &mut out);
+    assert!(matches!(&out[0], Out::History { to, .. } if to == &vec![1, 2]));
+    assert!(acts(&out).is_empty());
+    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
+    assert!(acts(&out).is_empty());
+    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
+    core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
+    assert_eq!(acts(&out), vec![0]);
+    assert_eq!(core.stats().dropped["duplicate_history"], 1);
+    core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
+    assert_eq!(core.stats().dropped["wrong_tick_history"], 1, "tick 0 is over");
+}
+
+#[test]
+fn early_histories_wait_for_their_tick_and_others_are_dropped() {
+    let mut core = ready_core(3);
+    let mut out = Vec::new();
+    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
+    core.on_history(&history(2, 5, Cell::new(0, 4)), &mut out);
+    core.on_history(&history(0, 0, Cell::new(0, 4)), &mut out);
+    core.on_history(&history(9, 0, Cell::new(0, 4)), &mut out);
+    core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
+    assert_eq!(acts(&out), vec![0], "the buffered history completes tick 0");
+    let d = &core.stats().dropped;
+    assert_eq!(d["wrong_tick_history"], 1);
+    assert_eq!(d["unknown_sender"], 2);
+}
+
+#[test]
+fn not_linked_garbage_and_wrong_versions_are_counted() {
+    let mut core = ready_core(3);
+    let mut out = Vec::new();
+    core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
+    core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
+    core.on_history(&[1, 200, 200], &mut out);
+    let mut v = history(1, 0, Cell::new(0, 2));
+    v[0] = 7;
+    core.on_history(&v, &mut out);
+    core.on_world(&[0xff; 3], Instant::now(), &mut out);
+    core.on_world(&obs(4, Cell::new(0, 0), vec![]), Instant::now(), &mut out);
+    assert!(acts(&out).is_empty());
+    let d = &core.stats().dropped;
+    assert_eq!(d["not_linked"], 1);
+    assert_eq!(d["undecodable"], 2);
+    assert_eq!(d["wrong_version"], 1);
+    assert_eq!(d["wrong_tick_observation"], 1);
+}
+
+#[test]
+fn a_gone_teammate_or_the_deadline_ends_the_wait() {
+    let mut core = ready_core(3);
+    let mut out = Vec::new();
+    let t0 = Instant::now();
+    core.on_world(&obs(0, Cell::new(0, 0), vec![1, 2]), t0, &mut out);
+    core.on_alive(Member::Robot(1), false, &mut out);
+    assert!(acts(&out).is_empty());
+    core.on_deadline(t0, &mut out);
+    assert!(acts(&out).is_empty(), "not yet due");
+    core.on_deadline(t0 + Duration::from_secs(2), &mut out);
+    assert_eq!(acts(&out), vec![0]);
+    assert_eq!(core.stats().histories_missing, 1);
+    out.clear();
+    core.on_world(&obs(1, Cell::new(0, 0), vec![1, 2]), t0, &mut out);
+    core.on_alive(Member::Robot(2), false, &mut out);
+    assert_eq!(acts(&out), vec![1]);
+}
+
+#[test]
+fn a_new_tick_forces_the_old_decision_and_the_world_leaving_is_fatal() {
+    let mut core = ready_core(2);
+    let mut out = Vec::new();
+    core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
+    core.on_world(&obs(1, Cell::new(0, 0), vec![]), Instant::now(), &mut out);
+    assert_eq!(acts(&out), vec![0, 1]);
+    core.on_alive(Member::World, true, &mut out);
+    assert!(core.world_seen());
+    out.clear();
+    core.on_alive(Member::World, false, &mut out);
+    assert!(matches!(&out[..], [Out::Fatal(_)]));
+}
+
+#[test]
+fn a_repeated_setup_is_answered_before_the_start_only() {
+    let mut core = ready_core(2);
+    let s = encode(&WorldMsg::Setup(Box::new(setup(2))));
+    let mut out = Vec::new();
+    core.on_world(&s, Instant::now(), &mut out);
+    assert_eq!(out, vec![Out::Ready]);
+    core.on_world(&obs(0, Cell::new(0, 0), vec![]), Instant::now(), &mut out);
+    out.clear();
+    core.on_world(&s, Instant::now(), &mut out);
+    assert!(out.is_empty());
+    let mut bad = AgentCore::new(5, None, Duration::from_secs(1));
+    bad.on_world(&s, Instant::now(), &mut out);
+    assert!(matches!(&out[..], [Out::Fatal(m)] if m.contains("setup refused")));
+}

@@ -1,0 +1,266 @@
+//! The robot as a process: a Zenoh session around [`lockstep::AgentCore`]. Every subscription's
+//! callback forwards raw bytes into one channel, and one task owns the core, so the brain is
+//! driven in a single defined order and never shared between threads.
+//!
+//! Startup: subscribe to this robot's world key, its history key and every liveliness token of
+//! the run, then declare this robot's own token (the coordinator sends the setup when it sees
+//! the token, so the subscriptions already exist when it arrives).
+
+pub mod lockstep;
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use thiserror::Error;
+use tokio::sync::mpsc;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
+
+use marlas_shared::RobotId;
+use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
+use marlas_shared::protocol::agent_to_coordinator::AgentMsg;
+use marlas_shared::protocol::coordinator_to_agent::StopReason;
+use marlas_shared::protocol::encode;
+
+use self::lockstep::{AgentCore, Out};
+
+/// `marlas-agent`'s flags.
+#[derive(Debug, Clone, Args)]
+pub struct AgentArgs {
+    /// This robot's id (0-based)
+    #[arg(long)]
+    pub id: RobotId,
+    /// The run's name: every key of the run is under marlas/<run>/
+    #[arg(long)]
+    pub run: String,
+    /// Policy weights for the marlas controller (default: the shipped policy)
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// How long to wait for the linked teammates' histories before deciding without them
+    #[arg(long, default_value_t = 1000)]
+    pub history_wait_ms: u64,
+    /// How long to wait for the router and then for the setup before giving up
+    #[arg(long, default_value_t = 30_000)]
+    pub startup_timeout_ms: u64,
+    #[command(flatten)]
+    pub net: ConnectArgs,
+}
+
+/// Why a robot stopped without being told to.
+#[derive(Debug, Error)]
+pub enum AgentError {
+    #[error("robot {id}: {source}")]
+    Net {
+        id: RobotId,
+        source: net::NetError,
+    },
+    #[error("robot {id}: cannot open a zenoh session: {message}")]
+    Open { id: RobotId, message: String },
+    #[error("robot {id}: zenoh: {message}")]
+    Zenoh { id: RobotId, message: String },
+    #[error("robot {id}: no setup from the coordinator of run '{run}' within {secs} s")]
+    StartupTimeout { id: RobotId, run: String, secs: u64 },
+    #[error("robot {id} of run '{run}': {reason}")]
+    Fatal {
+        id: RobotId,
+        run: String,
+        reason: String,
+    },
+}
+
+/// How a robot ended without error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    Stopped(StopReason),
+    Signal(&'static str),
+}
+
+enum Event {
+    World(Vec<u8>),
+    History(Vec<u8>),
+    Alive(String, bool),
+}
+
+/// Runs one robot until the world stops it, a signal arrives, or it cannot go on.
+pub async fn run(args: AgentArgs) -> Result<Outcome, AgentError> {
+    let id = args.id;
+    let run = args.run.clone();
+    let zerr = |e: zenoh::Error| AgentError::Zenoh {
+        id,
+        message: e.to_string(),
+    };
+    net::check_run_name(&run).map_err(|source| AgentError::Net { id, source })?;
+    let startup = Duration::from_millis(args.startup_timeout_ms);
+    let config = args
+        .net
+        .zenoh_config(Defaults {
+            mode: Mode::Client,
+            endpoint: net::DEFAULT_ENDPOINT,
+            connect_timeout: startup,
+        })
+        .map_err(|source| AgentError::Net { id, source })?;
+    let session = zenoh::open(config).await.map_err(|e| AgentError::Open {
+        id,
+        message: e.to_string(),
+    })?;
+    let result = drive(&session, &args, startup).await.map_err(|e| match e {
+        DriveError::Zenoh(e) => zerr(e),
+        DriveError::Agent(a) => a,
+    });
+    net::close_bounded(session, Duration::from_millis(500)).await;
+    result
+}
+
+enum DriveError {
+    Zenoh(zenoh::Error),
+    Agent(AgentError),
+}
+
+impl From<zenoh::Error> for DriveError {
+    fn from(e: zenoh::Error) -> Self {
+        DriveError::Zenoh(e)
+    }
+}
+
+async fn drive(
+    session: &zenoh::Session,
+    args: &AgentArgs,
+    startup: Duration,
+) -> Result<Outcome, DriveError> {
+    let (id, run) = (args.id, args.run.as_str());
+    let (tx, mut rx) = mpsc::unbounded_channel();
+    let forward = |wrap: fn(Vec<u8>) -> Event| {
+        let tx = tx.clone();
+        move |s: zenoh::sample::Sample| {
+            let _ = tx.send(wrap(s.payload().to_bytes().into_owned()));
+        }
+    };
+    let _world = session
+        .declare_subscriber(net::world_to(run, id))
+        .callback(forward(Event::World))
+        .await?;
+    let _history = session
+        .declare_subscriber(net::history_to(run, id))
+        .callback(forward(Event::History))
+        .await?;
+    let alive_tx = tx.clone();
+    let _alive = session
+        .liveliness()
+        .declare_subscriber(net::all_alive(run))
+        .history(true)
+        .callback(move |s| {
+            let put = s.kind() == SampleKind::Put;
+            let _ = alive_tx.send(Event::Alive(s.key_expr().to_string(), put));
+        })
+        .await?;
+    let act = session
+        .declare_publisher(net::act(run, id))
+        .congestion_control(CongestionControl::Block)
+        .await?;
+    let token = session
+        .liveliness()
+        .declare_token(net::alive(run, Member::Robot(id)))
+        .await?;
+    let mut teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>> = BTreeMap::new();
+    let mut core = AgentCore::new(
+        id,
+        args.policy.clone(),
+        Duration::from_millis(args.history_wait_ms),
+    );
+    let startup_deadline = tokio::time::Instant::now() + startup;
+    let mut sigterm = signal(tokio::signal::unix::SignalKind::terminate())?;
+    let mut sigint = signal(tokio::signal::unix::SignalKind::interrupt())?;
+    let mut out = Vec::new();
+    let fatal = |reason: String| {
+        DriveError::Agent(AgentError::Fatal {
+            id,
+            run: run.to_string(),
+            reason,
+        })
+    };
+    loop {
+        let deadline = core.deadline().map(tokio::time::Instant::from_std);
+        tokio::select! {
+            ev = rx.recv() => {
+                let now = Instant::now();
+                match ev.expect("the subscriptions hold a sender") {
+                    Event::World(b) => core.on_world(&b, now, &mut out),
+                    Event::History(b) => core.on_history(&b, &mut out),
+                    Event::Alive(key, put) => match net::parse_alive(run, &key) {
+                        Some(m) => core.on_alive(m, put, &mut out),
+                        None => tracing::debug!(robot = id, key, "foreign liveliness token"),
+                    },
+                }
+            }
+            _ = tokio::time::sleep_until(deadline.unwrap_or(startup_deadline)), if deadline.is_some() => {
+                core.on_deadline(Instant::now(), &mut out);
+            }
+            _ = tokio::time::sleep_until(startup_deadline), if !core.has_setup() => {
+                return Err(DriveError::Agent(AgentError::StartupTimeout {
+                    id,
+                    run: run.to_string(),
+                    secs: startup.as_secs(),
+                }));
+            }
+            _ = sigterm.recv() => return Ok(Outcome::Signal("SIGTERM")),
+            _ = sigint.recv() => return Ok(Outcome::Signal("SIGINT")),
+        }
+        for o in out.drain(..) {
+            match o {
+                Out::Ready => act.put(encode(&AgentMsg::Ready { robot: id })).await?,
+                Out::Act { tick, action } => {
+                    act.put(encode(&AgentMsg::Act {
+                        robot: id,
+                        tick,
+                        action,
+                    }))
+                    .await?
+                }
+                Out::History { to, bytes } => {
+                    for j in to {
+                        let p = match teammates.entry(j) {
+                            std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                            std::collections::btree_map::Entry::Vacant(e) => e.insert(
+                                session
+                                    .declare_publisher(net::history_to(run, j))
+                                    .congestion_control(CongestionControl::Block)
+                                    .await?,
+                            ),
+                        };
+                        p.put(bytes.clone()).await?;
+                    }
+                }
+                Out::Stop(reason) => {
+                    if reason != StopReason::Failed {
+                        send_stats(session, run, id, core.stats()).await?;
+                    }
+                    // A failed robot falls silent at once: its token goes before anything else.
+                    token.undeclare().await?;
+                    return Ok(Outcome::Stopped(reason));
+                }
+                Out::Fatal(reason) => return Err(fatal(reason)),
+            }
+        }
+    }
+}
+
+async fn send_stats(
+    session: &zenoh::Session,
+    run: &str,
+    id: RobotId,
+    stats: &net::AgentStats,
+) -> Result<(), zenoh::Error> {
+    let mut stats = stats.clone();
+    (stats.vm_rss_kib, stats.vm_hwm_kib) = net::resident_kib("self");
+    let json = serde_json::to_vec(&stats).expect("stats serialise");
+    session
+        .put(net::stats(run, id), json)
+        .congestion_control(CongestionControl::Block)
+        .await
+}
+
+fn signal(kind: tokio::signal::unix::SignalKind) -> Result<tokio::signal::unix::Signal, DriveError> {
+    tokio::signal::unix::signal(kind).map_err(|e| DriveError::Zenoh(Box::new(e)))
+}

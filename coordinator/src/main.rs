@@ -1,0 +1,89 @@
+//! `marlas-coordinator`: the world as its own process, a Zenoh router the robots connect to.
+//! Parses the flags, sets up logging and runs [`marlas_coordinator::runtime::run`] until the
+//! horizon, SIGTERM/SIGINT, or (with `--exit-on-stdin-eof`, as `marlas run` starts it) the end of
+//! standard input, which is how it notices that its launcher died without a chance to clean up.
+
+use std::io::{Read, Write};
+
+use clap::Parser;
+use marlas_coordinator::runtime::{self, CoordinatorArgs};
+use tokio::signal::unix::{SignalKind, signal};
+
+#[derive(Parser)]
+#[command(
+    name = "marlas-coordinator",
+    version,
+    about = "The MARLAS world over Zenoh"
+)]
+struct Cli {
+    #[command(flatten)]
+    coordinator: CoordinatorArgs,
+    /// Abort the run when standard input closes (the launcher holds the other end)
+    #[arg(long, hide = true)]
+    exit_on_stdin_eof: bool,
+}
+
+async fn shutdown(watch_stdin: bool) -> String {
+    let (tx, mut eof) = tokio::sync::mpsc::channel::<()>(1);
+    if watch_stdin {
+        std::thread::spawn(move || {
+            let mut sink = [0u8; 256];
+            let mut stdin = std::io::stdin();
+            while matches!(stdin.read(&mut sink), Ok(n) if n > 0) {}
+            let _ = tx.blocking_send(());
+        });
+    } else {
+        std::mem::forget(tx);
+    }
+    let (Ok(mut term), Ok(mut int)) = (
+        signal(SignalKind::terminate()),
+        signal(SignalKind::interrupt()),
+    ) else {
+        return std::future::pending().await;
+    };
+    tokio::select! {
+        _ = term.recv() => "SIGTERM".into(),
+        _ = int.recv() => "SIGINT".into(),
+        _ = eof.recv() => "the launcher went away (standard input closed)".into(),
+    }
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .expect("a tokio runtime starts");
+    let out = cli.coordinator.out.clone();
+    let watch = cli.exit_on_stdin_eof;
+    let result = rt.block_on(async move {
+        let stop = tokio::spawn(shutdown(watch));
+        let stop = async move { stop.await.unwrap_or_else(|e| e.to_string()) };
+        runtime::run(cli.coordinator, stop).await
+    });
+    let code = match result {
+        Ok(done) => {
+            print!("{}", marlas_coordinator::output::table(&done.summary));
+            println!(
+                "{:.1} ticks/s, {} missed actions; outputs in {}",
+                done.report.ticks_per_second,
+                done.report.missed_actions,
+                out.display()
+            );
+            0
+        }
+        Err(e) => {
+            eprintln!("marlas-coordinator: error: {e:#}");
+            1
+        }
+    };
+    let _ = std::io::stdout().flush();
+    let _ = std::io::stderr().flush();
+    // Exit without dropping the runtime: zenoh can hold a drop for seconds (issue #2675).
+    std::process::exit(code);
+}

@@ -1,0 +1,503 @@
+//! The world as a process: a Zenoh router session around [`World`]. It waits for every robot's
+//! liveliness token, sends each its setup, waits for every Ready, then runs lockstep ticks:
+//! publish each robot's message of [`World::messages`], collect the actions of this tick from the
+//! live robots until all arrived or the deadline passed (a robot that misses it holds its cell),
+//! apply [`World::step`], log the tick to `ticks.jsonl` and the metrics key. A robot whose token
+//! disappears is [`World::mark_failed`] and no longer waited for.
+//!
+//! All subscriptions forward into one channel and one task owns the world, so every decision is
+//! taken in one defined order.
+
+pub mod intake;
+
+use std::future::Future;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use tokio::sync::mpsc;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
+
+use marlas_shared::net::{self, ConnectArgs, Counts, Defaults, Member, Mode, bump};
+use marlas_shared::protocol::coordinator_to_agent::{StopReason, WorldMsg};
+use marlas_shared::protocol::encode;
+use marlas_shared::{Action, RobotId};
+
+use self::intake::{Intake, Lost, RuntimeReport, TickTimes};
+use crate::Summary;
+use crate::output::{self, TickLog};
+use crate::plan::FailureKind;
+use crate::scenario::{RunArgs, Scenario};
+use crate::world::World;
+
+/// `marlas-coordinator`'s flags (and the ones `marlas run` passes on).
+#[derive(Debug, Clone, Args)]
+pub struct CoordinatorArgs {
+    #[command(flatten)]
+    pub scenario: RunArgs,
+    /// The run's name: every key of the run is under marlas/<run>/
+    #[arg(long)]
+    pub run: String,
+    /// Controller every robot runs: marlas | greedy | random
+    #[arg(long, default_value = "marlas")]
+    pub controller: String,
+    /// Output folder
+    #[arg(long, default_value = "out/run")]
+    pub out: PathBuf,
+    /// How long to wait for the robots' actions each tick; a robot that misses it holds its cell
+    #[arg(long, default_value_t = 2000)]
+    pub deadline_ms: u64,
+    /// How long to wait for every robot to connect and be ready
+    #[arg(long, default_value_t = 30_000)]
+    pub startup_timeout_ms: u64,
+    #[command(flatten)]
+    pub net: ConnectArgs,
+}
+
+enum Event {
+    Act(String, Vec<u8>),
+    Stats(String, Vec<u8>),
+    Alive(String, bool),
+}
+
+/// How a run ended.
+pub struct Finished {
+    pub summary: Summary,
+    pub report: RuntimeReport,
+}
+
+struct Coordinator {
+    run: String,
+    world: World,
+    n: usize,
+    rx: mpsc::UnboundedReceiver<Event>,
+    alive: Vec<bool>,
+    counts: Counts,
+    report: RuntimeReport,
+}
+
+/// Runs the world to its horizon over Zenoh. `shutdown` resolves (with a reason) when the
+/// process is asked to stop: the robots are told `Stop(Aborted)` and the run ends with an error.
+pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) -> Result<Finished> {
+    net::check_run_name(&args.run)?;
+    let mut scenario = Scenario::from_args(&args.scenario)?;
+    // SIGKILLing a process is `marlas run`'s job; here the robot must simply not be stopped.
+    let before = scenario.plan.robot_failure.len();
+    scenario
+        .plan
+        .robot_failure
+        .retain(|f| f.kind != FailureKind::Kill);
+    let kill_entries = before - scenario.plan.robot_failure.len();
+    if kill_entries > 0 {
+        tracing::info!(kill_entries, "kill entries of the plan are left to marlas run");
+    }
+    let world = scenario.world();
+    let n = scenario.config.agents;
+    let setup = encode(&WorldMsg::Setup(Box::new(world.setup(&args.controller))));
+    let mut log = TickLog::create(&args.out)?;
+
+    let config = args.net.zenoh_config(Defaults {
+        mode: Mode::Router,
+        endpoint: net::DEFAULT_ENDPOINT,
+        connect_timeout: Duration::from_millis(args.startup_timeout_ms),
+    })?;
+    let opened = Instant::now();
+    let session = zenoh::open(config)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    let (tx, rx) = mpsc::unbounded_channel();
+    let mut c = Coordinator {
+        run: args.run.clone(),
+        world,
+        n,
+        rx,
+        alive: vec![false; n],
+        counts: Counts::new(),
+        report: RuntimeReport {
+            run: args.run.clone(),
+            agents: n,
+            horizon: scenario.config.horizon,
+            deadline_millis: args.deadline_ms,
+            kill_entries,
+            ..RuntimeReport::default()
+        },
+    };
+    tokio::pin!(shutdown);
+    let result = match Io::declare(&session, &args.run, n, tx).await {
+        Ok(io) => {
+            let r = c.drive(&io, &setup, &args, &mut log, opened, &mut shutdown).await;
+            if r.is_err() {
+                c.abort(&io).await;
+            }
+            r
+        }
+        Err(e) => Err(e),
+    };
+    let outcome = match result {
+        Ok(()) => {
+            let summary = c.world.summary(&args.controller, &scenario.field_name);
+            let title = format!(
+                "{} on {} - N={} seed {}",
+                args.controller, scenario.field_name, n, scenario.seed
+            );
+            output::write_final(
+                &args.out,
+                &summary,
+                c.world.field(),
+                c.world.trajectories(),
+                &title,
+            )?;
+            c.report.completed = true;
+            Ok(summary)
+        }
+        Err(e) => {
+            c.report.aborted = Some(format!("{e:#}"));
+            Err(e)
+        }
+    };
+    c.report.dropped = std::mem::take(&mut c.counts);
+    c.report.aggregate();
+    let json = serde_json::to_string_pretty(&c.report)? + "\n";
+    output::write_atomic(&args.out.join("runtime.json"), json.as_bytes())?;
+    net::close_bounded(session, Duration::from_millis(500)).await;
+    outcome.map(|summary| Finished {
+        summary,
+        report: c.report,
+    })
+}
+
+fn endpoints(a: &ConnectArgs) -> Option<String> {
+    (!a.listen.is_empty()).then(|| a.listen.join(","))
+}
+
+/// The session's declarations.
+struct Io {
+    world: Vec<zenoh::pubsub::Publisher<'static>>,
+    metrics: zenoh::pubsub::Publisher<'static>,
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+    _alive: zenoh::pubsub::Subscriber<()>,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+impl Io {
+    async fn declare(
+        s: &zenoh::Session,
+        run: &str,
+        n: usize,
+        tx: mpsc::UnboundedSender<Event>,
+    ) -> Result<Self> {
+        let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
+        let mut world = Vec::with_capacity(n);
+        for i in 0..n as RobotId {
+            world.push(
+                s.declare_publisher(net::world_to(run, i))
+                    .congestion_control(CongestionControl::Block)
+                    .await
+                    .map_err(z)?,
+            );
+        }
+        let metrics = s
+            .declare_publisher(net::metrics(run))
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(z)?;
+        let forward = |wrap: fn(String, Vec<u8>) -> Event| {
+            let tx = tx.clone();
+            move |s: zenoh::sample::Sample| {
+                let _ = tx.send(wrap(
+                    s.key_expr().to_string(),
+                    s.payload().to_bytes().into_owned(),
+                ));
+            }
+        };
+        let acts = s
+            .declare_subscriber(net::all_acts(run))
+            .callback(forward(Event::Act))
+            .await
+            .map_err(z)?;
+        let stats = s
+            .declare_subscriber(net::all_stats(run))
+            .callback(forward(Event::Stats))
+            .await
+            .map_err(z)?;
+        let alive_tx = tx.clone();
+        let alive = s
+            .liveliness()
+            .declare_subscriber(net::all_alive(run))
+            .history(true)
+            .callback(move |s| {
+                let put = s.kind() == SampleKind::Put;
+                let _ = alive_tx.send(Event::Alive(s.key_expr().to_string(), put));
+            })
+            .await
+            .map_err(z)?;
+        let token = s
+            .liveliness()
+            .declare_token(net::alive(run, Member::World))
+            .await
+            .map_err(z)?;
+        Ok(Self {
+            world,
+            metrics,
+            _subs: vec![acts, stats],
+            _alive: alive,
+            _token: token,
+        })
+    }
+
+    async fn send(&self, robot: RobotId, bytes: Vec<u8>) -> Result<()> {
+        self.world[usize::from(robot)]
+            .put(bytes)
+            .await
+            .map_err(|e| anyhow::anyhow!("zenoh put to robot {robot}: {e}"))
+    }
+}
+
+/// What an event means to the coordinator, after the bookkeeping every phase shares.
+enum Seen {
+    Nothing,
+    Joined(RobotId),
+    Left(RobotId),
+    Msg(Intake),
+}
+
+impl Coordinator {
+    async fn drive(
+        &mut self,
+        io: &Io,
+        setup: &[u8],
+        args: &CoordinatorArgs,
+        log: &mut TickLog,
+        opened: Instant,
+        shutdown: &mut (impl Future<Output = String> + Unpin),
+    ) -> Result<()> {
+        use std::io::Write;
+        println!(
+            "listening on {}",
+            endpoints(&args.net).unwrap_or_else(|| net::DEFAULT_ENDPOINT.into())
+        );
+        std::io::stdout().flush()?;
+        self.startup(io, setup, args, shutdown).await?;
+        self.report.startup_seconds = opened.elapsed().as_secs_f64();
+        let deadline = Duration::from_millis(args.deadline_ms);
+        self.ticks(io, log, deadline, shutdown).await?;
+        self.finish(io).await
+    }
+
+    async fn next(&mut self, shutdown: &mut (impl Future<Output = String> + Unpin)) -> Result<Seen> {
+        let ev = tokio::select! {
+            ev = self.rx.recv() => ev.context("event channel closed")?,
+            why = shutdown => bail!("aborted: {why}"),
+        };
+        Ok(self.digest(ev))
+    }
+
+    fn digest(&mut self, ev: Event) -> Seen {
+        match ev {
+            Event::Alive(key, put) => match net::parse_alive(&self.run, &key) {
+                Some(Member::Robot(i)) if usize::from(i) < self.n => {
+                    self.alive[usize::from(i)] = put;
+                    if put { Seen::Joined(i) } else { Seen::Left(i) }
+                }
+                Some(Member::World) => Seen::Nothing,
+                _ => {
+                    bump(&mut self.counts, "foreign_token");
+                    Seen::Nothing
+                }
+            },
+            Event::Act(key, bytes) => {
+                match intake::act_payload(&self.run, &key, &bytes, self.n, &mut self.counts) {
+                    Some(m) => Seen::Msg(m),
+                    None => Seen::Nothing,
+                }
+            }
+            Event::Stats(key, bytes) => {
+                if let Some(s) =
+                    intake::stats_payload(&self.run, &key, &bytes, self.n, &mut self.counts)
+                {
+                    self.report.agent_stats.insert(s.robot, s);
+                }
+                Seen::Nothing
+            }
+        }
+    }
+
+    async fn startup(
+        &mut self,
+        io: &Io,
+        setup: &[u8],
+        args: &CoordinatorArgs,
+        shutdown: &mut (impl Future<Output = String> + Unpin),
+    ) -> Result<()> {
+        let until = tokio::time::Instant::now() + Duration::from_millis(args.startup_timeout_ms);
+        let mut sent: Vec<Option<Instant>> = vec![None; self.n];
+        let mut ready = vec![false; self.n];
+        let mut resend = tokio::time::interval(Duration::from_millis(500));
+        while ready.iter().any(|r| !r) {
+            let seen = tokio::select! {
+                s = self.next(shutdown) => s?,
+                _ = resend.tick() => {
+                    // A setup can overtake the robot's subscription; repeat it until Ready.
+                    for i in 0..self.n {
+                        let stale = sent[i].is_some_and(|t| t.elapsed() > Duration::from_millis(500));
+                        if stale && !ready[i] && self.alive[i] {
+                            io.send(i as RobotId, setup.to_vec()).await?;
+                            sent[i] = Some(Instant::now());
+                        }
+                    }
+                    continue;
+                }
+                _ = tokio::time::sleep_until(until) => {
+                    let missing: Vec<usize> = (0..self.n).filter(|&i| !ready[i]).collect();
+                    let connected: Vec<usize> = (0..self.n).filter(|&i| self.alive[i]).collect();
+                    bail!(
+                        "startup: robots {missing:?} of {} were not ready within {} ms \
+                         (connected: {connected:?}; run '{}')",
+                        self.n, args.startup_timeout_ms, self.run
+                    );
+                }
+            };
+            match seen {
+                Seen::Joined(i) if sent[usize::from(i)].is_none() => {
+                    tracing::info!(robot = i, "robot connected");
+                    io.send(i, setup.to_vec()).await?;
+                    sent[usize::from(i)] = Some(Instant::now());
+                }
+                Seen::Left(i) => bail!("startup: robot {i} left before the run started"),
+                Seen::Msg(Intake::Ready(i)) if sent[usize::from(i)].is_some() => {
+                    ready[usize::from(i)] = true;
+                }
+                Seen::Msg(_) => bump(&mut self.counts, "act_before_start"),
+                _ => {}
+            }
+        }
+        tracing::info!(robots = self.n, "every robot ready");
+        Ok(())
+    }
+
+    async fn ticks(
+        &mut self,
+        io: &Io,
+        log: &mut TickLog,
+        deadline: Duration,
+        shutdown: &mut (impl Future<Output = String> + Unpin),
+    ) -> Result<()> {
+        let started = Instant::now();
+        let mut times = Vec::new();
+        let mut actions: Vec<Option<Action>> = vec![None; self.n];
+        while !self.world.done() {
+            let t0 = Instant::now();
+            let t = self.world.tick();
+            for (i, msg) in self.world.messages() {
+                if self.alive[usize::from(i)] {
+                    io.send(i, encode(&msg)).await?;
+                }
+            }
+            actions.iter_mut().for_each(|a| *a = None);
+            let mut waiting: Vec<bool> = (0..self.n)
+                .map(|i| self.world.is_active(i as RobotId))
+                .collect();
+            for i in 0..self.n {
+                if waiting[i] && !self.alive[i] {
+                    self.lose(i as RobotId);
+                    waiting[i] = false;
+                }
+            }
+            let until = tokio::time::Instant::now() + deadline;
+            while waiting.iter().any(|w| *w) {
+                let seen = tokio::select! {
+                    s = self.next(shutdown) => s?,
+                    _ = tokio::time::sleep_until(until) => {
+                        let late: Vec<usize> = (0..self.n).filter(|&i| waiting[i]).collect();
+                        tracing::warn!(tick = t, robots = ?late, "robots missed the deadline");
+                        break;
+                    }
+                };
+                match seen {
+                    Seen::Left(i) => {
+                        self.lose(i);
+                        waiting[usize::from(i)] = false;
+                    }
+                    Seen::Msg(Intake::Act {
+                        robot,
+                        tick,
+                        action,
+                    }) => {
+                        let r = usize::from(robot);
+                        if tick != t {
+                            bump(&mut self.counts, "wrong_tick_act");
+                        } else if !waiting[r] {
+                            bump(&mut self.counts, "unexpected_act");
+                        } else {
+                            actions[r] = Some(action);
+                            waiting[r] = false;
+                            self.report.acts_accepted += 1;
+                        }
+                    }
+                    Seen::Msg(Intake::Ready(_)) => bump(&mut self.counts, "ready_after_start"),
+                    Seen::Joined(_) | Seen::Nothing => {}
+                }
+            }
+            let rec = self.world.step(&actions);
+            self.report.missed_actions += rec.missed.len() as u64;
+            log.write(&rec)?;
+            let json = serde_json::to_vec(&rec)?;
+            io.metrics
+                .put(json)
+                .await
+                .map_err(|e| anyhow::anyhow!("zenoh put metrics: {e}"))?;
+            self.report.ticks_done = t + 1;
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        self.report.ticks_seconds = started.elapsed().as_secs_f64();
+        self.report.ticks_per_second = times.len() as f64 / self.report.ticks_seconds.max(1e-9);
+        self.report.tick_millis = TickTimes::of(&times);
+        Ok(())
+    }
+
+    /// A robot's token vanished: it fails from this tick on.
+    fn lose(&mut self, robot: RobotId) {
+        if self.world.is_active(robot) {
+            let tick = self.world.tick();
+            tracing::warn!(robot, tick, "robot gone: its liveliness token disappeared");
+            self.world.mark_failed(robot);
+            self.report.robots_lost.push(Lost { robot, tick });
+        }
+    }
+
+    /// Tells the robots still running that the episode is over and waits (briefly) for them
+    /// to leave, collecting their stats; a Stop must not be lost in a closing session.
+    async fn finish(&mut self, io: &Io) -> Result<()> {
+        for i in 0..self.n as RobotId {
+            if self.alive[usize::from(i)] {
+                io.send(i, encode(&WorldMsg::Stop(StopReason::Finished)))
+                    .await?;
+            }
+        }
+        let until = tokio::time::Instant::now() + Duration::from_secs(3);
+        let mut never = std::pin::pin!(std::future::pending::<String>());
+        while self.alive.iter().any(|a| *a) {
+            tokio::select! {
+                s = self.next(&mut never) => { s?; }
+                _ = tokio::time::sleep_until(until) => {
+                    tracing::warn!("some robots did not leave within 3 s of the stop");
+                    break;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Tells the robots that the run is aborted (best effort).
+    async fn abort(&self, io: &Io) {
+        for i in 0..self.n as RobotId {
+            if self.alive[usize::from(i)] {
+                let _ = io
+                    .send(i, encode(&WorldMsg::Stop(StopReason::Aborted)))
+                    .await;
+            }
+        }
+    }
+}

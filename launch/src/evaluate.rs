@@ -1,0 +1,200 @@
+//! `marlas evaluate`: the quality table of the training issue. Argmax deployment of each
+//! controller on the training setting and the four test fields (c-shape, reaction-diffusion,
+//! Barbados bathymetry, Andros reef; 30x30), from two start layouts (robot i at row 0, column 2i;
+//! all in the upper-left corner), over the same seeds for every method. Reports the mean team
+//! discounted reward with its 95% confidence interval, and stalls.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use marlas_agent::policy::Mlp;
+use marlas_agent::{Controller, Selection};
+use marlas_coordinator::plan::FailurePlan;
+use marlas_coordinator::world::{TickRecord, Truth, World};
+use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::field::{self, Field};
+use marlas_shared::rng::{Stream, stream};
+use rayon::prelude::*;
+
+use crate::episode::{self, Observer};
+use crate::stats::mean_ci;
+
+/// A robot has stalled when it collects nothing for this many consecutive ticks while at least
+/// 10% of the field's starting value is still unconsumed.
+pub const STALL_TICKS: usize = 20;
+
+#[derive(Debug, Clone, Args)]
+pub struct EvalArgs {
+    /// Trials (seeds) per method, field and start layout
+    #[arg(long, default_value_t = 40)]
+    pub trials: u64,
+    /// MARLAS policy (default: the shipped one)
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// Independent-baseline policy (default: the shipped one)
+    #[arg(long)]
+    pub independent_policy: Option<PathBuf>,
+    /// Methods to compare
+    #[arg(long, value_delimiter = ',', default_value = "marlas,independent,greedy,random")]
+    pub methods: Vec<String>,
+    /// Folder holding the real fields (etopo1_barbados_depth_60.csv, andros_reef_lum_50.csv)
+    #[arg(long, default_value = "../shared/data")]
+    pub data_dir: PathBuf,
+    /// Output folder for results.csv and table.md
+    #[arg(long, default_value = "out/evaluate")]
+    pub out: PathBuf,
+}
+
+/// The named evaluation fields, all 30x30, normalised to max 1.
+pub fn test_fields(data_dir: &Path) -> Result<Vec<(String, Field)>> {
+    let s = field::TRAINING_SIZE;
+    let load = |name: &str| -> Result<Field> {
+        let p = data_dir.join(name);
+        field::load_resampled(&p, s, s).with_context(|| format!("test field {}", p.display()))
+    };
+    Ok(vec![
+        ("training".into(), field::training_field()),
+        ("cshape".into(), field::cshape(s, s)),
+        ("diffusion".into(), field::reaction_diffusion(s, s, 0)),
+        ("bathymetry".into(), load("etopo1_barbados_depth_60.csv")?),
+        ("reef".into(), load("andros_reef_lum_50.csv")?),
+    ])
+}
+
+struct StallWatch {
+    quiet: Vec<usize>,
+    stalled: Vec<bool>,
+    threshold: f64,
+}
+
+impl Observer for StallWatch {
+    fn tick(&mut self, world: &World, rec: &TickRecord) {
+        let open = world.remaining_value() >= self.threshold;
+        for (i, d) in rec.data.iter().enumerate() {
+            if world.is_active(i as u16) && *d == 0.0 && open {
+                self.quiet[i] += 1;
+                if self.quiet[i] >= STALL_TICKS {
+                    self.stalled[i] = true;
+                }
+            } else {
+                self.quiet[i] = 0;
+            }
+        }
+    }
+}
+
+/// One trial's outcome.
+#[derive(Debug, Clone)]
+pub struct Trial {
+    pub method: String,
+    pub field: String,
+    pub start: String,
+    pub seed: u64,
+    pub discounted_reward: f64,
+    pub pairwise_overlap: f64,
+    pub coverage: f64,
+    pub stalled_robots: usize,
+}
+
+/// Runs one argmax episode of `controller`.
+pub fn trial(controller: &Controller, field: &Field, cfg: &ModelConfig, rule: &StartRule, seed: u64) -> (marlas_coordinator::Summary, usize) {
+    let starts = rule.cells(field.grid(), cfg.agents, &mut stream(seed, Stream::Starts)).expect("valid starts");
+    let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, seed, FailurePlan::default());
+    let n = cfg.agents;
+    let mut watch = StallWatch { quiet: vec![0; n], stalled: vec![false; n], threshold: 0.1 * field.sum() };
+    episode::run(&mut world, controller, Selection::Argmax, false, &mut watch).expect("valid setup");
+    (world.summary(controller.name(), "eval"), watch.stalled.iter().filter(|s| **s).count())
+}
+
+pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
+    let fields = test_fields(&args.data_dir)?;
+    let controllers: Vec<Controller> = args
+        .methods
+        .iter()
+        .map(|m| match m.as_str() {
+            "marlas" => Controller::from_name(m, args.policy.as_deref()),
+            "independent" => Controller::from_name(m, args.independent_policy.as_deref()),
+            other => Controller::from_name(other, None),
+        })
+        .collect::<Result<_, _>>()?;
+    let cfg = ModelConfig::default();
+    let rules = [("row", StartRule::Row), ("corner", StartRule::Corner)];
+    let mut jobs = Vec::new();
+    for c in &controllers {
+        for (fname, f) in &fields {
+            for (rname, rule) in &rules {
+                for seed in 0..args.trials {
+                    jobs.push((c, fname, f, *rname, rule, seed));
+                }
+            }
+        }
+    }
+    let trials: Vec<Trial> = jobs
+        .par_iter()
+        .map(|(c, fname, f, rname, rule, seed)| {
+            let (s, stalled) = trial(c, f, &cfg, rule, *seed);
+            Trial {
+                method: c.name().to_string(),
+                field: fname.to_string(),
+                start: rname.to_string(),
+                seed: *seed,
+                discounted_reward: s.discounted_reward,
+                pairwise_overlap: s.pairwise_overlap,
+                coverage: s.coverage,
+                stalled_robots: stalled,
+            }
+        })
+        .collect();
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let mut csv = String::from("method,field,start,seed,discounted_reward,pairwise_overlap,coverage,stalled_robots\n");
+    for t in &trials {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{}\n",
+            t.method, t.field, t.start, t.seed, t.discounted_reward, t.pairwise_overlap, t.coverage, t.stalled_robots
+        ));
+    }
+    marlas_coordinator::output::write_atomic(&args.out.join("results.csv"), csv.as_bytes())?;
+    let table = table(&trials, &controllers.iter().map(|c| c.name().to_string()).collect::<Vec<_>>(), &fields);
+    marlas_coordinator::output::write_atomic(&args.out.join("table.md"), table.as_bytes())?;
+    print!("{table}");
+    Ok(trials)
+}
+
+/// The markdown table: one row per field and start layout, mean +- 95% CI per method, and
+/// the number of stalled robot-episodes.
+pub fn table(trials: &[Trial], methods: &[String], fields: &[(String, Field)]) -> String {
+    let mut s = String::from("| field | start |");
+    for m in methods {
+        s.push_str(&format!(" {m} |"));
+    }
+    s.push_str(" stalls (");
+    s.push_str(&methods.join("/"));
+    s.push_str(") |\n|---|---|");
+    for _ in methods {
+        s.push_str("---|");
+    }
+    s.push_str("---|\n");
+    for (fname, _) in fields {
+        for start in ["row", "corner"] {
+            s.push_str(&format!("| {fname} | {start} |"));
+            let mut stalls = Vec::new();
+            for m in methods {
+                let sel: Vec<&Trial> =
+                    trials.iter().filter(|t| &t.method == m && &t.field == fname && t.start == start).collect();
+                let v: Vec<f64> = sel.iter().map(|t| t.discounted_reward).collect();
+                let (mean, ci) = mean_ci(&v);
+                s.push_str(&format!(" {mean:.3} ± {ci:.3} |"));
+                stalls.push(sel.iter().map(|t| t.stalled_robots).sum::<usize>().to_string());
+            }
+            s.push_str(&format!(" {} |\n", stalls.join("/")));
+        }
+    }
+    s
+}
+
+/// Loads a policy file for reporting (used by tests of the shipped files).
+pub fn load_policy(path: &Path) -> Result<Arc<Mlp>> {
+    Ok(Arc::new(Mlp::load(path)?))
+}

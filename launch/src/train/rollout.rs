@@ -1,0 +1,93 @@
+//! One training rollout: a full episode of the in-process world with every robot sampling from
+//! the current policy, recording what REINFORCE needs (features, actions, rewards).
+
+use std::sync::Arc;
+
+use marlas_agent::features::FEATURES;
+use marlas_agent::policy::Mlp;
+use marlas_agent::{Brain, Controller, Decision, Selection};
+use marlas_coordinator::plan::FailurePlan;
+use marlas_coordinator::world::{TickRecord, Truth, World};
+use marlas_shared::RobotId;
+use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::field::Field;
+use marlas_shared::rng::{Stream, stream};
+use rand::Rng as _;
+
+use crate::episode::{self, Observer};
+
+/// What one robot did at one tick, when its policy chose the action.
+#[derive(Debug, Clone)]
+pub struct Step {
+    pub tick: u32,
+    pub features: [f32; FEATURES],
+    pub action: u8,
+}
+
+/// A finished rollout.
+#[derive(Debug, Clone)]
+pub struct Rollout {
+    /// steps[i]: robot i's policy steps.
+    pub steps: Vec<Vec<Step>>,
+    /// rewards[i][t]: robot i's training reward for its move at tick t.
+    pub rewards: Vec<Vec<f64>>,
+    /// Team discounted data reward (the evaluation metric), for the learning curve.
+    pub discounted_data: f64,
+}
+
+struct Recorder {
+    steps: Vec<Vec<Step>>,
+    rewards: Vec<Vec<f64>>,
+}
+
+impl Observer for Recorder {
+    fn tick(&mut self, _w: &World, rec: &TickRecord) {
+        for (i, r) in rec.reward.iter().enumerate() {
+            self.rewards[i].push(*r);
+        }
+    }
+
+    fn decision(&mut self, robot: RobotId, brain: &Brain, d: &Decision) {
+        if d.from_policy {
+            let tick = self.rewards[usize::from(robot)].len() as u32;
+            self.steps[usize::from(robot)].push(Step { tick, features: *brain.features(), action: d.action.index() as u8 });
+        }
+    }
+}
+
+/// Runs rollout `index` of `epoch` on `field`, from random starts drawn from the run seed.
+pub fn rollout(net: &Arc<Mlp>, field: &Field, cfg: &ModelConfig, seed: u64, epoch: u32, index: u32) -> Rollout {
+    let mut rng = stream(seed, Stream::Rollout { epoch, index });
+    let world_seed: u64 = rng.random();
+    let starts = StartRule::Random
+        .cells(field.grid(), cfg.agents, &mut stream(world_seed, Stream::Starts))
+        .expect("training settings were validated");
+    let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, world_seed, FailurePlan::default());
+    let n = cfg.agents;
+    let mut rec = Recorder { steps: vec![Vec::new(); n], rewards: vec![Vec::new(); n] };
+    episode::run(&mut world, &Controller::Marlas(net.clone()), Selection::Sample, false, &mut rec)
+        .expect("training settings were validated");
+    let summary = world.summary("marlas", "training");
+    Rollout { steps: rec.steps, rewards: rec.rewards, discounted_data: summary.discounted_reward }
+}
+
+/// Discounted returns G_t = r_t + gamma G_{t+1}.
+pub fn returns(rewards: &[f64], gamma: f64) -> Vec<f64> {
+    let mut g = vec![0.0; rewards.len()];
+    let mut acc = 0.0;
+    for t in (0..rewards.len()).rev() {
+        acc = rewards[t] + gamma * acc;
+        g[t] = acc;
+    }
+    g
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn returns_by_hand() {
+        assert_eq!(returns(&[1.0, 0.0, 2.0], 0.5), vec![1.5, 1.0, 2.0]);
+    }
+}
