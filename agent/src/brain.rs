@@ -210,7 +210,15 @@ impl Brain {
                 _ => &[],
             };
             self.sensed.extend_from_slice(cells);
-            mate.observe(self.grid, &self.sensor, obs.tick, obs.own, cells, obs.estimation && self.estimate_teammates, &mut self.scratch);
+            mate.observe(
+                self.grid,
+                &self.sensor,
+                obs.tick,
+                obs.own,
+                cells,
+                obs.estimation && self.estimate_teammates,
+                &mut self.scratch,
+            );
         }
         self.map.mark_visited(obs.own);
         if self.history.len() == self.history_len {
@@ -304,7 +312,7 @@ impl Brain {
                 let team = self.map.team_at(tick).expect("slot opened this tick");
                 extract(self.grid, self.map.fhat(), team, self.own, &mut self.feature_scratch, &mut self.features);
                 if !self.estimate_teammates {
-                    self.features[crate::features::REGIONS..].fill(0.0);
+                    self.features[crate::features::REGIONS..2 * crate::features::REGIONS].fill(0.0);
                 }
                 let p = net.probabilities(&self.features);
                 let k = match self.selection {
@@ -367,3 +375,7 @@ impl Controller {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "brain_tests.rs"]
+mod tests;

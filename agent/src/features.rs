@@ -9,14 +9,19 @@
 //!
 //! Those 24 regions are read twice: over the belief reward map F_hat (the mean value, cells outside
 //! the map counting as zero, so walls look empty) and over the summed teammate beliefs (the
-//! expected number of teammates in the region). Input size: 48. `docs/MODEL.md`, "Features".
+//! expected number of teammates in the region). The 24 belief-map features are divided by the
+//! largest of them, and that largest value is the 49th feature: the policy sees where value is
+//! relative to the best direction however much of the field is already consumed, and how much is
+//! left. Input size: 49. `docs/MODEL.md`, "Features".
 
 use marlas_shared::{Action, Cell, Grid};
 
 /// Regions per map.
 pub const REGIONS: usize = 24;
+/// Index of the scale feature: the largest raw belief-map feature.
+pub const SCALE: usize = 2 * REGIONS;
 /// Length of the policy's input vector.
-pub const FEATURES: usize = 2 * REGIONS;
+pub const FEATURES: usize = 2 * REGIONS + 1;
 
 /// A half-open rectangle of rows [r0, r1) and columns [c0, c1), already clipped to the map, with
 /// the divisor that turns its sum into the feature's mean.
@@ -100,7 +105,7 @@ pub struct FeatureScratch {
     team: Integral,
 }
 
-/// Fills `out` with the 48 features for a robot at `own`.
+/// Fills `out` with the 49 features for a robot at `own`.
 pub fn extract(
     grid: Grid,
     fhat: &[f32],
@@ -111,10 +116,19 @@ pub fn extract(
 ) {
     scratch.reward.build(grid, fhat);
     scratch.team.build(grid, team);
+    let mut scale = 0.0f64;
+    let mut raw = [0.0f64; REGIONS];
     for (i, q) in regions(grid, own).iter().enumerate() {
-        out[i] = (scratch.reward.sum(q) / q.divisor) as f32;
+        raw[i] = scratch.reward.sum(q) / q.divisor;
+        scale = scale.max(raw[i]);
         out[REGIONS + i] = scratch.team.sum(q) as f32;
     }
+    // Values below 1e-9 of the field's scale are rounding residue of consumed cells.
+    let inv = if scale > 1e-9 { 1.0 / scale } else { 0.0 };
+    for i in 0..REGIONS {
+        out[i] = (raw[i] * inv) as f32;
+    }
+    out[SCALE] = scale as f32;
 }
 
 #[cfg(test)]
@@ -133,11 +147,15 @@ mod tests {
         let mut out = [0.0; FEATURES];
         extract(g, &map, &team, Cell::new(5, 6), &mut FeatureScratch::default(), &mut out);
         let v = |r: usize, c: usize| 1.0 + (r * 12 + c) as f32;
+        let scale = out[SCALE];
+        let out: Vec<f32> = out.iter().enumerate().map(|(i, &x)| if i < REGIONS { x * scale } else { x }).collect();
+        // The largest belief-map region is the S neighbour (6, 6) or a southern block.
+        assert!(out[..REGIONS].iter().all(|&x| x <= scale + 1e-3));
         // Neighbours in Action order.
-        assert_eq!(out[0], v(4, 6));
-        assert_eq!(out[1], v(4, 7));
-        assert_eq!(out[2], v(5, 7));
-        assert_eq!(out[7], v(4, 5));
+        assert!((out[0] - v(4, 6)).abs() < 1e-3);
+        assert!((out[1] - v(4, 7)).abs() < 1e-3);
+        assert!((out[2] - v(5, 7)).abs() < 1e-3);
+        assert!((out[7] - v(4, 5)).abs() < 1e-3);
         // N ring block: rows 1..=3, cols 5..=7, mean = centre value.
         assert!((out[8] - v(2, 6)).abs() < 1e-4);
         // SE ring block centred at (8, 9).
@@ -162,6 +180,7 @@ mod tests {
         let team = vec![0.0f32; 100];
         let mut out = [0.0; FEATURES];
         extract(g, &map, &team, Cell::new(0, 0), &mut FeatureScratch::default(), &mut out);
+        assert_eq!(out[SCALE], 1.0); // the best region of a flat map has mean 1
         assert_eq!(out[0], 0.0); // N neighbour off the map
         assert_eq!(out[2], 1.0); // E neighbour
         // E ring block centred at (0, 3): rows -1..=1 -> 2 of 3 rows in the map.
@@ -170,5 +189,24 @@ mod tests {
         assert_eq!(out[16], 0.0);
         // SE far region: rows 5..10, cols 5..10, mean 1.
         assert_eq!(out[19], 1.0);
+    }
+}
+
+#[cfg(test)]
+mod scale_tests {
+    use super::*;
+
+    #[test]
+    fn consumed_map_gives_zero_features_and_scale() {
+        let g = Grid::new(10, 10);
+        let mut out = [1.0; FEATURES];
+        extract(g, &[0.0; 100], &[0.0; 100], Cell::new(5, 5), &mut FeatureScratch::default(), &mut out);
+        assert!(out.iter().all(|&x| x == 0.0));
+        // A nearly consumed map still points the way: relative features reach 1.
+        let mut m = vec![0.0f32; 100];
+        m[g.index(Cell::new(9, 9))] = 1e-3;
+        extract(g, &m, &[0.0; 100], Cell::new(0, 0), &mut FeatureScratch::default(), &mut out);
+        assert_eq!(out[19], 1.0, "SE far region is the best direction");
+        assert!((out[SCALE] - 1e-3 / 25.0).abs() < 1e-7);
     }
 }

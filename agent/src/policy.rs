@@ -41,7 +41,7 @@ pub enum PolicyError {
 }
 
 impl Mlp {
-    /// The layer sizes MARLAS uses: 48 -> 128 -> 128 -> 8.
+    /// The layer sizes MARLAS uses: 49 -> 128 -> 128 -> 8.
     pub fn shape() -> [usize; 4] {
         [FEATURES, HIDDEN, HIDDEN, Action::COUNT]
     }
@@ -105,7 +105,7 @@ impl Mlp {
     }
 
     /// Parses the file format; `origin` names the source in errors. The network must be the
-    /// MARLAS shape (48 -> 128 -> 128 -> 8).
+    /// MARLAS shape (49 -> 128 -> 128 -> 8).
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, PolicyError> {
         let bad = |problem: String| PolicyError::Format { path: origin.to_string(), problem };
         if bytes.len() < 12 || &bytes[..8] != MAGIC {
@@ -217,14 +217,39 @@ mod tests {
     }
 }
 
-/// The policy the binaries use when no `--policy` is given. Until a trained policy is shipped
-/// this is the untrained network from seed 0: a documented placeholder (docs/MODEL.md).
+/// The trained MARLAS policy, embedded in every binary (how it was made: docs/TRAINING.md).
+pub const SHIPPED_MARLAS: &[u8] = include_bytes!("../policies/marlas.bin");
+/// The single-robot policy of the independently trained baseline (docs/TRAINING.md).
+pub const SHIPPED_INDEPENDENT: &[u8] = include_bytes!("../policies/independent.bin");
+
+/// The policy the binaries use when no `--policy` is given.
 pub fn shipped() -> Mlp {
-    Mlp::init(&Mlp::shape(), &mut marlas_shared::rng::stream(0, marlas_shared::rng::Stream::Init))
+    Mlp::from_bytes(SHIPPED_MARLAS, "embedded agent/policies/marlas.bin")
+        .expect("the shipped policy is checked by a test")
 }
 
-/// The shipped single-robot policy of the independently trained baseline (placeholder until
-/// trained, like [`shipped`]).
+/// The shipped single-robot policy of the independently trained baseline.
 pub fn shipped_independent() -> Mlp {
-    Mlp::init(&Mlp::shape(), &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init))
+    Mlp::from_bytes(SHIPPED_INDEPENDENT, "embedded agent/policies/independent.bin")
+        .expect("the shipped policy is checked by a test")
+}
+
+#[cfg(test)]
+mod shipped_tests {
+    use super::*;
+
+    #[test]
+    fn shipped_policies_load_with_the_marlas_shape() {
+        for net in [shipped(), shipped_independent()] {
+            let shapes: Vec<(usize, usize)> = net.layers.iter().map(|l| l.w.dim()).collect();
+            assert_eq!(shapes, vec![(FEATURES, HIDDEN), (HIDDEN, HIDDEN), (HIDDEN, Action::COUNT)]);
+            let p = net.probabilities(&[0.5; FEATURES]);
+            assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+        }
+        // Trained, not the initialisation of any seed the trainer uses by default.
+        assert_ne!(
+            shipped(),
+            Mlp::init(&Mlp::shape(), &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init))
+        );
+    }
 }

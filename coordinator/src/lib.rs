@@ -5,8 +5,8 @@
 
 pub mod metrics;
 pub mod output;
-pub mod plot;
 pub mod plan;
+pub mod plot;
 pub mod runtime;
 pub mod scenario;
 pub mod world;

@@ -10,11 +10,7 @@ use marlas_coordinator::runtime::{self, CoordinatorArgs};
 use tokio::signal::unix::{SignalKind, signal};
 
 #[derive(Parser)]
-#[command(
-    name = "marlas-coordinator",
-    version,
-    about = "The MARLAS world over Zenoh"
-)]
+#[command(name = "marlas-coordinator", version, about = "The MARLAS world over Zenoh")]
 struct Cli {
     #[command(flatten)]
     coordinator: CoordinatorArgs,
@@ -35,10 +31,7 @@ async fn shutdown(watch_stdin: bool) -> String {
     } else {
         std::mem::forget(tx);
     }
-    let (Ok(mut term), Ok(mut int)) = (
-        signal(SignalKind::terminate()),
-        signal(SignalKind::interrupt()),
-    ) else {
+    let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
         return std::future::pending().await;
     };
     tokio::select! {

@@ -71,7 +71,8 @@ pub fn write_final(
     write_atomic(&dir.join("summary.json"), summary_json(summary).as_bytes())?;
     write_atomic(&dir.join("trajectories.csv"), trajectories_csv(trajectories).as_bytes())?;
     let png = dir.join("run.png");
-    crate::plot::render_run(field, trajectories, title, &png).with_context(|| format!("cannot write {}", png.display()))?;
+    crate::plot::render_run(field, trajectories, title, &png)
+        .with_context(|| format!("cannot write {}", png.display()))?;
     Ok(())
 }
 

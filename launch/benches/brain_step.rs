@@ -21,8 +21,9 @@ fn bench(h: usize, agents: usize, history: usize, episodes: u64) {
         let starts = StartRule::Random.cells(f.grid(), agents, &mut stream(seed, Stream::Starts)).expect("fits");
         let mut world = World::new(Truth::Static(f.clone()), cfg.clone(), starts, seed, FailurePlan::default());
         let setup = world.setup("marlas");
-        let mut brains: Vec<Brain> =
-            (0..agents as u16).map(|i| Brain::new(i, &setup, controller.clone(), Selection::Argmax).expect("setup")).collect();
+        let mut brains: Vec<Brain> = (0..agents as u16)
+            .map(|i| Brain::new(i, &setup, controller.clone(), Selection::Argmax).expect("setup"))
+            .collect();
         while !world.done() {
             let msgs = world.messages();
             // Everything one robot does in a tick, timed per robot: observe, then its share of

@@ -81,3 +81,7 @@ pub fn run(
     }
     Ok(drops)
 }
+
+#[cfg(test)]
+#[path = "episode_tests.rs"]
+mod tests;

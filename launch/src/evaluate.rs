@@ -21,9 +21,39 @@ use rayon::prelude::*;
 use crate::episode::{self, Observer};
 use crate::stats::mean_ci;
 
-/// A robot has stalled when it collects nothing for this many consecutive ticks while at least
-/// 10% of the field's starting value is still unconsumed.
+/// A robot has stalled when, over the last `STALL_TICKS` ticks, it collected nothing and stayed
+/// among at most `STALL_CELLS` distinct cells (parked or oscillating on consumed cells), while at
+/// least 10% of the field's starting value was still unconsumed. Crossing a consumed area on the
+/// way to value visits a new cell every tick and is not a stall.
 pub const STALL_TICKS: usize = 20;
+pub const STALL_CELLS: usize = 8;
+
+struct StallWatch {
+    recent: Vec<std::collections::VecDeque<(marlas_shared::Cell, bool)>>,
+    stalled: Vec<bool>,
+    threshold: f64,
+}
+
+impl Observer for StallWatch {
+    fn tick(&mut self, world: &World, rec: &TickRecord) {
+        let open = world.remaining_value() >= self.threshold;
+        for (i, d) in rec.data.iter().enumerate() {
+            let q = &mut self.recent[i];
+            if q.len() == STALL_TICKS {
+                q.pop_front();
+            }
+            q.push_back((world.positions()[i], *d == 0.0));
+            if open && world.is_active(i as u16) && q.len() == STALL_TICKS && q.iter().all(|e| e.1) {
+                let mut cells: Vec<_> = q.iter().map(|e| e.0).collect();
+                cells.sort();
+                cells.dedup();
+                if cells.len() <= STALL_CELLS {
+                    self.stalled[i] = true;
+                }
+            }
+        }
+    }
+}
 
 #[derive(Debug, Clone, Args)]
 pub struct EvalArgs {
@@ -63,28 +93,6 @@ pub fn test_fields(data_dir: &Path) -> Result<Vec<(String, Field)>> {
     ])
 }
 
-struct StallWatch {
-    quiet: Vec<usize>,
-    stalled: Vec<bool>,
-    threshold: f64,
-}
-
-impl Observer for StallWatch {
-    fn tick(&mut self, world: &World, rec: &TickRecord) {
-        let open = world.remaining_value() >= self.threshold;
-        for (i, d) in rec.data.iter().enumerate() {
-            if world.is_active(i as u16) && *d == 0.0 && open {
-                self.quiet[i] += 1;
-                if self.quiet[i] >= STALL_TICKS {
-                    self.stalled[i] = true;
-                }
-            } else {
-                self.quiet[i] = 0;
-            }
-        }
-    }
-}
-
 /// One trial's outcome.
 #[derive(Debug, Clone)]
 pub struct Trial {
@@ -99,11 +107,18 @@ pub struct Trial {
 }
 
 /// Runs one argmax episode of `controller`.
-pub fn trial(controller: &Controller, field: &Field, cfg: &ModelConfig, rule: &StartRule, seed: u64) -> (marlas_coordinator::Summary, usize) {
+pub fn trial(
+    controller: &Controller,
+    field: &Field,
+    cfg: &ModelConfig,
+    rule: &StartRule,
+    seed: u64,
+) -> (marlas_coordinator::Summary, usize) {
     let starts = rule.cells(field.grid(), cfg.agents, &mut stream(seed, Stream::Starts)).expect("valid starts");
     let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, seed, FailurePlan::default());
     let n = cfg.agents;
-    let mut watch = StallWatch { quiet: vec![0; n], stalled: vec![false; n], threshold: 0.1 * field.sum() };
+    let mut watch =
+        StallWatch { recent: vec![Default::default(); n], stalled: vec![false; n], threshold: 0.1 * field.sum() };
     episode::run(&mut world, controller, Selection::Argmax, false, &mut watch).expect("valid setup");
     (world.summary(controller.name(), "eval"), watch.stalled.iter().filter(|s| **s).count())
 }

@@ -2,7 +2,8 @@
 //! (training, experiments and process launching join as they arrive).
 
 pub mod episode;
+pub mod evaluate;
+pub mod run;
 pub mod sim;
 pub mod stats;
 pub mod train;
-pub mod evaluate;

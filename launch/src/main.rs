@@ -19,6 +19,8 @@ enum Command {
     Train(marlas_launch::train::TrainArgs),
     /// Compare controllers on the training setting and the four test fields (quality table)
     Evaluate(marlas_launch::evaluate::EvalArgs),
+    /// Run one episode as N robot processes and a coordinator over Zenoh (same flags as sim)
+    Run(marlas_launch::run::RunCmdArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +36,10 @@ fn main() -> ExitCode {
         }),
         Command::Train(args) => marlas_launch::train::run(&args).map(|_| ()),
         Command::Evaluate(args) => marlas_launch::evaluate::run(&args).map(|_| ()),
+        Command::Run(args) => marlas_launch::run::run(&args).map(|s| {
+            say(&marlas_coordinator::output::table(&s));
+            say(&format!("outputs in {}\n", args.out.display()));
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -59,3 +59,67 @@ pub fn run(args: &SimArgs) -> Result<Summary> {
     output::write_final(&args.out, &summary, world.field(), world.trajectories(), &title)?;
     Ok(summary)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        sim: SimArgs,
+    }
+
+    fn sim(out: &std::path::Path, extra: &[&str]) -> Summary {
+        let mut v = vec!["x", "--horizon", "40", "--out", out.to_str().unwrap()];
+        v.extend_from_slice(extra);
+        run(&Cli::parse_from(v).sim).unwrap()
+    }
+
+    #[test]
+    fn writes_the_four_outputs_byte_identically_for_a_seed() {
+        let base = std::env::temp_dir().join(format!("marlas-sim-{}", std::process::id()));
+        let (a, b) = (base.join("a"), base.join("b"));
+        sim(&a, &["--seed", "3"]);
+        sim(&b, &["--seed", "3"]);
+        for f in ["summary.json", "trajectories.csv"] {
+            assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f}");
+        }
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
+        for k in [
+            "discounted_reward",
+            "discounted_reward_std",
+            "pairwise_overlap",
+            "overlap_percentage",
+            "coverage",
+            "comm_volume",
+            "config",
+            "seed",
+        ] {
+            assert!(summary.get(k).is_some(), "summary.json has {k}");
+        }
+        assert_eq!(std::fs::read_to_string(a.join("ticks.jsonl")).unwrap().lines().count(), 40);
+        let csv = std::fs::read_to_string(a.join("trajectories.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 41 * 5);
+        assert!(std::fs::read(a.join("run.png")).unwrap().starts_with(b"\x89PNG"));
+    }
+
+    #[test]
+    fn bad_inputs_are_refused_with_the_reason() {
+        let out = std::env::temp_dir().join(format!("marlas-sim-bad-{}", std::process::id()));
+        let args = |v: &[&str]| {
+            let mut all = vec!["x", "--out", out.to_str().unwrap()];
+            all.extend_from_slice(v);
+            Cli::parse_from(all).sim
+        };
+        let e = |v: &[&str]| format!("{:#}", run(&args(v)).unwrap_err());
+        assert!(e(&["--controller", "nope"]).contains("unknown controller 'nope'"));
+        assert!(e(&["--policy", "/no/policy.bin"]).contains("/no/policy.bin"));
+        let bad = out.with_extension("csv");
+        std::fs::write(&bad, "1,2\n3\n").unwrap();
+        let msg = e(&["--field", bad.to_str().unwrap()]);
+        assert!(msg.contains("ragged") && msg.contains(bad.to_str().unwrap()), "{msg}");
+    }
+}

@@ -37,16 +37,10 @@ pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 /// Why the network layer cannot start.
 #[derive(Debug, Error)]
 pub enum NetError {
-    #[error(
-        "run name '{0}' is not usable in a key: use 1 to 64 characters from A-Z a-z 0-9 _ - ."
-    )]
+    #[error("run name '{0}' is not usable in a key: use 1 to 64 characters from A-Z a-z 0-9 _ - .")]
     RunName(String),
     #[error("zenoh configuration {key} = {value}: {message}")]
-    Config {
-        key: String,
-        value: String,
-        message: String,
-    },
+    Config { key: String, value: String, message: String },
     #[error("cannot read zenoh configuration {path}: {message}")]
     ConfigFile { path: String, message: String },
 }
@@ -55,16 +49,10 @@ pub enum NetError {
 pub fn check_run_name(run: &str) -> Result<(), NetError> {
     let ok = !run.is_empty()
         && run.len() <= 64
-        && run
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+        && run.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
         && run != "."
         && run != "..";
-    if ok {
-        Ok(())
-    } else {
-        Err(NetError::RunName(run.to_string()))
-    }
+    if ok { Ok(()) } else { Err(NetError::RunName(run.to_string())) }
 }
 
 /// `marlas/<run>`: the namespace of one run.
@@ -231,10 +219,8 @@ impl ConnectArgs {
     /// The one place flags become a `zenoh::Config`.
     pub fn zenoh_config(&self, defaults: Defaults) -> Result<zenoh::Config, NetError> {
         let mut c = match &self.zenoh_config {
-            Some(p) => zenoh::Config::from_file(p).map_err(|e| NetError::ConfigFile {
-                path: p.display().to_string(),
-                message: e.to_string(),
-            })?,
+            Some(p) => zenoh::Config::from_file(p)
+                .map_err(|e| NetError::ConfigFile { path: p.display().to_string(), message: e.to_string() })?,
             None => zenoh::Config::default(),
         };
         let mode = self.mode.unwrap_or(defaults.mode);
@@ -250,9 +236,7 @@ impl ConnectArgs {
         let mut listen = self.listen.clone();
         match mode {
             Mode::Router if listen.is_empty() => listen.push(defaults.endpoint.into()),
-            Mode::Client | Mode::Peer if connect.is_empty() => {
-                connect.push(defaults.endpoint.into())
-            }
+            Mode::Client | Mode::Peer if connect.is_empty() => connect.push(defaults.endpoint.into()),
             _ => {}
         }
         if !connect.is_empty() {
@@ -261,10 +245,7 @@ impl ConnectArgs {
         if !listen.is_empty() {
             set("listen/endpoints", json_list(&listen))?;
         }
-        set(
-            "scouting/multicast/enabled",
-            self.multicast_scouting.to_string(),
-        )?;
+        set("scouting/multicast/enabled", self.multicast_scouting.to_string())?;
         // A router waits `scouting/delay` (500 ms) before `open` returns unless this is 0.
         set("scouting/delay", "0".into())?;
         // Four keep-alives per lease: a frozen peer is noticed after about one lease.
@@ -291,10 +272,7 @@ fn json_list(items: &[String]) -> String {
 /// to stop must stop.
 pub async fn close_bounded(session: zenoh::Session, within: Duration) {
     if tokio::time::timeout(within, session.close()).await.is_err() {
-        tracing::warn!(
-            millis = within.as_millis() as u64,
-            "zenoh close timed out; exiting anyway"
-        );
+        tracing::warn!(millis = within.as_millis() as u64, "zenoh close timed out; exiting anyway");
     }
     std::mem::forget(session);
 }
@@ -356,10 +334,7 @@ mod tests {
         assert_eq!(history_to("r1", 0), "marlas/r1/agent/0/history");
         assert_eq!(alive("r1", Member::World), "marlas/r1/alive/world");
         assert_eq!(metrics("r1"), "marlas/r1/metrics");
-        assert_eq!(
-            parse_alive("r1", &alive("r1", Member::Robot(7))),
-            Some(Member::Robot(7))
-        );
+        assert_eq!(parse_alive("r1", &alive("r1", Member::Robot(7))), Some(Member::Robot(7)));
         assert_eq!(parse_alive("r1", "marlas/r1/alive/world"), Some(Member::World));
         assert_eq!(parse_alive("r2", "marlas/r1/alive/7"), None);
         assert_eq!(parse_alive("r1", "marlas/r1/alive/07"), None);
@@ -378,11 +353,7 @@ mod tests {
 
     #[test]
     fn flags_become_a_config() {
-        let d = Defaults {
-            mode: Mode::Client,
-            endpoint: DEFAULT_ENDPOINT,
-            connect_timeout: Duration::from_secs(5),
-        };
+        let d = Defaults { mode: Mode::Client, endpoint: DEFAULT_ENDPOINT, connect_timeout: Duration::from_secs(5) };
         let c = ConnectArgs::default().zenoh_config(d).unwrap();
         assert_eq!(c.get_json("mode").unwrap(), r#""client""#);
         assert!(c.get_json("connect/endpoints").unwrap().contains("7447"));

@@ -1,1 +1,9 @@
-//! it
+//! Integration tests that start the real `marlas`, `marlas-coordinator` and `marlas-agent`
+//! binaries (build them first: `cargo build --workspace --bins`), one test binary with a module
+//! per topic.
+
+mod equivalence;
+mod failures;
+mod foreign;
+mod support;
+mod two_runs;

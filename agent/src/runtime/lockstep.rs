@@ -72,10 +72,7 @@ impl AgentCore {
             early: Vec::new(),
             gone: BTreeSet::new(),
             world_seen: false,
-            stats: AgentStats {
-                robot: id,
-                ..AgentStats::default()
-            },
+            stats: AgentStats { robot: id, ..AgentStats::default() },
         }
     }
 
@@ -150,18 +147,11 @@ impl AgentCore {
             let bytes = encode(&h);
             self.stats.histories_sent += obs.links.len() as u64;
             self.stats.history_bytes_sent += (bytes.len() * obs.links.len()) as u64;
-            out.push(Out::History {
-                to: obs.links.clone(),
-                bytes,
-            });
+            out.push(Out::History { to: obs.links.clone(), bytes });
         }
         self.next_tick = obs.tick + 1;
-        self.pending = Some(Pending {
-            tick: obs.tick,
-            links: obs.links,
-            got: BTreeSet::new(),
-            deadline: now + self.history_wait,
-        });
+        self.pending =
+            Some(Pending { tick: obs.tick, links: obs.links, got: BTreeSet::new(), deadline: now + self.history_wait });
         for msg in std::mem::take(&mut self.early) {
             if msg.tick == obs.tick {
                 self.accept(&msg);
@@ -248,11 +238,8 @@ impl AgentCore {
     }
 
     fn finish_if_complete(&mut self, out: &mut Vec<Out>) {
-        let complete = self.pending.as_ref().is_some_and(|p| {
-            p.links
-                .iter()
-                .all(|l| p.got.contains(l) || self.gone.contains(l))
-        });
+        let complete =
+            self.pending.as_ref().is_some_and(|p| p.links.iter().all(|l| p.got.contains(l) || self.gone.contains(l)));
         if complete {
             self.decide(out);
         }
@@ -264,20 +251,12 @@ impl AgentCore {
         };
         if p.got.len() < p.links.len() {
             self.stats.histories_missing += 1;
-            let missing: Vec<RobotId> = p
-                .links
-                .iter()
-                .copied()
-                .filter(|l| !p.got.contains(l))
-                .collect();
+            let missing: Vec<RobotId> = p.links.iter().copied().filter(|l| !p.got.contains(l)).collect();
             tracing::warn!(robot = self.id, tick = p.tick, ?missing, "deciding without histories");
         }
         let d = brain.decide();
         self.stats.ticks_decided += 1;
-        out.push(Out::Act {
-            tick: p.tick,
-            action: d.action.index() as u8,
-        });
+        out.push(Out::Act { tick: p.tick, action: d.action.index() as u8 });
     }
 }
 

@@ -10,11 +10,7 @@ use marlas_shared::protocol::CompactHistory;
 fn setup(agents: usize) -> Setup {
     Setup {
         run_seed: 3,
-        config: ModelConfig {
-            agents,
-            horizon: 10,
-            ..ModelConfig::default()
-        },
+        config: ModelConfig { agents, horizon: 10, ..ModelConfig::default() },
         prior: field::by_name("mog", 12, 12, 7).unwrap(),
         starts: (0..agents).map(|i| Cell::new(0, 2 * i as u16)).collect(),
         controller: "greedy".into(),
@@ -22,32 +18,17 @@ fn setup(agents: usize) -> Setup {
 }
 
 fn obs(tick: u32, own: Cell, links: Vec<RobotId>) -> Vec<u8> {
-    encode(&WorldMsg::Observe(Observation {
-        tick,
-        own,
-        detections: vec![],
-        links,
-        estimation: true,
-        new_prior: None,
-    }))
+    encode(&WorldMsg::Observe(Observation { tick, own, detections: vec![], links, estimation: true, new_prior: None }))
 }
 
 fn history(sender: RobotId, tick: u32, at: Cell) -> Vec<u8> {
-    encode(&HistoryMsg {
-        sender,
-        tick,
-        history: CompactHistory::encode(&[at]),
-    })
+    encode(&HistoryMsg { sender, tick, history: CompactHistory::encode(&[at]) })
 }
 
 fn ready_core(agents: usize) -> AgentCore {
     let mut core = AgentCore::new(0, None, Duration::from_secs(1));
     let mut out = Vec::new();
-    core.on_world(
-        &encode(&WorldMsg::Setup(Box::new(setup(agents)))),
-        Instant::now(),
-        &mut out,
-    );
+    core.on_world(&encode(&WorldMsg::Setup(Box::new(setup(agents)))), Instant::now(), &mut out);
     assert_eq!(out, vec![Out::Ready]);
     core
 }

@@ -52,10 +52,7 @@ pub struct AgentArgs {
 #[derive(Debug, Error)]
 pub enum AgentError {
     #[error("robot {id}: {source}")]
-    Net {
-        id: RobotId,
-        source: net::NetError,
-    },
+    Net { id: RobotId, source: net::NetError },
     #[error("robot {id}: cannot open a zenoh session: {message}")]
     Open { id: RobotId, message: String },
     #[error("robot {id}: zenoh: {message}")]
@@ -63,11 +60,7 @@ pub enum AgentError {
     #[error("robot {id}: no setup from the coordinator of run '{run}' within {secs} s")]
     StartupTimeout { id: RobotId, run: String, secs: u64 },
     #[error("robot {id} of run '{run}': {reason}")]
-    Fatal {
-        id: RobotId,
-        run: String,
-        reason: String,
-    },
+    Fatal { id: RobotId, run: String, reason: String },
 }
 
 /// How a robot ended without error.
@@ -87,24 +80,14 @@ enum Event {
 pub async fn run(args: AgentArgs) -> Result<Outcome, AgentError> {
     let id = args.id;
     let run = args.run.clone();
-    let zerr = |e: zenoh::Error| AgentError::Zenoh {
-        id,
-        message: e.to_string(),
-    };
+    let zerr = |e: zenoh::Error| AgentError::Zenoh { id, message: e.to_string() };
     net::check_run_name(&run).map_err(|source| AgentError::Net { id, source })?;
     let startup = Duration::from_millis(args.startup_timeout_ms);
     let config = args
         .net
-        .zenoh_config(Defaults {
-            mode: Mode::Client,
-            endpoint: net::DEFAULT_ENDPOINT,
-            connect_timeout: startup,
-        })
+        .zenoh_config(Defaults { mode: Mode::Client, endpoint: net::DEFAULT_ENDPOINT, connect_timeout: startup })
         .map_err(|source| AgentError::Net { id, source })?;
-    let session = zenoh::open(config).await.map_err(|e| AgentError::Open {
-        id,
-        message: e.to_string(),
-    })?;
+    let session = zenoh::open(config).await.map_err(|e| AgentError::Open { id, message: e.to_string() })?;
     let result = drive(&session, &args, startup).await.map_err(|e| match e {
         DriveError::Zenoh(e) => zerr(e),
         DriveError::Agent(a) => a,
@@ -124,11 +107,7 @@ impl From<zenoh::Error> for DriveError {
     }
 }
 
-async fn drive(
-    session: &zenoh::Session,
-    args: &AgentArgs,
-    startup: Duration,
-) -> Result<Outcome, DriveError> {
+async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) -> Result<Outcome, DriveError> {
     let (id, run) = (args.id, args.run.as_str());
     let (tx, mut rx) = mpsc::unbounded_channel();
     let forward = |wrap: fn(Vec<u8>) -> Event| {
@@ -137,14 +116,8 @@ async fn drive(
             let _ = tx.send(wrap(s.payload().to_bytes().into_owned()));
         }
     };
-    let _world = session
-        .declare_subscriber(net::world_to(run, id))
-        .callback(forward(Event::World))
-        .await?;
-    let _history = session
-        .declare_subscriber(net::history_to(run, id))
-        .callback(forward(Event::History))
-        .await?;
+    let _world = session.declare_subscriber(net::world_to(run, id)).callback(forward(Event::World)).await?;
+    let _history = session.declare_subscriber(net::history_to(run, id)).callback(forward(Event::History)).await?;
     let alive_tx = tx.clone();
     let _alive = session
         .liveliness()
@@ -155,31 +128,15 @@ async fn drive(
             let _ = alive_tx.send(Event::Alive(s.key_expr().to_string(), put));
         })
         .await?;
-    let act = session
-        .declare_publisher(net::act(run, id))
-        .congestion_control(CongestionControl::Block)
-        .await?;
-    let token = session
-        .liveliness()
-        .declare_token(net::alive(run, Member::Robot(id)))
-        .await?;
+    let act = session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?;
+    let token = session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?;
     let mut teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>> = BTreeMap::new();
-    let mut core = AgentCore::new(
-        id,
-        args.policy.clone(),
-        Duration::from_millis(args.history_wait_ms),
-    );
+    let mut core = AgentCore::new(id, args.policy.clone(), Duration::from_millis(args.history_wait_ms));
     let startup_deadline = tokio::time::Instant::now() + startup;
     let mut sigterm = signal(tokio::signal::unix::SignalKind::terminate())?;
     let mut sigint = signal(tokio::signal::unix::SignalKind::interrupt())?;
     let mut out = Vec::new();
-    let fatal = |reason: String| {
-        DriveError::Agent(AgentError::Fatal {
-            id,
-            run: run.to_string(),
-            reason,
-        })
-    };
+    let fatal = |reason: String| DriveError::Agent(AgentError::Fatal { id, run: run.to_string(), reason });
     loop {
         let deadline = core.deadline().map(tokio::time::Instant::from_std);
         tokio::select! {
@@ -210,14 +167,7 @@ async fn drive(
         for o in out.drain(..) {
             match o {
                 Out::Ready => act.put(encode(&AgentMsg::Ready { robot: id })).await?,
-                Out::Act { tick, action } => {
-                    act.put(encode(&AgentMsg::Act {
-                        robot: id,
-                        tick,
-                        action,
-                    }))
-                    .await?
-                }
+                Out::Act { tick, action } => act.put(encode(&AgentMsg::Act { robot: id, tick, action })).await?,
                 Out::History { to, bytes } => {
                     for j in to {
                         let p = match teammates.entry(j) {
@@ -255,10 +205,7 @@ async fn send_stats(
     let mut stats = stats.clone();
     (stats.vm_rss_kib, stats.vm_hwm_kib) = net::resident_kib("self");
     let json = serde_json::to_vec(&stats).expect("stats serialise");
-    session
-        .put(net::stats(run, id), json)
-        .congestion_control(CongestionControl::Block)
-        .await
+    session.put(net::stats(run, id), json).congestion_control(CongestionControl::Block).await
 }
 
 fn signal(kind: tokio::signal::unix::SignalKind) -> Result<tokio::signal::unix::Signal, DriveError> {

@@ -15,22 +15,12 @@ use marlas_shared::{Action, RobotId};
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Intake {
     Ready(RobotId),
-    Act {
-        robot: RobotId,
-        tick: u32,
-        action: Action,
-    },
+    Act { robot: RobotId, tick: u32, action: Action },
 }
 
 /// Decodes a payload from key `key` and checks that the robot it names is the robot whose key
 /// it came on and is in the team; the tick and standing are the caller's to check.
-pub fn act_payload(
-    run: &str,
-    key: &str,
-    bytes: &[u8],
-    agents: usize,
-    counts: &mut Counts,
-) -> Option<Intake> {
+pub fn act_payload(run: &str, key: &str, bytes: &[u8], agents: usize, counts: &mut Counts) -> Option<Intake> {
     let Some(key_robot) = net::parse_agent_key(run, key, "act") else {
         bump(counts, "foreign_key");
         return None;
@@ -56,16 +46,8 @@ pub fn act_payload(
     }
     match msg {
         AgentMsg::Ready { robot } => Some(Intake::Ready(robot)),
-        AgentMsg::Act {
-            robot,
-            tick,
-            action,
-        } => match Action::ALL.get(usize::from(action)) {
-            Some(&a) => Some(Intake::Act {
-                robot,
-                tick,
-                action: a,
-            }),
+        AgentMsg::Act { robot, tick, action } => match Action::ALL.get(usize::from(action)) {
+            Some(&a) => Some(Intake::Act { robot, tick, action: a }),
             None => {
                 bump(counts, "bad_action");
                 None
@@ -75,13 +57,7 @@ pub fn act_payload(
 }
 
 /// A robot's diagnostics from its stats key, or None (counted) if the payload is not that.
-pub fn stats_payload(
-    run: &str,
-    key: &str,
-    bytes: &[u8],
-    agents: usize,
-    counts: &mut Counts,
-) -> Option<AgentStats> {
+pub fn stats_payload(run: &str, key: &str, bytes: &[u8], agents: usize, counts: &mut Counts) -> Option<AgentStats> {
     let robot = net::parse_agent_key(run, key, "stats");
     match (robot, serde_json::from_slice::<AgentStats>(bytes)) {
         (Some(r), Ok(s)) if s.robot == r && usize::from(r) < agents => Some(s),
@@ -120,12 +96,7 @@ impl TickTimes {
         let mut v = millis.to_vec();
         v.sort_by(f64::total_cmp);
         let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-        Self {
-            mean: v.iter().sum::<f64>() / v.len() as f64,
-            p50: at(0.5),
-            p99: at(0.99),
-            max: v[v.len() - 1],
-        }
+        Self { mean: v.iter().sum::<f64>() / v.len() as f64, p50: at(0.5), p99: at(0.99), max: v[v.len() - 1] }
     }
 }
 
@@ -187,18 +158,10 @@ mod tests {
     fn forged_garbage_and_foreign_payloads_are_counted() {
         let mut c = Counts::new();
         let key = net::act("r", 1);
-        let act = |robot, action| encode(&AgentMsg::Act {
-            robot,
-            tick: 3,
-            action,
-        });
+        let act = |robot, action| encode(&AgentMsg::Act { robot, tick: 3, action });
         assert_eq!(
             act_payload("r", &key, &act(1, 2), 3, &mut c),
-            Some(Intake::Act {
-                robot: 1,
-                tick: 3,
-                action: Action::E
-            })
+            Some(Intake::Act { robot: 1, tick: 3, action: Action::E })
         );
         assert_eq!(act_payload("r", &key, &act(2, 2), 3, &mut c), None);
         assert_eq!(act_payload("r", &key, &act(1, 9), 3, &mut c), None);
@@ -209,21 +172,10 @@ mod tests {
         let k9 = net::act("r", 9);
         assert_eq!(act_payload("r", &k9, &act(9, 2), 3, &mut c), None);
         assert_eq!(act_payload("r", "marlas/r/agent/x/act", &act(1, 2), 3, &mut c), None);
-        for reason in [
-            "forged_robot",
-            "bad_action",
-            "undecodable",
-            "wrong_version",
-            "unknown_robot",
-            "foreign_key",
-        ] {
+        for reason in ["forged_robot", "bad_action", "undecodable", "wrong_version", "unknown_robot", "foreign_key"] {
             assert_eq!(c.get(reason), Some(&1), "{reason}: {c:?}");
         }
-        let s = serde_json::to_vec(&AgentStats {
-            robot: 2,
-            ..AgentStats::default()
-        })
-        .unwrap();
+        let s = serde_json::to_vec(&AgentStats { robot: 2, ..AgentStats::default() }).unwrap();
         assert!(stats_payload("r", &net::stats("r", 2), &s, 3, &mut c).is_some());
         assert!(stats_payload("r", &net::stats("r", 1), &s, 3, &mut c).is_none());
         assert!(stats_payload("r", &net::stats("r", 1), b"{", 3, &mut c).is_none());

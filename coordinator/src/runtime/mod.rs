@@ -85,10 +85,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     let mut scenario = Scenario::from_args(&args.scenario)?;
     // SIGKILLing a process is `marlas run`'s job; here the robot must simply not be stopped.
     let before = scenario.plan.robot_failure.len();
-    scenario
-        .plan
-        .robot_failure
-        .retain(|f| f.kind != FailureKind::Kill);
+    scenario.plan.robot_failure.retain(|f| f.kind != FailureKind::Kill);
     let kill_entries = before - scenario.plan.robot_failure.len();
     if kill_entries > 0 {
         tracing::info!(kill_entries, "kill entries of the plan are left to marlas run");
@@ -104,9 +101,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
         connect_timeout: Duration::from_millis(args.startup_timeout_ms),
     })?;
     let opened = Instant::now();
-    let session = zenoh::open(config)
-        .await
-        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
     let (tx, rx) = mpsc::unbounded_channel();
     let mut c = Coordinator {
         run: args.run.clone(),
@@ -138,17 +133,8 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     let outcome = match result {
         Ok(()) => {
             let summary = c.world.summary(&args.controller, &scenario.field_name);
-            let title = format!(
-                "{} on {} - N={} seed {}",
-                args.controller, scenario.field_name, n, scenario.seed
-            );
-            output::write_final(
-                &args.out,
-                &summary,
-                c.world.field(),
-                c.world.trajectories(),
-                &title,
-            )?;
+            let title = format!("{} on {} - N={} seed {}", args.controller, scenario.field_name, n, scenario.seed);
+            output::write_final(&args.out, &summary, c.world.field(), c.world.trajectories(), &title)?;
             c.report.completed = true;
             Ok(summary)
         }
@@ -162,10 +148,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     let json = serde_json::to_string_pretty(&c.report)? + "\n";
     output::write_atomic(&args.out.join("runtime.json"), json.as_bytes())?;
     net::close_bounded(session, Duration::from_millis(500)).await;
-    outcome.map(|summary| Finished {
-        summary,
-        report: c.report,
-    })
+    outcome.map(|summary| Finished { summary, report: c.report })
 }
 
 fn endpoints(a: &ConnectArgs) -> Option<String> {
@@ -182,12 +165,7 @@ struct Io {
 }
 
 impl Io {
-    async fn declare(
-        s: &zenoh::Session,
-        run: &str,
-        n: usize,
-        tx: mpsc::UnboundedSender<Event>,
-    ) -> Result<Self> {
+    async fn declare(s: &zenoh::Session, run: &str, n: usize, tx: mpsc::UnboundedSender<Event>) -> Result<Self> {
         let z = |e: zenoh::Error| anyhow::anyhow!("zenoh: {e}");
         let mut world = Vec::with_capacity(n);
         for i in 0..n as RobotId {
@@ -198,30 +176,16 @@ impl Io {
                     .map_err(z)?,
             );
         }
-        let metrics = s
-            .declare_publisher(net::metrics(run))
-            .congestion_control(CongestionControl::Block)
-            .await
-            .map_err(z)?;
+        let metrics =
+            s.declare_publisher(net::metrics(run)).congestion_control(CongestionControl::Block).await.map_err(z)?;
         let forward = |wrap: fn(String, Vec<u8>) -> Event| {
             let tx = tx.clone();
             move |s: zenoh::sample::Sample| {
-                let _ = tx.send(wrap(
-                    s.key_expr().to_string(),
-                    s.payload().to_bytes().into_owned(),
-                ));
+                let _ = tx.send(wrap(s.key_expr().to_string(), s.payload().to_bytes().into_owned()));
             }
         };
-        let acts = s
-            .declare_subscriber(net::all_acts(run))
-            .callback(forward(Event::Act))
-            .await
-            .map_err(z)?;
-        let stats = s
-            .declare_subscriber(net::all_stats(run))
-            .callback(forward(Event::Stats))
-            .await
-            .map_err(z)?;
+        let acts = s.declare_subscriber(net::all_acts(run)).callback(forward(Event::Act)).await.map_err(z)?;
+        let stats = s.declare_subscriber(net::all_stats(run)).callback(forward(Event::Stats)).await.map_err(z)?;
         let alive_tx = tx.clone();
         let alive = s
             .liveliness()
@@ -233,25 +197,12 @@ impl Io {
             })
             .await
             .map_err(z)?;
-        let token = s
-            .liveliness()
-            .declare_token(net::alive(run, Member::World))
-            .await
-            .map_err(z)?;
-        Ok(Self {
-            world,
-            metrics,
-            _subs: vec![acts, stats],
-            _alive: alive,
-            _token: token,
-        })
+        let token = s.liveliness().declare_token(net::alive(run, Member::World)).await.map_err(z)?;
+        Ok(Self { world, metrics, _subs: vec![acts, stats], _alive: alive, _token: token })
     }
 
     async fn send(&self, robot: RobotId, bytes: Vec<u8>) -> Result<()> {
-        self.world[usize::from(robot)]
-            .put(bytes)
-            .await
-            .map_err(|e| anyhow::anyhow!("zenoh put to robot {robot}: {e}"))
+        self.world[usize::from(robot)].put(bytes).await.map_err(|e| anyhow::anyhow!("zenoh put to robot {robot}: {e}"))
     }
 }
 
@@ -274,10 +225,7 @@ impl Coordinator {
         shutdown: &mut (impl Future<Output = String> + Unpin),
     ) -> Result<()> {
         use std::io::Write;
-        println!(
-            "listening on {}",
-            endpoints(&args.net).unwrap_or_else(|| net::DEFAULT_ENDPOINT.into())
-        );
+        println!("listening on {}", endpoints(&args.net).unwrap_or_else(|| net::DEFAULT_ENDPOINT.into()));
         std::io::stdout().flush()?;
         self.startup(io, setup, args, shutdown).await?;
         self.report.startup_seconds = opened.elapsed().as_secs_f64();
@@ -307,16 +255,12 @@ impl Coordinator {
                     Seen::Nothing
                 }
             },
-            Event::Act(key, bytes) => {
-                match intake::act_payload(&self.run, &key, &bytes, self.n, &mut self.counts) {
-                    Some(m) => Seen::Msg(m),
-                    None => Seen::Nothing,
-                }
-            }
+            Event::Act(key, bytes) => match intake::act_payload(&self.run, &key, &bytes, self.n, &mut self.counts) {
+                Some(m) => Seen::Msg(m),
+                None => Seen::Nothing,
+            },
             Event::Stats(key, bytes) => {
-                if let Some(s) =
-                    intake::stats_payload(&self.run, &key, &bytes, self.n, &mut self.counts)
-                {
+                if let Some(s) = intake::stats_payload(&self.run, &key, &bytes, self.n, &mut self.counts) {
                     self.report.agent_stats.insert(s.robot, s);
                 }
                 Seen::Nothing
@@ -396,9 +340,7 @@ impl Coordinator {
                 }
             }
             actions.iter_mut().for_each(|a| *a = None);
-            let mut waiting: Vec<bool> = (0..self.n)
-                .map(|i| self.world.is_active(i as RobotId))
-                .collect();
+            let mut waiting: Vec<bool> = (0..self.n).map(|i| self.world.is_active(i as RobotId)).collect();
             for i in 0..self.n {
                 if waiting[i] && !self.alive[i] {
                     self.lose(i as RobotId);
@@ -420,11 +362,7 @@ impl Coordinator {
                         self.lose(i);
                         waiting[usize::from(i)] = false;
                     }
-                    Seen::Msg(Intake::Act {
-                        robot,
-                        tick,
-                        action,
-                    }) => {
+                    Seen::Msg(Intake::Act { robot, tick, action }) => {
                         let r = usize::from(robot);
                         if tick != t {
                             bump(&mut self.counts, "wrong_tick_act");
@@ -444,10 +382,7 @@ impl Coordinator {
             self.report.missed_actions += rec.missed.len() as u64;
             log.write(&rec)?;
             let json = serde_json::to_vec(&rec)?;
-            io.metrics
-                .put(json)
-                .await
-                .map_err(|e| anyhow::anyhow!("zenoh put metrics: {e}"))?;
+            io.metrics.put(json).await.map_err(|e| anyhow::anyhow!("zenoh put metrics: {e}"))?;
             self.report.ticks_done = t + 1;
             times.push(t0.elapsed().as_secs_f64() * 1e3);
         }
@@ -470,19 +405,26 @@ impl Coordinator {
     /// Tells the robots still running that the episode is over and waits (briefly) for them
     /// to leave, collecting their stats; a Stop must not be lost in a closing session.
     async fn finish(&mut self, io: &Io) -> Result<()> {
+        let mut told = Vec::new();
         for i in 0..self.n as RobotId {
             if self.alive[usize::from(i)] {
-                io.send(i, encode(&WorldMsg::Stop(StopReason::Finished)))
-                    .await?;
+                io.send(i, encode(&WorldMsg::Stop(StopReason::Finished))).await?;
+                told.push(i);
             }
         }
+        // A token's undeclaration can overtake the stats put just before it, so wait for both.
         let until = tokio::time::Instant::now() + Duration::from_secs(3);
         let mut never = std::pin::pin!(std::future::pending::<String>());
-        while self.alive.iter().any(|a| *a) {
+        loop {
+            let stats = &self.report.agent_stats;
+            let left = told.iter().all(|i| !self.alive[usize::from(*i)] && stats.contains_key(i));
+            if left {
+                break;
+            }
             tokio::select! {
                 s = self.next(&mut never) => { s?; }
                 _ = tokio::time::sleep_until(until) => {
-                    tracing::warn!("some robots did not leave within 3 s of the stop");
+                    tracing::warn!("some robots did not report and leave within 3 s of the stop");
                     break;
                 }
             }
@@ -494,9 +436,7 @@ impl Coordinator {
     async fn abort(&self, io: &Io) {
         for i in 0..self.n as RobotId {
             if self.alive[usize::from(i)] {
-                let _ = io
-                    .send(i, encode(&WorldMsg::Stop(StopReason::Aborted)))
-                    .await;
+                let _ = io.send(i, encode(&WorldMsg::Stop(StopReason::Aborted))).await;
             }
         }
     }

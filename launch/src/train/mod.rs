@@ -152,7 +152,9 @@ pub fn validation_fields() -> Vec<Field> {
 pub fn validate(controller: &Controller, cfg: &ModelConfig) -> f64 {
     let fields = validation_fields();
     let cases: Vec<(usize, StartRule, u64)> = (0..fields.len())
-        .flat_map(|f| [StartRule::Row, StartRule::Corner].into_iter().flat_map(move |r| (0..4u64).map(move |s| (f, r.clone(), s))))
+        .flat_map(|f| {
+            [StartRule::Row, StartRule::Corner].into_iter().flat_map(move |r| (0..4u64).map(move |s| (f, r.clone(), s)))
+        })
         .collect();
     let total: f64 = cases
         .par_iter()
@@ -239,7 +241,12 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
         Some(p) => {
             let ck = Checkpoint::load(p)?;
             if ck.fingerprint != args.fingerprint() {
-                bail!("checkpoint {} was made with other settings:\n  checkpoint: {}\n  now:        {}", p.display(), ck.fingerprint, args.fingerprint());
+                bail!(
+                    "checkpoint {} was made with other settings:\n  checkpoint: {}\n  now:        {}",
+                    p.display(),
+                    ck.fingerprint,
+                    args.fingerprint()
+                );
             }
             Some(ck)
         }
@@ -273,22 +280,23 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
     );
     bar.set_position(u64::from(start_epoch));
     let started = Instant::now();
-    let checkpoint = |net: &Mlp, best: &Mlp, adam: &Adam, epochs_done, best_score, best_epoch, curve: &Vec<CurveRow>| {
-        let (t, m, v) = adam.state();
-        Checkpoint {
-            format: CHECKPOINT_FORMAT,
-            fingerprint: args.fingerprint(),
-            epochs_done,
-            net: net.to_bytes(),
-            best: best.to_bytes(),
-            best_score,
-            best_epoch,
-            adam_t: t,
-            adam_m: m,
-            adam_v: v,
-            curve: curve.clone(),
-        }
-    };
+    let checkpoint =
+        |net: &Mlp, best: &Mlp, adam: &Adam, epochs_done, best_score, best_epoch, curve: &Vec<CurveRow>| {
+            let (t, m, v) = adam.state();
+            Checkpoint {
+                format: CHECKPOINT_FORMAT,
+                fingerprint: args.fingerprint(),
+                epochs_done,
+                net: net.to_bytes(),
+                best: best.to_bytes(),
+                best_score,
+                best_epoch,
+                adam_t: t,
+                adam_m: m,
+                adam_v: v,
+                curve: curve.clone(),
+            }
+        };
     for epoch in start_epoch..args.epochs {
         let t0 = Instant::now();
         let field = match args.field_mode {
@@ -369,7 +377,8 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
 }
 
 fn write_curve(dir: &std::path::Path, curve: &[CurveRow]) -> Result<()> {
-    let mut csv = String::from("epoch,mean_return,std_return,min_return,max_return,mean_discounted_data,validation,seconds\n");
+    let mut csv =
+        String::from("epoch,mean_return,std_return,min_return,max_return,mean_discounted_data,validation,seconds\n");
     for r in curve {
         csv.push_str(&format!(
             "{},{},{},{},{},{},{},{:.3}\n",
@@ -390,10 +399,18 @@ fn write_curve(dir: &std::path::Path, curve: &[CurveRow]) -> Result<()> {
     let hi: Vec<f64> = curve.iter().map(|r| r.mean_return + r.std_return).collect();
     let val: Vec<f64> = curve.iter().map(|r| r.validation.map_or(f64::NAN, |v| v / 5.0)).collect();
     let series = vec![
-        marlas_coordinator::plot::Series { name: "mean return per robot (+-1 sd)".into(), x: x.clone(), y: mean, band: Some((lo, hi)) },
+        marlas_coordinator::plot::Series {
+            name: "mean return per robot (+-1 sd)".into(),
+            x: x.clone(),
+            y: mean,
+            band: Some((lo, hi)),
+        },
         marlas_coordinator::plot::Series { name: "validation reward / 5".into(), x, y: val, band: None },
     ];
     let png = dir.join("learning_curve.png");
     marlas_coordinator::plot::line_chart("MARLAS training", "epoch", "discounted return", &series, &png)
         .with_context(|| format!("cannot write {}", png.display()))
 }
+
+#[cfg(test)]
+mod tests;

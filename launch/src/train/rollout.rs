@@ -50,7 +50,11 @@ impl Observer for Recorder {
     fn decision(&mut self, robot: RobotId, brain: &Brain, d: &Decision) {
         if d.from_policy {
             let tick = self.rewards[usize::from(robot)].len() as u32;
-            self.steps[usize::from(robot)].push(Step { tick, features: *brain.features(), action: d.action.index() as u8 });
+            self.steps[usize::from(robot)].push(Step {
+                tick,
+                features: *brain.features(),
+                action: d.action.index() as u8,
+            });
         }
     }
 }

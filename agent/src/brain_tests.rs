@@ -1,0 +1,108 @@
+//! The brain driven by scripted messages: what it accepts, what it refuses and why, and that
+//! histories change what it believes.
+
+use marlas_shared::Cell;
+use marlas_shared::config::ModelConfig;
+use marlas_shared::field::Field;
+use marlas_shared::protocol::CompactHistory;
+use marlas_shared::protocol::agent_to_agent::HistoryMsg;
+use marlas_shared::protocol::coordinator_to_agent::{Detection, Observation, Setup};
+
+use super::*;
+
+fn setup(agents: usize) -> Setup {
+    Setup {
+        run_seed: 3,
+        config: ModelConfig { agents, history_len: 4, ..ModelConfig::default() },
+        prior: Field::new(10, 10, vec![1.0; 100]).unwrap(),
+        starts: (0..agents).map(|i| Cell::new(0, 2 * i as u16)).collect(),
+        controller: "greedy".into(),
+    }
+}
+
+fn obs(tick: u32, own: Cell, links: Vec<u16>) -> Observation {
+    Observation { tick, own, detections: vec![], links, estimation: true, new_prior: None }
+}
+
+#[test]
+fn refuses_what_the_world_did_not_grant() {
+    let mut b = Brain::new(0, &setup(3), Controller::Greedy, Selection::Argmax).unwrap();
+    let h = |sender, tick, cells: &[Cell]| HistoryMsg { sender, tick, history: CompactHistory::encode(cells) };
+    assert_eq!(b.receive(&h(1, 0, &[Cell::new(0, 2)])), Err(Reject::NoTick(1)));
+    assert!(b.observe(&obs(0, Cell::new(0, 0), vec![1])).is_some());
+    assert_eq!(b.receive(&h(2, 0, &[Cell::new(0, 4)])), Err(Reject::NotLinked(2)));
+    assert_eq!(b.receive(&h(7, 0, &[Cell::new(0, 4)])), Err(Reject::UnknownSender(7)));
+    assert_eq!(b.receive(&h(0, 0, &[Cell::new(0, 4)])), Err(Reject::UnknownSender(0)));
+    assert_eq!(b.receive(&h(1, 5, &[Cell::new(0, 2)])), Err(Reject::WrongTick { sender: 1, tick: 5, expected: 0 }));
+    assert!(matches!(b.receive(&h(1, 0, &[Cell::new(0, 2), Cell::new(0, 3)])), Err(Reject::TooLong { .. })));
+    let forged = HistoryMsg {
+        sender: 1,
+        tick: 0,
+        history: CompactHistory { start: Cell::new(99, 0), moves: 0, codes: vec![], stays: vec![] },
+    };
+    assert!(matches!(b.receive(&forged), Err(Reject::Malformed { .. })));
+    assert_eq!(b.receive(&h(1, 0, &[Cell::new(0, 2)])), Ok(()));
+    assert_eq!(b.receive(&h(1, 0, &[Cell::new(0, 2)])), Err(Reject::Duplicate(1)));
+    b.decide();
+}
+
+#[test]
+fn a_history_consumes_the_teammates_path_in_the_belief_map() {
+    let s = setup(2);
+    let mut b = Brain::new(0, &s, Controller::Greedy, Selection::Argmax).unwrap();
+    let grid = s.prior.grid();
+    // Four ticks out of range: the teammate's belief spreads around its start (0, 2).
+    let mut me = Cell::new(0, 0);
+    for t in 0..3 {
+        b.observe(&obs(t, me, vec![]));
+        let d = b.decide();
+        me = grid.step(me, d.action);
+    }
+    let before = b.belief_map()[grid.index(Cell::new(3, 5))];
+    // Tick 3: in range; the teammate went (0,2) (1,3) (2,4) (3,5).
+    b.observe(&obs(3, me, vec![1]));
+    let path = [Cell::new(0, 2), Cell::new(1, 3), Cell::new(2, 4), Cell::new(3, 5)];
+    b.receive(&HistoryMsg { sender: 1, tick: 3, history: CompactHistory::encode(&path) }).unwrap();
+    b.decide();
+    for c in path {
+        assert_eq!(b.belief_map()[grid.index(c)], 0.0, "cell {c} is proved visited");
+    }
+    assert!(before > 0.5, "before the history the cell looked unvisited: {before}");
+}
+
+#[test]
+fn detections_steer_collision_avoidance() {
+    let s = setup(2);
+    let mut b = Brain::new(0, &s, Controller::Greedy, Selection::Argmax).unwrap();
+    let mut o = obs(0, Cell::new(5, 5), vec![]);
+    o.detections = vec![Detection { robot: 1, cells: vec![Cell::new(5, 6)] }];
+    b.observe(&o);
+    let d = b.decide();
+    assert!(!d.from_policy);
+    assert_eq!(d.action, Action::W);
+}
+
+#[test]
+fn setup_errors_are_named() {
+    let mut s = setup(2);
+    assert_eq!(
+        Brain::new(5, &s, Controller::Greedy, Selection::Argmax).err(),
+        Some(SetupError::BadId { id: 5, agents: 2 })
+    );
+    s.starts.pop();
+    assert_eq!(
+        Brain::new(0, &s, Controller::Greedy, Selection::Argmax).err(),
+        Some(SetupError::Starts { starts: 1, agents: 2 })
+    );
+}
+
+#[test]
+fn controller_names() {
+    assert!(Controller::from_name("marlas", None).is_ok());
+    assert!(Controller::from_name("independent", None).is_ok());
+    let e = Controller::from_name("darp2", None).unwrap_err().to_string();
+    assert!(e.contains("darp2"), "{e}");
+    let missing =
+        Controller::from_name("marlas", Some(std::path::Path::new("/no/such/policy.bin"))).unwrap_err().to_string();
+    assert!(missing.contains("/no/such/policy.bin"), "{missing}");
+}

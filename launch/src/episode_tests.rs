@@ -1,0 +1,81 @@
+//! The in-process swarm: determinism, the wire round trip, failures and metrics of whole episodes.
+
+use marlas_agent::{Controller, Selection};
+use marlas_coordinator::plan::{FailureKind, FailurePlan, Outage, RobotFailure};
+use marlas_coordinator::world::{Status, Truth, World};
+use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::field;
+use marlas_shared::rng::{Stream, stream};
+
+use super::*;
+
+fn world(seed: u64, plan: FailurePlan) -> World {
+    let f = field::training_field();
+    let cfg = ModelConfig { horizon: 60, ..ModelConfig::default() };
+    let starts = StartRule::Random.cells(f.grid(), 5, &mut stream(seed, Stream::Starts)).unwrap();
+    World::new(Truth::Static(f), cfg, starts, seed, plan)
+}
+
+fn marlas() -> Controller {
+    Controller::from_name("marlas", None).unwrap()
+}
+
+#[test]
+fn same_seed_same_episode_and_the_wire_changes_nothing() {
+    let mut a = world(4, FailurePlan::default());
+    let mut b = world(4, FailurePlan::default());
+    let mut c = world(5, FailurePlan::default());
+    run(&mut a, &marlas(), Selection::Argmax, true, &mut ()).unwrap();
+    run(&mut b, &marlas(), Selection::Argmax, false, &mut ()).unwrap();
+    run(&mut c, &marlas(), Selection::Argmax, false, &mut ()).unwrap();
+    assert_eq!(a.trajectories(), b.trajectories());
+    assert_eq!(a.summary("m", "f"), b.summary("m", "f"));
+    assert_ne!(a.trajectories(), c.trajectories());
+}
+
+#[test]
+fn communication_failure_cuts_every_link() {
+    let plan = FailurePlan { comm_failure: Some(Outage { from_tick: 10, robots: None }), ..FailurePlan::default() };
+    let mut w = world(1, plan);
+    struct Links(Vec<usize>);
+    impl Observer for Links {
+        fn tick(&mut self, _w: &World, rec: &marlas_coordinator::world::TickRecord) {
+            self.0.push(rec.links);
+        }
+    }
+    let mut links = Links(Vec::new());
+    let drops = run(&mut w, &marlas(), Selection::Argmax, false, &mut links).unwrap();
+    assert!(links.0[10..].iter().all(|&l| l == 0), "{:?}", &links.0[10..]);
+    assert!(links.0[..10].iter().any(|&l| l > 0));
+    assert_eq!(drops.histories, 0);
+}
+
+#[test]
+fn a_failed_robot_stops_and_the_rest_go_on() {
+    let plan = FailurePlan {
+        robot_failure: vec![RobotFailure { robot: 2, tick: 20, kind: FailureKind::Stop }],
+        ..FailurePlan::default()
+    };
+    let mut w = world(2, plan);
+    run(&mut w, &Controller::Greedy, Selection::Argmax, false, &mut ()).unwrap();
+    assert_eq!(w.status()[2], Status::Failed(20));
+    let t = &w.trajectories()[2];
+    assert!(t[20..].iter().all(|&c| c == t[20]), "a stopped robot holds its cell");
+    let s = w.summary("greedy", "f");
+    assert_eq!(s.robots_finished, 4);
+    assert_eq!(s.failed_robots, vec![2]);
+    assert!(w.trajectories()[0][20..].windows(2).any(|p| p[0] != p[1]), "the others keep moving");
+}
+
+#[test]
+fn learned_policy_beats_a_random_walk() {
+    let mut total = [0.0; 2];
+    for seed in 0..4 {
+        for (k, c) in [marlas(), Controller::Random].iter().enumerate() {
+            let mut w = world(seed, FailurePlan::default());
+            run(&mut w, c, Selection::Argmax, false, &mut ()).unwrap();
+            total[k] += w.summary("x", "f").discounted_reward;
+        }
+    }
+    assert!(total[0] > 1.5 * total[1], "marlas {} vs random {}", total[0], total[1]);
+}

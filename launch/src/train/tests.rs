@@ -1,0 +1,98 @@
+//! Training: thread-count independence, exact resume, and refusal of bad settings before work.
+
+use super::*;
+
+fn tiny(out: &std::path::Path) -> TrainArgs {
+    TrainArgs {
+        epochs: 3,
+        lr: 3e-3,
+        seed: 9,
+        field: "mog".into(),
+        field_mode: FieldMode::Random,
+        agents: 2,
+        rollouts: 4,
+        horizon: 15,
+        radius: 10.0,
+        history: 5,
+        revisit_penalty: -0.1,
+        credit: Credit::Individual,
+        eval_every: 2,
+        checkpoint_every: 1,
+        resume: None,
+        out: out.to_path_buf(),
+        quiet: true,
+    }
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("marlas-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap()
+}
+
+#[test]
+fn same_seed_same_weights_on_one_or_two_threads() {
+    let (a, b) = (tmp("t1"), tmp("t2"));
+    let one = pool(1).install(|| run(&tiny(&a))).unwrap();
+    let two = pool(2).install(|| run(&tiny(&b))).unwrap();
+    assert_eq!(one.net, two.net);
+    assert_eq!(std::fs::read(a.join("policy.bin")).unwrap(), std::fs::read(b.join("policy.bin")).unwrap());
+    // Training moved the weights.
+    let init = Mlp::init(&Mlp::shape(), &mut stream(9, Stream::Init));
+    assert_ne!(Mlp::from_bytes(&one.net, "t").unwrap(), init);
+    for f in ["learning_curve.csv", "learning_curve.png", "final.bin", "latest.ckpt", "checkpoint-0002.ckpt"] {
+        assert!(a.join(f).exists(), "{f} written");
+    }
+    let csv = std::fs::read_to_string(a.join("learning_curve.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "header and three epochs");
+}
+
+#[test]
+fn resume_gives_the_uninterrupted_weights() {
+    let (a, b) = (tmp("full"), tmp("resumed"));
+    let full = run(&tiny(&a)).unwrap();
+    let mut first = tiny(&b);
+    first.epochs = 1;
+    run(&first).unwrap();
+    let mut rest = tiny(&b);
+    rest.resume = Some(b.join("checkpoint-0001.ckpt"));
+    let resumed = run(&rest).unwrap();
+    assert_eq!(full.net, resumed.net);
+    assert_eq!(full.curve.len(), resumed.curve.len());
+}
+
+#[test]
+fn bad_settings_and_checkpoints_are_refused() {
+    let d = tmp("bad");
+    let e = |a: TrainArgs| format!("{:#}", run(&a).unwrap_err());
+    let mut a = tiny(&d);
+    a.agents = 2000;
+    assert!(e(a).contains("do not fit"));
+    let mut a = tiny(&d);
+    a.radius = -1.0;
+    assert!(format!("{:#}", run(&a).unwrap_err()).contains("comm_radius"));
+    let mut a = tiny(&d);
+    a.field = "/no/such/field.npy".into();
+    assert!(format!("{:#}", run(&a).unwrap_err()).contains("/no/such/field.npy"));
+    let mut a = tiny(&d);
+    a.resume = Some(d.join("missing.ckpt"));
+    assert!(e(a).contains("missing.ckpt"));
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("corrupt.ckpt"), b"\x01\x02garbage").unwrap();
+    let mut a = tiny(&d);
+    a.resume = Some(d.join("corrupt.ckpt"));
+    assert!(e(a).contains("corrupt"));
+    // A checkpoint made with other settings.
+    let other = tmp("other");
+    let mut o = tiny(&other);
+    o.epochs = 1;
+    run(&o).unwrap();
+    let mut a = tiny(&d);
+    a.lr = 1e-2;
+    a.resume = Some(other.join("latest.ckpt"));
+    assert!(e(a).contains("other settings"));
+}

@@ -1,0 +1,57 @@
+//! `marlas run` (N robot processes and a coordinator over Zenoh) against `marlas sim` (one
+//! process): for the same flags the trajectories, summary and tick log are byte-identical.
+
+use std::time::Duration;
+
+use crate::support::*;
+
+const FILES: &[&str] = &["trajectories.csv", "summary.json", "ticks.jsonl"];
+
+fn equivalent(test: &str, flags: &[&str], extra_run_flags: &[&str]) {
+    let dir = out_dir(test);
+    let (s, r) = (dir.join("sim"), dir.join("run"));
+    sim(flags, &s);
+    let name = run_name(test);
+    run_ok(
+        bin("marlas").arg("run").args(flags).args(extra_run_flags).args(["--name", &name]).arg("--out").arg(&r),
+        Duration::from_secs(120),
+    );
+    assert_same_files(&s, &r, FILES);
+    let rt = json(&r.join("runtime.json"));
+    assert_eq!(rt["completed"], true);
+    assert_eq!(rt["missed_actions"], 0);
+    assert!(
+        wait_for(Duration::from_secs(3), || procs_with_arg(&name).is_empty()),
+        "processes of run {name} left behind"
+    );
+}
+
+#[test]
+fn two_robots_200_ticks() {
+    equivalent("eq2", &["--agents", "2", "--horizon", "200"], &[]);
+}
+
+#[test]
+fn two_robots_with_comm_failure() {
+    equivalent("eq2c", &["--agents", "2", "--horizon", "60", "--comm-fail-at", "20"], &[]);
+}
+
+#[test]
+fn five_robots() {
+    equivalent("eq5", &["--agents", "5", "--horizon", "60", "--seed", "4"], &[]);
+}
+
+#[test]
+fn five_robots_with_comm_failure() {
+    equivalent("eq5c", &["--agents", "5", "--horizon", "60", "--comm-fail-at", "20"], &[]);
+}
+
+#[test]
+fn robots_in_peer_mode_with_explicit_endpoints() {
+    equivalent("eqpeer", &["--agents", "3", "--horizon", "40", "--start", "corner"], &["--agent-mode", "peer"]);
+}
+
+#[test]
+fn a_plan_stop_is_the_same_in_both() {
+    equivalent("eqstop", &["--agents", "3", "--horizon", "40", "--fail", "1@10", "--global-comm"], &[]);
+}

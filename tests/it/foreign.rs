@@ -1,0 +1,136 @@
+//! A foreign Zenoh client floods every key the runtime listens on with garbage, a wrong
+//! protocol version and forged robot ids, from before the robots join until the run ends: the
+//! result equals `marlas sim`'s and the drops are counted in `runtime.json`.
+
+use std::process::Stdio;
+use std::time::Duration;
+
+use marlas_shared::net::{self, Member};
+use marlas_shared::protocol::agent_to_agent::HistoryMsg;
+use marlas_shared::protocol::agent_to_coordinator::AgentMsg;
+use marlas_shared::protocol::coordinator_to_agent::{Observation, WorldMsg};
+use marlas_shared::protocol::{CompactHistory, encode};
+use marlas_shared::{Cell, RobotId};
+
+use crate::support::*;
+
+const N: RobotId = 3;
+
+fn wrong_version(mut bytes: Vec<u8>) -> Vec<u8> {
+    bytes[0] = 9;
+    bytes
+}
+
+/// Payloads that no correct runtime may use, by key.
+fn flood(run: &str) -> Vec<(String, Vec<u8>)> {
+    let garbage = vec![0xde, 0xad, 0xbe, 0xef, 0x00, 0xff];
+    let mut out = Vec::new();
+    for id in 0..N + 2 {
+        let other = (id + 1) % N;
+        let act = AgentMsg::Act { robot: other, tick: 5, action: 1 };
+        let hist = HistoryMsg { sender: 40 + id, tick: 5, history: CompactHistory::encode(&[Cell::new(0, 0)]) };
+        let own = HistoryMsg { sender: id, ..hist.clone() };
+        let obs = WorldMsg::Observe(Observation {
+            tick: 1_000_000,
+            own: Cell::new(0, 0),
+            detections: vec![],
+            links: vec![],
+            estimation: true,
+            new_prior: None,
+        });
+        let stats = br#"{"robot": 99}"#.to_vec();
+        out.extend([
+            (net::act(run, id), garbage.clone()),
+            (net::act(run, id), wrong_version(encode(&act))),
+            (net::act(run, id), encode(&act)),
+            (net::act(run, id), encode(&AgentMsg::Ready { robot: other })),
+            (net::history_to(run, id), garbage.clone()),
+            (net::history_to(run, id), wrong_version(encode(&hist))),
+            (net::history_to(run, id), encode(&hist)),
+            (net::history_to(run, id), encode(&own)),
+            (net::world_to(run, id), garbage.clone()),
+            (net::world_to(run, id), wrong_version(encode(&obs))),
+            (net::world_to(run, id), encode(&obs)),
+            (net::stats(run, id), stats),
+        ]);
+        if id >= N {
+            // Names itself consistently, but is no robot of the team.
+            let stranger = AgentMsg::Act { robot: id, tick: 5, action: 1 };
+            out.push((net::act(run, id), encode(&stranger)));
+        }
+    }
+    out
+}
+
+#[test]
+fn garbage_wrong_versions_and_forged_ids_change_nothing() {
+    let flags = ["--agents", "3", "--horizon", "120", "--seed", "2"];
+    let dir = out_dir("foreign");
+    let (s, r) = (dir.join("sim"), dir.join("run"));
+    sim(&flags, &s);
+    let name = run_name("foreign");
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let mut procs = Procs(vec![
+        bin("marlas-coordinator")
+            .args(flags)
+            .args(["--run", &name, "--listen", &ep])
+            .arg("--out")
+            .arg(&r)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    ]);
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("mode", r#""client""#).unwrap();
+        c.insert_json5("connect/endpoints", &format!(r#"["{ep}"]"#)).unwrap();
+        c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+        c.insert_json5("connect/timeout_ms", "20000").unwrap();
+        let session = zenoh::open(c).await.expect("the coordinator's router answers");
+        let _token = session.liveliness().declare_token(net::alive(&name, Member::Robot(77))).await.unwrap();
+        let payloads = flood(&name);
+        let mut rounds = 0u64;
+        loop {
+            for (key, bytes) in &payloads {
+                session.put(key, bytes.clone()).await.unwrap();
+            }
+            rounds += 1;
+            // The robots join once the flood is under way, so it covers the whole run.
+            if rounds == 20 {
+                for i in 0..N {
+                    procs.0.push(
+                        bin("marlas-agent")
+                            .args(["--id", &i.to_string(), "--run", &name, "--connect", &ep])
+                            .spawn()
+                            .unwrap(),
+                    );
+                }
+            }
+            if matches!(procs.0[0].try_wait(), Ok(Some(_))) {
+                break;
+            }
+            assert!(rounds < 60_000, "the run did not finish");
+            tokio::time::sleep(Duration::from_millis(3)).await;
+        }
+        let _ = tokio::time::timeout(Duration::from_secs(1), session.close()).await;
+        std::mem::forget(session);
+    });
+    assert!(procs.0[0].wait().unwrap().success(), "the coordinator failed");
+    assert_same_files(&s, &r, &["trajectories.csv", "summary.json", "ticks.jsonl"]);
+    let report = json(&r.join("runtime.json"));
+    let dropped = &report["dropped"];
+    for reason in ["undecodable", "wrong_version", "forged_robot", "unknown_robot", "foreign_token"] {
+        assert!(dropped[reason].as_u64().unwrap_or(0) > 0, "{reason}: {dropped}");
+    }
+    let agents = &report["agents_dropped"];
+    for reason in ["undecodable", "wrong_version", "unknown_sender"] {
+        assert!(agents[reason].as_u64().unwrap_or(0) > 0, "{reason}: {agents}");
+    }
+    assert!(
+        agents["wrong_tick_observation"].as_u64().unwrap_or(0)
+            + agents["observation_before_setup"].as_u64().unwrap_or(0)
+            > 0,
+        "{agents}"
+    );
+}
