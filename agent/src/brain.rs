@@ -38,6 +38,11 @@ pub enum Controller {
     Greedy,
     /// A uniform random walk.
     Random,
+    /// DARP area division planned once from the prior and all starts, then a coverage path of
+    /// the robot's region; greedy once the path is done (`crate::baselines`).
+    Darp(Arc<crate::baselines::DarpPlanner>),
+    /// Maxima search on the robot's own belief map (`crate::baselines::maxima`).
+    Maxima,
 }
 
 impl Controller {
@@ -47,6 +52,8 @@ impl Controller {
             Controller::Independent(_) => "independent",
             Controller::Greedy => "greedy",
             Controller::Random => "random",
+            Controller::Darp(_) => "darp",
+            Controller::Maxima => "maxima",
         }
     }
 }
@@ -88,6 +95,8 @@ pub enum SetupError {
     Config(#[from] marlas_shared::config::ConfigError),
     #[error("start cell {0} is outside the prior map")]
     StartOutside(Cell),
+    #[error(transparent)]
+    Darp(#[from] crate::baselines::DarpError),
 }
 
 /// What the brain chose, with what training needs to learn from it.
@@ -121,6 +130,7 @@ pub struct Brain {
     scratch: Scratch,
     feature_scratch: FeatureScratch,
     features: [f32; FEATURES],
+    baseline: crate::baselines::State,
 }
 
 impl Brain {
@@ -147,6 +157,13 @@ impl Brain {
             false_negative: cfg.false_negative,
         };
         let own = setup.starts[usize::from(id)];
+        let baseline = match &controller {
+            Controller::Darp(planner) => {
+                crate::baselines::State::Path(crate::baselines::PathFollower::darp(planner, id, setup)?)
+            }
+            Controller::Maxima => crate::baselines::State::Maxima(Default::default()),
+            _ => crate::baselines::State::None,
+        };
         let independent = matches!(controller, Controller::Independent(_));
         let history_len = if independent { cfg.history_len.max(cfg.horizon as usize + 1) } else { cfg.history_len };
         Ok(Self {
@@ -170,6 +187,7 @@ impl Brain {
             scratch: Scratch::default(),
             feature_scratch: FeatureScratch::default(),
             features: [0.0; FEATURES],
+            baseline,
         })
     }
 
@@ -284,29 +302,34 @@ impl Brain {
     fn choose(&mut self, tick: u32) -> Action {
         match &self.controller {
             Controller::Random => Action::ALL[self.rng.random_range(0..8)],
-            Controller::Greedy => {
-                let fhat = self.map.fhat();
-                let mut best = f32::NEG_INFINITY;
-                let mut ties: Vec<Action> = Vec::with_capacity(8);
-                for a in Action::ALL {
-                    let (dr, dc) = a.delta();
-                    let (r, c) = (i64::from(self.own.row) + dr, i64::from(self.own.col) + dc);
-                    if !self.grid.contains(r, c) {
-                        continue;
+            Controller::Greedy => greedy(self.grid, self.map.fhat(), self.own, &mut self.rng),
+            Controller::Darp(_) => {
+                let planned = match &mut self.baseline {
+                    crate::baselines::State::Path(p) => p.action(self.own),
+                    _ => None,
+                };
+                planned.unwrap_or_else(|| greedy(self.grid, self.map.fhat(), self.own, &mut self.rng))
+            }
+            Controller::Maxima => {
+                let me = usize::from(self.id);
+                let mut positions = Vec::with_capacity(self.teammates.len() + 1);
+                for mate in &self.teammates {
+                    if positions.len() == me {
+                        positions.push(self.own);
                     }
-                    let v = fhat[r as usize * self.grid.w + c as usize];
-                    if v > best {
-                        best = v;
-                        ties.clear();
-                    }
-                    if v == best {
-                        ties.push(a);
-                    }
+                    positions.push(crate::baselines::maxima::mode(self.grid, mate.belief()));
                 }
-                if ties.is_empty() {
-                    return Action::N;
+                if positions.len() == me {
+                    positions.push(self.own);
                 }
-                ties[self.rng.random_range(0..ties.len())]
+                let exclusion = crate::baselines::maxima::exclusion_radius(self.grid);
+                let planned = match &mut self.baseline {
+                    crate::baselines::State::Maxima(m) => {
+                        m.choose(self.grid, self.map.fhat(), me, &positions, exclusion)
+                    }
+                    _ => None,
+                };
+                planned.unwrap_or_else(|| greedy(self.grid, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Marlas(net) | Controller::Independent(net) => {
                 let team = self.map.team_at(tick).expect("slot opened this tick");
@@ -323,6 +346,31 @@ impl Brain {
             }
         }
     }
+}
+
+/// The best-valued neighbouring cell of the belief map, ties broken at random.
+fn greedy(grid: Grid, fhat: &[f32], own: Cell, rng: &mut Rng) -> Action {
+    let mut best = f32::NEG_INFINITY;
+    let mut ties: Vec<Action> = Vec::with_capacity(8);
+    for a in Action::ALL {
+        let (dr, dc) = a.delta();
+        let (r, c) = (i64::from(own.row) + dr, i64::from(own.col) + dc);
+        if !grid.contains(r, c) {
+            continue;
+        }
+        let v = fhat[r as usize * grid.w + c as usize];
+        if v > best {
+            best = v;
+            ties.clear();
+        }
+        if v == best {
+            ties.push(a);
+        }
+    }
+    if ties.is_empty() {
+        return Action::N;
+    }
+    ties[rng.random_range(0..ties.len())]
 }
 
 /// The first index of the largest probability.
@@ -351,7 +399,7 @@ pub fn sample(p: &[f32; 8], u: f32) -> usize {
 /// A controller name that no robot knows.
 #[derive(Debug, Error)]
 pub enum ControllerError {
-    #[error("unknown controller '{0}': use marlas, independent, greedy or random")]
+    #[error("unknown controller '{0}': use marlas, independent, greedy, random, darp or maxima")]
     Unknown(String),
     #[error(transparent)]
     Policy(#[from] crate::policy::PolicyError),
@@ -371,6 +419,8 @@ impl Controller {
             }))),
             "greedy" => Ok(Controller::Greedy),
             "random" => Ok(Controller::Random),
+            "darp" => Ok(Controller::Darp(Arc::new(crate::baselines::DarpPlanner::default()))),
+            "maxima" => Ok(Controller::Maxima),
             other => Err(ControllerError::Unknown(other.to_string())),
         }
     }

@@ -6,6 +6,7 @@
 //! messages of `marlas_shared::protocol`.
 
 pub mod avoid;
+pub mod baselines;
 pub mod brain;
 pub mod features;
 pub mod filter;

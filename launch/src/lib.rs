@@ -3,6 +3,8 @@
 
 pub mod episode;
 pub mod evaluate;
+pub mod experiment;
+pub mod oracle;
 pub mod run;
 pub mod sim;
 pub mod stats;

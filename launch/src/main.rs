@@ -19,6 +19,8 @@ enum Command {
     Train(marlas_launch::train::TrainArgs),
     /// Compare controllers on the training setting and the four test fields (quality table)
     Evaluate(marlas_launch::evaluate::EvalArgs),
+    /// Run one of the paper's experiments (or all) and write its table, results and plots
+    Experiment(marlas_launch::experiment::ExperimentArgs),
     /// Run one episode as N robot processes and a coordinator over Zenoh (same flags as sim)
     Run(marlas_launch::run::RunCmdArgs),
 }
@@ -36,6 +38,7 @@ fn main() -> ExitCode {
         }),
         Command::Train(args) => marlas_launch::train::run(&args).map(|_| ()),
         Command::Evaluate(args) => marlas_launch::evaluate::run(&args).map(|_| ()),
+        Command::Experiment(args) => marlas_launch::experiment::run(&args).map(|_| ()),
         Command::Run(args) => marlas_launch::run::run(&args).map(|s| {
             say(&marlas_coordinator::output::table(&s));
             say(&format!("outputs in {}\n", args.out.display()));

@@ -85,7 +85,7 @@ fn start_long_run(test: &str) -> (String, std::path::PathBuf, Procs) {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    let mut guard = Procs(vec![child]);
+    let guard = Procs(vec![child]);
     let ticks = dir.join("ticks.jsonl");
     assert!(wait_for(Duration::from_secs(30), || lines(&ticks) >= 20), "the run did not get going");
     let pids = procs_with_arg(&name);
@@ -95,7 +95,7 @@ fn start_long_run(test: &str) -> (String, std::path::PathBuf, Procs) {
 
 #[test]
 fn sigterm_to_marlas_run_stops_every_child() {
-    let (name, _dir, mut guard) = start_long_run("sigterm");
+    let (name, dir, mut guard) = start_long_run("sigterm");
     let pid = guard.0[0].id().to_string();
     assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
     assert!(
@@ -104,6 +104,32 @@ fn sigterm_to_marlas_run_stops_every_child() {
     );
     assert!(!guard.0[0].try_wait().unwrap().unwrap().success());
     assert!(procs_with_arg(&name).is_empty(), "children left: {:?}", procs_with_arg(&name));
+    let rt = json(&dir.join("runtime.json"));
+    assert_eq!(rt["completed"], false, "the coordinator was told to abort");
+}
+
+#[test]
+fn a_robot_dying_on_its_own_stops_the_whole_run() {
+    let (name, _dir, mut guard) = start_long_run("agentdies");
+    let agent = procs_with_arg(&name)
+        .into_iter()
+        .find(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| String::from_utf8_lossy(&c).contains("marlas-agent"))
+        })
+        .expect("a robot process");
+    let pid = agent.to_string();
+    assert!(Command::new("kill").args(["-KILL", &pid]).status().unwrap().success());
+    assert!(
+        wait_for(Duration::from_secs(5), || matches!(guard.0[0].try_wait(), Ok(Some(_)))),
+        "marlas run did not stop when a robot died outside the plan"
+    );
+    assert!(!guard.0[0].try_wait().unwrap().unwrap().success());
+    assert!(
+        wait_for(Duration::from_secs(3), || procs_with_arg(&name).is_empty()),
+        "children left: {:?}",
+        procs_with_arg(&name)
+    );
 }
 
 #[test]

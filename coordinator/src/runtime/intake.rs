@@ -128,6 +128,7 @@ pub struct RuntimeReport {
     pub history_messages: u64,
     pub history_bytes_mean: Option<f64>,
     pub agent_vm_hwm_kib_max: Option<u64>,
+    pub coordinator_vm_hwm_kib: Option<u64>,
     pub agent_stats: BTreeMap<RobotId, AgentStats>,
 }
 
@@ -146,6 +147,7 @@ impl RuntimeReport {
         self.history_messages = msgs;
         self.history_bytes_mean = (msgs > 0).then(|| bytes as f64 / msgs as f64);
         self.agent_vm_hwm_kib_max = self.agent_stats.values().filter_map(|s| s.vm_hwm_kib).max();
+        self.coordinator_vm_hwm_kib = net::resident_kib("self").1;
     }
 }
 

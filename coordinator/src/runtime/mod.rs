@@ -340,11 +340,14 @@ impl Coordinator {
                 }
             }
             actions.iter_mut().for_each(|a| *a = None);
-            let mut waiting: Vec<bool> = (0..self.n).map(|i| self.world.is_active(i as RobotId)).collect();
-            for i in 0..self.n {
-                if waiting[i] && !self.alive[i] {
-                    self.lose(i as RobotId);
-                    waiting[i] = false;
+            // Wait for the active robots, except those already known to be gone.
+            let mut waiting = vec![false; self.n];
+            for (i, w) in waiting.iter_mut().enumerate() {
+                let id = i as RobotId;
+                *w = self.world.is_active(id);
+                if *w && !self.alive[i] {
+                    self.lose(id);
+                    *w = false;
                 }
             }
             let until = tokio::time::Instant::now() + deadline;

@@ -50,10 +50,10 @@ pub enum FieldMode {
 #[derive(Debug, Clone, Args)]
 pub struct TrainArgs {
     /// Epochs to train
-    #[arg(long, default_value_t = 80)]
+    #[arg(long, default_value_t = 120)]
     pub epochs: u32,
     /// Adam learning rate
-    #[arg(long, default_value_t = 2e-3)]
+    #[arg(long, default_value_t = 3e-3)]
     pub lr: f32,
     /// Seed for initial weights and every rollout
     #[arg(long, default_value_t = 1)]
@@ -83,7 +83,7 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = -0.1, allow_hyphen_values = true)]
     pub revisit_penalty: f64,
     /// Reward each robot's return is built from
-    #[arg(long, value_enum, default_value_t = Credit::Team)]
+    #[arg(long, value_enum, default_value_t = Credit::Individual)]
     pub credit: Credit,
     /// Evaluate on the validation fields every this many epochs (the best is shipped)
     #[arg(long, default_value_t = 5)]
@@ -172,7 +172,7 @@ pub fn validate(controller: &Controller, cfg: &ModelConfig) -> f64 {
 }
 
 /// One epoch's REINFORCE gradient from its rollouts.
-fn epoch_gradient(net: &Mlp, rollouts: &[Rollout], gamma: f64, credit: Credit) -> Grads {
+pub fn epoch_gradient(net: &Mlp, rollouts: &[Rollout], gamma: f64, credit: Credit) -> Grads {
     let n = rollouts[0].rewards.len();
     let m = rollouts.len();
     // G[m][i][t]

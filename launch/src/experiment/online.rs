@@ -1,0 +1,80 @@
+//! `online` (paper Fig. 9): a time-varying mixture of Gaussians (30x30, 6 components, the trial's
+//! seed), N = 5 from the upper-left cell, d_cr = 10, H = 300. The robots' prior is the field
+//! area-averaged to 6x6 (the "low-resolution prior"); one team gets a fresh one every 100 steps,
+//! the other keeps the first. Collected reward over time.
+
+use std::path::Path;
+
+use anyhow::Result;
+use marlas_coordinator::plan::{FailurePlan, PriorSchedule};
+use marlas_shared::config::{ModelConfig, StartRule};
+
+use super::report::{self, COLLECTED, FRACTION, REWARD};
+use super::{Ctx, Curves, Setting, Source, run_all};
+
+pub const EVERY: u32 = 100;
+pub const RESOLUTION: usize = 6;
+
+pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
+    let (horizon, every) = if ctx.args.quick { (60, 20) } else { (300, EVERY) };
+    let cfg = ModelConfig { horizon, ..ModelConfig::default() };
+    let plans = [(format!("fresh prior every {every}"), Some(every)), ("first prior only".to_string(), None)];
+    Ok(plans
+        .into_iter()
+        .enumerate()
+        .map(|(i, (label, every))| Setting {
+            label,
+            x: i as f64,
+            source: Source::Moving { side: 30, components: marlas_shared::field::TRAINING_COMPONENTS },
+            cfg: cfg.clone(),
+            start: StartRule::Corner,
+            plan: FailurePlan {
+                priors: Some(PriorSchedule { every, at: Vec::new(), resolution: Some(RESOLUTION) }),
+                ..FailurePlan::default()
+            },
+            trials: ctx.trials(),
+        })
+        .collect())
+}
+
+pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
+    let methods = vec![ctx.brain("marlas", "marlas", None)?, ctx.brain("greedy", "greedy", None)?];
+    let settings = settings(ctx)?;
+    let out = run_all("online", &methods, &settings, true)?;
+    let rows: Vec<_> = out.iter().map(|(r, _)| r.clone()).collect();
+    report::write_rows(dir, "online", &rows)?;
+    let mut groups: Vec<(String, Vec<&Curves>)> = Vec::new();
+    for m in &methods {
+        for s in &settings {
+            let cs = out
+                .iter()
+                .filter(|(r, _)| r.setting == s.label && r.method == m.label())
+                .filter_map(|(_, c)| c.as_ref())
+                .collect();
+            groups.push((format!("{} {}", m.label(), s.label), cs));
+        }
+    }
+    let collected = report::curve_series(&groups, |c| &c.collected);
+    report::write_curves(dir, &[("collected", &collected)])?;
+    marlas_coordinator::plot::line_chart(
+        "Collected reward on a changing field",
+        "tick",
+        "collected",
+        &collected,
+        &dir.join("online_collected.png"),
+    )?;
+    let note = format!(
+        "Moving mixture of Gaussians 30x30 (field seed = trial seed), N = 5 from the upper-left cell, d_cr = 10, \
+         H = {}; priors area-averaged to {RESOLUTION}x{RESOLUTION}. `collected` is undiscounted (the refreshes \
+         come late, where discounting leaves little). {} trials.",
+        settings[0].cfg.horizon,
+        ctx.trials()
+    );
+    report::write_table(
+        dir,
+        "online: fresh low-resolution priors on a changing field",
+        &note,
+        &report::table(&rows, &[COLLECTED, REWARD, FRACTION]),
+    )?;
+    Ok(())
+}

@@ -1,0 +1,222 @@
+//! Experiment outputs: `results.csv` (one row per trial), `table.md` (mean and 95% CI per setting
+//! and method), bar and line charts drawn with `marlas_coordinator::plot`, per-tick curves, and
+//! the `REPORT.md` that gathers every experiment's table and plots.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use marlas_coordinator::output::write_atomic;
+use marlas_coordinator::plot::{Bars, Series, bar_chart, line_chart};
+
+use super::{Curves, Row};
+use crate::stats::mean_ci;
+
+/// A column of the table: a name and how to read it from a row.
+#[derive(Clone, Copy)]
+pub struct Metric {
+    pub name: &'static str,
+    pub get: fn(&Row) -> f64,
+}
+
+pub const REWARD: Metric = Metric { name: "discounted reward", get: |r| r.summary.discounted_reward };
+pub const FRACTION: Metric = Metric { name: "% of bound", get: |r| 100.0 * r.fraction() };
+pub const OVERLAP: Metric = Metric { name: "pair-wise overlap", get: |r| r.summary.pairwise_overlap };
+pub const OVERLAP_PCT: Metric = Metric { name: "overlap %", get: |r| r.summary.overlap_percentage };
+pub const STD: Metric = Metric { name: "std of reward across robots", get: |r| r.summary.discounted_reward_std };
+pub const COVERAGE: Metric = Metric { name: "coverage", get: |r| r.summary.coverage };
+pub const COMM: Metric = Metric { name: "comm volume", get: |r| r.summary.comm_volume };
+pub const COLLECTED: Metric = Metric { name: "collected", get: |r| r.summary.collected };
+pub const SURVIVOR: Metric = Metric { name: "robot 0 collected", get: |r| r.robot0_collected };
+pub const SURVIVOR_COVERAGE: Metric = Metric { name: "robot 0 coverage", get: |r| r.robot0_coverage };
+
+/// The distinct values of `f` over `rows`, in first-seen order.
+pub fn distinct(rows: &[Row], f: impl Fn(&Row) -> &str) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for r in rows {
+        if !out.iter().any(|s| s == f(r)) {
+            out.push(f(r).to_string());
+        }
+    }
+    out
+}
+
+fn values(rows: &[Row], setting: &str, method: &str, m: Metric) -> Vec<f64> {
+    rows.iter().filter(|r| r.setting == setting && r.method == method).map(m.get).collect()
+}
+
+/// Writes `results.csv`.
+pub fn write_rows(dir: &Path, experiment: &str, rows: &[Row]) -> Result<()> {
+    let mut s = String::from(
+        "experiment,setting,x,method,seed,discounted_reward,bound,fraction_of_bound,discounted_reward_std,\
+         pairwise_overlap,overlap_percentage,coverage,comm_volume,collected,robot0_collected,robot0_coverage,\
+         failed_robots\n",
+    );
+    for r in rows {
+        let m = &r.summary;
+        s.push_str(&format!(
+            "{experiment},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            r.setting,
+            r.x,
+            r.method,
+            r.seed,
+            m.discounted_reward,
+            r.bound,
+            r.fraction(),
+            m.discounted_reward_std,
+            m.pairwise_overlap,
+            m.overlap_percentage,
+            m.coverage,
+            m.comm_volume,
+            m.collected,
+            r.robot0_collected,
+            r.robot0_coverage,
+            m.failed_robots.len()
+        ));
+    }
+    write_atomic(&dir.join("results.csv"), s.as_bytes())
+}
+
+/// The markdown table: one line per setting and method, `mean ± CI` for each metric.
+pub fn table(rows: &[Row], metrics: &[Metric]) -> String {
+    let mut s = String::from("| setting | method | trials |");
+    metrics.iter().for_each(|m| s.push_str(&format!(" {} |", m.name)));
+    s.push_str("\n|---|---|---|");
+    metrics.iter().for_each(|_| s.push_str("---|"));
+    s.push('\n');
+    let methods = distinct(rows, |r| &r.method);
+    for setting in distinct(rows, |r| &r.setting) {
+        for method in &methods {
+            let n = values(rows, &setting, method, REWARD).len();
+            if n == 0 {
+                continue;
+            }
+            s.push_str(&format!("| {setting} | {method} | {n} |"));
+            for &m in metrics {
+                let (mean, ci) = mean_ci(&values(rows, &setting, method, m));
+                s.push_str(&format!(" {} ± {} |", fmt(mean), fmt(ci)));
+            }
+            s.push('\n');
+        }
+    }
+    s
+}
+
+fn fmt(v: f64) -> String {
+    if v.abs() >= 100.0 { format!("{v:.1}") } else { format!("{v:.3}") }
+}
+
+/// Writes `table.md` with a title and a note under it.
+pub fn write_table(dir: &Path, title: &str, note: &str, body: &str) -> Result<()> {
+    let text = format!("# {title}\n\n{note}\n\n{body}");
+    write_atomic(&dir.join("table.md"), text.as_bytes())?;
+    print!("{text}\n");
+    Ok(())
+}
+
+/// Grouped bars of `m`: groups are settings, bars are methods, error bars the 95% CI.
+pub fn bars(rows: &[Row], m: Metric) -> Bars {
+    let groups = distinct(rows, |r| &r.setting);
+    let methods = distinct(rows, |r| &r.method);
+    let mut b = Bars { groups: groups.clone(), methods: methods.clone(), ..Bars::default() };
+    for method in &methods {
+        let stats: Vec<(f64, f64)> = groups.iter().map(|g| mean_ci(&values(rows, g, method, m))).collect();
+        b.mean.push(stats.iter().map(|s| s.0).collect());
+        b.lower.push(stats.iter().map(|s| s.0 - s.1).collect());
+        b.upper.push(stats.iter().map(|s| s.0 + s.1).collect());
+    }
+    b
+}
+
+pub fn bar_plot(dir: &Path, file: &str, title: &str, rows: &[Row], m: Metric) -> Result<()> {
+    let p = dir.join(file);
+    bar_chart(title, m.name, &bars(rows, m), &p).with_context(|| format!("cannot write {}", p.display()))
+}
+
+/// One line per method of `m` against each setting's x, with a 95% CI band.
+pub fn line_plot(dir: &Path, file: &str, title: &str, x_label: &str, rows: &[Row], m: Metric) -> Result<()> {
+    let settings = distinct(rows, |r| &r.setting);
+    let series: Vec<Series> = distinct(rows, |r| &r.method)
+        .into_iter()
+        .map(|method| {
+            let mut s = Series { name: method.clone(), ..Series::default() };
+            let (mut lo, mut up) = (Vec::new(), Vec::new());
+            for setting in &settings {
+                let v = values(rows, setting, &method, m);
+                let Some(x) = rows.iter().find(|r| &r.setting == setting).map(|r| r.x) else { continue };
+                if v.is_empty() {
+                    continue;
+                }
+                let (mean, ci) = mean_ci(&v);
+                s.x.push(x);
+                s.y.push(mean);
+                lo.push(mean - ci);
+                up.push(mean + ci);
+            }
+            s.band = Some((lo, up));
+            s
+        })
+        .collect();
+    let p = dir.join(file);
+    line_chart(title, x_label, m.name, &series, &p).with_context(|| format!("cannot write {}", p.display()))
+}
+
+/// Mean curves with 95% CI bands, one series per `(label, curves of its trials)`.
+pub fn curve_series(groups: &[(String, Vec<&Curves>)], get: fn(&Curves) -> &Vec<f64>) -> Vec<Series> {
+    groups
+        .iter()
+        .map(|(name, cs)| {
+            let len = cs.iter().map(|c| get(c).len()).min().unwrap_or(0);
+            let mut s = Series { name: name.clone(), ..Series::default() };
+            let (mut lo, mut up) = (Vec::new(), Vec::new());
+            for t in 0..len {
+                let (mean, ci) = mean_ci(&cs.iter().map(|c| get(c)[t]).collect::<Vec<_>>());
+                s.x.push((t + 1) as f64);
+                s.y.push(mean);
+                lo.push(mean - ci);
+                up.push(mean + ci);
+            }
+            s.band = Some((lo, up));
+            s
+        })
+        .collect()
+}
+
+/// Writes `curves.csv`: the mean and CI half-width of every series at every tick.
+pub fn write_curves(dir: &Path, columns: &[(&str, &[Series])]) -> Result<()> {
+    let mut s = String::from("curve,series,tick,mean,lower,upper\n");
+    for (curve, series) in columns {
+        for se in series.iter() {
+            let (lo, up) = se.band.clone().unwrap_or_default();
+            for k in 0..se.x.len() {
+                let (l, u) = (lo.get(k).copied().unwrap_or(f64::NAN), up.get(k).copied().unwrap_or(f64::NAN));
+                s.push_str(&format!("{curve},{},{},{},{l},{u}\n", se.name, se.x[k], se.y[k]));
+            }
+        }
+    }
+    write_atomic(&dir.join("curves.csv"), s.as_bytes())
+}
+
+/// `REPORT.md` in `out`: every experiment's table and plots, with links relative to `out`.
+pub fn write_report(out: &Path, names: &[&str]) -> Result<()> {
+    let mut s = String::from(
+        "# MARLAS experiments\n\nWritten by `marlas experiment all`. Each section is one experiment's \
+         `table.md` and plots; `results.csv` in each folder has one row per trial.\n\n",
+    );
+    for name in names {
+        let dir = out.join(name);
+        let table = std::fs::read_to_string(dir.join("table.md")).unwrap_or_default();
+        // Demote the table's own title under this report's section heading.
+        s.push_str(&table.replacen("# ", &format!("## {name}: "), 1));
+        s.push('\n');
+        let mut pngs: Vec<String> = std::fs::read_dir(&dir)
+            .with_context(|| format!("cannot list {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+            .filter(|f| f.ends_with(".png"))
+            .collect();
+        pngs.sort();
+        for p in pngs {
+            s.push_str(&format!("![{name} {p}]({name}/{p})\n\n"));
+        }
+    }
+    write_atomic(&out.join("REPORT.md"), s.as_bytes())
+}

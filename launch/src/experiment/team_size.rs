@@ -1,0 +1,69 @@
+//! `team-size` (paper Fig. 5 and 6): N = 2, 5, 10, 15, 20 robots on the reef field with its side
+//! scaled by sqrt(N) (26, 40, 57, 69, 80), all starting in the upper-left cell, d_cr = 10,
+//! H = 200. Standard deviation of discounted reward across robots, and coverage.
+//!
+//! A brain step at 80x80 with N = 20 costs about 0.4 ms, so one N = 20 trial is about 1.6 s of one
+//! core per method; N = 15 and 20 run a quarter of the trials (at least 5) so that
+//! `all --trials 40` stays within its time budget on two cores (docs/EXPERIMENTS.md).
+
+use std::path::Path;
+
+use anyhow::Result;
+use marlas_coordinator::plan::FailurePlan;
+use marlas_shared::config::{ModelConfig, StartRule};
+
+use super::report::{self, COVERAGE, FRACTION, REWARD, STD};
+use super::{Ctx, Method, Setting, Source, run_all};
+
+/// (N, map side): side = round(18 sqrt(N)), the paper's 26 for 2, 40 for 5 and 80 for 20.
+pub const SIZES: [(usize, usize); 5] = [(2, 26), (5, 40), (10, 57), (15, 69), (20, 80)];
+
+pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
+    Ok(vec![
+        ctx.brain("marlas", "marlas", None)?,
+        ctx.brain("darp", "darp", None)?,
+        ctx.brain("maxima", "maxima", None)?,
+    ])
+}
+
+pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
+    let sizes: &[(usize, usize)] = if ctx.args.quick { &SIZES[..2] } else { &SIZES };
+    sizes
+        .iter()
+        .map(|&(n, side)| {
+            let trials = if n >= 15 { (ctx.trials() / 4).max(5).min(ctx.trials()) } else { ctx.trials() };
+            Ok(Setting {
+                label: format!("N={n} {side}x{side}"),
+                x: n as f64,
+                source: Source::Fixed(ctx.reef(side)?),
+                cfg: ModelConfig { agents: n, horizon: ctx.horizon(200), ..ModelConfig::default() },
+                start: StartRule::Corner,
+                plan: FailurePlan::default(),
+                trials,
+            })
+        })
+        .collect()
+}
+
+pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
+    let methods = methods(ctx)?;
+    let settings = settings(ctx)?;
+    let rows: Vec<_> = run_all("team-size", &methods, &settings, false)?.into_iter().map(|(r, _)| r).collect();
+    report::write_rows(dir, "team-size", &rows)?;
+    let note = format!(
+        "Reef field scaled with sqrt(N), robots from the upper-left cell, d_cr = 10, H = {}; {} trials per \
+         setting and method ({} for N = 15 and 20). Coverage = collected / sum of the N*H best cell values.",
+        settings[0].cfg.horizon,
+        ctx.trials(),
+        settings.last().map_or(0, |s| s.trials)
+    );
+    report::write_table(
+        dir,
+        "team-size: scaling the team and the map",
+        &note,
+        &report::table(&rows, &[STD, COVERAGE, REWARD, FRACTION]),
+    )?;
+    report::line_plot(dir, "team_size_std.png", "Std of discounted reward across robots", "robots N", &rows, STD)?;
+    report::line_plot(dir, "team_size_coverage.png", "Coverage", "robots N", &rows, COVERAGE)?;
+    Ok(())
+}
