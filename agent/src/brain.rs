@@ -20,10 +20,11 @@ use thiserror::Error;
 
 use crate::avoid::{Avoidance, avoid};
 use crate::features::{FEATURES, FeatureScratch, extract};
+use crate::filter::SensorModel;
 use crate::filter::{Disk, Scratch};
 use crate::map::BeliefMap;
 use crate::policy::Mlp;
-use crate::teammates::{SensorModel, Teammate};
+use crate::teammates::{Reading, Teammate};
 
 /// How a robot picks its action before collision avoidance.
 #[derive(Debug, Clone)]
@@ -212,10 +213,8 @@ impl Brain {
         self.own = obs.own;
         self.links = obs.links.clone();
         self.inbox.clear();
-        if let Some(prior) = &obs.new_prior {
-            if prior.grid() == self.grid {
-                self.map.set_prior(prior);
-            }
+        if let Some(prior) = obs.new_prior.as_ref().filter(|p| p.grid() == self.grid) {
+            self.map.set_prior(prior);
         }
         self.sensed.clear();
         let mut det = obs.detections.iter().peekable();
@@ -228,15 +227,13 @@ impl Brain {
                 _ => &[],
             };
             self.sensed.extend_from_slice(cells);
-            mate.observe(
-                self.grid,
-                &self.sensor,
-                obs.tick,
-                obs.own,
-                cells,
-                obs.estimation && self.estimate_teammates,
-                &mut self.scratch,
-            );
+            let reading = Reading {
+                tick: obs.tick,
+                own: obs.own,
+                detected: cells.to_vec(),
+                estimation: obs.estimation && self.estimate_teammates,
+            };
+            mate.observe(self.grid, &self.sensor, reading, &mut self.scratch);
         }
         self.map.mark_visited(obs.own);
         if self.history.len() == self.history_len {

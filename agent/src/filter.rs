@@ -13,6 +13,14 @@
 pub use marlas_shared::grid::Disk;
 use marlas_shared::{Cell, Grid};
 
+/// The sensing disk and noise rates every teammate filter shares.
+#[derive(Debug, Clone)]
+pub struct SensorModel {
+    pub disk: Disk,
+    pub false_positive: f64,
+    pub false_negative: f64,
+}
+
 /// Scratch space reused across updates so a step allocates nothing.
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
@@ -84,13 +92,12 @@ impl Belief {
     pub fn sensor_update(
         &mut self,
         grid: Grid,
-        disk: &Disk,
+        sensor: &SensorModel,
         own: Cell,
         detected: &[Cell],
-        fp: f64,
-        fneg: f64,
         scratch: &mut Scratch,
     ) {
+        let (disk, fp, fneg) = (&sensor.disk, sensor.false_positive, sensor.false_negative);
         let hit = ((1.0 - fneg) / fp.max(1e-12)) as f32;
         let miss = (fneg / (1.0 - fp)) as f32;
         let ratio = &mut scratch.ratio;
@@ -162,8 +169,8 @@ mod tests {
         let mut b = Belief::point(g, Cell::new(0, 0));
         b.action_update(g, &mut Scratch::default());
         let expect = [3.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0].map(|x: f32| x / 8.0);
-        for k in 0..9 {
-            assert!((b.p[k] - expect[k]).abs() < 1e-6, "index {k}: {} vs {}", b.p[k], expect[k]);
+        for (k, (&got, &want)) in b.p.iter().zip(&expect).enumerate() {
+            assert!((got - want).abs() < 1e-6, "index {k}: {got} vs {want}");
         }
         // Matches moving the point with Grid::step for every action.
         let mut direct = [0.0f32; 9];
@@ -188,10 +195,10 @@ mod tests {
     #[test]
     fn detection_collapses_and_miss_keeps_mass_outside() {
         let g = Grid::new(20, 20);
-        let disk = Disk::new(3.0);
+        let sensor = SensorModel { disk: Disk::new(3.0), false_positive: 0.001, false_negative: 0.05 };
         let mut s = Scratch::default();
         let mut b = Belief { p: vec![1.0 / 400.0; 400] };
-        b.sensor_update(g, &disk, Cell::new(10, 10), &[Cell::new(11, 10)], 0.001, 0.05, &mut s);
+        b.sensor_update(g, &sensor, Cell::new(10, 10), &[Cell::new(11, 10)], &mut s);
         assert!((sum(&b) - 1.0).abs() < 1e-5);
         let at = b.p[g.index(Cell::new(11, 10))];
         assert!(at > 0.7, "a detection should hold most of the mass, got {at}");
@@ -199,7 +206,7 @@ mod tests {
         // No detection: the disk's cells lose mass but keep some (false negatives), the rest
         // of the map gains it.
         let mut b = Belief { p: vec![1.0 / 400.0; 400] };
-        b.sensor_update(g, &disk, Cell::new(10, 10), &[], 0.001, 0.05, &mut s);
+        b.sensor_update(g, &sensor, Cell::new(10, 10), &[], &mut s);
         let inside = b.p[g.index(Cell::new(10, 10))];
         let outside = b.p[g.index(Cell::new(0, 0))];
         assert!(inside > 0.0 && inside < outside);

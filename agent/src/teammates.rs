@@ -9,16 +9,18 @@
 
 use marlas_shared::{Cell, Grid, RobotId};
 
-use crate::filter::{Belief, Disk, Scratch};
+use crate::filter::{Belief, Scratch, SensorModel};
 use crate::map::BeliefMap;
 
 /// One tick's sensor input about a teammate, kept until the next exact fix.
 #[derive(Debug, Clone)]
-struct Reading {
-    tick: u32,
-    own: Cell,
-    detected: Vec<Cell>,
-    estimation: bool,
+pub struct Reading {
+    pub tick: u32,
+    /// The observer's own cell (the centre of its sensing disk).
+    pub own: Cell,
+    pub detected: Vec<Cell>,
+    /// Whether estimation runs this tick.
+    pub estimation: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -31,14 +33,6 @@ pub struct Teammate {
     /// Whether the current tick's contribution should be the live belief (false when estimation
     /// is off this tick).
     estimating: bool,
-}
-
-/// Sensor settings shared by every teammate filter.
-#[derive(Debug, Clone)]
-pub struct SensorModel {
-    pub disk: Disk,
-    pub false_positive: f64,
-    pub false_negative: f64,
 }
 
 impl Teammate {
@@ -58,17 +52,8 @@ impl Teammate {
     }
 
     /// Advances the live belief to `tick` with this tick's readings.
-    pub fn observe(
-        &mut self,
-        grid: Grid,
-        sensor: &SensorModel,
-        tick: u32,
-        own: Cell,
-        detected: &[Cell],
-        estimation: bool,
-        scratch: &mut Scratch,
-    ) {
-        let reading = Reading { tick, own, detected: detected.to_vec(), estimation };
+    pub fn observe(&mut self, grid: Grid, sensor: &SensorModel, reading: Reading, scratch: &mut Scratch) {
+        let estimation = reading.estimation;
         apply(&mut self.belief, grid, sensor, &reading, scratch);
         self.readings.push(reading);
         self.estimating = estimation;
@@ -132,13 +117,14 @@ fn apply(b: &mut Belief, grid: Grid, sensor: &SensorModel, r: &Reading, scratch:
     if r.tick > 0 {
         b.action_update(grid, scratch);
     }
-    b.sensor_update(grid, &sensor.disk, r.own, &r.detected, sensor.false_positive, sensor.false_negative, scratch);
+    b.sensor_update(grid, sensor, r.own, &r.detected, scratch);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use marlas_shared::field::Field;
+    use marlas_shared::grid::Disk;
 
     #[test]
     fn fix_replaces_filtered_ticks_with_truth() {
@@ -150,18 +136,18 @@ mod tests {
         let mut mate = Teammate::new(1, g, Cell::new(4, 4));
         let me = Cell::new(0, 0);
         // Tick 0: the teammate is at its start, known exactly.
-        mate.observe(g, &sensor, 0, me, &[], true, &mut s);
+        mate.observe(g, &sensor, Reading { tick: 0, own: me, detected: vec![], estimation: true }, &mut s);
         mate.contribute(g, 0, map.open_tick(0));
         map.close_tick(0);
         // Ticks 1..=3: out of sight, the belief spreads.
         for t in 1..=3 {
-            mate.observe(g, &sensor, t, me, &[], true, &mut s);
+            mate.observe(g, &sensor, Reading { tick: t, own: me, detected: vec![], estimation: true }, &mut s);
             mate.contribute(g, t, map.open_tick(t));
             map.close_tick(t);
         }
         assert!(mate.belief()[g.index(Cell::new(4, 4))] < 0.5);
         // Tick 4: the history arrives: (4,4) (4,5) (4,6) (4,7) (4,8).
-        mate.observe(g, &sensor, 4, me, &[], true, &mut s);
+        mate.observe(g, &sensor, Reading { tick: 4, own: me, detected: vec![], estimation: true }, &mut s);
         let path: Vec<Cell> = (4..=8).map(|c| Cell::new(4, c)).collect();
         mate.fix(g, &sensor, &mut map, 4, &path, &mut s);
         mate.contribute(g, 4, map.open_tick(4));

@@ -41,7 +41,28 @@ async fn shutdown(watch_stdin: bool) -> String {
     }
 }
 
+/// `marlas-coordinator --health [PORT]`: exits 0 if something accepts TCP connections on
+/// 127.0.0.1:PORT (default 7447) within a second, 1 otherwise. A container health check for images
+/// without a shell (docker-compose.yml); it is looked for before the other flags are parsed.
+fn health_check(args: &[String]) -> Option<i32> {
+    if args.get(1).map(String::as_str) != Some("--health") {
+        return None;
+    }
+    let port: u16 = args.get(2).and_then(|p| p.parse().ok()).unwrap_or(7447);
+    let addr = std::net::SocketAddr::from(([127, 0, 0, 1], port));
+    match std::net::TcpStream::connect_timeout(&addr, std::time::Duration::from_secs(1)) {
+        Ok(_) => Some(0),
+        Err(e) => {
+            eprintln!("marlas-coordinator: not listening on {addr}: {e}");
+            Some(1)
+        }
+    }
+}
+
 fn main() {
+    if let Some(code) = health_check(&std::env::args().collect::<Vec<_>>()) {
+        std::process::exit(code);
+    }
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
         .with_writer(std::io::stderr)

@@ -80,7 +80,7 @@ pub struct PriorSchedule {
 
 impl PriorSchedule {
     pub fn due(&self, tick: u32) -> bool {
-        tick > 0 && (self.every.is_some_and(|e| e > 0 && tick % e == 0) || self.at.contains(&tick))
+        tick > 0 && (self.every.is_some_and(|e| e > 0 && tick.is_multiple_of(e)) || self.at.contains(&tick))
     }
 }
 

@@ -168,10 +168,8 @@ impl World {
 
     /// A robot whose process died (noticed by the runtime): it fails from now on.
     pub fn mark_failed(&mut self, robot: RobotId) {
-        if let Some(s) = self.status.get_mut(usize::from(robot)) {
-            if *s == Status::Active {
-                *s = Status::Failed(self.tick);
-            }
+        if let Some(s) = self.status.get_mut(usize::from(robot)).filter(|s| **s == Status::Active) {
+            *s = Status::Failed(self.tick);
         }
     }
 

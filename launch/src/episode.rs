@@ -50,10 +50,8 @@ pub fn run(
             match msg {
                 WorldMsg::Stop(_) => brains[usize::from(i)] = None,
                 WorldMsg::Observe(o) => {
-                    if let Some(b) = brains[usize::from(i)].as_mut() {
-                        if let Some(h) = b.observe(&o) {
-                            outbox.push((o.links.clone(), h));
-                        }
+                    if let Some(h) = brains[usize::from(i)].as_mut().and_then(|b| b.observe(&o)) {
+                        outbox.push((o.links.clone(), h));
                     }
                 }
                 WorldMsg::Setup(_) => {}
@@ -62,10 +60,8 @@ pub fn run(
         for (links, h) in &outbox {
             let h = if wire { decode::<HistoryMsg>(&encode(h)).expect("own encoding decodes") } else { h.clone() };
             for &j in links {
-                if let Some(b) = brains[usize::from(j)].as_mut() {
-                    if b.receive(&h).is_err() {
-                        drops.histories += 1;
-                    }
+                if brains[usize::from(j)].as_mut().is_some_and(|b| b.receive(&h).is_err()) {
+                    drops.histories += 1;
                 }
             }
         }

@@ -31,9 +31,7 @@ struct Log(TickLog, Option<anyhow::Error>);
 impl Observer for Log {
     fn tick(&mut self, _w: &marlas_coordinator::World, rec: &marlas_coordinator::world::TickRecord) {
         if self.1.is_none() {
-            if let Err(e) = self.0.write(rec) {
-                self.1 = Some(e);
-            }
+            self.1 = self.0.write(rec).err();
         }
     }
 }

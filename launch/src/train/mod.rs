@@ -400,12 +400,12 @@ fn write_curve(dir: &std::path::Path, curve: &[CurveRow]) -> Result<()> {
     let val: Vec<f64> = curve.iter().map(|r| r.validation.map_or(f64::NAN, |v| v / 5.0)).collect();
     let series = vec![
         marlas_coordinator::plot::Series {
-            name: "mean return per robot (+-1 sd)".into(),
+            name: "return per robot, 1 sd".into(),
             x: x.clone(),
             y: mean,
             band: Some((lo, hi)),
         },
-        marlas_coordinator::plot::Series { name: "validation reward / 5".into(), x, y: val, band: None },
+        marlas_coordinator::plot::Series { name: "validation (team / 5)".into(), x, y: val, band: None },
     ];
     let png = dir.join("learning_curve.png");
     marlas_coordinator::plot::line_chart("MARLAS training", "epoch", "discounted return", &series, &png)
