@@ -165,3 +165,22 @@ mod tests {
         assert!(e.contains("bad.toml") && e.contains("from_tik"), "{e}");
     }
 }
+
+#[cfg(test)]
+mod shipped_plans {
+    use super::*;
+
+    #[test]
+    fn every_plan_in_docs_parses_and_validates() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/plans");
+        let mut n = 0;
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                FailurePlan::load(&path).unwrap().validate(5).unwrap();
+                n += 1;
+            }
+        }
+        assert!(n >= 5, "found {n} plans");
+    }
+}

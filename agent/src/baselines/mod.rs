@@ -21,6 +21,8 @@ pub use maxima::Maxima;
 /// Share tolerances DARP tries in turn (fractions of the fair share): the strict one first, and
 /// looser ones if it does not converge within its iteration cap, so a run always gets a plan.
 const TOLERANCES: [f64; 3] = [0.01, 0.03, 0.1];
+/// Perturbation sequences tried per tolerance: a rare unlucky sequence leaves a region split.
+const ATTEMPTS: u64 = 3;
 
 /// DARP settings plus a memo of finished plans. Every robot computes the same partition from the
 /// same prior, starts and seed; in one process the robots of an episode share the `Arc`, so the
@@ -36,7 +38,8 @@ impl DarpPlanner {
         Self { params, memo: Mutex::default() }
     }
 
-    /// The partition for this setup: the strict tolerance if it converges, else the looser ones.
+    /// The partition for this setup: the strict tolerance if it converges, else the looser ones,
+    /// each with a few perturbation sequences; the last error if none converges.
     pub fn partition(&self, setup: &Setup) -> Result<Arc<Partition>, DarpError> {
         let grid = setup.prior.grid();
         let key = memo_key(grid, &setup.starts, setup.run_seed, &self.params);
@@ -44,9 +47,12 @@ impl DarpPlanner {
             return Ok(p.clone());
         }
         let mut last = None;
-        for tol in TOLERANCES.into_iter().filter(|&t| t >= self.params.tolerance) {
+        let tolerances = TOLERANCES.into_iter().filter(|&t| t >= self.params.tolerance);
+        for (tol, attempt) in tolerances.flat_map(|t| (0..ATTEMPTS).map(move |a| (t, a))) {
             let params = DarpParams { tolerance: tol, ..self.params.clone() };
-            match partition(grid, &setup.starts, &params, setup.run_seed) {
+            // Another perturbation sequence, derived from the run seed so every robot agrees.
+            let seed = setup.run_seed.wrapping_add(attempt.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            match partition(grid, &setup.starts, &params, seed) {
                 Ok(p) => {
                     let p = Arc::new(p);
                     let mut memo = self.memo.lock().unwrap_or_else(|e| e.into_inner());
