@@ -22,7 +22,7 @@ while [ $# -gt 0 ]; do
         --debug) profile=debug ;;
         --bin-dir) bin_dir=$2; shift ;;
         --tag) tag=$2; shift ;;
-        -h | --help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h | --help) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "docker-build: unknown argument '$1' (try --help)" >&2; exit 2 ;;
     esac
     shift
@@ -30,7 +30,10 @@ done
 
 bins=(marlas-coordinator marlas-agent marlas)
 started=$(date +%s%N)
-if [ -z "$bin_dir" ]; then
+source="$profile build"
+if [ -n "$bin_dir" ]; then
+    source="binaries of $bin_dir"
+else
     if [ "$profile" = release ]; then
         cargo build --release --workspace --bins --quiet
     else
@@ -100,6 +103,6 @@ docker run --rm --network none "$tag" marlas-agent --version >/dev/null
 
 size=$(docker image inspect -f '{{.Size}}' "$tag")
 elapsed=$((($(date +%s%N) - started) / 1000000))
-printf 'docker-build: %s (%s binaries, %d libraries) %s MB, built in %d.%03d s\n' "$tag" "$profile" \
+printf 'docker-build: %s (%s, %d libraries) %s MB, built in %d.%03d s\n' "$tag" "$source" \
     "${#libs[@]}" "$(awk -v b="$size" 'BEGIN { printf "%.1f", b / 1e6 }')" \
     $((elapsed / 1000)) $((elapsed % 1000))

@@ -14,6 +14,32 @@ struct Cli {
     agent: AgentArgs,
 }
 
+/// The run handles SIGTERM/SIGINT once its session is open, but not while `zenoh::open` waits
+/// for the router; as PID 1 in a container (no init), a signal without a handler is ignored, and
+/// `docker stop` would wait for its SIGKILL. So: on a signal, give the run a second to stop on
+/// its own, then exit 0 (stopped by signal) anyway.
+fn stop_on_signal_while_starting(rt: &tokio::runtime::Runtime) {
+    use tokio::signal::unix::{SignalKind, signal};
+    let (Ok(mut term), Ok(mut int)) = (signal_in(rt, SignalKind::terminate()), signal_in(rt, SignalKind::interrupt()))
+    else {
+        return;
+    };
+    rt.spawn(async move {
+        let name = tokio::select! {
+            _ = term.recv() => "SIGTERM",
+            _ = int.recv() => "SIGINT",
+        };
+        tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+        eprintln!("marlas-agent: {name} before the run could stop itself; exiting");
+        std::process::exit(0);
+    });
+
+    fn signal_in(rt: &tokio::runtime::Runtime, kind: SignalKind) -> std::io::Result<tokio::signal::unix::Signal> {
+        let _guard = rt.enter();
+        signal(kind)
+    }
+}
+
 fn main() {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
@@ -26,6 +52,7 @@ fn main() {
         .enable_all()
         .build()
         .expect("a tokio runtime starts");
+    stop_on_signal_while_starting(&rt);
     let result = rt.block_on(runtime::run(cli.agent));
     let code = match result {
         Ok(Outcome::Stopped(reason)) => {

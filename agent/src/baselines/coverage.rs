@@ -76,8 +76,8 @@ mod tests {
         for w in path.windows(2) {
             assert!(grid.action_between(w[0], w[1]).is_some(), "{} -> {} is not one move", w[0], w[1]);
         }
-        for k in 0..grid.cells() {
-            if region[k] {
+        for (k, &inside) in region.iter().enumerate() {
+            if inside {
                 assert!(path.contains(&grid.cell_of(k)), "cell {} never visited", grid.cell_of(k));
             }
         }
@@ -93,9 +93,9 @@ mod tests {
         assert!(p.len() < 2 * g.cells(), "{} steps for {} cells", p.len(), g.cells());
         // A ring with a diagonal-only joint: 8-connected but not 4-connected.
         let mut ring = vec![false; g.cells()];
-        for k in 0..g.cells() {
+        for (k, r) in ring.iter_mut().enumerate() {
             let c = g.cell_of(k);
-            ring[k] = (c.row == 0 || c.col == 0 || c.row == 6 || c.col == 8) && !(c.row == 0 && c.col == 4);
+            *r = (c.row == 0 || c.col == 0 || c.row == 6 || c.col == 8) && !(c.row == 0 && c.col == 4);
         }
         ring[g.index(Cell::new(1, 4))] = true;
         ring[g.index(Cell::new(0, 3))] = false;

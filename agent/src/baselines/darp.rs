@@ -12,9 +12,13 @@
 //! - the weights are renormalised to geometric mean 1 every iteration, so they never overflow;
 //! - robots sharing a start cell get distance origins on an arc around it, spread over the
 //!   directions that point into the grid, since identical distance matrices cannot be split by
-//!   weights at all (the start cell itself goes to the lowest id);
+//!   weights at all (the shared cell is not fixed to any of them);
 //! - the connectivity matrices accumulate over iterations instead of being reset, which removes
 //!   the flip-flop between a corrected, connected region and an uncorrected, split one.
+//!
+//! When the shares are within tolerance but a region keeps a detached sliver, the sliver is handed
+//! to the neighbouring region it touches most, if that leaves every region connected and within
+//! tolerance (a repair the paper does not have).
 //!
 //! Every run has an iteration cap and ends with a partition or a [`DarpError`], never a hang.
 
@@ -99,10 +103,14 @@ pub fn partition(grid: Grid, starts: &[Cell], params: &DarpParams, seed: u64) ->
     let fair = cells as f64 / n as f64;
     let tolerance = (params.tolerance * fair).max(1.0);
     let dist = distance_matrices(grid, starts);
-    // A start cell belongs to the lowest id starting there, whatever the weights say.
+    // A robot alone in its start cell owns it, whatever the weights say. A shared start cell is
+    // left to the weights: fixing it to one of the robots there can cut it off from that robot's
+    // region (their distance origins are away from the cell), which no correction repairs.
     let mut fixed: Vec<Option<u16>> = vec![None; cells];
     for (i, &s) in starts.iter().enumerate() {
-        fixed[grid.index(s)].get_or_insert(i as u16);
+        if starts.iter().filter(|&&t| t == s).count() == 1 {
+            fixed[grid.index(s)] = Some(i as u16);
+        }
     }
     let mut rng = perturbation_stream(seed);
     let mut m = vec![1.0f64; n];
@@ -131,6 +139,11 @@ pub fn partition(grid: Grid, starts: &[Cell], params: &DarpParams, seed: u64) ->
             }
         }
         if disconnected == 0 && worst <= tolerance {
+            return Ok(Partition { grid, owner, counts, fair, tolerance, iterations: iter });
+        }
+        if let Some((owner, counts)) =
+            (disconnected > 0 && worst <= tolerance).then(|| repaired(grid, &owner, starts, fair, tolerance)).flatten()
+        {
             return Ok(Partition { grid, owner, counts, fair, tolerance, iterations: iter });
         }
         if (worst, disconnected) < best {
@@ -219,7 +232,8 @@ fn inward_arc(grid: Grid, c: Cell) -> (f64, f64) {
     (first as f64 * step, (count - 1) as f64 * step)
 }
 
-/// Gives each cell to the robot with the smallest perturbed evaluation (start cells fixed).
+/// Gives each cell to the robot with the smallest perturbed evaluation (unshared start cells
+/// fixed).
 fn assign(
     dist: &[Vec<f64>],
     m: &[f64],
@@ -245,15 +259,52 @@ fn assign(
     }
 }
 
+/// The main piece of a split region: the one holding the robot's start, else the largest.
+fn main_piece(grid: Grid, pieces: &[Vec<usize>], start: Cell) -> usize {
+    let s = grid.index(start);
+    pieces
+        .iter()
+        .position(|p| p.contains(&s))
+        .unwrap_or_else(|| (0..pieces.len()).max_by_key(|&i| (pieces[i].len(), usize::MAX - i)).unwrap_or(0))
+}
+
+/// A repair DARP itself lacks: when the shares are fine but some regions still have small
+/// detached pieces (many robots sharing a start leave slivers the weights cannot remove), each
+/// detached piece goes to the neighbouring region it touches most. Returns the partition if it is
+/// then connected and within the tolerance.
+fn repaired(grid: Grid, owner: &[u16], starts: &[Cell], fair: f64, tol: f64) -> Option<(Vec<u16>, Vec<usize>)> {
+    let n = starts.len();
+    let mut out = owner.to_vec();
+    for (i, &start) in starts.iter().enumerate() {
+        let pieces = components(grid, owner, i as u16);
+        let main = main_piece(grid, &pieces, start);
+        for (_, piece) in pieces.iter().enumerate().filter(|(p, _)| *p != main) {
+            let mut touch = vec![0usize; n];
+            for &k in piece {
+                for y in super::grid_util::neighbours(grid, k) {
+                    if owner[y] != i as u16 {
+                        touch[usize::from(owner[y])] += 1;
+                    }
+                }
+            }
+            let to = (0..n).max_by_key(|&j| (touch[j], usize::MAX - j))?;
+            if touch[to] == 0 {
+                return None;
+            }
+            piece.iter().for_each(|&k| out[k] = to as u16);
+        }
+    }
+    let mut counts = vec![0usize; n];
+    out.iter().for_each(|&o| counts[usize::from(o)] += 1);
+    let ok = (0..n).all(|i| (counts[i] as f64 - fair).abs() <= tol && components(grid, &out, i as u16).len() == 1);
+    ok.then_some((out, counts))
+}
+
 /// DARP's connectivity matrix for a region in several pieces: cells near the main piece (the one
 /// holding the robot's start, else the largest) get `1 - cc`, cells near the other pieces `1 + cc`,
 /// linearly in the difference of the distances to the two sets.
 fn connectivity_matrix(grid: Grid, pieces: &[Vec<usize>], start: Cell, cc: f64, out: &mut [f64]) {
-    let s = grid.index(start);
-    let main = pieces
-        .iter()
-        .position(|p| p.contains(&s))
-        .unwrap_or_else(|| (0..pieces.len()).max_by_key(|&i| (pieces[i].len(), usize::MAX - i)).unwrap_or(0));
+    let main = main_piece(grid, pieces, start);
     let mut in_main = vec![false; grid.cells()];
     let mut in_rest = vec![false; grid.cells()];
     for (i, p) in pieces.iter().enumerate() {

@@ -27,10 +27,12 @@ fn valid(grid: Grid, starts: &[Cell], seed: u64) -> Partition {
         let pieces = components(grid, &p.owner, i as u16);
         assert_eq!(pieces.len(), 1, "robot {i}'s region is in {} pieces ({starts:?})", pieces.len());
     }
-    // Each start cell belongs to a robot starting there.
-    for &s in starts {
+    // A robot alone in its start cell owns it (a shared start cell is left to the weights).
+    for (i, &s) in starts.iter().enumerate() {
         let o = usize::from(p.owner[grid.index(s)]);
-        assert_eq!(starts[o], s);
+        if starts.iter().filter(|&&t| t == s).count() == 1 {
+            assert_eq!(o, i, "robot {i} does not own its start {s}");
+        }
     }
     p
 }
@@ -75,9 +77,9 @@ fn the_experiment_settings_converge() {
 
 #[test]
 fn team_size_settings_converge() {
-    for (side, n) in [(40, 5), (57, 10), (70, 15), (80, 20)] {
+    for (side, n, seed) in [(40, 5, 0), (57, 10, 0), (70, 15, 0), (80, 20, 0), (80, 20, 7)] {
         let t = std::time::Instant::now();
-        let p = valid(Grid::new(side, side), &vec![c(0, 0); n], 0);
+        let p = valid(Grid::new(side, side), &vec![c(0, 0); n], seed);
         eprintln!("{side}x{side} N={n}: {} iterations, {:?}", p.iterations, t.elapsed());
     }
 }

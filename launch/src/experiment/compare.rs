@@ -73,5 +73,8 @@ pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
     report::bar_plot(dir, "compare_reward.png", "Discounted accumulated reward", &rows, REWARD)?;
     report::bar_plot(dir, "compare_overlap.png", "Average pair-wise overlap", &rows, OVERLAP)?;
     report::bar_plot(dir, "compare_fraction.png", "Discounted reward, % of the upper bound", &rows, FRACTION)?;
+    if ctx.args.distributed {
+        super::distributed::run(ctx, dir, &methods, &settings)?;
+    }
     Ok(())
 }

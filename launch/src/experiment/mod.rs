@@ -8,6 +8,7 @@
 
 mod comm_failure;
 mod compare;
+mod distributed;
 mod online;
 mod radius;
 pub mod report;
@@ -55,7 +56,8 @@ pub struct ExperimentArgs {
     /// Independent-baseline policy (default: the shipped one)
     #[arg(long)]
     pub independent_policy: Option<PathBuf>,
-    /// Run the trials through `marlas run` processes over Zenoh instead of in-process
+    /// compare only: also run a few trials per method through `marlas run` (processes over Zenoh)
+    /// and check they agree with in-process
     #[arg(long)]
     pub distributed: bool,
 }
@@ -258,10 +260,11 @@ impl Ctx<'_> {
 
 /// Runs experiment `args.name` (or all of them); returns the folders written.
 pub fn run(args: &ExperimentArgs) -> Result<Vec<PathBuf>> {
-    if args.distributed {
+    if args.distributed && args.name != "compare" {
         bail!(
-            "--distributed is not available yet for experiments: run the trials in-process (without \
-             --distributed), or single episodes with `marlas run`"
+            "--distributed is not available yet for '{}': only `compare --distributed` runs trials \
+             through `marlas run`; run the others in-process (without --distributed)",
+            args.name
         );
     }
     let ctx = Ctx {

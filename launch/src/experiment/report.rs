@@ -109,7 +109,7 @@ fn fmt(v: f64) -> String {
 pub fn write_table(dir: &Path, title: &str, note: &str, body: &str) -> Result<()> {
     let text = format!("# {title}\n\n{note}\n\n{body}");
     write_atomic(&dir.join("table.md"), text.as_bytes())?;
-    print!("{text}\n");
+    println!("{text}");
     Ok(())
 }
 

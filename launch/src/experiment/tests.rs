@@ -48,7 +48,7 @@ fn unknown_names_and_distributed_are_refused_clearly() {
     let out = tmp("bad");
     let e = run(&args("nope", &out)).unwrap_err().to_string();
     assert!(e.contains("unknown experiment 'nope'"), "{e}");
-    let mut a = args("compare", &out);
+    let mut a = args("radius", &out);
     a.distributed = true;
     assert!(run(&a).unwrap_err().to_string().contains("not available yet"));
 }
