@@ -28,7 +28,7 @@ use marlas_shared::net::{self, ConnectArgs, Defaults, Mode};
 pub struct RunCmdArgs {
     #[command(flatten)]
     pub run: RunArgs,
-    /// Controller every robot runs: marlas | greedy | random
+    /// Controller every robot runs: marlas | independent | darp | maxima | greedy | random
     #[arg(long, default_value = "marlas")]
     pub controller: String,
     /// Policy weights for the marlas controller (default: the shipped policy)

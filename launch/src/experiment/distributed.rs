@@ -83,9 +83,12 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
                     .with_context(|| format!("marlas run for {} {} seed {seed}", s.label, m.label()))?;
                 let (local, _) = trial(m, s, seed, false)?;
                 let l = &local.summary;
-                let same = (l.discounted_reward - remote.discounted_reward).abs() < 1e-9
-                    && l.pairwise_overlap == remote.pairwise_overlap
-                    && l.collected == remote.collected;
+                // Last-bit differences come from the summary's trip through JSON text.
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
+                let same = close(l.discounted_reward, remote.discounted_reward)
+                    && close(l.pairwise_overlap, remote.pairwise_overlap)
+                    && close(l.collected, remote.collected)
+                    && l.failed_robots == remote.failed_robots;
                 total += 1;
                 agree += usize::from(same);
                 csv.push_str(&format!(

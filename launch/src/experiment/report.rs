@@ -205,8 +205,8 @@ pub fn write_report(out: &Path, names: &[&str]) -> Result<()> {
     for name in names {
         let dir = out.join(name);
         let table = std::fs::read_to_string(dir.join("table.md")).unwrap_or_default();
-        // Demote the table's own title under this report's section heading.
-        s.push_str(&table.replacen("# ", &format!("## {name}: "), 1));
+        // The table's own title (it starts with the experiment's name) becomes a section.
+        s.push_str(&table.replacen("# ", "## ", 1));
         s.push('\n');
         let mut pngs: Vec<String> = std::fs::read_dir(&dir)
             .with_context(|| format!("cannot list {}", dir.display()))?

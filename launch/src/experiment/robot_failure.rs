@@ -23,7 +23,7 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
     let reef = ctx.reef(30)?;
     let plans = [
         ("no failure", FailurePlan::default()),
-        ("robots 1,2 fail", FailurePlan { robot_failure: vec![fail(1), fail(2)], ..FailurePlan::default() }),
+        ("robots 1+2 fail", FailurePlan { robot_failure: vec![fail(1), fail(2)], ..FailurePlan::default() }),
     ];
     Ok(plans
         .into_iter()

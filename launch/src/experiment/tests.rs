@@ -33,7 +33,7 @@ fn quick_robot_failure_writes_every_file() {
     // 3 methods x 2 settings x 2 trials, plus the header.
     assert_eq!(csv.lines().count(), 1 + 3 * 2 * 2);
     let table = std::fs::read_to_string(out.join("table.md")).unwrap();
-    assert!(table.contains("| robots 1,2 fail | darp | 2 |"), "{table}");
+    assert!(table.contains("| robots 1+2 fail | darp | 2 |"), "{table}");
     // Failed robots show in every failure row, and no trial beats its bound.
     for line in csv.lines().skip(1) {
         let f: Vec<&str> = line.split(',').collect();
