@@ -92,7 +92,7 @@ pub enum SetupError {
     BadId { id: RobotId, agents: usize },
     #[error("setup lists {starts} start cells for {agents} robots")]
     Starts { starts: usize, agents: usize },
-    #[error("invalid configuration: {0}")]
+    #[error(transparent)]
     Config(#[from] marlas_shared::config::ConfigError),
     #[error("start cell {0} is outside the prior map")]
     StartOutside(Cell),
@@ -166,11 +166,17 @@ impl Brain {
             _ => crate::baselines::State::None,
         };
         let independent = matches!(controller, Controller::Independent(_));
-        let history_len = if independent { cfg.history_len.max(cfg.horizon as usize + 1) } else { cfg.history_len };
+        // The independent baseline exchanges full histories (capped at what the compact encoding
+        // carries); its belief map never holds filtered beliefs, so its window stays l long.
+        let history_len = if independent {
+            cfg.history_len.max((cfg.horizon as usize + 1).min(usize::from(u16::MAX)))
+        } else {
+            cfg.history_len
+        };
         Ok(Self {
             id,
             grid,
-            map: BeliefMap::new(&setup.prior, history_len),
+            map: BeliefMap::new(&setup.prior, cfg.history_len),
             history: std::collections::VecDeque::with_capacity(history_len + 1),
             history_len,
             estimate_teammates: !independent,

@@ -110,13 +110,13 @@ fn parse_cell(s: &str) -> Option<Cell> {
 /// Why a scenario cannot run.
 #[derive(Debug, Error)]
 pub enum ScenarioError {
-    #[error("field: {0}")]
+    #[error(transparent)]
     Field(#[from] FieldError),
     #[error("unknown field '{0}': use mog, cshape, diffusion, tvmog or a .csv/.npy/.png path")]
     UnknownField(String),
-    #[error("configuration: {0}")]
+    #[error(transparent)]
     Config(#[from] ConfigError),
-    #[error("{0}")]
+    #[error(transparent)]
     Plan(#[from] PlanError),
     #[error("start '{0}' is not random, corner, row, R,C or R,C;R,C;...")]
     Start(String),
