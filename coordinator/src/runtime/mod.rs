@@ -334,6 +334,14 @@ impl Coordinator {
         while !self.world.done() {
             let t0 = Instant::now();
             let t = self.world.tick();
+            // With no robot left to wait for, nothing below polls `shutdown`: check it each tick
+            // (and yield, so the signal driver runs) so SIGTERM still ends a long run at once.
+            tokio::task::yield_now().await;
+            tokio::select! {
+                biased;
+                why = &mut *shutdown => bail!("aborted: {why}"),
+                _ = std::future::ready(()) => {}
+            }
             for (i, msg) in self.world.messages() {
                 if self.alive[usize::from(i)] {
                     io.send(i, encode(&msg)).await?;
