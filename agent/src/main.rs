@@ -41,17 +41,9 @@ fn stop_on_signal_while_starting(rt: &tokio::runtime::Runtime) {
 }
 
 fn main() {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
-        .with_writer(std::io::stderr)
-        .init();
+    marlas_shared::net::init_tracing();
     let cli = Cli::parse();
-    // zenoh::open panics on a current-thread runtime; one worker is enough for one robot.
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .expect("a tokio runtime starts");
+    let rt = marlas_shared::net::zenoh_runtime().expect("a tokio runtime starts");
     stop_on_signal_while_starting(&rt);
     let result = rt.block_on(runtime::run(cli.agent));
     let code = match result {

@@ -63,16 +63,9 @@ fn main() {
     if let Some(code) = health_check(&std::env::args().collect::<Vec<_>>()) {
         std::process::exit(code);
     }
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
-        .with_writer(std::io::stderr)
-        .init();
+    marlas_shared::net::init_tracing();
     let cli = Cli::parse();
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .expect("a tokio runtime starts");
+    let rt = marlas_shared::net::zenoh_runtime().expect("a tokio runtime starts");
     let out = cli.coordinator.out.clone();
     let watch = cli.exit_on_stdin_eof;
     let result = rt.block_on(async move {

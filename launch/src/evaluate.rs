@@ -5,11 +5,9 @@
 //! discounted reward with its 95% confidence interval, and stalls.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use marlas_agent::policy::Mlp;
 use marlas_agent::{Controller, Selection};
 use marlas_coordinator::plan::FailurePlan;
 use marlas_coordinator::world::{TickRecord, Truth, World};
@@ -207,9 +205,4 @@ pub fn table(trials: &[Trial], methods: &[String], fields: &[(String, Field)]) -
         }
     }
     s
-}
-
-/// Loads a policy file for reporting (used by tests of the shipped files).
-pub fn load_policy(path: &Path) -> Result<Arc<Mlp>> {
-    Ok(Arc::new(Mlp::load(path)?))
 }

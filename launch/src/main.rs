@@ -26,10 +26,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
-        .with_writer(std::io::stderr)
-        .init();
+    marlas_shared::net::init_tracing();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => marlas_launch::sim::run(&args).map(|s| {

@@ -17,7 +17,6 @@ use clap::Args;
 use tokio::signal::unix::{SignalKind, signal};
 use tokio::sync::mpsc;
 
-use marlas_agent::Controller;
 use marlas_coordinator::Summary;
 use marlas_coordinator::plan::FailureKind;
 use marlas_coordinator::scenario::{RunArgs, Scenario};
@@ -28,12 +27,8 @@ use marlas_shared::net::{self, ConnectArgs, Defaults, Mode};
 pub struct RunCmdArgs {
     #[command(flatten)]
     pub run: RunArgs,
-    /// Controller every robot runs: marlas | independent | darp | maxima | greedy | random
-    #[arg(long, default_value = "marlas")]
-    pub controller: String,
-    /// Policy weights for the marlas controller (default: the shipped policy)
-    #[arg(long)]
-    pub policy: Option<PathBuf>,
+    #[command(flatten)]
+    pub robots: crate::sim::ControllerArgs,
     /// Output folder
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
@@ -87,11 +82,7 @@ impl Drop for Fleet {
 
 /// Runs the episode as separate processes and returns the coordinator's summary.
 pub fn run(args: &RunCmdArgs) -> Result<Summary> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .context("cannot start the tokio runtime")?;
+    let rt = net::zenoh_runtime().context("cannot start the tokio runtime")?;
     rt.block_on(launch(args))
 }
 
@@ -121,7 +112,7 @@ enum Line {
 
 async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let scenario = Scenario::from_args(&args.run)?;
-    Controller::from_name(&args.controller, args.policy.as_deref())?;
+    args.robots.build()?;
     let n = scenario.config.agents;
     let mut kills: Vec<(RobotId, u32)> =
         scenario.plan.robot_failure.iter().filter(|f| f.kind == FailureKind::Kill).map(|f| (f.robot, f.tick)).collect();
@@ -138,7 +129,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
 
     let mut cmd = Command::new(&coordinator_bin);
     cmd.args(scenario_flags(&args.run))
-        .args(["--run", &name, "--controller", &args.controller])
+        .args(["--run", &name, "--controller", &args.robots.controller])
         .arg("--out")
         .arg(&args.out)
         .args(["--deadline-ms", &args.deadline_ms.to_string()])
@@ -199,7 +190,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         if args.agent_mode != Mode::Client {
             a.args(["--mode", agent_mode_name(args.agent_mode)]);
         }
-        if let Some(p) = &args.policy {
+        if let Some(p) = &args.robots.policy {
             a.arg("--policy").arg(p);
         }
         let child = a.spawn().with_context(|| format!("cannot start {}", agent_bin.display()))?;

@@ -11,16 +11,30 @@ use marlas_coordinator::scenario::{RunArgs, Scenario};
 use crate::episode::{self, Observer};
 use marlas_coordinator::output::{self, TickLog};
 
+/// Which controller the robots run, for `marlas sim` and `marlas run` alike.
 #[derive(Debug, Clone, Args)]
-pub struct SimArgs {
-    #[command(flatten)]
-    pub run: RunArgs,
+pub struct ControllerArgs {
     /// Controller every robot runs: marlas | independent | darp | maxima | greedy | random
     #[arg(long, default_value = "marlas")]
     pub controller: String,
     /// Policy weights for the marlas controller (default: the shipped policy)
     #[arg(long)]
     pub policy: Option<PathBuf>,
+}
+
+impl ControllerArgs {
+    /// The controller, refusing an unknown name or a policy file that does not load.
+    pub fn build(&self) -> Result<Controller> {
+        Ok(Controller::from_name(&self.controller, self.policy.as_deref())?)
+    }
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    #[command(flatten)]
+    pub robots: ControllerArgs,
     /// Output folder
     #[arg(long, default_value = "out/sim")]
     pub out: PathBuf,
@@ -39,7 +53,7 @@ impl Observer for Log {
 /// Runs the episode and writes the output folder; returns the summary.
 pub fn run(args: &SimArgs) -> Result<Summary> {
     let scenario = Scenario::from_args(&args.run)?;
-    let controller = Controller::from_name(&args.controller, args.policy.as_deref())?;
+    let controller = args.robots.build()?;
     let mut world = scenario.world();
     let mut log = Log(TickLog::create(&args.out)?, None);
     episode::run(&mut world, &controller, Selection::Argmax, true, &mut log).context("robots refused the setup")?;

@@ -323,6 +323,34 @@ pub fn resident_kib(pid: &str) -> (Option<u64>, Option<u64>) {
     (field("VmRSS:"), field("VmHWM:"))
 }
 
+/// The one logging set-up of every binary: `tracing` to standard error, filtered by `RUST_LOG`.
+pub fn init_tracing() {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
+}
+
+/// The tokio runtime every process runs Zenoh on. `zenoh::open` panics on a current-thread
+/// runtime (docs ZENOH.md); one worker is enough for one robot, the coordinator or the launcher.
+pub fn zenoh_runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()
+}
+
+/// Watches every liveliness token of the run (with the ones already alive): `on(key, alive)`.
+pub async fn watch_alive(
+    session: &zenoh::Session,
+    run: &str,
+    on: impl Fn(String, bool) + Send + Sync + 'static,
+) -> zenoh::Result<zenoh::pubsub::Subscriber<()>> {
+    session
+        .liveliness()
+        .declare_subscriber(all_alive(run))
+        .history(true)
+        .callback(move |s| on(s.key_expr().to_string(), s.kind() == zenoh::sample::SampleKind::Put))
+        .await
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -16,7 +16,6 @@ use clap::Args;
 use thiserror::Error;
 use tokio::sync::mpsc;
 use zenoh::qos::CongestionControl;
-use zenoh::sample::SampleKind;
 
 use marlas_shared::RobotId;
 use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
@@ -119,15 +118,10 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
     let _world = session.declare_subscriber(net::world_to(run, id)).callback(forward(Event::World)).await?;
     let _history = session.declare_subscriber(net::history_to(run, id)).callback(forward(Event::History)).await?;
     let alive_tx = tx.clone();
-    let _alive = session
-        .liveliness()
-        .declare_subscriber(net::all_alive(run))
-        .history(true)
-        .callback(move |s| {
-            let put = s.kind() == SampleKind::Put;
-            let _ = alive_tx.send(Event::Alive(s.key_expr().to_string(), put));
-        })
-        .await?;
+    let _alive = net::watch_alive(session, run, move |key, put| {
+        let _ = alive_tx.send(Event::Alive(key, put));
+    })
+    .await?;
     let act = session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?;
     let token = session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?;
     let mut teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>> = BTreeMap::new();

@@ -18,7 +18,6 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use tokio::sync::mpsc;
 use zenoh::qos::CongestionControl;
-use zenoh::sample::SampleKind;
 
 use marlas_shared::net::{self, ConnectArgs, Counts, Defaults, Member, Mode, bump};
 use marlas_shared::protocol::coordinator_to_agent::{StopReason, WorldMsg};
@@ -187,16 +186,11 @@ impl Io {
         let acts = s.declare_subscriber(net::all_acts(run)).callback(forward(Event::Act)).await.map_err(z)?;
         let stats = s.declare_subscriber(net::all_stats(run)).callback(forward(Event::Stats)).await.map_err(z)?;
         let alive_tx = tx.clone();
-        let alive = s
-            .liveliness()
-            .declare_subscriber(net::all_alive(run))
-            .history(true)
-            .callback(move |s| {
-                let put = s.kind() == SampleKind::Put;
-                let _ = alive_tx.send(Event::Alive(s.key_expr().to_string(), put));
-            })
-            .await
-            .map_err(z)?;
+        let alive = net::watch_alive(s, run, move |key, put| {
+            let _ = alive_tx.send(Event::Alive(key, put));
+        })
+        .await
+        .map_err(z)?;
         let token = s.liveliness().declare_token(net::alive(run, Member::World)).await.map_err(z)?;
         Ok(Self { world, metrics, _subs: vec![acts, stats], _alive: alive, _token: token })
     }

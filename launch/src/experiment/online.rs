@@ -10,7 +10,7 @@ use marlas_coordinator::plan::{FailurePlan, PriorSchedule};
 use marlas_shared::config::{ModelConfig, StartRule};
 
 use super::report::{self, COLLECTED, FRACTION, REWARD};
-use super::{Ctx, Curves, Setting, Source, run_all};
+use super::{Ctx, Setting, Source, run_all};
 
 pub const EVERY: u32 = 100;
 pub const RESOLUTION: usize = 6;
@@ -43,17 +43,7 @@ pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
     let out = run_all("online", &methods, &settings, true)?;
     let rows: Vec<_> = out.iter().map(|(r, _)| r.clone()).collect();
     report::write_rows(dir, "online", &rows)?;
-    let mut groups: Vec<(String, Vec<&Curves>)> = Vec::new();
-    for m in &methods {
-        for s in &settings {
-            let cs = out
-                .iter()
-                .filter(|(r, _)| r.setting == s.label && r.method == m.label())
-                .filter_map(|(_, c)| c.as_ref())
-                .collect();
-            groups.push((format!("{} {}", m.label(), s.label), cs));
-        }
-    }
+    let groups = report::curves_by_method(&out, &methods, &settings);
     let collected = report::curve_series(&groups, |c| &c.collected);
     report::write_curves(dir, &[("collected", &collected)])?;
     marlas_coordinator::plot::line_chart(

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use marlas_coordinator::output::write_atomic;
 use marlas_coordinator::plot::{Bars, Series, bar_chart, line_chart};
 
-use super::{Curves, Row};
+use super::{Curves, Method, Row, Setting};
 use crate::stats::mean_ci;
 
 /// A column of the table: a name and how to read it from a row.
@@ -158,6 +158,27 @@ pub fn line_plot(dir: &Path, file: &str, title: &str, x_label: &str, rows: &[Row
         .collect();
     let p = dir.join(file);
     line_chart(title, x_label, m.name, &series, &p).with_context(|| format!("cannot write {}", p.display()))
+}
+
+/// The recorded curves of each (method, setting) pair, labelled "method setting", in method
+/// then setting order: the groups `curve_series` turns into plotted series.
+pub fn curves_by_method<'a>(
+    out: &'a [(Row, Option<Curves>)],
+    methods: &[Method],
+    settings: &[Setting],
+) -> Vec<(String, Vec<&'a Curves>)> {
+    let mut groups = Vec::new();
+    for m in methods {
+        for s in settings {
+            let cs = out
+                .iter()
+                .filter(|(r, _)| r.setting == s.label && r.method == m.label())
+                .filter_map(|(_, c)| c.as_ref())
+                .collect();
+            groups.push((format!("{} {}", m.label(), s.label), cs));
+        }
+    }
+    groups
 }
 
 /// Mean curves with 95% CI bands, one series per `(label, curves of its trials)`.

@@ -11,7 +11,7 @@ use marlas_shared::Grid;
 use marlas_shared::config::{ModelConfig, StartRule};
 
 use super::report::{self, COLLECTED, FRACTION, REWARD, SURVIVOR, SURVIVOR_COVERAGE};
-use super::{Ctx, Curves, Setting, Source, run_all};
+use super::{Ctx, Setting, Source, run_all};
 
 pub const FAIL_AT: u32 = 20;
 
@@ -50,17 +50,7 @@ pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
     let out = run_all("robot-failure", &methods, &settings, true)?;
     let rows: Vec<_> = out.iter().map(|(r, _)| r.clone()).collect();
     report::write_rows(dir, "robot-failure", &rows)?;
-    let mut groups: Vec<(String, Vec<&Curves>)> = Vec::new();
-    for m in &methods {
-        for s in &settings {
-            let cs = out
-                .iter()
-                .filter(|(r, _)| r.setting == s.label && r.method == m.label())
-                .filter_map(|(_, c)| c.as_ref())
-                .collect();
-            groups.push((format!("{} {}", m.label(), s.label), cs));
-        }
-    }
+    let groups = report::curves_by_method(&out, &methods, &settings);
     let team = report::curve_series(&groups, |c| &c.collected);
     let survivor = report::curve_series(&groups, |c| &c.robot0);
     report::write_curves(dir, &[("team_collected", &team), ("robot0_collected", &survivor)])?;

@@ -14,11 +14,9 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
+use marlas_agent::Controller;
 use marlas_agent::grad::{Adam, Grads, policy_gradient};
 use marlas_agent::policy::Mlp;
-use marlas_agent::{Controller, Selection};
-use marlas_coordinator::plan::FailurePlan;
-use marlas_coordinator::world::{Truth, World};
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field::{self, Field};
 use marlas_shared::rng::{Stream, stream};
@@ -158,13 +156,7 @@ pub fn validate(controller: &Controller, cfg: &ModelConfig) -> f64 {
         .collect();
     let total: f64 = cases
         .par_iter()
-        .map(|(f, rule, s)| {
-            let field = &fields[*f];
-            let starts = rule.cells(field.grid(), cfg.agents, &mut stream(*s, Stream::Starts)).expect("valid");
-            let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, *s, FailurePlan::default());
-            crate::episode::run(&mut world, controller, Selection::Argmax, false, &mut ()).expect("valid");
-            world.summary(controller.name(), "validation").discounted_reward
-        })
+        .map(|(f, rule, s)| crate::evaluate::trial(controller, &fields[*f], cfg, rule, *s).0.discounted_reward)
         .collect::<Vec<f64>>()
         .iter()
         .sum();
