@@ -20,7 +20,7 @@ use crate::metrics::{self, Summary};
 use crate::plan::FailurePlan;
 
 /// The true field: fixed, or changing with time.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Truth {
     Static(Field),
     Varying(TimeVaryingMog),

@@ -4,6 +4,7 @@
 
 mod docker;
 mod equivalence;
+mod experiments;
 mod failures;
 mod foreign;
 mod support;

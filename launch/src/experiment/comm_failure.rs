@@ -11,7 +11,7 @@ use marlas_shared::Grid;
 use marlas_shared::config::{ModelConfig, StartRule};
 
 use super::report::{self, FRACTION, OVERLAP_PCT, REWARD};
-use super::{Ctx, Curves, Setting, Source, run_all};
+use super::{Ctx, Curves, Method, Setting, Source, run_all};
 
 pub const FAIL_AT: u32 = 20;
 
@@ -44,10 +44,12 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
         .collect())
 }
 
-pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
-    let methods = vec![ctx.brain("marlas", "marlas", None)?];
-    let settings = settings(ctx)?;
-    let out = run_all("comm-failure", &methods, &settings, true)?;
+pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
+    Ok(vec![ctx.brain("marlas", "marlas", None)?])
+}
+
+pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
+    let out = run_all("comm-failure", methods, settings, true)?;
     let rows: Vec<_> = out.iter().map(|(r, _)| r.clone()).collect();
     report::write_rows(dir, "comm-failure", &rows)?;
     let groups: Vec<(String, Vec<&Curves>)> = settings

@@ -51,10 +51,8 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
         .collect())
 }
 
-pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
-    let methods = methods(ctx)?;
-    let settings = settings(ctx)?;
-    let rows: Vec<_> = run_all("compare", &methods, &settings, false)?.into_iter().map(|(r, _)| r).collect();
+pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
+    let rows: Vec<_> = run_all("compare", methods, settings, false)?.into_iter().map(|(r, _)| r).collect();
     report::write_rows(dir, "compare", &rows)?;
     let note = format!(
         "N = 5 robots from the upper-left cell, 30x30 fields, H = {}, d_cr = 20% of D_max ({:.1} cells), \
@@ -73,8 +71,5 @@ pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
     report::bar_plot(dir, "compare_reward.png", "Discounted accumulated reward", &rows, REWARD)?;
     report::bar_plot(dir, "compare_overlap.png", "Average pair-wise overlap", &rows, OVERLAP)?;
     report::bar_plot(dir, "compare_fraction.png", "Discounted reward, % of the upper bound", &rows, FRACTION)?;
-    if ctx.args.distributed {
-        super::distributed::run(ctx, dir, &methods, &settings)?;
-    }
     Ok(())
 }

@@ -56,10 +56,13 @@ pub struct ExperimentArgs {
     /// Independent-baseline policy (default: the shipped one)
     #[arg(long)]
     pub independent_policy: Option<PathBuf>,
-    /// compare only: also run a few trials per method through `marlas run` (processes over Zenoh)
-    /// and check they agree with in-process
+    /// Also run the first seeds of every brain method and setting through `marlas run` (a
+    /// coordinator and N agent processes over Zenoh) and fail unless they agree with in-process
     #[arg(long)]
     pub distributed: bool,
+    /// Seeds per brain method and setting that --distributed runs as processes
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(1..))]
+    pub distributed_trials: u64,
 }
 
 /// A method as the experiments run it.
@@ -260,13 +263,6 @@ impl Ctx<'_> {
 
 /// Runs experiment `args.name` (or all of them); returns the folders written.
 pub fn run(args: &ExperimentArgs) -> Result<Vec<PathBuf>> {
-    if args.distributed && args.name != "compare" {
-        bail!(
-            "--distributed is not available yet for '{}': only `compare --distributed` runs trials \
-             through `marlas run`; run the others in-process (without --distributed)",
-            args.name
-        );
-    }
     let ctx = Ctx {
         args,
         marlas: Controller::from_name("marlas", args.policy.as_deref())?,
@@ -292,16 +288,33 @@ pub fn run(args: &ExperimentArgs) -> Result<Vec<PathBuf>> {
     Ok(done)
 }
 
-fn run_one(ctx: &Ctx, name: &str, dir: &Path) -> Result<()> {
-    match name {
-        "compare" => compare::run(ctx, dir),
-        "team-size" => team_size::run(ctx, dir),
-        "radius" => radius::run(ctx, dir),
-        "comm-failure" => comm_failure::run(ctx, dir),
-        "robot-failure" => robot_failure::run(ctx, dir),
-        "online" => online::run(ctx, dir),
+/// The methods and settings of experiment `name`.
+fn plan(ctx: &Ctx, name: &str) -> Result<(Vec<Method>, Vec<Setting>)> {
+    Ok(match name {
+        "compare" => (compare::methods(ctx)?, compare::settings(ctx)?),
+        "team-size" => (team_size::methods(ctx)?, team_size::settings(ctx)?),
+        "radius" => (radius::methods(ctx)?, radius::settings(ctx)?),
+        "comm-failure" => (comm_failure::methods(ctx)?, comm_failure::settings(ctx)?),
+        "robot-failure" => (robot_failure::methods(ctx)?, robot_failure::settings(ctx)?),
+        "online" => (online::methods(ctx)?, online::settings(ctx)?),
         other => bail!("unknown experiment '{other}'"),
+    })
+}
+
+fn run_one(ctx: &Ctx, name: &str, dir: &Path) -> Result<()> {
+    let (methods, settings) = plan(ctx, name)?;
+    match name {
+        "compare" => compare::run(ctx, dir, &methods, &settings)?,
+        "team-size" => team_size::run(ctx, dir, &methods, &settings)?,
+        "radius" => radius::run(ctx, dir, &methods, &settings)?,
+        "comm-failure" => comm_failure::run(ctx, dir, &methods, &settings)?,
+        "robot-failure" => robot_failure::run(ctx, dir, &methods, &settings)?,
+        _ => online::run(ctx, dir, &methods, &settings)?,
     }
+    if ctx.args.distributed {
+        distributed::run(ctx, name, dir, &methods, &settings)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -10,7 +10,7 @@ use marlas_coordinator::plan::{FailurePlan, PriorSchedule};
 use marlas_shared::config::{ModelConfig, StartRule};
 
 use super::report::{self, COLLECTED, FRACTION, REWARD};
-use super::{Ctx, Setting, Source, run_all};
+use super::{Ctx, Method, Setting, Source, run_all};
 
 pub const EVERY: u32 = 100;
 pub const RESOLUTION: usize = 6;
@@ -37,13 +37,15 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
         .collect())
 }
 
-pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
-    let methods = vec![ctx.brain("marlas", "marlas", None)?, ctx.brain("greedy", "greedy", None)?];
-    let settings = settings(ctx)?;
-    let out = run_all("online", &methods, &settings, true)?;
+pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
+    Ok(vec![ctx.brain("marlas", "marlas", None)?, ctx.brain("greedy", "greedy", None)?])
+}
+
+pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
+    let out = run_all("online", methods, settings, true)?;
     let rows: Vec<_> = out.iter().map(|(r, _)| r.clone()).collect();
     report::write_rows(dir, "online", &rows)?;
-    let groups = report::curves_by_method(&out, &methods, &settings);
+    let groups = report::curves_by_method(&out, methods, settings);
     let collected = report::curve_series(&groups, |c| &c.collected);
     report::write_curves(dir, &[("collected", &collected)])?;
     marlas_coordinator::plot::line_chart(

@@ -42,10 +42,8 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
         .collect())
 }
 
-pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
-    let methods = methods(ctx)?;
-    let settings = settings(ctx)?;
-    let rows: Vec<_> = run_all("radius", &methods, &settings, false)?.into_iter().map(|(r, _)| r).collect();
+pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
+    let rows: Vec<_> = run_all("radius", methods, settings, false)?.into_iter().map(|(r, _)| r).collect();
     report::write_rows(dir, "radius", &rows)?;
     let note = format!(
         "Reef 30x30, N = 5 from the upper-left cell, H = {}, d_cr (= sensing radius) as % of D_max = {:.1} \

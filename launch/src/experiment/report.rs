@@ -238,6 +238,11 @@ pub fn write_report(out: &Path, names: &[&str]) -> Result<()> {
         for p in pngs {
             s.push_str(&format!("![{name} {p}]({name}/{p})\n\n"));
         }
+        if let Ok(d) = std::fs::read_to_string(dir.join("distributed.md")) {
+            // `--distributed`: the agreement line, under the experiment's own section.
+            s.push_str(&d.replacen("# ", "### ", 1));
+            s.push('\n');
+        }
     }
     write_atomic(&out.join("REPORT.md"), s.as_bytes())
 }

@@ -11,7 +11,7 @@ use marlas_shared::Grid;
 use marlas_shared::config::{ModelConfig, StartRule};
 
 use super::report::{self, COLLECTED, FRACTION, REWARD, SURVIVOR, SURVIVOR_COVERAGE};
-use super::{Ctx, Setting, Source, run_all};
+use super::{Ctx, Method, Setting, Source, run_all};
 
 pub const FAIL_AT: u32 = 20;
 
@@ -40,17 +40,19 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
         .collect())
 }
 
-pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
-    let methods = vec![
+pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
+    Ok(vec![
         ctx.brain("marlas", "marlas", None)?,
         ctx.brain("darp", "darp", None)?,
         ctx.brain("maxima", "maxima", None)?,
-    ];
-    let settings = settings(ctx)?;
-    let out = run_all("robot-failure", &methods, &settings, true)?;
+    ])
+}
+
+pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
+    let out = run_all("robot-failure", methods, settings, true)?;
     let rows: Vec<_> = out.iter().map(|(r, _)| r.clone()).collect();
     report::write_rows(dir, "robot-failure", &rows)?;
-    let groups = report::curves_by_method(&out, &methods, &settings);
+    let groups = report::curves_by_method(&out, methods, settings);
     let team = report::curve_series(&groups, |c| &c.collected);
     let survivor = report::curve_series(&groups, |c| &c.robot0);
     report::write_curves(dir, &[("team_collected", &team), ("robot0_collected", &survivor)])?;

@@ -45,10 +45,8 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
         .collect()
 }
 
-pub fn run(ctx: &Ctx, dir: &Path) -> Result<()> {
-    let methods = methods(ctx)?;
-    let settings = settings(ctx)?;
-    let rows: Vec<_> = run_all("team-size", &methods, &settings, false)?.into_iter().map(|(r, _)| r).collect();
+pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
+    let rows: Vec<_> = run_all("team-size", methods, settings, false)?.into_iter().map(|(r, _)| r).collect();
     report::write_rows(dir, "team-size", &rows)?;
     let note = format!(
         "Reef field scaled with sqrt(N), robots from the upper-left cell, d_cr = 10, H = {}; {} trials per \

@@ -13,6 +13,7 @@ fn args(name: &str, out: &Path) -> ExperimentArgs {
         policy: None,
         independent_policy: None,
         distributed: false,
+        distributed_trials: 2,
     }
 }
 
@@ -44,11 +45,42 @@ fn quick_robot_failure_writes_every_file() {
 }
 
 #[test]
-fn unknown_names_and_distributed_are_refused_clearly() {
+fn unknown_names_are_refused_clearly() {
     let out = tmp("bad");
     let e = run(&args("nope", &out)).unwrap_err().to_string();
     assert!(e.contains("unknown experiment 'nope'"), "{e}");
-    let mut a = args("radius", &out);
-    a.distributed = true;
-    assert!(run(&a).unwrap_err().to_string().contains("not available yet"));
+}
+
+/// `--distributed` turns every setting of every experiment (full and quick) into `marlas run`
+/// flags that resolve to exactly the in-process trial; `run_args` refuses any it cannot express.
+#[test]
+fn every_setting_resolves_to_marlas_run_flags() {
+    let out = tmp("flags");
+    for quick in [true, false] {
+        let mut a = args("all", &out);
+        a.quick = quick;
+        a.policy = Some(PathBuf::from("/custom/marlas.bin"));
+        let ctx = Ctx {
+            args: &a,
+            marlas: Controller::from_name("marlas", None).unwrap(),
+            independent: Controller::from_name("independent", None).unwrap(),
+        };
+        for name in NAMES {
+            let (methods, settings) = plan(&ctx, name).unwrap();
+            for s in &settings {
+                for m in methods.iter().filter(|m| matches!(m, Method::Brain { .. })) {
+                    for seed in [0, 3] {
+                        let r = distributed::run_args(&ctx, s, m, seed, &out)
+                            .unwrap_or_else(|e| panic!("{name} / {} / {}: {e:#}", s.label, m.label()));
+                        assert_eq!(r.run.seed, seed);
+                        let policy = r.robots.policy.as_ref().map(|p| p.display().to_string());
+                        let want = (m.label() == "marlas" || m.label() == "marlas-l2")
+                            .then(|| "/custom/marlas.bin".to_string());
+                        assert_eq!(policy, want, "{name} / {}", m.label());
+                    }
+                }
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&out);
 }
