@@ -132,6 +132,7 @@ pub struct Brain {
     feature_scratch: FeatureScratch,
     features: [f32; FEATURES],
     baseline: crate::baselines::State,
+    guard: crate::guard::StallGuard,
 }
 
 impl Brain {
@@ -166,6 +167,8 @@ impl Brain {
             _ => crate::baselines::State::None,
         };
         let independent = matches!(controller, Controller::Independent(_));
+        let learned = matches!(controller, Controller::Marlas(_) | Controller::Independent(_));
+        let cfg_guard = cfg.stall_guard;
         // The independent baseline exchanges full histories (capped at what the compact encoding
         // carries); its belief map never holds filtered beliefs, so its window stays l long.
         let history_len = if independent {
@@ -194,6 +197,7 @@ impl Brain {
             scratch: Scratch::default(),
             feature_scratch: FeatureScratch::default(),
             features: [0.0; FEATURES],
+            guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
             baseline,
         })
     }
@@ -241,6 +245,7 @@ impl Brain {
             };
             mate.observe(self.grid, &self.sensor, reading, &mut self.scratch);
         }
+        self.guard.entered(obs.own, self.map.fhat()[self.grid.index(obs.own)]);
         self.map.mark_visited(obs.own);
         if self.history.len() == self.history_len {
             self.history.pop_front();
@@ -295,9 +300,14 @@ impl Brain {
         }
         self.map.close_tick(tick);
         self.map.recompute();
-        let chosen = self.choose(tick);
+        let mut chosen = self.choose(tick);
+        // The stall guard (learned policies only) overrides a policy looping on consumed cells.
+        let guarded = self.guard.action(self.grid, self.map.fhat(), self.own);
+        if let Some(a) = guarded {
+            chosen = a;
+        }
         match avoid(self.own, &self.sensed, self.cfg.avoid_radius, &mut self.rng) {
-            Avoidance::Inactive => Decision { action: chosen, from_policy: true },
+            Avoidance::Inactive => Decision { action: chosen, from_policy: guarded.is_none() },
             Avoidance::Replace(a) => Decision { action: a, from_policy: false },
         }
     }

@@ -11,6 +11,7 @@ pub mod brain;
 pub mod features;
 pub mod filter;
 pub mod grad;
+pub mod guard;
 pub mod map;
 pub mod policy;
 pub mod runtime;

@@ -64,7 +64,10 @@ pub struct RunArgs {
     /// Discount factor gamma
     #[arg(long, default_value_t = 0.9)]
     pub gamma: f64,
-    /// A failure plan (TOML; see docs/FAILURES.md)
+    /// Stall-guard window of the learned policies in ticks, 0 = off (docs/MODEL.md, "Stall guard")
+    #[arg(long, default_value_t = ModelConfig::default().stall_guard)]
+    pub stall_guard: u32,
+    /// A failure plan (TOML; format in docs/RUNTIME.md, "Failure injection"; examples in docs/plans/)
     #[arg(long)]
     pub failures: Option<PathBuf>,
     /// Communication fails for every robot from this tick (the paper's scenario two)
@@ -157,6 +160,7 @@ impl Scenario {
             avoid_radius: a.avoid_radius,
             beta_col: a.beta_col,
             gamma: a.gamma,
+            stall_guard: a.stall_guard,
             ..ModelConfig::default()
         };
         let grid = Grid::new(h, w);

@@ -64,12 +64,15 @@ pub struct EvalArgs {
     /// Independent-baseline policy (default: the shipped one)
     #[arg(long)]
     pub independent_policy: Option<PathBuf>,
-    /// Methods to compare
-    #[arg(long, value_delimiter = ',', default_value = "marlas,independent,greedy,random")]
+    /// Methods to compare (`marlas-noguard`: the shipped network with the stall guard off)
+    #[arg(long, value_delimiter = ',', default_value = "marlas,marlas-noguard,independent,greedy,random")]
     pub methods: Vec<String>,
     /// Folder holding the real fields (etopo1_barbados_depth_60.csv, andros_reef_lum_50.csv)
     #[arg(long, default_value = "../shared/data")]
     pub data_dir: PathBuf,
+    /// Stall-guard window of the learned policies, 0 = off (the network alone)
+    #[arg(long, default_value_t = ModelConfig::default().stall_guard)]
+    pub stall_guard: u32,
     /// Output folder for results.csv and table.md
     #[arg(long, default_value = "out/evaluate")]
     pub out: PathBuf,
@@ -123,33 +126,40 @@ pub fn trial(
 
 pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
     let fields = test_fields(&args.data_dir)?;
-    let controllers: Vec<Controller> = args
+    // (label, controller, configuration): `marlas-noguard` is the shipped network with the stall
+    // guard off, so one table shows what the guard changes.
+    let guarded = ModelConfig { stall_guard: args.stall_guard, ..ModelConfig::default() };
+    let methods: Vec<(String, Controller, ModelConfig)> = args
         .methods
         .iter()
-        .map(|m| match m.as_str() {
-            "marlas" => Controller::from_name(m, args.policy.as_deref()),
-            "independent" => Controller::from_name(m, args.independent_policy.as_deref()),
-            other => Controller::from_name(other, None),
+        .map(|m| {
+            let c = match m.as_str() {
+                "marlas" | "marlas-noguard" => Controller::from_name("marlas", args.policy.as_deref()),
+                "independent" => Controller::from_name(m, args.independent_policy.as_deref()),
+                other => Controller::from_name(other, None),
+            }?;
+            let cfg =
+                if m == "marlas-noguard" { ModelConfig { stall_guard: 0, ..guarded.clone() } } else { guarded.clone() };
+            Ok((m.clone(), c, cfg))
         })
-        .collect::<Result<_, _>>()?;
-    let cfg = ModelConfig::default();
+        .collect::<Result<_>>()?;
     let rules = [("row", StartRule::Row), ("corner", StartRule::Corner)];
     let mut jobs = Vec::new();
-    for c in &controllers {
+    for (label, c, cfg) in &methods {
         for (fname, f) in &fields {
             for (rname, rule) in &rules {
                 for seed in 0..args.trials {
-                    jobs.push((c, fname, f, *rname, rule, seed));
+                    jobs.push((label, c, cfg, fname, f, *rname, rule, seed));
                 }
             }
         }
     }
     let trials: Vec<Trial> = jobs
         .par_iter()
-        .map(|(c, fname, f, rname, rule, seed)| {
-            let (s, stalled) = trial(c, f, &cfg, rule, *seed);
+        .map(|(label, c, cfg, fname, f, rname, rule, seed)| {
+            let (s, stalled) = trial(c, f, cfg, rule, *seed);
             Trial {
-                method: c.name().to_string(),
+                method: label.to_string(),
                 field: fname.to_string(),
                 start: rname.to_string(),
                 seed: *seed,
@@ -169,7 +179,7 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
         ));
     }
     marlas_coordinator::output::write_atomic(&args.out.join("results.csv"), csv.as_bytes())?;
-    let table = table(&trials, &controllers.iter().map(|c| c.name().to_string()).collect::<Vec<_>>(), &fields);
+    let table = table(&trials, &args.methods, &fields);
     marlas_coordinator::output::write_atomic(&args.out.join("table.md"), table.as_bytes())?;
     print!("{table}");
     Ok(trials)
@@ -205,4 +215,28 @@ pub fn table(trials: &[Trial], methods: &[String], fields: &[(String, Field)]) -
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped network alone loops on consumed cells in this episode (two robots, found by
+    /// `marlas evaluate --methods marlas-noguard`); the stall guard takes both out, and changes
+    /// nothing in an episode where no robot loops.
+    #[test]
+    fn the_stall_guard_ends_the_shipped_networks_loops() {
+        let marlas = Controller::from_name("marlas", None).unwrap();
+        let field = field::training_field();
+        let on = ModelConfig::default();
+        let off = ModelConfig { stall_guard: 0, ..on.clone() };
+        let (_, stalled_off) = trial(&marlas, &field, &off, &StartRule::Row, 8);
+        let (_, stalled_on) = trial(&marlas, &field, &on, &StartRule::Row, 8);
+        assert_eq!((stalled_off, stalled_on), (2, 0));
+        // Seed 0 has no loop: the guard never acts, so the episode is the same.
+        let (a, sa) = trial(&marlas, &field, &off, &StartRule::Row, 0);
+        let (b, sb) = trial(&marlas, &field, &on, &StartRule::Row, 0);
+        assert_eq!((sa, sb), (0, 0));
+        assert_eq!(a.discounted_reward, b.discounted_reward);
+    }
 }

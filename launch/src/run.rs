@@ -317,6 +317,7 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
         avoid_radius,
         beta_col,
         gamma,
+        stall_guard,
         failures,
         comm_fail_at,
         estimation_fail_at,
@@ -341,6 +342,7 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
         format!("--avoid-radius={avoid_radius:?}"),
         format!("--beta-col={beta_col:?}"),
         format!("--gamma={gamma:?}"),
+        format!("--stall-guard={stall_guard}"),
     ];
     let mut opt = |flag: &str, value: Option<String>| {
         if let Some(x) = value {

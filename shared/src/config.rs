@@ -33,6 +33,11 @@ pub struct ModelConfig {
     /// Training reward for entering a cell whose data is already consumed (the paper's "set to a
     /// negative value"); metrics never include it.
     pub revisit_penalty: f64,
+    /// Stall-guard window in ticks for the learned policies (0 = off): a robot whose last
+    /// `stall_guard` cells all held no value in its belief, over at most half as many distinct
+    /// cells, heads for the nearest valued cell (`marlas_agent::guard`; a deployment rule, not
+    /// the paper's; training rollouts run without it).
+    pub stall_guard: u32,
 }
 
 impl Default for ModelConfig {
@@ -49,6 +54,7 @@ impl Default for ModelConfig {
             beta_col: -2.0,
             gamma: 0.9,
             revisit_penalty: -0.1,
+            stall_guard: 8,
         }
     }
 }
@@ -95,6 +101,7 @@ impl ModelConfig {
             self.revisit_penalty,
             "a finite number <= 0",
         )?;
+        check(self.stall_guard <= 1000, "stall_guard", self.stall_guard, "between 0 (off) and 1000 ticks")?;
         Ok(())
     }
 }

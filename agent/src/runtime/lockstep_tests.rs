@@ -80,7 +80,7 @@ fn not_linked_garbage_and_wrong_versions_are_counted() {
     let mut out = Vec::new();
     core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
     core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
-    core.on_history(&[1, 200, 200], &mut out);
+    core.on_history(&[marlas_shared::protocol::PROTOCOL_VERSION as u8, 200, 200], &mut out);
     let mut v = history(1, 0, Cell::new(0, 2));
     v[0] = 7;
     core.on_history(&v, &mut out);

@@ -110,6 +110,7 @@ pub(super) fn run_args(ctx: &Ctx, s: &Setting, method: &Method, seed: u64, dir: 
         ("--avoid-radius", c.avoid_radius.to_string()),
         ("--beta-col", c.beta_col.to_string()),
         ("--gamma", c.gamma.to_string()),
+        ("--stall-guard", c.stall_guard.to_string()),
         ("--start", start_flag(&s.start)),
         ("--seed", seed.to_string()),
         ("--controller", controller.name().to_string()),

@@ -109,6 +109,8 @@ impl TrainArgs {
             sense_radius: self.radius,
             history_len: self.history,
             revisit_penalty: self.revisit_penalty,
+            // Rollouts and validation measure the network alone; the guard is a deployment rule.
+            stall_guard: 0,
             ..ModelConfig::default()
         }
     }
