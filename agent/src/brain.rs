@@ -308,7 +308,10 @@ impl Brain {
         }
         match avoid(self.own, &self.sensed, self.cfg.avoid_radius, &mut self.rng) {
             Avoidance::Inactive => Decision { action: chosen, from_policy: guarded.is_none() },
-            Avoidance::Replace(a) => Decision { action: a, from_policy: false },
+            Avoidance::Replace(a) => {
+                self.guard.yielded();
+                Decision { action: a, from_policy: false }
+            }
         }
     }
 

@@ -6,8 +6,9 @@
 //! shipped network alone does this in about 1 robot-episode in 100 of the quality table.
 //!
 //! The guard watches what the robot itself knows, never the truth: for each of its last `window`
-//! ticks, the cell it entered and whether its belief map gave that cell any value. When none of
-//! them had value and they cover at most `window / 2` distinct cells, the robot is looping on
+//! ticks, the cell it entered and whether its belief map gave that cell any value; ticks where
+//! collision avoidance chose the move are left out (a team jammed in its shared start cell is
+//! yielding, not looping). When none of them had value and they cover at most `window / 2` distinct cells, the robot is looping on
 //! consumed cells; it then leaves the policy and heads, one 8-connected step per tick, for the
 //! nearest cell whose belief is at least [`TARGET_SHARE`] of the map's largest (nearest in moves,
 //! that is Chebyshev distance; ties go to the higher value, then the lower cell index), until it
@@ -35,6 +36,8 @@ pub struct StallGuard {
     /// The cells the robot entered over the last `window` ticks and whether they held value.
     recent: VecDeque<(Cell, bool)>,
     recovering: bool,
+    /// The next cell entered was chosen by collision avoidance.
+    skip_next: bool,
     /// Ticks spent recovering (a bound: the guard gives up after two grid diameters).
     recovery_ticks: usize,
 }
@@ -50,6 +53,12 @@ impl StallGuard {
             return;
         }
         let valued = belief > EMPTY;
+        if std::mem::take(&mut self.skip_next) {
+            if valued {
+                self.recovering = false;
+            }
+            return;
+        }
         if self.recent.len() == self.window {
             self.recent.pop_front();
         }
@@ -57,6 +66,13 @@ impl StallGuard {
         if valued {
             self.recovering = false;
         }
+    }
+
+    /// Collision avoidance replaced the robot's move: the cell it enters next was not its
+    /// policy's choice, so that tick is left out of the watch (a team jammed in its shared start
+    /// cell is yielding, not looping).
+    pub fn yielded(&mut self) {
+        self.skip_next = true;
     }
 
     /// True while the guard is driving the robot.
@@ -176,6 +192,23 @@ mod tests {
             guard.entered(Cell::new(0, t % 2), if t == 5 { 0.2 } else { 0.0 }); // one had value
         }
         assert_eq!(guard.action(g, &fhat, Cell::new(0, 1)), None);
+    }
+
+    #[test]
+    fn moves_made_by_collision_avoidance_are_left_out() {
+        let g = grid();
+        let mut guard = StallGuard::new(4);
+        for _ in 0..6 {
+            guard.yielded();
+            guard.entered(Cell::new(0, 0), 0.0);
+        }
+        assert_eq!(guard.action(g, &[1.0; 100], Cell::new(0, 0)), None, "six yields are no loop");
+        for _ in 0..3 {
+            guard.entered(Cell::new(0, 0), 0.0);
+        }
+        assert_eq!(guard.action(g, &[1.0; 100], Cell::new(0, 0)), None, "three of four policy ticks");
+        guard.entered(Cell::new(0, 0), 0.0);
+        assert!(guard.action(g, &[1.0; 100], Cell::new(0, 0)).is_some());
     }
 
     #[test]
