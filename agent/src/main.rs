@@ -8,7 +8,7 @@ use clap::Parser;
 use marlas_agent::runtime::{self, AgentArgs, Outcome};
 
 #[derive(Parser)]
-#[command(name = "marlas-agent", version, about = "One MARLAS robot over Zenoh")]
+#[command(name = "marlas-agent", version = marlas_shared::VERSION, about = "One MARLAS robot over Zenoh")]
 struct Cli {
     #[command(flatten)]
     agent: AgentArgs,

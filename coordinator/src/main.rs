@@ -10,7 +10,7 @@ use marlas_coordinator::runtime::{self, CoordinatorArgs};
 use tokio::signal::unix::{SignalKind, signal};
 
 #[derive(Parser)]
-#[command(name = "marlas-coordinator", version, about = "The MARLAS world over Zenoh")]
+#[command(name = "marlas-coordinator", version = marlas_shared::VERSION, about = "The MARLAS world over Zenoh")]
 struct Cli {
     #[command(flatten)]
     coordinator: CoordinatorArgs,

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "marlas", version, about = "MARLAS: decentralised multi-robot adaptive sampling")]
+#[command(name = "marlas", version = marlas_shared::VERSION, about = "MARLAS: decentralised multi-robot adaptive sampling")]
 struct Cli {
     #[command(subcommand)]
     command: Command,

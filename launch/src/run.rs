@@ -97,6 +97,23 @@ fn binary(name: &str) -> Result<PathBuf> {
             exe.display()
         );
     }
+    // A child built from other sources (say, after `cargo build -p marlas-launch` alone) would run
+    // another model without a word: its `--version` carries the build id, which must be ours.
+    let out = Command::new(&path)
+        .arg("--version")
+        .stdin(Stdio::null())
+        .output()
+        .with_context(|| format!("cannot run {} --version", path.display()))?;
+    let version = String::from_utf8_lossy(&out.stdout);
+    let want = format!("{name} {}", marlas_shared::VERSION);
+    if version.trim() != want {
+        bail!(
+            "{} is another build than this marlas ({:?}, expected {want:?}): rebuild every binary with \
+             `cargo build --workspace --bins` (add --release for target/release)",
+            path.display(),
+            version.trim()
+        );
+    }
     Ok(path)
 }
 

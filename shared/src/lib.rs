@@ -10,5 +10,17 @@ pub mod rng;
 
 pub use grid::{Action, Cell, Grid};
 
+/// This build's id: a hash of the sources that decide how robots and the world behave (see
+/// `shared/build.rs`). Robots and the coordinator of one run must share it.
+pub const BUILD_ID: &str = env!("MARLAS_BUILD_ID");
+
+/// What `--version` prints for every MARLAS binary: the crate version and the build id.
+pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (build ", env!("MARLAS_BUILD_ID"), ")");
+
+/// [`BUILD_ID`] as a number, as the robots' Ready message carries it.
+pub fn build_id() -> u64 {
+    u64::from_str_radix(BUILD_ID, 16).unwrap_or(0)
+}
+
 /// A robot's identity: 0-based index in the team.
 pub type RobotId = u16;

@@ -122,8 +122,9 @@ pub mod agent_to_coordinator {
 
     #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
     pub enum AgentMsg {
-        /// The robot has its setup and is ready for tick 0.
-        Ready { robot: RobotId },
+        /// The robot has its setup and is ready for tick 0; `build` is its `crate::build_id()`,
+        /// which the coordinator checks against its own.
+        Ready { robot: RobotId, build: u64 },
         /// The robot's action for `tick` (an index into `Action::ALL`).
         Act { robot: RobotId, tick: u32, action: u8 },
     }
@@ -298,11 +299,11 @@ mod tests {
 
     #[test]
     fn wrong_version_garbage_and_trailing_bytes_are_refused() {
-        let mut bytes = encode(&AgentMsg::Ready { robot: 1 });
+        let mut bytes = encode(&AgentMsg::Ready { robot: 1, build: 7 });
         bytes[0] = 9;
         assert_eq!(decode::<AgentMsg>(&bytes), Err(DecodeError::Version { found: 9, expected: PROTOCOL_VERSION }));
         assert!(matches!(decode::<AgentMsg>(&[2, 200, 200, 200]), Err(DecodeError::Malformed(_))));
-        let mut ok = encode(&AgentMsg::Ready { robot: 1 });
+        let mut ok = encode(&AgentMsg::Ready { robot: 1, build: 7 });
         ok.push(0);
         assert_eq!(decode::<AgentMsg>(&ok), Err(DecodeError::Trailing(1)));
         assert_eq!(decode::<AgentMsg>(&[]), Err(DecodeError::Empty));

@@ -43,7 +43,7 @@ fn flood(run: &str) -> Vec<(String, Vec<u8>)> {
             (net::act(run, id), garbage.clone()),
             (net::act(run, id), wrong_version(encode(&act))),
             (net::act(run, id), encode(&act)),
-            (net::act(run, id), encode(&AgentMsg::Ready { robot: other })),
+            (net::act(run, id), encode(&AgentMsg::Ready { robot: other, build: marlas_shared::build_id() })),
             (net::history_to(run, id), garbage.clone()),
             (net::history_to(run, id), wrong_version(encode(&hist))),
             (net::history_to(run, id), encode(&hist)),

@@ -2,6 +2,7 @@
 //! binaries (build them first: `cargo build --workspace --bins`), one test binary with a module
 //! per topic.
 
+mod builds;
 mod docker;
 mod equivalence;
 mod experiments;

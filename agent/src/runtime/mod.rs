@@ -160,7 +160,7 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
         }
         for o in out.drain(..) {
             match o {
-                Out::Ready => act.put(encode(&AgentMsg::Ready { robot: id })).await?,
+                Out::Ready => act.put(encode(&AgentMsg::Ready { robot: id, build: marlas_shared::build_id() })).await?,
                 Out::Act { tick, action } => act.put(encode(&AgentMsg::Act { robot: id, tick, action })).await?,
                 Out::History { to, bytes } => {
                     for j in to {

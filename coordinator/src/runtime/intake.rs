@@ -14,8 +14,16 @@ use marlas_shared::{Action, RobotId};
 /// A payload the coordinator will use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Intake {
-    Ready(RobotId),
-    Act { robot: RobotId, tick: u32, action: Action },
+    /// A robot is ready; `build` is its build id.
+    Ready {
+        robot: RobotId,
+        build: u64,
+    },
+    Act {
+        robot: RobotId,
+        tick: u32,
+        action: Action,
+    },
 }
 
 /// Decodes a payload from key `key` and checks that the robot it names is the robot whose key
@@ -34,7 +42,7 @@ pub fn act_payload(run: &str, key: &str, bytes: &[u8], agents: usize, counts: &m
         }
     };
     let robot = match msg {
-        AgentMsg::Ready { robot } | AgentMsg::Act { robot, .. } => robot,
+        AgentMsg::Ready { robot, .. } | AgentMsg::Act { robot, .. } => robot,
     };
     if robot != key_robot {
         bump(counts, "forged_robot");
@@ -45,7 +53,7 @@ pub fn act_payload(run: &str, key: &str, bytes: &[u8], agents: usize, counts: &m
         return None;
     }
     match msg {
-        AgentMsg::Ready { robot } => Some(Intake::Ready(robot)),
+        AgentMsg::Ready { robot, build } => Some(Intake::Ready { robot, build }),
         AgentMsg::Act { robot, tick, action } => match Action::ALL.get(usize::from(action)) {
             Some(&a) => Some(Intake::Act { robot, tick, action: a }),
             None => {

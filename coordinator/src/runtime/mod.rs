@@ -304,7 +304,15 @@ impl Coordinator {
                     sent[usize::from(i)] = Some(Instant::now());
                 }
                 Seen::Left(i) => bail!("startup: robot {i} left before the run started"),
-                Seen::Msg(Intake::Ready(i)) if sent[usize::from(i)].is_some() => {
+                Seen::Msg(Intake::Ready { robot: i, build }) if sent[usize::from(i)].is_some() => {
+                    if build != marlas_shared::build_id() {
+                        bail!(
+                            "startup: robot {i} runs marlas-agent build {build:016x}, this coordinator is build {}: \
+                             they were built from different sources and would not run the same model; rebuild \
+                             both (`cargo build --release --workspace --bins`, or the image)",
+                            marlas_shared::BUILD_ID
+                        );
+                    }
                     ready[usize::from(i)] = true;
                 }
                 Seen::Msg(_) => bump(&mut self.counts, "act_before_start"),
@@ -379,7 +387,7 @@ impl Coordinator {
                             self.report.acts_accepted += 1;
                         }
                     }
-                    Seen::Msg(Intake::Ready(_)) => bump(&mut self.counts, "ready_after_start"),
+                    Seen::Msg(Intake::Ready { .. }) => bump(&mut self.counts, "ready_after_start"),
                     Seen::Joined(_) | Seen::Nothing => {}
                 }
             }
