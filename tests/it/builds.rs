@@ -75,12 +75,7 @@ fn the_coordinator_refuses_a_robot_of_another_build() {
     ]);
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
     rt.block_on(async {
-        let mut c = zenoh::Config::default();
-        c.insert_json5("mode", r#""client""#).unwrap();
-        c.insert_json5("connect/endpoints", &format!(r#"["{ep}"]"#)).unwrap();
-        c.insert_json5("scouting/multicast/enabled", "false").unwrap();
-        c.insert_json5("connect/timeout_ms", "20000").unwrap();
-        let session = zenoh::open(c).await.expect("the coordinator's router answers");
+        let session = client_session(&ep).await;
         // Robot 0 as a robot of another build: joins, gets its setup, answers Ready.
         let setup = session.declare_subscriber(net::world_to(&name, 0)).await.unwrap();
         let _token = session.liveliness().declare_token(net::alive(&name, Member::Robot(0))).await.unwrap();

@@ -82,12 +82,7 @@ fn garbage_wrong_versions_and_forged_ids_change_nothing() {
     ]);
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
     rt.block_on(async {
-        let mut c = zenoh::Config::default();
-        c.insert_json5("mode", r#""client""#).unwrap();
-        c.insert_json5("connect/endpoints", &format!(r#"["{ep}"]"#)).unwrap();
-        c.insert_json5("scouting/multicast/enabled", "false").unwrap();
-        c.insert_json5("connect/timeout_ms", "20000").unwrap();
-        let session = zenoh::open(c).await.expect("the coordinator's router answers");
+        let session = client_session(&ep).await;
         let _token = session.liveliness().declare_token(net::alive(&name, Member::Robot(77))).await.unwrap();
         let payloads = flood(&name);
         let mut rounds = 0u64;

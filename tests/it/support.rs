@@ -133,3 +133,14 @@ pub fn sim(flags: &[&str], dir: &Path) {
 pub fn lines(path: &Path) -> usize {
     std::fs::read_to_string(path).map_or(0, |s| s.lines().count())
 }
+
+/// A Zenoh client of the coordinator's router at `ep`, as a stranger (or a fake robot) on the
+/// network would open one.
+pub async fn client_session(ep: &str) -> zenoh::Session {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", r#""client""#).unwrap();
+    c.insert_json5("connect/endpoints", &format!(r#"["{ep}"]"#)).unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    c.insert_json5("connect/timeout_ms", "20000").unwrap();
+    zenoh::open(c).await.expect("the coordinator's router answers")
+}
