@@ -53,19 +53,16 @@ impl StallGuard {
             return;
         }
         let valued = belief > EMPTY;
+        if valued {
+            self.recovering = false;
+        }
         if std::mem::take(&mut self.skip_next) {
-            if valued {
-                self.recovering = false;
-            }
             return;
         }
         if self.recent.len() == self.window {
             self.recent.pop_front();
         }
         self.recent.push_back((cell, valued));
-        if valued {
-            self.recovering = false;
-        }
     }
 
     /// Collision avoidance replaced the robot's move: the cell it enters next was not its

@@ -99,6 +99,11 @@ fn binary(name: &str) -> Result<PathBuf> {
     }
     // A child built from other sources (say, after `cargo build -p marlas-launch` alone) would run
     // another model without a word: its `--version` carries the build id, which must be ours.
+    // Checked once per binary and process (`experiment --distributed` launches hundreds of runs).
+    static CHECKED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+    if CHECKED.lock().is_ok_and(|c| c.contains(&path)) {
+        return Ok(path);
+    }
     let out = Command::new(&path)
         .arg("--version")
         .stdin(Stdio::null())
@@ -113,6 +118,9 @@ fn binary(name: &str) -> Result<PathBuf> {
             path.display(),
             version.trim()
         );
+    }
+    if let Ok(mut c) = CHECKED.lock() {
+        c.push(path.clone());
     }
     Ok(path)
 }

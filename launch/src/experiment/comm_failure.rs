@@ -11,7 +11,7 @@ use marlas_shared::Grid;
 use marlas_shared::config::{ModelConfig, StartRule};
 
 use super::report::{self, FRACTION, OVERLAP_PCT, REWARD};
-use super::{Ctx, Curves, Method, Setting, Source, run_all};
+use super::{Ctx, Method, Setting, Source, run_all};
 
 pub const FAIL_AT: u32 = 20;
 
@@ -52,15 +52,7 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     let out = run_all("comm-failure", methods, settings, true)?;
     let rows: Vec<_> = out.iter().map(|(r, _)| r.clone()).collect();
     report::write_rows(dir, "comm-failure", &rows)?;
-    let groups: Vec<(String, Vec<&Curves>)> = settings
-        .iter()
-        .map(|s| {
-            (
-                s.label.clone(),
-                out.iter().filter(|(r, _)| r.setting == s.label).filter_map(|(_, c)| c.as_ref()).collect(),
-            )
-        })
-        .collect();
+    let groups = report::curves_by_method(&out, methods, settings);
     let reward = report::curve_series(&groups, |c| &c.discounted);
     let overlap = report::curve_series(&groups, |c| &c.overlap_pct);
     report::write_curves(dir, &[("discounted_reward", &reward), ("overlap_percentage", &overlap)])?;

@@ -166,6 +166,8 @@ pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Se
             jobs.extend((0..s.trials.min(ctx.args.distributed_trials)).map(|seed| (s, m, seed)));
         }
     }
+    // Field files of an earlier invocation may hold other data: write them afresh (once each).
+    let _ = std::fs::remove_dir_all(dir.join("runs").join("fields"));
     // Resolve every job's flags before any process starts.
     let prepared: Vec<RunCmdArgs> =
         jobs.iter().map(|(s, m, seed)| run_args(ctx, s, m, *seed, dir)).collect::<Result<_>>()?;

@@ -175,7 +175,9 @@ pub fn curves_by_method<'a>(
                 .filter(|(r, _)| r.setting == s.label && r.method == m.label())
                 .filter_map(|(_, c)| c.as_ref())
                 .collect();
-            groups.push((format!("{} {}", m.label(), s.label), cs));
+            // With one method the setting alone names the curve.
+            let name = if methods.len() == 1 { s.label.clone() } else { format!("{} {}", m.label(), s.label) };
+            groups.push((name, cs));
         }
     }
     groups
