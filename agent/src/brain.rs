@@ -19,7 +19,7 @@ use rand::Rng as _;
 use thiserror::Error;
 
 use crate::avoid::{Avoidance, avoid};
-use crate::features::{FEATURES, FeatureScratch, extract};
+use crate::features::{FEATURES, FeatureScratch, INTENT_FEATURES, MAX_FEATURES, extract};
 use crate::filter::SensorModel;
 use crate::filter::{Disk, Scratch};
 use crate::map::BeliefMap;
@@ -31,6 +31,9 @@ use crate::teammates::{Reading, Teammate};
 pub enum Controller {
     /// The learned MARLAS policy.
     Marlas(Arc<Mlp>),
+    /// The MARLAS network with its 24 teammate-belief inputs zeroed (estimation, histories and
+    /// the belief map unchanged): how much the policy uses the teammate channel.
+    Blind(Arc<Mlp>),
     /// The paper's "independently trained" baseline: a policy trained as a single robot, run
     /// without teammate-position estimation; its belief map learns only from the full
     /// trajectory histories it receives, and its teammate features are zero as in training.
@@ -44,17 +47,22 @@ pub enum Controller {
     Darp(Arc<crate::baselines::DarpPlanner>),
     /// Maxima search on the robot's own belief map (`crate::baselines::maxima`).
     Maxima,
+    /// Depth-d lookahead on the belief map, yielding cells teammates reach first
+    /// (`crate::baselines::lookahead`; d = `ModelConfig::lookahead_depth`).
+    Lookahead,
 }
 
 impl Controller {
     pub fn name(&self) -> &'static str {
         match self {
             Controller::Marlas(_) => "marlas",
+            Controller::Blind(_) => "marlas-blind",
             Controller::Independent(_) => "independent",
             Controller::Greedy => "greedy",
             Controller::Random => "random",
             Controller::Darp(_) => "darp",
             Controller::Maxima => "maxima",
+            Controller::Lookahead => "lookahead",
         }
     }
 }
@@ -100,6 +108,14 @@ pub enum SetupError {
     Darp(#[from] crate::baselines::DarpError),
 }
 
+/// What the last history of a teammate said: where it was on which tick, and its heading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Heard {
+    tick: u32,
+    cell: Cell,
+    velocity: (f32, f32),
+}
+
 /// What the brain chose, with what training needs to learn from it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Decision {
@@ -130,7 +146,11 @@ pub struct Brain {
     inbox: Vec<(RobotId, Vec<Cell>)>,
     scratch: Scratch,
     feature_scratch: FeatureScratch,
-    features: [f32; FEATURES],
+    features: [f32; MAX_FEATURES],
+    /// How many of `features` the controller reads (the policy's input width).
+    feature_len: usize,
+    /// Per teammate (same order as `teammates`): the tick, cell and heading of its last history.
+    heard: Vec<Option<Heard>>,
     baseline: crate::baselines::State,
     guard: crate::guard::StallGuard,
 }
@@ -164,10 +184,16 @@ impl Brain {
                 crate::baselines::State::Path(crate::baselines::PathFollower::darp(planner, id, setup)?)
             }
             Controller::Maxima => crate::baselines::State::Maxima(Default::default()),
+            Controller::Lookahead => crate::baselines::State::Lookahead(Default::default()),
             _ => crate::baselines::State::None,
         };
         let independent = matches!(controller, Controller::Independent(_));
-        let learned = matches!(controller, Controller::Marlas(_) | Controller::Independent(_));
+        let feature_len = match &controller {
+            Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => net.input_size(),
+            _ => FEATURES,
+        };
+        let heard = vec![None; cfg.agents.saturating_sub(1)];
+        let learned = matches!(controller, Controller::Marlas(_) | Controller::Blind(_) | Controller::Independent(_));
         let cfg_guard = cfg.stall_guard;
         // The independent baseline exchanges full histories (capped at what the compact encoding
         // carries); its belief map never holds filtered beliefs, so its window stays l long.
@@ -196,7 +222,9 @@ impl Brain {
             inbox: Vec::new(),
             scratch: Scratch::default(),
             feature_scratch: FeatureScratch::default(),
-            features: [0.0; FEATURES],
+            features: [0.0; MAX_FEATURES],
+            feature_len,
+            heard,
             guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
             baseline,
         })
@@ -207,8 +235,8 @@ impl Brain {
     }
 
     /// The features of the last decision (what the policy saw).
-    pub fn features(&self) -> &[f32; FEATURES] {
-        &self.features
+    pub fn features(&self) -> &[f32] {
+        &self.features[..self.feature_len]
     }
 
     /// The current belief reward map.
@@ -289,8 +317,12 @@ impl Brain {
         let tick = self.tick.unwrap_or(0);
         self.inbox.sort_by_key(|(s, _)| *s);
         for (sender, positions) in std::mem::take(&mut self.inbox) {
-            if let Some(mate) = self.teammates.iter_mut().find(|m| m.id == sender) {
-                mate.fix(self.grid, &self.sensor, &mut self.map, tick, &positions, &mut self.scratch);
+            if let Some(k) = self.teammates.iter().position(|m| m.id == sender) {
+                if let Some(&cell) = positions.last() {
+                    let velocity = crate::features::heading(&positions);
+                    self.heard[k] = Some(Heard { tick, cell, velocity });
+                }
+                self.teammates[k].fix(self.grid, &self.sensor, &mut self.map, tick, &positions, &mut self.scratch);
             }
         }
         let grid = self.grid;
@@ -347,13 +379,41 @@ impl Brain {
                 };
                 planned.unwrap_or_else(|| greedy(self.grid, self.map.fhat(), self.own, &mut self.rng))
             }
-            Controller::Marlas(net) | Controller::Independent(net) => {
+            Controller::Lookahead => {
+                let planned = match &mut self.baseline {
+                    crate::baselines::State::Lookahead(scratch) => crate::baselines::lookahead::plan(
+                        self.grid,
+                        self.map.fhat(),
+                        self.own,
+                        self.id,
+                        self.teammates.iter().map(|m| (m.id, m.belief())),
+                        self.cfg.lookahead_depth,
+                        self.cfg.gamma,
+                        scratch,
+                    ),
+                    _ => None,
+                };
+                planned.unwrap_or_else(|| greedy(self.grid, self.map.fhat(), self.own, &mut self.rng))
+            }
+            Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => {
                 let team = self.map.team_at(tick).expect("slot opened this tick");
-                extract(self.grid, self.map.fhat(), team, self.own, &mut self.feature_scratch, &mut self.features);
-                if !self.estimate_teammates {
+                let basic: &mut [f32; FEATURES] = (&mut self.features[..FEATURES]).try_into().expect("49 features");
+                extract(self.grid, self.map.fhat(), team, self.own, &mut self.feature_scratch, basic);
+                let blind = !self.estimate_teammates || matches!(self.controller, Controller::Blind(_));
+                if blind {
                     self.features[crate::features::REGIONS..2 * crate::features::REGIONS].fill(0.0);
                 }
-                let p = net.probabilities(&self.features);
+                if self.feature_len == INTENT_FEATURES {
+                    let points: Vec<Cell> = self
+                        .heard
+                        .iter()
+                        .flatten()
+                        .filter(|_| !blind)
+                        .filter_map(|h| crate::features::predicted(self.grid, h.cell, h.velocity, h.tick, tick))
+                        .collect();
+                    crate::features::intent(self.grid, self.own, &points, &mut self.features[FEATURES..]);
+                }
+                let p = net.probabilities(&self.features[..self.feature_len]);
                 let k = match self.selection {
                     Selection::Argmax => argmax(&p),
                     Selection::Sample => sample(&p, self.rng.random::<f32>()),
@@ -415,7 +475,9 @@ pub fn sample(p: &[f32; 8], u: f32) -> usize {
 /// A controller name that no robot knows.
 #[derive(Debug, Error)]
 pub enum ControllerError {
-    #[error("unknown controller '{0}': use marlas, independent, greedy, random, darp or maxima")]
+    #[error(
+        "unknown controller '{0}': use marlas, marlas-blind, independent, greedy, random, darp, maxima or lookahead"
+    )]
     Unknown(String),
     #[error(transparent)]
     Policy(#[from] crate::policy::PolicyError),
@@ -429,6 +491,10 @@ impl Controller {
                 Some(p) => Mlp::load(p)?,
                 None => crate::policy::shipped(),
             }))),
+            "marlas-blind" => Ok(Controller::Blind(Arc::new(match policy {
+                Some(p) => Mlp::load(p)?,
+                None => crate::policy::shipped(),
+            }))),
             "independent" => Ok(Controller::Independent(Arc::new(match policy {
                 Some(p) => Mlp::load(p)?,
                 None => crate::policy::shipped_independent(),
@@ -437,6 +503,7 @@ impl Controller {
             "random" => Ok(Controller::Random),
             "darp" => Ok(Controller::Darp(Arc::new(crate::baselines::DarpPlanner::default()))),
             "maxima" => Ok(Controller::Maxima),
+            "lookahead" => Ok(Controller::Lookahead),
             other => Err(ControllerError::Unknown(other.to_string())),
         }
     }

@@ -13,6 +13,12 @@
 //! largest of them, and that largest value is the 49th feature: the policy sees where value is
 //! relative to the best direction however much of the field is already consumed, and how much is
 //! left. Input size: 49. `docs/MODEL.md`, "Features".
+//!
+//! The intent layout (73 inputs, chosen by a policy file whose input is 73 wide) appends 24 more:
+//! the number of teammates *predicted* in each of the same regions [`INTENT_LOOK`] ticks ahead,
+//! each teammate moved along the heading of the last history it sent (its mean step over the
+//! last [`HEADING_STEPS`] positions), counted while that history is at most [`INTENT_STALE`]
+//! ticks old. It tells a robot where its linked teammates are going, not only where they are.
 
 use marlas_shared::{Action, Cell, Grid};
 
@@ -20,8 +26,56 @@ use marlas_shared::{Action, Cell, Grid};
 pub const REGIONS: usize = 24;
 /// Index of the scale feature: the largest raw belief-map feature.
 pub const SCALE: usize = 2 * REGIONS;
-/// Length of the policy's input vector.
+/// Length of the policy's input vector (the basic layout).
 pub const FEATURES: usize = 2 * REGIONS + 1;
+/// Length of the intent layout: the basic 49 plus 24 predicted-teammate counts.
+pub const INTENT_FEATURES: usize = FEATURES + REGIONS;
+/// The longest input any layout has.
+pub const MAX_FEATURES: usize = INTENT_FEATURES;
+/// How far ahead the intent features place each teammate, in ticks.
+pub const INTENT_LOOK: u32 = 5;
+/// Positions of a history its heading is measured over.
+pub const HEADING_STEPS: usize = 5;
+/// A history older than this many ticks no longer gives an intent.
+pub const INTENT_STALE: u32 = 20;
+
+/// Fills `out` (24 values) with the number of `points` in each region around `own`.
+pub fn intent(grid: Grid, own: Cell, points: &[Cell], out: &mut [f32]) {
+    out[..REGIONS].fill(0.0);
+    let rects = regions(grid, own);
+    for p in points {
+        let (r, c) = (usize::from(p.row), usize::from(p.col));
+        for (i, q) in rects.iter().enumerate() {
+            if r >= q.r0 && r < q.r1 && c >= q.c0 && c < q.c1 {
+                out[i] += 1.0;
+            }
+        }
+    }
+}
+
+/// Where a teammate last heard at `cell` on tick `heard`, moving `velocity` cells per tick, is
+/// predicted at tick `now + INTENT_LOOK` (clamped to the grid); None once the news is stale.
+pub fn predicted(grid: Grid, cell: Cell, velocity: (f32, f32), heard: u32, now: u32) -> Option<Cell> {
+    let age = now.checked_sub(heard)?;
+    if age > INTENT_STALE {
+        return None;
+    }
+    let k = (age + INTENT_LOOK) as f32;
+    let r = (f32::from(cell.row) + velocity.0 * k).round().clamp(0.0, (grid.h - 1) as f32);
+    let c = (f32::from(cell.col) + velocity.1 * k).round().clamp(0.0, (grid.w - 1) as f32);
+    Some(Cell::new(r as u16, c as u16))
+}
+
+/// The mean step per tick over the last [`HEADING_STEPS`] positions of a history (oldest first).
+pub fn heading(positions: &[Cell]) -> (f32, f32) {
+    let n = positions.len();
+    if n < 2 {
+        return (0.0, 0.0);
+    }
+    let k = (n - 1).min(HEADING_STEPS);
+    let (a, b) = (positions[n - 1 - k], positions[n - 1]);
+    ((f32::from(b.row) - f32::from(a.row)) / k as f32, (f32::from(b.col) - f32::from(a.col)) / k as f32)
+}
 
 /// A half-open rectangle of rows [r0, r1) and columns [c0, c1), already clipped to the map, with
 /// the divisor that turns its sum into the feature's mean.
@@ -189,6 +243,29 @@ mod tests {
         assert_eq!(out[16], 0.0);
         // SE far region: rows 5..10, cols 5..10, mean 1.
         assert_eq!(out[19], 1.0);
+    }
+}
+
+#[cfg(test)]
+mod intent_tests {
+    use super::*;
+
+    #[test]
+    fn a_teammate_heading_east_is_counted_in_the_east_regions() {
+        let g = Grid::new(30, 30);
+        let history = [Cell::new(10, 4), Cell::new(10, 5), Cell::new(10, 6), Cell::new(10, 7)];
+        assert_eq!(heading(&history), (0.0, 1.0));
+        // Heard this tick at (10, 7): five ticks ahead at (10, 12).
+        assert_eq!(predicted(g, Cell::new(10, 7), (0.0, 1.0), 40, 40), Some(Cell::new(10, 12)));
+        assert_eq!(predicted(g, Cell::new(10, 7), (0.0, 1.0), 40, 43), Some(Cell::new(10, 15)));
+        assert_eq!(predicted(g, Cell::new(10, 7), (0.0, 1.0), 40, 40 + INTENT_STALE + 1), None);
+        assert_eq!(predicted(g, Cell::new(10, 28), (0.0, 1.0), 40, 40), Some(Cell::new(10, 29)), "clamped");
+        let mut out = [9.0f32; REGIONS];
+        // Robot at (10, 10): (10, 12) is two cells east, inside the E ring block (index 8 + 2).
+        intent(g, Cell::new(10, 10), &[Cell::new(10, 12), Cell::new(10, 25)], &mut out);
+        assert_eq!(out[10], 1.0);
+        assert_eq!(out[18], 1.0, "(10, 25) is in the E far region");
+        assert_eq!(out.iter().sum::<f32>(), 2.0);
     }
 }
 

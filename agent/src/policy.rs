@@ -12,7 +12,7 @@ use ndarray::{Array1, Array2, ArrayView1};
 use rand::Rng as _;
 use thiserror::Error;
 
-use crate::features::FEATURES;
+use crate::features::{FEATURES, INTENT_FEATURES};
 use marlas_shared::Action;
 
 pub const HIDDEN: usize = 128;
@@ -43,7 +43,12 @@ pub enum PolicyError {
 impl Mlp {
     /// The layer sizes MARLAS uses: 49 -> 128 -> 128 -> 8.
     pub fn shape() -> [usize; 4] {
-        [FEATURES, HIDDEN, HIDDEN, Action::COUNT]
+        Self::shape_for(FEATURES)
+    }
+
+    /// The MARLAS layer sizes for an input layout of `inputs` features (49 basic, 73 intent).
+    pub fn shape_for(inputs: usize) -> [usize; 4] {
+        [inputs, HIDDEN, HIDDEN, Action::COUNT]
     }
 
     /// Glorot-uniform weights, zero biases, from a seeded stream.
@@ -127,11 +132,13 @@ impl Mlp {
             shapes.push((rows, cols));
             pos += 8;
         }
-        let expected = Self::shape();
+        let inputs = shapes.first().map_or(0, |s| s.0);
+        let expected = Self::shape_for(if inputs == INTENT_FEATURES { INTENT_FEATURES } else { FEATURES });
         let want: Vec<(usize, usize)> = expected.windows(2).map(|p| (p[0], p[1])).collect();
         if shapes != want {
             return Err(bad(format!(
-                "layer shapes {shapes:?}, expected {want:?} (input {FEATURES} features, {} actions)",
+                "layer shapes {shapes:?}, expected {want:?} (input {FEATURES} or {INTENT_FEATURES} features, {} \
+                 actions)",
                 Action::COUNT
             )));
         }

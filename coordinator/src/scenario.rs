@@ -67,6 +67,9 @@ pub struct RunArgs {
     /// Stall-guard window of the learned policies in ticks, 0 = off (docs/MODEL.md, "Stall guard")
     #[arg(long, default_value_t = ModelConfig::default().stall_guard)]
     pub stall_guard: u32,
+    /// Depth d of the lookahead controller (8^d move sequences scored per decision, 1 to 5)
+    #[arg(long, default_value_t = ModelConfig::default().lookahead_depth)]
+    pub lookahead_depth: u32,
     /// A failure plan (TOML; format in docs/RUNTIME.md, "Failure injection"; examples in docs/plans/)
     #[arg(long)]
     pub failures: Option<PathBuf>,
@@ -161,6 +164,7 @@ impl Scenario {
             beta_col: a.beta_col,
             gamma: a.gamma,
             stall_guard: a.stall_guard,
+            lookahead_depth: a.lookahead_depth,
             ..ModelConfig::default()
         };
         let grid = Grid::new(h, w);

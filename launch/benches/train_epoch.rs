@@ -8,8 +8,8 @@ use std::time::Instant;
 use marlas_agent::grad::Adam;
 use marlas_agent::policy::Mlp;
 use marlas_launch::train::rollout::rollout;
-use marlas_launch::train::{Credit, epoch_gradient};
-use marlas_shared::config::ModelConfig;
+use marlas_launch::train::{CreditRule, epoch_gradient};
+use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field;
 use marlas_shared::rng::{Stream, stream};
 use rayon::prelude::*;
@@ -24,10 +24,11 @@ fn main() {
     for epoch in 0..epochs {
         let shared = Arc::new(net.clone());
         let t = Instant::now();
-        let rollouts: Vec<_> = (0..m).into_par_iter().map(|i| rollout(&shared, &f, &cfg, 1, epoch, i)).collect();
+        let rollouts: Vec<_> =
+            (0..m).into_par_iter().map(|i| rollout(&shared, &f, &cfg, &StartRule::Random, 1, epoch, i)).collect();
         roll_s += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let g = epoch_gradient(&net, &rollouts, cfg.gamma, Credit::Individual);
+        let g = epoch_gradient(&net, &rollouts, cfg.gamma, CreditRule::Individual);
         adam.step(&mut net, &g);
         grad_s += t.elapsed().as_secs_f64();
     }

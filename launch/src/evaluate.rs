@@ -1,12 +1,13 @@
 //! `marlas evaluate`: the quality table of the training issue. Argmax deployment of each
 //! controller on the training setting and the four test fields (c-shape, reaction-diffusion,
-//! Barbados bathymetry, Andros reef; 30x30), from two start layouts (robot i at row 0, column 2i;
-//! all in the upper-left corner), over the same seeds for every method. Reports the mean team
-//! discounted reward with its 95% confidence interval, and stalls.
+//! Barbados bathymetry, Andros reef; 30x30), from three start layouts (robot i at row 0, column 2i;
+//! all in the upper-left corner; random cells drawn from the trial's seed), over the same seeds
+//! for every method. Reports the mean team discounted reward with its 95% confidence interval,
+//! stalls, and MARLAS's geometric-mean ratio to every other method over the test-field settings.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use marlas_agent::{Controller, Selection};
 use marlas_coordinator::plan::FailurePlan;
@@ -64,15 +65,30 @@ pub struct EvalArgs {
     /// Independent-baseline policy (default: the shipped one)
     #[arg(long)]
     pub independent_policy: Option<PathBuf>,
-    /// Methods to compare (`marlas-noguard`: the shipped network with the stall guard off)
-    #[arg(long, value_delimiter = ',', default_value = "marlas,marlas-noguard,independent,greedy,random")]
+    /// Methods to compare (`marlas-noguard`: the shipped network with the stall guard off;
+    /// `marlas-blind`: the shipped network with its teammate-belief inputs zeroed)
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "marlas,marlas-blind,independent,greedy,maxima,lookahead,random"
+    )]
     pub methods: Vec<String>,
+    /// Start layouts to evaluate
+    #[arg(long, value_delimiter = ',', default_value = "row,corner,random")]
+    pub starts: Vec<String>,
+    /// Depth d of the lookahead baseline
+    #[arg(long, default_value_t = ModelConfig::default().lookahead_depth)]
+    pub lookahead_depth: u32,
     /// Folder holding the real fields (etopo1_barbados_depth_60.csv, andros_reef_lum_50.csv)
     #[arg(long, default_value = "../shared/data")]
     pub data_dir: PathBuf,
     /// Stall-guard window of the learned policies, 0 = off (the network alone)
     #[arg(long, default_value_t = ModelConfig::default().stall_guard)]
     pub stall_guard: u32,
+    /// Print only the MARLAS policy's validation score (what selects checkpoints in training;
+    /// validation fields only, never a test field) on these validation settings
+    #[arg(long, value_enum)]
+    pub validation: Option<crate::train::Validation>,
     /// Output folder for results.csv and table.md
     #[arg(long, default_value = "out/evaluate")]
     pub out: PathBuf,
@@ -125,16 +141,28 @@ pub fn trial(
 }
 
 pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
+    if let Some(v) = args.validation {
+        let c = Controller::from_name("marlas", args.policy.as_deref())?;
+        let cfg = ModelConfig { stall_guard: 0, ..ModelConfig::default() };
+        println!("validation ({v:?}, network alone): {:.4}", crate::train::validate_with(&c, &cfg, v));
+        return Ok(Vec::new());
+    }
     let fields = test_fields(&args.data_dir)?;
     // (label, controller, configuration): `marlas-noguard` is the shipped network with the stall
     // guard off, so one table shows what the guard changes.
-    let guarded = ModelConfig { stall_guard: args.stall_guard, ..ModelConfig::default() };
+    if args.trials == 0 {
+        bail!("--trials must be at least 1");
+    }
+    let guarded =
+        ModelConfig { stall_guard: args.stall_guard, lookahead_depth: args.lookahead_depth, ..ModelConfig::default() };
+    guarded.validate(fields[0].1.grid()).context("impossible evaluation settings")?;
     let methods: Vec<(String, Controller, ModelConfig)> = args
         .methods
         .iter()
         .map(|m| {
             let c = match m.as_str() {
                 "marlas" | "marlas-noguard" => Controller::from_name("marlas", args.policy.as_deref()),
+                "marlas-blind" => Controller::from_name(m, args.policy.as_deref()),
                 "independent" => Controller::from_name(m, args.independent_policy.as_deref()),
                 other => Controller::from_name(other, None),
             }?;
@@ -143,7 +171,16 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
             Ok((m.clone(), c, cfg))
         })
         .collect::<Result<_>>()?;
-    let rules = [("row", StartRule::Row), ("corner", StartRule::Corner)];
+    let rules: Vec<(&str, StartRule)> = args
+        .starts
+        .iter()
+        .map(|s| match s.as_str() {
+            "row" => Ok(("row", StartRule::Row)),
+            "corner" => Ok(("corner", StartRule::Corner)),
+            "random" => Ok(("random", StartRule::Random)),
+            other => bail!("--starts: unknown start layout '{other}': use row, corner or random"),
+        })
+        .collect::<Result<_>>()?;
     let mut jobs = Vec::new();
     for (label, c, cfg) in &methods {
         for (fname, f) in &fields {
@@ -179,7 +216,9 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
         ));
     }
     marlas_coordinator::output::write_atomic(&args.out.join("results.csv"), csv.as_bytes())?;
-    let table = table(&trials, &args.methods, &fields);
+    let starts: Vec<&str> = rules.iter().map(|(n, _)| *n).collect();
+    let mut table = table(&trials, &args.methods, &fields, &starts);
+    table.push_str(&ratios(&trials, &args.methods, &fields, &starts));
     marlas_coordinator::output::write_atomic(&args.out.join("table.md"), table.as_bytes())?;
     print!("{table}");
     Ok(trials)
@@ -187,7 +226,7 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
 
 /// The markdown table: one row per field and start layout, mean +- 95% CI per method, and
 /// the number of stalled robot-episodes.
-pub fn table(trials: &[Trial], methods: &[String], fields: &[(String, Field)]) -> String {
+pub fn table(trials: &[Trial], methods: &[String], fields: &[(String, Field)], starts: &[&str]) -> String {
     let mut s = String::from("| field | start |");
     for m in methods {
         s.push_str(&format!(" {m} |"));
@@ -200,7 +239,7 @@ pub fn table(trials: &[Trial], methods: &[String], fields: &[(String, Field)]) -
     }
     s.push_str("---|\n");
     for (fname, _) in fields {
-        for start in ["row", "corner"] {
+        for &start in starts {
             s.push_str(&format!("| {fname} | {start} |"));
             let mut stalls = Vec::new();
             for m in methods {
@@ -215,6 +254,49 @@ pub fn table(trials: &[Trial], methods: &[String], fields: &[(String, Field)]) -
         }
     }
     s
+}
+
+/// The mean of a method's discounted reward in one setting.
+fn setting_mean(trials: &[Trial], method: &str, field: &str, start: &str) -> f64 {
+    let v: Vec<f64> = trials
+        .iter()
+        .filter(|t| t.method == method && t.field == field && t.start == start)
+        .map(|t| t.discounted_reward)
+        .collect();
+    mean_ci(&v).0
+}
+
+/// Below the table: the first method's geometric-mean ratio to each other method over the test
+/// fields (every field but the training map) and start layouts, and its mean pair-wise overlap.
+pub fn ratios(trials: &[Trial], methods: &[String], fields: &[(String, Field)], starts: &[&str]) -> String {
+    let Some(first) = methods.first() else { return String::new() };
+    let settings: Vec<(&str, &str)> = fields
+        .iter()
+        .filter(|(f, _)| f != "training")
+        .flat_map(|(f, _)| starts.iter().map(move |s| (f.as_str(), *s)))
+        .collect();
+    if settings.is_empty() {
+        return String::new();
+    }
+    let mut out = format!("\nGeometric mean of {first} / method over the {} test-field settings:", settings.len());
+    for m in methods.iter().skip(1) {
+        let logs: f64 = settings
+            .iter()
+            .map(|(f, s)| (setting_mean(trials, first, f, s) / setting_mean(trials, m, f, s)).ln())
+            .sum();
+        out.push_str(&format!(" {m} {:.3};", (logs / settings.len() as f64).exp()));
+    }
+    out.push_str("\nMean pair-wise overlap over those settings:");
+    for m in methods {
+        let v: Vec<f64> = trials
+            .iter()
+            .filter(|t| &t.method == m && settings.contains(&(t.field.as_str(), t.start.as_str())))
+            .map(|t| t.pairwise_overlap)
+            .collect();
+        out.push_str(&format!(" {m} {:.2};", mean_ci(&v).0));
+    }
+    out.push('\n');
+    out
 }
 
 #[cfg(test)]

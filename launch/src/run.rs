@@ -343,6 +343,7 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
         beta_col,
         gamma,
         stall_guard,
+        lookahead_depth,
         failures,
         comm_fail_at,
         estimation_fail_at,
@@ -368,6 +369,7 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
         format!("--beta-col={beta_col:?}"),
         format!("--gamma={gamma:?}"),
         format!("--stall-guard={stall_guard}"),
+        format!("--lookahead-depth={lookahead_depth}"),
     ];
     let mut opt = |flag: &str, value: Option<String>| {
         if let Some(x) = value {

@@ -38,6 +38,8 @@ pub struct ModelConfig {
     /// cells, heads for the nearest valued cell (`marlas_agent::guard`; a deployment rule, not
     /// the paper's; training rollouts run without it).
     pub stall_guard: u32,
+    /// Depth d of the `lookahead` baseline: it scores every sequence of d moves (8^d of them).
+    pub lookahead_depth: u32,
 }
 
 impl Default for ModelConfig {
@@ -55,6 +57,7 @@ impl Default for ModelConfig {
             gamma: 0.9,
             revisit_penalty: -0.1,
             stall_guard: 8,
+            lookahead_depth: 3,
         }
     }
 }
@@ -102,6 +105,12 @@ impl ModelConfig {
             "a finite number <= 0",
         )?;
         check(self.stall_guard <= 1000, "stall_guard", self.stall_guard, "between 0 (off) and 1000 ticks")?;
+        check(
+            (1..=5).contains(&self.lookahead_depth),
+            "lookahead_depth",
+            self.lookahead_depth,
+            "between 1 and 5 moves",
+        )?;
         Ok(())
     }
 }

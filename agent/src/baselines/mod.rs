@@ -6,6 +6,7 @@
 pub mod coverage;
 pub mod darp;
 mod grid_util;
+pub mod lookahead;
 pub mod maxima;
 
 use std::collections::HashMap;
@@ -120,4 +121,5 @@ pub enum State {
     None,
     Path(PathFollower),
     Maxima(Maxima),
+    Lookahead(lookahead::Scratch),
 }

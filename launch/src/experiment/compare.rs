@@ -23,6 +23,7 @@ pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
         ctx.brain("independent", "independent", None)?,
         ctx.brain("darp", "darp", None)?,
         ctx.brain("maxima", "maxima", None)?,
+        ctx.brain("lookahead", "lookahead", None)?,
         ctx.brain("greedy", "greedy", None)?,
         ctx.brain("random", "random", None)?,
         Method::Oracle,

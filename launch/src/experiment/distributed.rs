@@ -111,6 +111,7 @@ pub(super) fn run_args(ctx: &Ctx, s: &Setting, method: &Method, seed: u64, dir: 
         ("--beta-col", c.beta_col.to_string()),
         ("--gamma", c.gamma.to_string()),
         ("--stall-guard", c.stall_guard.to_string()),
+        ("--lookahead-depth", c.lookahead_depth.to_string()),
         ("--start", start_flag(&s.start)),
         ("--seed", seed.to_string()),
         ("--controller", controller.name().to_string()),

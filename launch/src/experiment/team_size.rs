@@ -21,6 +21,9 @@ pub const SIZES: [(usize, usize); 5] = [(2, 26), (5, 40), (10, 57), (15, 69), (2
 pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
     Ok(vec![
         ctx.brain("marlas", "marlas", None)?,
+        ctx.brain("independent", "independent", None)?,
+        ctx.brain("lookahead", "lookahead", None)?,
+        ctx.brain("greedy", "greedy", None)?,
         ctx.brain("darp", "darp", None)?,
         ctx.brain("maxima", "maxima", None)?,
     ])

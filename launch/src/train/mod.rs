@@ -34,6 +34,37 @@ pub enum Credit {
     Team,
     /// Each robot's own reward.
     Individual,
+    /// (1 - s) * own reward + s * team average, s = `--team-share`.
+    Mixed,
+}
+
+/// What each epoch trains on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Curriculum {
+    /// The `--agents` robots from random starts on a `--field`-sized map every epoch.
+    Fixed,
+    /// Every epoch draws a team size in [2, --max-agents], a square map side in
+    /// [--min-side, --max-side], a start rule (random, corner, row) and a field family (mixture
+    /// of 1-12 Gaussians, or a Gray-Scott pattern of seed >= 1, never the test fields' seed 0).
+    Varied,
+}
+
+/// The policy's input layout (`marlas_agent::features`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FeatureSet {
+    /// The 49 inputs: belief-map regions, teammate-belief regions, scale.
+    Basic,
+    /// The 73 inputs: basic plus the regions' counts of teammates predicted along their headings.
+    Intent,
+}
+
+/// Which validation settings pick the shipped checkpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Validation {
+    /// N = 5 on three 30x30 validation mixtures, row and corner starts, seeds 0-3.
+    Basic,
+    /// Basic plus random starts, and N = 10 from the corner on two 45x45 validation mixtures.
+    Extended,
 }
 
 /// Which field each epoch trains on.
@@ -83,6 +114,27 @@ pub struct TrainArgs {
     /// Reward each robot's return is built from
     #[arg(long, value_enum, default_value_t = Credit::Individual)]
     pub credit: Credit,
+    /// Share of the team average in the mixed credit
+    #[arg(long, default_value_t = 0.5)]
+    pub team_share: f64,
+    /// Training distribution
+    #[arg(long, value_enum, default_value_t = Curriculum::Fixed)]
+    pub curriculum: Curriculum,
+    /// Largest team of the varied curriculum
+    #[arg(long, default_value_t = 10)]
+    pub max_agents: usize,
+    /// Smallest map side of the varied curriculum
+    #[arg(long, default_value_t = 20)]
+    pub min_side: usize,
+    /// Largest map side of the varied curriculum
+    #[arg(long, default_value_t = 40)]
+    pub max_side: usize,
+    /// Validation settings that pick the shipped checkpoint
+    #[arg(long, value_enum, default_value_t = Validation::Basic)]
+    pub validation: Validation,
+    /// Input layout of the policy
+    #[arg(long, value_enum, default_value_t = FeatureSet::Basic)]
+    pub features: FeatureSet,
     /// Evaluate on the validation fields every this many epochs (the best is shipped)
     #[arg(long, default_value_t = 5)]
     pub eval_every: u32,
@@ -116,6 +168,23 @@ impl TrainArgs {
     }
 
     fn fingerprint(&self) -> String {
+        let mut f = self.basic_fingerprint();
+        if self.credit == Credit::Mixed {
+            f.push_str(&format!(" team-share={}", self.team_share));
+        }
+        if self.curriculum == Curriculum::Varied {
+            f.push_str(&format!(" varied agents<={} side={}..={}", self.max_agents, self.min_side, self.max_side));
+        }
+        if self.validation == Validation::Extended {
+            f.push_str(" validation=extended");
+        }
+        if self.features == FeatureSet::Intent {
+            f.push_str(" features=intent");
+        }
+        f
+    }
+
+    fn basic_fingerprint(&self) -> String {
         format!(
             "lr={} seed={} field={} mode={:?} agents={} rollouts={} horizon={} radius={} history={} revisit={} credit={:?}",
             self.lr,
@@ -150,34 +219,124 @@ pub fn validation_fields() -> Vec<Field> {
 /// Mean team discounted data reward of argmax deployment over the validation fields, with
 /// robots in a row and in the corner, seeds 0..4.
 pub fn validate(controller: &Controller, cfg: &ModelConfig) -> f64 {
+    validate_with(controller, cfg, Validation::Basic)
+}
+
+/// The validation score for a choice of validation settings. Extended adds random starts (N = 5)
+/// and N = 10 robots from the corner on two 45x45 mixtures (seeds 1004 and 1005), each setting's
+/// team reward divided by its team size so both sizes weigh alike.
+pub fn validate_with(controller: &Controller, cfg: &ModelConfig, v: Validation) -> f64 {
     let fields = validation_fields();
-    let cases: Vec<(usize, StartRule, u64)> = (0..fields.len())
-        .flat_map(|f| {
-            [StartRule::Row, StartRule::Corner].into_iter().flat_map(move |r| (0..4u64).map(move |s| (f, r.clone(), s)))
+    let mut cases: Vec<(Field, ModelConfig, StartRule, u64)> = Vec::new();
+    let rules: &[StartRule] = match v {
+        Validation::Basic => &[StartRule::Row, StartRule::Corner],
+        Validation::Extended => &[StartRule::Row, StartRule::Corner, StartRule::Random],
+    };
+    for f in &fields {
+        for r in rules {
+            cases.extend((0..4u64).map(|s| (f.clone(), cfg.clone(), r.clone(), s)));
+        }
+    }
+    if v == Validation::Extended {
+        let big = ModelConfig { agents: 10, ..cfg.clone() };
+        for seed in [1004u64, 1005] {
+            let f = field::mixture_of_gaussians(45, 45, field::TRAINING_COMPONENTS, seed);
+            cases.extend((0..4u64).map(|s| (f.clone(), big.clone(), StartRule::Corner, s)));
+        }
+    }
+    let scores: Vec<f64> = cases
+        .par_iter()
+        .map(|(f, c, rule, s)| {
+            let r = crate::evaluate::trial(controller, f, c, rule, *s).0.discounted_reward;
+            if v == Validation::Extended { r * 5.0 / c.agents as f64 } else { r }
         })
         .collect();
-    let total: f64 = cases
-        .par_iter()
-        .map(|(f, rule, s)| crate::evaluate::trial(controller, &fields[*f], cfg, rule, *s).0.discounted_reward)
-        .collect::<Vec<f64>>()
-        .iter()
-        .sum();
-    total / cases.len() as f64
+    scores.iter().sum::<f64>() / cases.len() as f64
+}
+
+/// One epoch's training setting: the team, the field and the start rule.
+pub struct EpochSetting {
+    pub cfg: ModelConfig,
+    pub field: Field,
+    pub start: StartRule,
+}
+
+/// The setting of `epoch`: fixed, or drawn from the varied curriculum with the epoch's own seed.
+pub fn epoch_setting(args: &TrainArgs, base: &Field, cfg: &ModelConfig, epoch: u32) -> EpochSetting {
+    let mut rng = stream(args.seed, Stream::Rollout { epoch, index: u32::MAX });
+    let s: u64 = rng.random();
+    match args.curriculum {
+        Curriculum::Fixed => {
+            let field = match args.field_mode {
+                FieldMode::Fixed => base.clone(),
+                FieldMode::Random => field::mixture_of_gaussians(base.h(), base.w(), field::TRAINING_COMPONENTS, s),
+            };
+            EpochSetting { cfg: cfg.clone(), field, start: StartRule::Random }
+        }
+        Curriculum::Varied => {
+            let agents = rng.random_range(2..=args.max_agents.max(2));
+            let side = rng.random_range(args.min_side..=args.max_side.max(args.min_side));
+            // A row needs 2N - 1 columns; smaller maps take random or corner starts.
+            let start = match rng.random_range(0..3u32) {
+                0 => StartRule::Corner,
+                1 if 2 * agents <= side => StartRule::Row,
+                _ => StartRule::Random,
+            };
+            let field = if rng.random_range(0..4u32) == 0 {
+                field::reaction_diffusion(side, side, s.max(1))
+            } else {
+                field::mixture_of_gaussians(side, side, rng.random_range(1..=12), s)
+            };
+            EpochSetting { cfg: ModelConfig { agents, ..cfg.clone() }, field, start }
+        }
+    }
+}
+
+/// The reward each return is built from, with its parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CreditRule {
+    Individual,
+    Team,
+    /// The share of the team average.
+    Mixed(f64),
+}
+
+impl TrainArgs {
+    fn credit_rule(&self) -> CreditRule {
+        match self.credit {
+            Credit::Individual => CreditRule::Individual,
+            Credit::Team => CreditRule::Team,
+            Credit::Mixed => CreditRule::Mixed(self.team_share),
+        }
+    }
+}
+
+/// A robot's mixed-credit reward: (1 - share) * its own + share * the team average.
+pub fn mixed_reward(own: f64, team_mean: f64, share: f64) -> f64 {
+    (1.0 - share) * own + share * team_mean
 }
 
 /// One epoch's REINFORCE gradient from its rollouts.
-pub fn epoch_gradient(net: &Mlp, rollouts: &[Rollout], gamma: f64, credit: Credit) -> Grads {
+pub fn epoch_gradient(net: &Mlp, rollouts: &[Rollout], gamma: f64, credit: CreditRule) -> Grads {
     let n = rollouts[0].rewards.len();
     let m = rollouts.len();
     // G[m][i][t]
     let g: Vec<Vec<Vec<f64>>> = rollouts
         .iter()
-        .map(|r| match credit {
-            Credit::Individual => r.rewards.iter().map(|rw| returns(rw, gamma)).collect(),
-            Credit::Team => {
-                let h = r.rewards[0].len();
-                let mean: Vec<f64> = (0..h).map(|t| r.rewards.iter().map(|rw| rw[t]).sum::<f64>() / n as f64).collect();
-                vec![returns(&mean, gamma); n]
+        .map(|r| {
+            let h = r.rewards[0].len();
+            let mean: Vec<f64> = (0..h).map(|t| r.rewards.iter().map(|rw| rw[t]).sum::<f64>() / n as f64).collect();
+            match credit {
+                CreditRule::Individual => r.rewards.iter().map(|rw| returns(rw, gamma)).collect(),
+                CreditRule::Team => vec![returns(&mean, gamma); n],
+                CreditRule::Mixed(share) => r
+                    .rewards
+                    .iter()
+                    .map(|rw| {
+                        let mixed: Vec<f64> = rw.iter().zip(&mean).map(|(o, m)| mixed_reward(*o, *m, share)).collect();
+                        returns(&mixed, gamma)
+                    })
+                    .collect(),
             }
         })
         .collect();
@@ -190,13 +349,14 @@ pub fn epoch_gradient(net: &Mlp, rollouts: &[Rollout], gamma: f64, credit: Credi
         .enumerate()
         .map(|(mi, r)| {
             let rows: usize = r.steps.iter().map(Vec::len).sum();
-            let mut x = Array2::<f32>::zeros((rows.max(1), marlas_agent::features::FEATURES));
+            let width = net.input_size();
+            let mut x = Array2::<f32>::zeros((rows.max(1), width));
             let mut actions = vec![0usize; rows.max(1)];
             let mut weights = vec![0.0f32; rows.max(1)];
             let mut k = 0;
             for (i, steps) in r.steps.iter().enumerate() {
                 for s in steps {
-                    x.row_mut(k).assign(&ndarray::ArrayView1::from(&s.features[..]));
+                    x.row_mut(k).assign(&ndarray::ArrayView1::from(&s.features[..width]));
                     actions[k] = usize::from(s.action);
                     let t = s.tick as usize;
                     weights[k] = ((g[mi][i][t] - baseline[i][t]) * scale) as f32;
@@ -228,6 +388,20 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
     if args.rollouts < 2 {
         bail!("--rollouts must be at least 2 (the baseline is a mean over rollouts)");
     }
+    if args.epochs == 0 {
+        bail!("--epochs must be at least 1 (0 would write an untrained policy)");
+    }
+    if !(0.0..=1.0).contains(&args.team_share) {
+        bail!("--team-share must be between 0 and 1, got {}", args.team_share);
+    }
+    if args.curriculum == Curriculum::Varied {
+        if args.min_side < 10 || args.min_side > args.max_side || args.max_side > 120 {
+            bail!("--min-side and --max-side must satisfy 10 <= min <= max <= 120");
+        }
+        if args.max_agents < 2 || args.max_agents > 40 {
+            bail!("--max-agents must be between 2 and 40");
+        }
+    }
     if !(args.lr.is_finite() && args.lr > 0.0) {
         bail!("--lr must be a positive number, got {}", args.lr);
     }
@@ -248,7 +422,11 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
 
-    let mut net = Mlp::init(&Mlp::shape(), &mut stream(args.seed, Stream::Init));
+    let inputs = match args.features {
+        FeatureSet::Basic => marlas_agent::features::FEATURES,
+        FeatureSet::Intent => marlas_agent::features::INTENT_FEATURES,
+    };
+    let mut net = Mlp::init(&Mlp::shape_for(inputs), &mut stream(args.seed, Stream::Init));
     let mut adam = Adam::new(&net, args.lr);
     let mut best = net.clone();
     let mut best_score = f64::NEG_INFINITY;
@@ -293,27 +471,23 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
         };
     for epoch in start_epoch..args.epochs {
         let t0 = Instant::now();
-        let field = match args.field_mode {
-            FieldMode::Fixed => base.clone(),
-            FieldMode::Random => {
-                let s: u64 = stream(args.seed, Stream::Rollout { epoch, index: u32::MAX }).random();
-                field::mixture_of_gaussians(base.h(), base.w(), field::TRAINING_COMPONENTS, s)
-            }
-        };
+        let setting = epoch_setting(args, &base, &cfg, epoch);
         let shared = Arc::new(net.clone());
-        let rollouts: Vec<Rollout> =
-            (0..args.rollouts).into_par_iter().map(|m| rollout(&shared, &field, &cfg, args.seed, epoch, m)).collect();
-        let g = epoch_gradient(&net, &rollouts, cfg.gamma, args.credit);
+        let rollouts: Vec<Rollout> = (0..args.rollouts)
+            .into_par_iter()
+            .map(|m| rollout(&shared, &setting.field, &setting.cfg, &setting.start, args.seed, epoch, m))
+            .collect();
+        let g = epoch_gradient(&net, &rollouts, cfg.gamma, args.credit_rule());
         adam.step(&mut net, &g);
 
         let rets: Vec<f64> = rollouts
             .iter()
-            .map(|r| r.rewards.iter().map(|rw| returns(rw, cfg.gamma)[0]).sum::<f64>() / cfg.agents as f64)
+            .map(|r| r.rewards.iter().map(|rw| returns(rw, cfg.gamma)[0]).sum::<f64>() / setting.cfg.agents as f64)
             .collect();
         let (mean, std) = mean_std(&rets);
         let data = rollouts.iter().map(|r| r.discounted_data).sum::<f64>() / rollouts.len() as f64;
         let validation = if (epoch + 1) % args.eval_every.max(1) == 0 || epoch + 1 == args.epochs {
-            let v = validate(&Controller::Marlas(Arc::new(net.clone())), &cfg);
+            let v = validate_with(&Controller::Marlas(Arc::new(net.clone())), &cfg, args.validation);
             if v > best_score {
                 best_score = v;
                 best = net.clone();

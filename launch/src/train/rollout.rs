@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use marlas_agent::features::FEATURES;
+use marlas_agent::features::MAX_FEATURES;
 use marlas_agent::policy::Mlp;
 use marlas_agent::{Brain, Controller, Decision, Selection};
 use marlas_coordinator::plan::FailurePlan;
@@ -20,7 +20,8 @@ use crate::episode::{self, Observer};
 #[derive(Debug, Clone)]
 pub struct Step {
     pub tick: u32,
-    pub features: [f32; FEATURES],
+    /// The policy's input (the first `Mlp::input_size` values are used).
+    pub features: [f32; MAX_FEATURES],
     pub action: u8,
 }
 
@@ -50,20 +51,26 @@ impl Observer for Recorder {
     fn decision(&mut self, robot: RobotId, brain: &Brain, d: &Decision) {
         if d.from_policy {
             let tick = self.rewards[usize::from(robot)].len() as u32;
-            self.steps[usize::from(robot)].push(Step {
-                tick,
-                features: *brain.features(),
-                action: d.action.index() as u8,
-            });
+            let mut features = [0.0; MAX_FEATURES];
+            features[..brain.features().len()].copy_from_slice(brain.features());
+            self.steps[usize::from(robot)].push(Step { tick, features, action: d.action.index() as u8 });
         }
     }
 }
 
-/// Runs rollout `index` of `epoch` on `field`, from random starts drawn from the run seed.
-pub fn rollout(net: &Arc<Mlp>, field: &Field, cfg: &ModelConfig, seed: u64, epoch: u32, index: u32) -> Rollout {
+/// Runs rollout `index` of `epoch` on `field`, from starts by `rule` drawn from the run seed.
+pub fn rollout(
+    net: &Arc<Mlp>,
+    field: &Field,
+    cfg: &ModelConfig,
+    rule: &StartRule,
+    seed: u64,
+    epoch: u32,
+    index: u32,
+) -> Rollout {
     let mut rng = stream(seed, Stream::Rollout { epoch, index });
     let world_seed: u64 = rng.random();
-    let starts = StartRule::Random
+    let starts = rule
         .cells(field.grid(), cfg.agents, &mut stream(world_seed, Stream::Starts))
         .expect("training settings were validated");
     let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, world_seed, FailurePlan::default());

@@ -16,6 +16,13 @@ fn tiny(out: &std::path::Path) -> TrainArgs {
         history: 5,
         revisit_penalty: -0.1,
         credit: Credit::Individual,
+        team_share: 0.5,
+        curriculum: Curriculum::Fixed,
+        max_agents: 10,
+        min_side: 20,
+        max_side: 40,
+        validation: Validation::Basic,
+        features: FeatureSet::Basic,
         eval_every: 2,
         checkpoint_every: 1,
         resume: None,
@@ -95,4 +102,46 @@ fn bad_settings_and_checkpoints_are_refused() {
     a.lr = 1e-2;
     a.resume = Some(other.join("latest.ckpt"));
     assert!(e(a).contains("other settings"));
+}
+
+#[test]
+fn the_varied_curriculum_trains_and_resumes_like_the_fixed_one() {
+    let (a, b) = (tmp("v1"), tmp("v2"));
+    let args = TrainArgs {
+        curriculum: Curriculum::Varied,
+        max_agents: 4,
+        min_side: 12,
+        max_side: 16,
+        credit: Credit::Mixed,
+        validation: Validation::Extended,
+        features: FeatureSet::Intent,
+        epochs: 2,
+        ..tiny(&a)
+    };
+    // Settings differ from epoch to epoch, and follow from the seed alone.
+    let cfg = args.config();
+    let base = args.base_field().unwrap();
+    let s: Vec<(usize, usize)> =
+        (0..6).map(|e| epoch_setting(&args, &base, &cfg, e)).map(|s| (s.cfg.agents, s.field.h())).collect();
+    let again: Vec<(usize, usize)> =
+        (0..6).map(|e| epoch_setting(&args, &base, &cfg, e)).map(|s| (s.cfg.agents, s.field.h())).collect();
+    assert_eq!(s, again);
+    assert!(s.iter().all(|&(n, side)| (2..=4).contains(&n) && (12..=16).contains(&side)), "{s:?}");
+    assert!(s.windows(2).any(|w| w[0] != w[1]), "{s:?}");
+    let one = run(&args).unwrap();
+    let two = run(&TrainArgs { out: b.clone(), ..args.clone() }).unwrap();
+    assert_eq!(one.net, two.net);
+    assert!(one.best_score.is_finite());
+    let _ = (std::fs::remove_dir_all(&a), std::fs::remove_dir_all(&b));
+}
+
+#[test]
+fn mixed_credit_lies_between_individual_and_team() {
+    // Two robots, one tick: robot 0 earns 1, robot 1 nothing.
+    let r = rollout::Rollout { steps: vec![vec![], vec![]], rewards: vec![vec![1.0], vec![0.0]], discounted_data: 1.0 };
+    let net = Mlp::init(&Mlp::shape(), &mut stream(1, Stream::Init));
+    // No steps: the gradient is zero whatever the credit; the returns are what differs.
+    let g = epoch_gradient(&net, &[r.clone(), r], 0.9, CreditRule::Mixed(0.25));
+    assert!(g.norm() == 0.0);
+    assert_eq!(mixed_reward(1.0, 0.5, 0.25), 0.875);
 }

@@ -1,0 +1,293 @@
+//! Depth-d lookahead: the planner a practitioner would try instead of learning (issue 10).
+//!
+//! Each robot, on its own belief map F_hat, scores every sequence of `depth` moves by
+//! sum_k gamma^(k-1) * F_hat(x_k) * free(x_k, k), counting a cell once per sequence (and never the
+//! robot's own cell), and takes the first move of the best sequence. `free(x, k)` is the
+//! probability that no teammate reaches x before the robot does at step k, from the robot's
+//! teammate beliefs pushed forward with the filter's own random-walk model: teammate j "reaches
+//! first" if it is at x at a step s < k, or at s = k when j has the lower id (a fixed tie rule, so
+//! two robots never both yield a cell). Per teammate, `first_j(x, k) = min(1, sum_{s<k} q_s(x) +
+//! [j < me] q_k(x))`, and `free(x, k) = prod_j (1 - first_j(x, k))`.
+//!
+//! Only the window of cells within 2*depth of the robot matters: teammate mass farther away cannot
+//! reach a cell within `depth` of the robot in `depth` random-walk steps, so the prediction runs on
+//! that window alone and is exact there. Cost per decision: about `8 * depth * (4 depth + 1)^2`
+//! operations per teammate, plus `8^depth * depth` for the sequences.
+//!
+//! Ties between equally scored first moves go to the move earliest in `Action::ALL` rotated by the
+//! robot's id, so robots sharing a cell fan out. When every sequence scores (almost) nothing, the
+//! robot heads for the nearest cell its belief still values ([`crate::guard::nearest_value`]),
+//! so the planner never parks on consumed cells while value is left elsewhere.
+
+use marlas_shared::{Action, Cell, Grid, RobotId};
+
+/// The largest depth accepted (8^depth sequences per decision).
+pub const MAX_DEPTH: u32 = 5;
+
+/// Reusable buffers for one robot's planning.
+#[derive(Debug, Clone, Default)]
+pub struct Scratch {
+    /// free[(k-1) * cells + x] over the window.
+    free: Vec<f64>,
+    q: Vec<f64>,
+    next: Vec<f64>,
+    cum: Vec<f64>,
+}
+
+/// A rectangle of the grid, rows [r0, r1) and columns [c0, c1).
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    r0: usize,
+    r1: usize,
+    c0: usize,
+    c1: usize,
+}
+
+impl Window {
+    fn around(grid: Grid, own: Cell, radius: usize) -> Self {
+        let (r, c) = (usize::from(own.row), usize::from(own.col));
+        Self {
+            r0: r.saturating_sub(radius),
+            r1: (r + radius + 1).min(grid.h),
+            c0: c.saturating_sub(radius),
+            c1: (c + radius + 1).min(grid.w),
+        }
+    }
+
+    fn width(&self) -> usize {
+        self.c1 - self.c0
+    }
+
+    fn cells(&self) -> usize {
+        (self.r1 - self.r0) * self.width()
+    }
+
+    fn local(&self, cell: Cell) -> Option<usize> {
+        let (r, c) = (usize::from(cell.row), usize::from(cell.col));
+        (r >= self.r0 && r < self.r1 && c >= self.c0 && c < self.c1)
+            .then(|| (r - self.r0) * self.width() + (c - self.c0))
+    }
+}
+
+/// The first move of the best depth-`depth` sequence for robot `me` at `own`, given its belief
+/// map and its teammates' beliefs (id, full-grid belief). None only on a fully consumed map.
+#[allow(clippy::too_many_arguments)]
+pub fn plan<'a>(
+    grid: Grid,
+    fhat: &[f32],
+    own: Cell,
+    me: RobotId,
+    mates: impl Iterator<Item = (RobotId, &'a [f32])>,
+    depth: u32,
+    gamma: f64,
+    scratch: &mut Scratch,
+) -> Option<Action> {
+    let d = depth.clamp(1, MAX_DEPTH) as usize;
+    let win = Window::around(grid, own, 2 * d);
+    free_map(grid, &win, me, mates, d, scratch);
+    let mut search = Search { grid, fhat, win, own, gamma, free: &scratch.free, best: f64::NEG_INFINITY, first: None };
+    let rotation = usize::from(me) % 8;
+    let mut path = Vec::with_capacity(d);
+    for i in 0..8 {
+        let a = Action::ALL[(i + rotation) % 8];
+        search.descend(a, own, 1, d, 0.0, &mut path, a);
+    }
+    let max = fhat.iter().copied().fold(0.0f32, f32::max);
+    if search.best > 1e-6 * f64::from(max) {
+        return search.first;
+    }
+    let target = crate::guard::nearest_value(grid, fhat, own)?;
+    super::step_towards(own, target)
+}
+
+/// Fills `scratch.free` with free(x, k) for k = 1..=d over the window.
+fn free_map<'a>(
+    grid: Grid,
+    win: &Window,
+    me: RobotId,
+    mates: impl Iterator<Item = (RobotId, &'a [f32])>,
+    d: usize,
+    s: &mut Scratch,
+) {
+    let n = win.cells();
+    s.free.clear();
+    s.free.resize(d * n, 1.0);
+    for (id, belief) in mates {
+        s.q.clear();
+        s.q.resize(n, 0.0);
+        let mut mass = 0.0;
+        for r in win.r0..win.r1 {
+            for c in win.c0..win.c1 {
+                let v = f64::from(belief[r * grid.w + c]);
+                s.q[(r - win.r0) * win.width() + (c - win.c0)] = v;
+                mass += v;
+            }
+        }
+        if mass < 1e-9 {
+            continue;
+        }
+        s.cum.clear();
+        s.cum.resize(n, 0.0);
+        for k in 1..=d {
+            step(grid, win, &s.q, &mut s.next);
+            std::mem::swap(&mut s.q, &mut s.next);
+            for x in 0..n {
+                // first_j(x, k): at x before step k, or at step k with the lower id.
+                let first = if id < me { s.cum[x] + s.q[x] } else { s.cum[x] };
+                s.free[(k - 1) * n + x] *= 1.0 - first.min(1.0);
+                s.cum[x] += s.q[x];
+            }
+        }
+    }
+}
+
+/// One random-walk step inside the window under the clamping boundary rule; mass leaving the
+/// window is dropped (it cannot come back to a candidate cell in time).
+fn step(grid: Grid, win: &Window, q: &[f64], out: &mut Vec<f64>) {
+    out.clear();
+    out.resize(q.len(), 0.0);
+    for (x, &m) in q.iter().enumerate() {
+        if m == 0.0 {
+            continue;
+        }
+        let cell = Cell::new((win.r0 + x / win.width()) as u16, (win.c0 + x % win.width()) as u16);
+        for a in Action::ALL {
+            if let Some(y) = win.local(grid.step(cell, a)) {
+                out[y] += m / 8.0;
+            }
+        }
+    }
+}
+
+struct Search<'a> {
+    grid: Grid,
+    fhat: &'a [f32],
+    win: Window,
+    own: Cell,
+    gamma: f64,
+    free: &'a [f64],
+    best: f64,
+    first: Option<Action>,
+}
+
+impl Search<'_> {
+    #[allow(clippy::too_many_arguments)]
+    fn descend(&mut self, a: Action, from: Cell, k: usize, d: usize, score: f64, path: &mut Vec<Cell>, first: Action) {
+        let to = self.grid.step(from, a);
+        let fresh = to != self.own && !path.contains(&to);
+        let gain = match (fresh, self.win.local(to)) {
+            (true, Some(x)) => {
+                let v = f64::from(self.fhat[self.grid.index(to)]);
+                self.gamma.powi(k as i32 - 1) * v * self.free[(k - 1) * self.win.cells() + x]
+            }
+            _ => 0.0,
+        };
+        let score = score + gain;
+        if k == d {
+            // Strictly better only: the first sequence met (in rotated order) wins ties.
+            if score > self.best + 1e-12 {
+                self.best = score;
+                self.first = Some(first);
+            }
+            return;
+        }
+        path.push(to);
+        for b in Action::ALL {
+            self.descend(b, to, k + 1, d, score, path, first);
+        }
+        path.pop();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flat(grid: Grid, v: f32) -> Vec<f32> {
+        vec![v; grid.cells()]
+    }
+
+    #[test]
+    fn heads_for_the_best_three_step_value() {
+        let g = Grid::new(12, 12);
+        let mut f = flat(g, 0.01);
+        // A rich cell three steps east beats a modest neighbour to the west.
+        f[g.index(Cell::new(5, 8))] = 1.0;
+        f[g.index(Cell::new(5, 4))] = 0.2;
+        // Every shortest way there (E, NE or SE first) scores the same.
+        let a = plan(g, &f, Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default());
+        assert_eq!(a.map(|a| a.delta().1), Some(1), "{a:?}");
+        // Depth 1 sees only the neighbour.
+        let a = plan(g, &f, Cell::new(5, 5), 0, std::iter::empty(), 1, 0.9, &mut Scratch::default());
+        assert_eq!(a, Some(Action::W));
+    }
+
+    #[test]
+    fn yields_cells_a_teammate_reaches_first() {
+        let g = Grid::new(12, 12);
+        let mut f = flat(g, 0.0);
+        f[g.index(Cell::new(5, 7))] = 1.0; // two steps east of us
+        f[g.index(Cell::new(5, 3))] = 0.6; // two steps west
+        // A teammate sits right next to the eastern prize, certain.
+        let mut mate = flat(g, 0.0);
+        mate[g.index(Cell::new(5, 8))] = 1.0;
+        let east = |a: Option<Action>| a.map(|a| a.delta().1);
+        let alone = plan(g, &f, Cell::new(5, 5), 1, std::iter::empty(), 2, 0.9, &mut Scratch::default());
+        assert_eq!(east(alone), Some(1));
+        let mates = [(0u16, &mate[..])];
+        let a = plan(g, &f, Cell::new(5, 5), 1, mates.iter().map(|(i, b)| (*i, *b)), 2, 0.9, &mut Scratch::default());
+        // A lower-id teammate one step from the prize: at it at step 1 with 1/8, at step 2 (the tie,
+        // which it wins) with 4/64, so free = 0.8125 and the prize is worth 0.8125 > 0.6.
+        assert_eq!(east(a), Some(1));
+        f[g.index(Cell::new(5, 3))] = 0.85;
+        let a = plan(g, &f, Cell::new(5, 5), 1, mates.iter().map(|(i, b)| (*i, *b)), 2, 0.9, &mut Scratch::default());
+        assert_eq!(east(a), Some(-1), "0.8125 left of the eastern prize is less than the western 0.85");
+    }
+
+    #[test]
+    fn a_consumed_neighbourhood_heads_for_the_nearest_value() {
+        let g = Grid::new(20, 20);
+        let mut f = flat(g, 0.0);
+        f[g.index(Cell::new(5, 15))] = 0.5; // ten steps east, beyond depth 3
+        let a = plan(g, &f, Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default());
+        assert_eq!(a, Some(Action::E));
+        assert_eq!(
+            plan(g, &flat(g, 0.0), Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default()),
+            None
+        );
+    }
+
+    #[test]
+    fn robots_sharing_a_cell_on_a_flat_map_fan_out() {
+        let g = Grid::new(30, 30);
+        let f = flat(g, 1.0);
+        let firsts: Vec<Option<Action>> = (0..4u16)
+            .map(|me| plan(g, &f, Cell::new(15, 15), me, std::iter::empty(), 2, 0.9, &mut Scratch::default()))
+            .collect();
+        let mut distinct = firsts.clone();
+        distinct.sort_by_key(|a| a.map(Action::index));
+        distinct.dedup();
+        assert_eq!(distinct.len(), 4, "{firsts:?}");
+    }
+
+    #[test]
+    fn the_window_prediction_is_the_full_random_walk_near_the_robot() {
+        // Mass far from the robot must not change free() near it; mass near it must.
+        let g = Grid::new(25, 25);
+        let own = Cell::new(12, 12);
+        let win = Window::around(g, own, 6);
+        let mut far = flat(g, 0.0);
+        far[g.index(Cell::new(0, 0))] = 1.0;
+        let mut s = Scratch::default();
+        free_map(g, &win, 1, [(0u16, &far[..])].into_iter(), 3, &mut s);
+        assert!(s.free.iter().all(|&v| v == 1.0));
+        let mut near = flat(g, 0.0);
+        near[g.index(Cell::new(12, 14))] = 1.0;
+        free_map(g, &win, 1, [(0u16, &near[..])].into_iter(), 3, &mut s);
+        let n = win.cells();
+        let x = win.local(Cell::new(12, 13)).unwrap();
+        // Lower id: at (12, 13) at step 1 with probability 1/8.
+        assert!((s.free[x] - (1.0 - 0.125)).abs() < 1e-12);
+        assert!(s.free[n + x] < s.free[x]);
+    }
+}
