@@ -108,6 +108,7 @@ pub struct Decision {
     pub from_policy: bool,
 }
 
+#[derive(Clone)]
 pub struct Brain {
     id: RobotId,
     grid: Grid,
@@ -151,7 +152,7 @@ impl Brain {
         }
         let teammates = (0..cfg.agents as RobotId)
             .filter(|&j| j != id)
-            .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)]))
+            .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len))
             .collect();
         let sensor = SensorModel {
             disk: Disk::new(cfg.sense_radius),

@@ -9,6 +9,18 @@
 //! The sensor update uses the per-cell likelihood ratio of the reading against "no teammate here":
 //! a cell read as occupied scores (1 - fn) / fp, an empty cell inside the disk fn / (1 - fp), and
 //! every cell outside the disk 1. See `docs/MODEL.md`, "Sensing".
+//!
+//! **Cost follows knowledge.** A belief is stored on the full grid (so consumers read one
+//! row-major slice) but carries its *support*, a bounding box of rows and columns outside which
+//! every cell is exactly 0. A point belief has a 1x1 support; each prediction grows it by one cell
+//! on every side (clipped to the grid), so a teammate last known t ticks ago costs (2t+1)^2 cells,
+//! not h*w. Sensing never grows it. Every pass (prediction, normalisation, the belief map's sums)
+//! runs on the support only. One filter step ([`Belief::step`]) normalises once, after sensing;
+//! sums use 8 fixed lanes so they vectorise and stay deterministic. Compared with the reference
+//! filter (`filter_reference.rs`, the previous implementation, kept for the tests) beliefs agree to
+//! f32 rounding: the tests bound the L1 gap (see `docs/PERFORMANCE.md`).
+
+use std::ops::Range;
 
 pub use marlas_shared::grid::Disk;
 use marlas_shared::{Cell, Grid};
@@ -21,71 +33,202 @@ pub struct SensorModel {
     pub false_negative: f64,
 }
 
+impl SensorModel {
+    /// The likelihood ratios (read occupied, read empty) of a cell inside the disk.
+    fn ratios(&self) -> (f32, f32) {
+        let (fp, fneg) = (self.false_positive, self.false_negative);
+        (((1.0 - fneg) / fp.max(1e-12)) as f32, (fneg / (1.0 - fp)) as f32)
+    }
+}
+
 /// Scratch space reused across updates so a step allocates nothing.
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
     rows: Vec<f32>,
-    ratio: Vec<(usize, f32)>,
+    saved: Vec<(usize, f32)>,
+    /// The belief a replay runs on (`crate::teammates`), kept to reuse its grid.
+    pub(crate) replay: Belief,
 }
 
-/// A belief over one teammate's cell: non-negative, summing to 1.
-#[derive(Debug, Clone, PartialEq)]
+/// A rectangle of the grid: rows `r0..r1`, columns `c0..c1` (half-open).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct Window {
+    r0: usize,
+    r1: usize,
+    c0: usize,
+    c1: usize,
+}
+
+impl Window {
+    fn cell(grid: Grid, cell: Cell) -> Self {
+        let (r, c) = (usize::from(cell.row), usize::from(cell.col));
+        debug_assert!(r < grid.h && c < grid.w);
+        Self { r0: r, r1: r + 1, c0: c, c1: c + 1 }
+    }
+
+    fn full(grid: Grid) -> Self {
+        Self { r0: 0, r1: grid.h, c0: 0, c1: grid.w }
+    }
+
+    /// Grown by `k` cells on every side, clipped to the grid.
+    fn grown(self, grid: Grid, k: usize) -> Self {
+        Self {
+            r0: self.r0.saturating_sub(k),
+            r1: (self.r1 + k).min(grid.h),
+            c0: self.c0.saturating_sub(k),
+            c1: (self.c1 + k).min(grid.w),
+        }
+    }
+
+    fn cells(self) -> usize {
+        (self.r1 - self.r0) * (self.c1 - self.c0)
+    }
+}
+
+/// A belief over one teammate's cell: non-negative, summing to 1, zero outside its support.
+#[derive(Debug, Clone, Default)]
 pub struct Belief {
-    pub p: Vec<f32>,
+    p: Vec<f32>,
+    w: usize,
+    support: Window,
+}
+
+impl PartialEq for Belief {
+    /// Equal as distributions (the support box is bookkeeping).
+    fn eq(&self, other: &Self) -> bool {
+        self.p == other.p
+    }
+}
+
+/// A compact copy of a belief: its support box and the values inside it.
+#[derive(Debug, Clone, Default)]
+pub struct Snapshot {
+    support: Window,
+    values: Vec<f32>,
 }
 
 impl Belief {
     pub fn point(grid: Grid, cell: Cell) -> Self {
-        let mut p = vec![0.0; grid.cells()];
-        p[grid.index(cell)] = 1.0;
-        Self { p }
+        let mut b = Self::default();
+        b.collapse(grid, cell);
+        b
     }
 
+    /// A belief from full-grid probabilities (the support is the bounding box of the non-zeros).
+    pub fn from_probabilities(grid: Grid, p: Vec<f32>) -> Self {
+        assert_eq!(p.len(), grid.cells(), "one probability per cell");
+        let mut s = Window { r0: grid.h, r1: 0, c0: grid.w, c1: 0 };
+        for (k, _) in p.iter().enumerate().filter(|(_, v)| **v != 0.0) {
+            let (r, c) = (k / grid.w, k % grid.w);
+            s = Window { r0: s.r0.min(r), r1: s.r1.max(r + 1), c0: s.c0.min(c), c1: s.c1.max(c + 1) };
+        }
+        if s.r0 >= s.r1 {
+            s = Window::default();
+        }
+        Self { p, w: grid.w, support: s }
+    }
+
+    /// The probabilities, one per cell, row-major over the whole grid.
+    pub fn p(&self) -> &[f32] {
+        &self.p
+    }
+
+    /// Rows and columns (clipped to the grid) outside which the belief is exactly 0.
+    pub fn support(&self) -> (Range<usize>, Range<usize>) {
+        let s = self.support;
+        (s.r0..s.r1, s.c0..s.c1)
+    }
+
+    /// Cells in the support box.
+    pub fn support_cells(&self) -> usize {
+        self.support.cells()
+    }
+
+    /// All mass on `cell`; reuses the storage, clearing only the old support.
     pub fn collapse(&mut self, grid: Grid, cell: Cell) {
-        self.p.fill(0.0);
+        if self.p.len() != grid.cells() || self.w != grid.w {
+            self.p = vec![0.0; grid.cells()];
+            self.w = grid.w;
+        } else {
+            self.clear_support();
+        }
+        self.support = Window::cell(grid, cell);
         self.p[grid.index(cell)] = 1.0;
+    }
+
+    fn clear_support(&mut self) {
+        let (s, w) = (self.support, self.w);
+        for r in s.r0..s.r1 {
+            self.p[r * w + s.c0..r * w + s.c1].fill(0.0);
+        }
+    }
+
+    /// Copies the support into `into` (reusing its allocation).
+    pub fn save(&self, into: &mut Snapshot) {
+        let (s, w) = (self.support, self.w);
+        into.support = s;
+        into.values.clear();
+        for r in s.r0..s.r1 {
+            into.values.extend_from_slice(&self.p[r * w + s.c0..r * w + s.c1]);
+        }
+    }
+
+    /// Becomes the belief `from` was saved from (on `grid`).
+    pub fn restore(&mut self, grid: Grid, from: &Snapshot) {
+        if self.p.len() != grid.cells() || self.w != grid.w {
+            self.p = vec![0.0; grid.cells()];
+            self.w = grid.w;
+        } else {
+            self.clear_support();
+        }
+        let (s, w) = (from.support, grid.w);
+        let width = s.c1 - s.c0;
+        for (i, r) in (s.r0..s.r1).enumerate() {
+            self.p[r * w + s.c0..r * w + s.c1].copy_from_slice(&from.values[i * width..(i + 1) * width]);
+        }
+        self.support = s;
+    }
+
+    /// Calls `f(first index, values)` for each row of the support.
+    pub fn for_each_row(&self, mut f: impl FnMut(usize, &[f32])) {
+        let (s, w) = (self.support, self.w);
+        for r in s.r0..s.r1 {
+            let k = r * w + s.c0;
+            f(k, &self.p[k..k + s.c1 - s.c0]);
+        }
+    }
+
+    /// Adds the belief to `slot` (a full-grid map), touching only the support.
+    pub fn add_to(&self, slot: &mut [f32]) {
+        self.for_each_row(|k, row| {
+            for (s, &v) in slot[k..k + row.len()].iter_mut().zip(row) {
+                *s += v;
+            }
+        });
+    }
+
+    /// One tick of the filter: the random-walk prediction (skipped at tick 0, `predict` false),
+    /// then the sensor update, then one normalisation.
+    pub fn step(
+        &mut self,
+        grid: Grid,
+        sensor: &SensorModel,
+        predict: bool,
+        own: Cell,
+        detected: &[Cell],
+        scratch: &mut Scratch,
+    ) {
+        if predict {
+            self.predict(grid, scratch);
+        }
+        self.sense(grid, sensor, own, detected, scratch);
+        self.normalise(grid);
     }
 
     /// Random-walk prediction: one unobserved move to a uniformly random 8-connected neighbour.
     pub fn action_update(&mut self, grid: Grid, scratch: &mut Scratch) {
-        let (h, w) = (grid.h, grid.w);
-        let p = &mut self.p;
-        if h * w == 1 {
-            return;
-        }
-        // Column pass (along each row): each source sends 1 to c-1, c, c+1, clamped.
-        let rows = &mut scratch.rows;
-        rows.clear();
-        rows.resize(h * w, 0.0);
-        for r in 0..h {
-            let src = &p[r * w..(r + 1) * w];
-            let dst = &mut rows[r * w..(r + 1) * w];
-            if w == 1 {
-                dst[0] = 3.0 * src[0];
-                continue;
-            }
-            dst[0] = 2.0 * src[0] + src[1];
-            for c in 1..w - 1 {
-                dst[c] = src[c - 1] + src[c] + src[c + 1];
-            }
-            dst[w - 1] = src[w - 2] + 2.0 * src[w - 1];
-        }
-        // Row pass on the result, then remove the stay term and divide by 8.
-        let eighth = 1.0f32 / 8.0;
-        for r in 0..h {
-            let up = if r == 0 { 0 } else { r - 1 };
-            let down = if r + 1 == h { h - 1 } else { r + 1 };
-            // Mass from row r-1 moving down, from row r, and from row r+1 moving up; at an edge
-            // the clamped row receives its own mass twice.
-            for c in 0..w {
-                let mut s = rows[r * w + c];
-                s += if r == 0 { rows[c] } else { rows[up * w + c] };
-                s += if r + 1 == h { rows[r * w + c] } else { rows[down * w + c] };
-                p[r * w + c] = (s - p[r * w + c]) * eighth;
-            }
-        }
-        // Rounding drifts the total by ~1e-7 per step; renormalise so beliefs stay distributions.
-        normalise(p);
+        self.predict(grid, scratch);
+        self.normalise(grid);
     }
 
     /// Bayes sensor update with the cells read as occupied inside the disk around `own`.
@@ -97,121 +240,125 @@ impl Belief {
         detected: &[Cell],
         scratch: &mut Scratch,
     ) {
-        let (disk, fp, fneg) = (&sensor.disk, sensor.false_positive, sensor.false_negative);
-        let hit = ((1.0 - fneg) / fp.max(1e-12)) as f32;
-        let miss = (fneg / (1.0 - fp)) as f32;
-        let ratio = &mut scratch.ratio;
-        ratio.clear();
-        disk.for_each(grid, own, |k| ratio.push((k, miss)));
-        for &cell in detected {
-            if !grid.contains(i64::from(cell.row), i64::from(cell.col)) {
+        self.sense(grid, sensor, own, detected, scratch);
+        self.normalise(grid);
+    }
+
+    /// The prediction without normalisation (it preserves mass up to rounding).
+    fn predict(&mut self, grid: Grid, scratch: &mut Scratch) {
+        let (h, w) = (grid.h, grid.w);
+        if h * w == 1 || self.support.cells() == 0 {
+            return;
+        }
+        let out = self.support.grown(grid, 1);
+        // The column pass reads one row above and below every output row.
+        let read = out.grown(grid, 1);
+        let p = &mut self.p;
+        let rows = &mut scratch.rows;
+        if rows.len() < h * w {
+            rows.resize(h * w, 0.0);
+        }
+        // Column pass (along each row) on the output columns: each source sends 1 to c-1, c,
+        // c+1, clamped. Sources outside the support are 0.
+        for r in read.r0..read.r1 {
+            let src = &p[r * w..(r + 1) * w];
+            let dst = &mut rows[r * w..(r + 1) * w];
+            if w == 1 {
+                dst[0] = 3.0 * src[0];
                 continue;
             }
-            let k = grid.index(cell);
-            // Detections outside the disk cannot happen; ignore rather than trust them.
-            if let Some(e) = ratio.iter_mut().find(|e| e.0 == k) {
-                e.1 = hit;
+            if out.c0 == 0 {
+                dst[0] = 2.0 * src[0] + src[1];
+            }
+            for c in out.c0.max(1)..out.c1.min(w - 1) {
+                dst[c] = src[c - 1] + src[c] + src[c + 1];
+            }
+            if out.c1 == w {
+                dst[w - 1] = src[w - 2] + 2.0 * src[w - 1];
             }
         }
-        for &(k, m) in ratio.iter() {
-            self.p[k] *= m;
+        // Row pass: mass from row r-1 moving down, from row r, and from row r+1 moving up; at an
+        // edge the clamped row receives its own mass twice. Then remove the stay term, divide by 8.
+        let eighth = 1.0f32 / 8.0;
+        let (a, b) = (out.c0, out.c1);
+        for r in out.r0..out.r1 {
+            let (up, down) = (r.saturating_sub(1), (r + 1).min(h - 1));
+            let mid = &rows[r * w + a..r * w + b];
+            let above = &rows[up * w + a..up * w + b];
+            let below = &rows[down * w + a..down * w + b];
+            let dst = &mut p[r * w + a..r * w + b];
+            for (((d, &m), &u), &l) in dst.iter_mut().zip(mid).zip(above).zip(below) {
+                *d = (m + u + l - *d) * eighth;
+            }
         }
-        let total: f32 = self.p.iter().sum();
-        if total > 0.0 && total.is_finite() {
-            let inv = 1.0 / total;
-            self.p.iter_mut().for_each(|v| *v *= inv);
-        } else {
-            // Every cell ruled out (possible only with fn = 0): fall back to uniform ignorance.
-            let u = 1.0 / self.p.len() as f32;
-            self.p.fill(u);
+        self.support = out;
+    }
+
+    /// Multiplies the cells of the disk around `own` by their likelihood ratios (unnormalised).
+    fn sense(&mut self, grid: Grid, sensor: &SensorModel, own: Cell, detected: &[Cell], scratch: &mut Scratch) {
+        let (hit, miss) = sensor.ratios();
+        let saved = &mut scratch.saved;
+        saved.clear();
+        for &cell in detected {
+            // Detections outside the disk cannot happen; ignore rather than trust them.
+            if grid.contains(i64::from(cell.row), i64::from(cell.col)) && sensor.disk.covers(own, cell) {
+                let k = grid.index(cell);
+                saved.push((k, self.p[k]));
+            }
+        }
+        let p = &mut self.p;
+        sensor.disk.for_each(grid, own, |k| p[k] *= miss);
+        for &(k, v) in saved.iter() {
+            p[k] = v * hit;
         }
     }
-}
 
-fn normalise(p: &mut [f32]) {
-    let total: f32 = p.iter().sum();
-    if total > 0.0 {
-        let inv = 1.0 / total;
-        p.iter_mut().for_each(|v| *v *= inv);
+    /// Scales the support to sum to 1; all mass ruled out (possible only with fn = 0) falls back
+    /// to uniform ignorance over the grid.
+    fn normalise(&mut self, grid: Grid) {
+        let total = self.sum();
+        if total > 0.0 && total.is_finite() {
+            let inv = 1.0 / total;
+            let (s, w) = (self.support, self.w);
+            for r in s.r0..s.r1 {
+                self.p[r * w + s.c0..r * w + s.c1].iter_mut().for_each(|v| *v *= inv);
+            }
+        } else {
+            self.p.fill(1.0 / grid.cells() as f32);
+            self.support = Window::full(grid);
+        }
+    }
+
+    /// The sum over the support, in 8 fixed lanes (vectorises; the same on every machine).
+    fn sum(&self) -> f32 {
+        let mut acc = [0.0f32; 8];
+        let mut add = |xs: &[f32]| {
+            let mut chunks = xs.chunks_exact(8);
+            for ch in &mut chunks {
+                for (a, &v) in acc.iter_mut().zip(ch) {
+                    *a += v;
+                }
+            }
+            for (a, &v) in acc.iter_mut().zip(chunks.remainder()) {
+                *a += v;
+            }
+        };
+        let (s, w) = (self.support, self.w);
+        if s.c0 == 0 && s.c1 == w {
+            add(&self.p[s.r0 * w..s.r1 * w]);
+        } else {
+            for r in s.r0..s.r1 {
+                add(&self.p[r * w + s.c0..r * w + s.c1]);
+            }
+        }
+        ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
+#[path = "filter_reference.rs"]
+pub(crate) mod reference;
 
-    fn sum(b: &Belief) -> f32 {
-        b.p.iter().sum()
-    }
-
-    #[test]
-    fn interior_point_spreads_to_eight_neighbours() {
-        let g = Grid::new(5, 5);
-        let mut b = Belief::point(g, Cell::new(2, 2));
-        b.action_update(g, &mut Scratch::default());
-        for r in 0..5 {
-            for c in 0..5 {
-                let v = b.p[r * 5 + c];
-                let expect = if (r, c) != (2, 2) && (r as i32 - 2).abs() <= 1 && (c as i32 - 2).abs() <= 1 {
-                    0.125
-                } else {
-                    0.0
-                };
-                assert!((v - expect).abs() < 1e-6, "cell ({r},{c}) = {v}");
-            }
-        }
-    }
-
-    #[test]
-    fn corner_point_follows_the_clamp_rule() {
-        // From (0,0): N, NW, W stay; NE->(0,1); E->(0,1); SE->(1,1); S->(1,0); SW->(1,0).
-        let g = Grid::new(3, 3);
-        let mut b = Belief::point(g, Cell::new(0, 0));
-        b.action_update(g, &mut Scratch::default());
-        let expect = [3.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0].map(|x: f32| x / 8.0);
-        for (k, (&got, &want)) in b.p.iter().zip(&expect).enumerate() {
-            assert!((got - want).abs() < 1e-6, "index {k}: {got} vs {want}");
-        }
-        // Matches moving the point with Grid::step for every action.
-        let mut direct = [0.0f32; 9];
-        for a in marlas_shared::Action::ALL {
-            direct[g.index(g.step(Cell::new(0, 0), a))] += 0.125;
-        }
-        assert_eq!(direct.map(|x| (x * 8.0) as i32), expect.map(|x| (x * 8.0).round() as i32));
-    }
-
-    #[test]
-    fn stays_normalised_over_many_steps() {
-        let g = Grid::new(7, 4);
-        let mut b = Belief::point(g, Cell::new(6, 3));
-        let mut s = Scratch::default();
-        for _ in 0..200 {
-            b.action_update(g, &mut s);
-        }
-        assert!((sum(&b) - 1.0).abs() < 1e-5);
-        assert!(b.p.iter().all(|&v| v >= 0.0));
-    }
-
-    #[test]
-    fn detection_collapses_and_miss_keeps_mass_outside() {
-        let g = Grid::new(20, 20);
-        let sensor = SensorModel { disk: Disk::new(3.0), false_positive: 0.001, false_negative: 0.05 };
-        let mut s = Scratch::default();
-        let mut b = Belief { p: vec![1.0 / 400.0; 400] };
-        b.sensor_update(g, &sensor, Cell::new(10, 10), &[Cell::new(11, 10)], &mut s);
-        assert!((sum(&b) - 1.0).abs() < 1e-5);
-        let at = b.p[g.index(Cell::new(11, 10))];
-        assert!(at > 0.7, "a detection should hold most of the mass, got {at}");
-
-        // No detection: the disk's cells lose mass but keep some (false negatives), the rest
-        // of the map gains it.
-        let mut b = Belief { p: vec![1.0 / 400.0; 400] };
-        b.sensor_update(g, &sensor, Cell::new(10, 10), &[], &mut s);
-        let inside = b.p[g.index(Cell::new(10, 10))];
-        let outside = b.p[g.index(Cell::new(0, 0))];
-        assert!(inside > 0.0 && inside < outside);
-        let ratio = inside / outside;
-        assert!((ratio - (0.05 / 0.999) as f32).abs() < 1e-4, "ratio {ratio}");
-        assert!((sum(&b) - 1.0).abs() < 1e-5);
-    }
-}
+#[cfg(test)]
+#[path = "filter_tests.rs"]
+mod tests;

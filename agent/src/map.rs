@@ -12,6 +12,8 @@
 use marlas_shared::field::Field;
 use marlas_shared::{Cell, Grid};
 
+use crate::filter::Belief;
+
 #[derive(Debug, Clone)]
 pub struct BeliefMap {
     grid: Grid,
@@ -87,17 +89,22 @@ impl BeliefMap {
     }
 
     /// A history proved that a teammate whose belief at `tick` was `old` stood at `cell`.
-    pub fn correct(&mut self, tick: u32, old: Option<&[f32]>, cell: Cell) {
+    pub fn correct(&mut self, tick: u32, old: Option<&Belief>, cell: Cell) {
         let slot = tick as usize % self.ring.len();
         if self.ring_tick[slot] != Some(tick) {
             return;
         }
         let s = &mut self.ring[slot];
         if let Some(old) = old {
-            for ((v, w), &o) in s.iter_mut().zip(self.window.iter_mut()).zip(old) {
-                *v -= o;
-                *w -= o;
-            }
+            // Only the belief's support can be non-zero.
+            let window = &mut self.window;
+            old.for_each_row(|k, row| {
+                let n = row.len();
+                for ((v, w), &o) in s[k..k + n].iter_mut().zip(&mut window[k..k + n]).zip(row) {
+                    *v -= o;
+                    *w -= o;
+                }
+            });
         }
         let k = self.grid.index(cell);
         s[k] += 1.0;
@@ -156,7 +163,7 @@ mod tests {
         let old = [0.25, 0.5, 0.25];
         m.open_tick(0).copy_from_slice(&old);
         m.close_tick(0);
-        m.correct(0, Some(&old), Cell::new(0, 2));
+        m.correct(0, Some(&Belief::from_probabilities(Grid::new(1, 3), old.to_vec())), Cell::new(0, 2));
         m.recompute();
         assert_eq!(m.fhat(), &[1.0, 1.0, 0.0]);
         assert_eq!(m.team_at(0).unwrap(), &[0.0, 0.0, 1.0]);

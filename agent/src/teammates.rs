@@ -4,12 +4,22 @@
 //!
 //! Replay is what keeps memory small: the belief map must subtract a teammate's old belief at
 //! every corrected tick, and instead of storing l full grids per teammate we recompute those
-//! beliefs from the anchor, bit for bit, only when a history arrives. Each tick's belief is
-//! computed at most twice (live, and once on replay), and in steady contact the replay is empty.
+//! beliefs, bit for bit, only when a history arrives. The live belief at a tick and its replay
+//! are the same operations on the same inputs, so they are equal bit for bit.
+//!
+//! Replays are bounded: every `checkpoint_every` ticks since the anchor the live belief is saved
+//! (on its support only), and a replay starts from the newest checkpoint before the first tick it
+//! must correct, so it covers at most l + `checkpoint_every` ticks however long the teammate was
+//! out of contact, instead of every tick since the anchor. Checkpoints and readings that no
+//! future replay can need (older than the belief map's window) are dropped, so memory is bounded
+//! too. A history that corrects no tick still in the window replays nothing.
+
+use std::collections::VecDeque;
+use std::ops::Range;
 
 use marlas_shared::{Cell, Grid, RobotId};
 
-use crate::filter::{Belief, Scratch, SensorModel};
+use crate::filter::{Belief, Scratch, SensorModel, Snapshot};
 use crate::map::BeliefMap;
 
 /// One tick's sensor input about a teammate, kept until the next exact fix.
@@ -29,34 +39,80 @@ pub struct Teammate {
     belief: Belief,
     anchor_tick: u32,
     anchor_cell: Cell,
-    readings: Vec<Reading>,
+    /// Readings since the anchor (or since the oldest checkpoint), by tick.
+    readings: VecDeque<Reading>,
+    /// The live belief after the reading of the given tick, oldest first.
+    checkpoints: VecDeque<(u32, Snapshot)>,
+    /// Ticks in the belief map's window (l).
+    window: u32,
+    checkpoint_every: u32,
     /// Whether the current tick's contribution should be the live belief (false when estimation
     /// is off this tick).
     estimating: bool,
 }
 
 impl Teammate {
-    pub fn new(id: RobotId, grid: Grid, start: Cell) -> Self {
+    /// A teammate starting at `start`, for a belief map whose window is `window` ticks; replays
+    /// checkpoint every `window / 2` ticks.
+    pub fn new(id: RobotId, grid: Grid, start: Cell, window: usize) -> Self {
+        let window = window.max(1) as u32;
         Self {
             id,
             belief: Belief::point(grid, start),
             anchor_tick: 0,
             anchor_cell: start,
-            readings: Vec::new(),
+            readings: VecDeque::new(),
+            checkpoints: VecDeque::new(),
+            window,
+            checkpoint_every: window.div_ceil(2),
             estimating: true,
         }
     }
 
+    /// Checkpoints every `ticks` ticks instead (at least 1; `u32::MAX` never).
+    pub fn with_checkpoint_every(mut self, ticks: u32) -> Self {
+        self.checkpoint_every = ticks.max(1);
+        self
+    }
+
+    /// The live belief: one probability per cell, row-major over the whole grid.
     pub fn belief(&self) -> &[f32] {
-        &self.belief.p
+        self.belief.p()
+    }
+
+    /// Rows and columns (clipped to the grid) outside which [`Teammate::belief`] is exactly 0.
+    pub fn support(&self) -> (Range<usize>, Range<usize>) {
+        self.belief.support()
     }
 
     /// Advances the live belief to `tick` with this tick's readings.
     pub fn observe(&mut self, grid: Grid, sensor: &SensorModel, reading: Reading, scratch: &mut Scratch) {
-        let estimation = reading.estimation;
+        let tick = reading.tick;
+        self.estimating = reading.estimation;
         apply(&mut self.belief, grid, sensor, &reading, scratch);
-        self.readings.push(reading);
-        self.estimating = estimation;
+        self.readings.push_back(reading);
+        let since = tick.saturating_sub(self.anchor_tick);
+        if since > 0 && since % self.checkpoint_every == 0 {
+            let mut snap = Snapshot::default();
+            self.belief.save(&mut snap);
+            self.checkpoints.push_back((tick, snap));
+        }
+        self.forget(tick);
+    }
+
+    /// Drops what no replay can need: a replay at tick `now` or later corrects only ticks
+    /// >= now - l, so a checkpoint older than that with a newer one also older is useless, and so
+    /// are the readings up to the oldest checkpoint once it is older than that.
+    fn forget(&mut self, now: u32) {
+        let oldest_needed = now.saturating_sub(self.window);
+        while self.checkpoints.len() >= 2 && self.checkpoints[1].0 < oldest_needed {
+            self.checkpoints.pop_front();
+        }
+        if let Some(&(c, _)) = self.checkpoints.front().filter(|(c, _)| *c < oldest_needed) {
+            while self.readings.front().is_some_and(|r| r.tick <= c) {
+                self.readings.pop_front();
+            }
+        }
     }
 
     /// Adds this teammate's contribution for `tick` to the belief map's open slot.
@@ -64,9 +120,7 @@ impl Teammate {
         if self.anchor_tick == tick {
             slot[grid.index(self.anchor_cell)] += 1.0;
         } else if self.estimating {
-            for (s, &p) in slot.iter_mut().zip(&self.belief.p) {
-                *s += p;
-            }
+            self.belief.add_to(slot);
         }
     }
 
@@ -92,32 +146,69 @@ impl Teammate {
         if now <= self.anchor_tick {
             return;
         }
-        let mut replay = Belief::point(grid, self.anchor_cell);
-        for r in &self.readings {
-            if r.tick >= now {
-                break;
-            }
-            apply(&mut replay, grid, sensor, r, scratch);
-            if r.tick >= first_tick && map.in_window(r.tick) {
-                let cell = positions[(r.tick - first_tick) as usize];
-                map.correct(r.tick, r.estimation.then_some(replay.p.as_slice()), cell);
-            }
+        let window = self.window;
+        if let Some(need) = self.readings.iter().map(|r| r.tick).find(|&t| corrects(map, window, first_tick, now, t)) {
+            self.replay(grid, sensor, map, need, now, positions, scratch);
         }
         self.belief.collapse(grid, last);
         self.anchor_tick = now;
         self.anchor_cell = last;
         self.readings.clear();
+        self.checkpoints.clear();
     }
+
+    /// Recomputes the beliefs of ticks `need..now` from the newest checkpoint before `need` (or
+    /// the anchor) and corrects the belief map with them.
+    #[allow(clippy::too_many_arguments)]
+    fn replay(
+        &self,
+        grid: Grid,
+        sensor: &SensorModel,
+        map: &mut BeliefMap,
+        need: u32,
+        now: u32,
+        positions: &[Cell],
+        scratch: &mut Scratch,
+    ) {
+        let first_tick = now + 1 - positions.len() as u32;
+        let mut replay = std::mem::take(&mut scratch.replay);
+        let from = match self.checkpoints.iter().rev().find(|(c, _)| *c < need) {
+            Some((c, snap)) => {
+                replay.restore(grid, snap);
+                self.readings.partition_point(|r| r.tick <= *c)
+            }
+            // `forget` keeps every reading since the anchor until a checkpoint older than any
+            // tick a replay corrects exists.
+            None => {
+                replay.collapse(grid, self.anchor_cell);
+                0
+            }
+        };
+        for r in self.readings.range(from..) {
+            if r.tick >= now {
+                break;
+            }
+            apply(&mut replay, grid, sensor, r, scratch);
+            if corrects(map, self.window, first_tick, now, r.tick) {
+                let cell = positions[(r.tick - first_tick) as usize];
+                map.correct(r.tick, r.estimation.then_some(&replay), cell);
+            }
+        }
+        scratch.replay = replay;
+    }
+}
+
+/// Whether a fix at `now` by a history starting at `first_tick` corrects tick `t`: a past tick the
+/// history covers, still in the belief map's window of `window` ticks.
+fn corrects(map: &BeliefMap, window: u32, first_tick: u32, now: u32, t: u32) -> bool {
+    t < now && t >= first_tick && t + window >= now && map.in_window(t)
 }
 
 fn apply(b: &mut Belief, grid: Grid, sensor: &SensorModel, r: &Reading, scratch: &mut Scratch) {
     if !r.estimation {
         return;
     }
-    if r.tick > 0 {
-        b.action_update(grid, scratch);
-    }
-    b.sensor_update(grid, sensor, r.own, &r.detected, scratch);
+    b.step(grid, sensor, r.tick > 0, r.own, &r.detected, scratch);
 }
 
 #[cfg(test)]
@@ -133,7 +224,7 @@ mod tests {
         let mut s = Scratch::default();
         let prior = Field::new(9, 9, vec![1.0; 81]).unwrap();
         let mut map = BeliefMap::new(&prior, 10);
-        let mut mate = Teammate::new(1, g, Cell::new(4, 4));
+        let mut mate = Teammate::new(1, g, Cell::new(4, 4), 10);
         let me = Cell::new(0, 0);
         // Tick 0: the teammate is at its start, known exactly.
         mate.observe(g, &sensor, Reading { tick: 0, own: me, detected: vec![], estimation: true }, &mut s);
@@ -165,5 +256,44 @@ mod tests {
         }
         assert!((map.fhat()[g.index(Cell::new(3, 3))] - 1.0).abs() < 1e-4);
         assert_eq!(mate.belief()[g.index(Cell::new(4, 8))], 1.0);
+    }
+
+    /// A long absence, then a history: the belief map after the fix, and the teammate's memory.
+    fn absence_then_fix(checkpoint_every: u32) -> (Vec<f32>, Vec<Vec<f32>>, usize) {
+        let (g, l) = (Grid::new(30, 30), 10usize);
+        let sensor = SensorModel { disk: Disk::new(3.0), false_positive: 0.001, false_negative: 0.05 };
+        let mut s = Scratch::default();
+        let prior = Field::new(30, 30, vec![1.0; 900]).unwrap();
+        let mut map = BeliefMap::new(&prior, l);
+        let mut mate = Teammate::new(1, g, Cell::new(15, 15), l).with_checkpoint_every(checkpoint_every);
+        let mut kept = 0;
+        for t in 0..=120u32 {
+            // The observer sweeps a row; it sees the teammate now and then.
+            let me = Cell::new(5, (t % 30) as u16);
+            let detected = if t % 17 == 3 { vec![Cell::new(6, (t % 30) as u16)] } else { vec![] };
+            let reading = Reading { tick: t, own: me, detected, estimation: t % 23 != 7 };
+            mate.observe(g, &sensor, reading, &mut s);
+            kept = kept.max(mate.readings.len() + mate.checkpoints.len());
+            if t == 120 {
+                let path: Vec<Cell> = (0..l as u16).map(|k| Cell::new(20, k)).collect();
+                mate.fix(g, &sensor, &mut map, t, &path, &mut s);
+            }
+            mate.contribute(g, t, map.open_tick(t));
+            map.close_tick(t);
+            map.recompute();
+        }
+        let slots = (111..=120).map(|t| map.team_at(t).unwrap().to_vec()).collect();
+        (map.fhat().to_vec(), slots, kept)
+    }
+
+    #[test]
+    fn checkpointed_replay_equals_the_full_replay_bit_for_bit() {
+        let (fhat, slots, kept_all) = absence_then_fix(u32::MAX);
+        for every in [1, 4, 5, 7] {
+            let (f, s, kept) = absence_then_fix(every);
+            assert_eq!(f, fhat, "checkpoints every {every}: belief map differs");
+            assert_eq!(s, slots, "checkpoints every {every}: a corrected slot differs");
+            assert!(kept < 40 && kept_all > 120, "memory: {kept} entries with checkpoints, {kept_all} without");
+        }
     }
 }

@@ -1,6 +1,11 @@
 //! Benchmark of one brain step (observe, receive the linked teammates' histories, decide: filters,
 //! belief map, features, policy, avoidance) for one robot, on one core. Prints the figures:
 //! `cargo bench -p marlas-launch --bench brain_step`.
+//!
+//! Each robot's step is timed `BENCH_REPEAT` times (default 3) on fresh copies of its brain as it
+//! was before the tick, and the fastest copy counts: on a busy machine a step that the scheduler
+//! interrupts would otherwise show up as a slow step, and p99 would measure the machine's load.
+//! `BENCH_REPEAT=1` times each step once. The episodes themselves run once, untimed.
 
 use std::time::Instant;
 
@@ -9,10 +14,27 @@ use marlas_coordinator::plan::FailurePlan;
 use marlas_coordinator::world::{Truth, World};
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field;
-use marlas_shared::protocol::coordinator_to_agent::WorldMsg;
+use marlas_shared::protocol::agent_to_agent::HistoryMsg;
+use marlas_shared::protocol::coordinator_to_agent::{Observation, WorldMsg};
 use marlas_shared::rng::{Stream, stream};
 
-fn bench(h: usize, agents: usize, history: usize, episodes: u64) {
+/// The fastest of `repeat` runs of robot `before`'s whole step on copies of it.
+fn time_step(before: &Brain, obs: &Observation, inbox: &[&HistoryMsg], repeat: usize) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..repeat {
+        let mut b = before.clone();
+        let t = Instant::now();
+        let _ = b.observe(obs);
+        for hm in inbox {
+            let _ = b.receive(hm);
+        }
+        let _ = b.decide();
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    best
+}
+
+fn bench(h: usize, agents: usize, history: usize, episodes: u64, repeat: usize) {
     let f = field::mixture_of_gaussians(h, h, 6, 7);
     let cfg = ModelConfig { agents, history_len: history, ..ModelConfig::default() };
     let controller = Controller::from_name("marlas", None).expect("shipped policy");
@@ -26,34 +48,32 @@ fn bench(h: usize, agents: usize, history: usize, episodes: u64) {
             .collect();
         while !world.done() {
             let msgs = world.messages();
-            // Everything one robot does in a tick, timed per robot: observe, then its share of
-            // receives, then decide. Histories are produced first so receive has its input.
+            let before = brains.clone();
+            // The tick itself, untimed: observe, deliver the histories, decide.
+            let mut observations: Vec<Option<&Observation>> = vec![None; agents];
             let mut outs = Vec::new();
-            let mut per = vec![0.0f64; agents];
             for (i, m) in &msgs {
                 if let WorldMsg::Observe(o) = m {
-                    let t = Instant::now();
-                    let out = brains[usize::from(*i)].observe(o);
-                    per[usize::from(*i)] += t.elapsed().as_secs_f64();
-                    if let Some(hm) = out {
+                    observations[usize::from(*i)] = Some(o);
+                    if let Some(hm) = brains[usize::from(*i)].observe(o) {
                         outs.push((o.links.clone(), hm));
                     }
                 }
             }
+            let mut inboxes: Vec<Vec<&HistoryMsg>> = vec![Vec::new(); agents];
             for (links, hm) in &outs {
                 for &j in links {
-                    let t = Instant::now();
                     let _ = brains[usize::from(j)].receive(hm);
-                    per[usize::from(j)] += t.elapsed().as_secs_f64();
+                    inboxes[usize::from(j)].push(hm);
                 }
             }
-            let mut actions = vec![None; agents];
-            for (i, b) in brains.iter_mut().enumerate() {
-                let t = Instant::now();
-                actions[i] = Some(b.decide().action);
-                per[i] += t.elapsed().as_secs_f64();
+            let actions: Vec<_> = brains.iter_mut().map(|b| Some(b.decide().action)).collect();
+            // Everything one robot does in that tick, timed per robot on copies.
+            for (i, obs) in observations.iter().enumerate() {
+                if let Some(o) = obs {
+                    samples.push(time_step(&before[i], o, &inboxes[i], repeat));
+                }
             }
-            samples.extend(per);
             world.step(&actions);
         }
     }
@@ -62,16 +82,19 @@ fn bench(h: usize, agents: usize, history: usize, episodes: u64) {
     let mean = samples.iter().sum::<f64>() / n as f64;
     let q = |p: f64| samples[((n as f64 - 1.0) * p) as usize] * 1e6;
     println!(
-        "brain step {h}x{h} N={agents} l={history}: mean {:.1} us, median {:.1} us, p99 {:.1} us, max {:.1} us ({n} steps)",
+        "brain step {h}x{h} N={agents} l={history}: mean {:.1} us, median {:.1} us, p99 {:.1} us \
+         (p99/mean {:.2}), max {:.1} us ({n} steps, best of {repeat})",
         mean * 1e6,
         q(0.5),
         q(0.99),
+        q(0.99) / (mean * 1e6),
         q(1.0)
     );
 }
 
 fn main() {
+    let repeat = std::env::var("BENCH_REPEAT").ok().and_then(|v| v.parse().ok()).unwrap_or(3usize).max(1);
     // Criterion-style filters are not needed: two fixed settings from the issue.
-    bench(30, 5, 50, 20);
-    bench(80, 20, 50, 3);
+    bench(30, 5, 50, 20, repeat);
+    bench(80, 20, 50, 3, repeat);
 }

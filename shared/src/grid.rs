@@ -158,6 +158,12 @@ impl Disk {
         }
     }
 
+    /// Whether `cell` lies in the disk centred at `centre` (offsets are sorted row-major).
+    pub fn covers(&self, centre: Cell, cell: Cell) -> bool {
+        let d = (i32::from(cell.row) - i32::from(centre.row), i32::from(cell.col) - i32::from(centre.col));
+        self.offsets.binary_search(&d).is_ok()
+    }
+
     pub fn len(&self) -> usize {
         self.offsets.len()
     }
