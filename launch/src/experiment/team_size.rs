@@ -2,9 +2,9 @@
 //! scaled by sqrt(N) (26, 40, 57, 69, 80), all starting in the upper-left cell, d_cr = 10,
 //! H = 200. Standard deviation of discounted reward across robots, and coverage.
 //!
-//! A brain step at 80x80 with N = 20 costs about 0.4 ms, so one N = 20 trial is about 1.6 s of one
-//! core per method; N = 15 and 20 run a quarter of the trials (at least 5) so that
-//! `all --trials 40` stays within its time budget on two cores (docs/EXPERIMENTS.md).
+//! Every setting runs the full number of trials: with the support-window teammate filter a brain
+//! step at 80x80 with N = 20 is cheap enough (`scripts/bench-scale.sh`) that the quarter-trial cut of
+//! N = 15 and 20 is no longer needed.
 
 use std::path::Path;
 
@@ -34,7 +34,7 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
     sizes
         .iter()
         .map(|&(n, side)| {
-            let trials = if n >= 15 { (ctx.trials() / 4).max(5).min(ctx.trials()) } else { ctx.trials() };
+            let trials = ctx.trials();
             Ok(Setting {
                 label: format!("N={n} {side}x{side}"),
                 x: n as f64,
@@ -53,10 +53,9 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     report::write_rows(dir, "team-size", &rows)?;
     let note = format!(
         "Reef field scaled with sqrt(N), robots from the upper-left cell, d_cr = 10, H = {}; {} trials per \
-         setting and method ({} for N = 15 and 20). Coverage = collected / sum of the N*H best cell values.",
+         setting and method. Coverage = collected / sum of the N*H best cell values.",
         settings[0].cfg.horizon,
         ctx.trials(),
-        settings.last().map_or(0, |s| s.trials)
     );
     report::write_table(
         dir,
