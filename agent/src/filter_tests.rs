@@ -121,7 +121,7 @@ fn compare_with_reference(h: usize, w: usize, radius: f64, seed: u64) -> f64 {
     let g = Grid::new(h, w);
     let sensor = SensorModel { disk: Disk::new(radius), false_positive: 0.001, false_negative: 0.05 };
     let mut rng = stream(seed, Stream::Robot(0));
-    let mut cell =
+    let cell =
         |rng: &mut marlas_shared::rng::Rng| Cell::new(rng.random_range(0..h) as u16, rng.random_range(0..w) as u16);
     let (mut own, mut mate) = (cell(&mut rng), cell(&mut rng));
     let mut new = Belief::point(g, mate);

@@ -92,7 +92,7 @@ impl Teammate {
         apply(&mut self.belief, grid, sensor, &reading, scratch);
         self.readings.push_back(reading);
         let since = tick.saturating_sub(self.anchor_tick);
-        if since > 0 && since % self.checkpoint_every == 0 {
+        if since > 0 && since.is_multiple_of(self.checkpoint_every) {
             let mut snap = Snapshot::default();
             self.belief.save(&mut snap);
             self.checkpoints.push_back((tick, snap));
@@ -100,9 +100,9 @@ impl Teammate {
         self.forget(tick);
     }
 
-    /// Drops what no replay can need: a replay at tick `now` or later corrects only ticks
-    /// >= now - l, so a checkpoint older than that with a newer one also older is useless, and so
-    /// are the readings up to the oldest checkpoint once it is older than that.
+    /// Drops what no replay can need: a replay at tick `now` or later corrects only ticks at or
+    /// after now - l, so a checkpoint older than that with a newer one also older is useless, and
+    /// so are the readings up to the oldest checkpoint once it is older than that.
     fn forget(&mut self, now: u32) {
         let oldest_needed = now.saturating_sub(self.window);
         while self.checkpoints.len() >= 2 && self.checkpoints[1].0 < oldest_needed {
