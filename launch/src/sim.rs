@@ -14,7 +14,7 @@ use marlas_coordinator::output::{self, TickLog};
 /// Which controller the robots run, for `marlas sim` and `marlas run` alike.
 #[derive(Debug, Clone, Args)]
 pub struct ControllerArgs {
-    /// Controller every robot runs: marlas | independent | darp | maxima | greedy | random
+    /// Controller every robot runs: marlas | marlas-blind | independent | darp | maxima | lookahead | greedy | random
     #[arg(long, default_value = "marlas")]
     pub controller: String,
     /// Policy weights for the marlas controller (default: the shipped policy)
