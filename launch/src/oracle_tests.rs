@@ -49,7 +49,7 @@ fn the_bound_is_above_every_method() {
         let (truth, cfg, starts) = setting(seed);
         let bound = upper_bound(&truth, &cfg, &starts);
         assert!(bound > 0.0);
-        for name in ["marlas", "independent", "greedy", "random", "darp", "maxima"] {
+        for name in ["marlas", "marlas-blind", "independent", "greedy", "random", "darp", "maxima", "lookahead"] {
             let r = brain_reward(name, seed);
             assert!(r <= bound + 1e-9, "{name} seed {seed}: {r} > bound {bound}");
         }

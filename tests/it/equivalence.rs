@@ -55,3 +55,23 @@ fn robots_in_peer_mode_with_explicit_endpoints() {
 fn a_plan_stop_is_the_same_in_both() {
     equivalent("eqstop", &["--agents", "3", "--horizon", "40", "--fail", "1@10", "--global-comm"], &[]);
 }
+
+#[test]
+fn the_lookahead_planner_with_a_non_default_depth() {
+    equivalent(
+        "eqlook",
+        &[
+            "--agents",
+            "3",
+            "--horizon",
+            "40",
+            "--controller",
+            "lookahead",
+            "--lookahead-depth",
+            "2",
+            "--start",
+            "corner",
+        ],
+        &[],
+    );
+}
