@@ -46,7 +46,10 @@ compose+=(-f "$file" -p "$project" --project-directory .)
 
 export MARLAS_OUT=${MARLAS_OUT:-./out/compose}
 export MARLAS_USER=${MARLAS_USER:-$(id -u):$(id -g)}
+export MARLAS_SECRETS=${MARLAS_SECRETS:-./out/compose-secrets}
 mkdir -p "$MARLAS_OUT"
+# Fresh credentials for every run (the containers run as their owner, MARLAS_USER).
+scripts/docker-credentials.sh "${n:-5}" "$MARLAS_SECRETS"
 
 down() { "${compose[@]}" down -v --remove-orphans -t 2 >/dev/null 2>&1 || true; }
 if ! $keep; then trap down EXIT; fi

@@ -20,8 +20,8 @@ use tokio::sync::mpsc;
 use marlas_coordinator::Summary;
 use marlas_coordinator::plan::FailureKind;
 use marlas_coordinator::scenario::{RunArgs, Scenario};
-use marlas_shared::RobotId;
-use marlas_shared::net::{self, ConnectArgs, Defaults, Mode};
+use marlas_shared::{RobotId, auth};
+use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
 
 #[derive(Debug, Clone, Args)]
 pub struct RunCmdArgs {
@@ -44,6 +44,14 @@ pub struct RunCmdArgs {
     /// How the robots join: client (through the coordinator's router) or peer
     #[arg(long, value_enum, default_value = "client")]
     pub agent_mode: Mode,
+    /// Abort the whole run when a robot dies or freezes outside the plan (by default it is
+    /// marked failed at the tick it was lost and the others finish)
+    #[arg(long)]
+    pub strict: bool,
+    /// No authentication or access control (by default each run gets fresh credentials and
+    /// the coordinator's router admits only its own members, each to its own keys)
+    #[arg(long)]
+    pub insecure: bool,
 }
 
 /// The child processes of a run; whatever is still running when this is dropped is killed and
@@ -133,7 +141,13 @@ fn free_port() -> Result<u16> {
 enum Line {
     Coordinator(String),
     Metrics(Vec<u8>),
+    /// The coordinator's liveliness token appeared (true) or vanished.
+    World(bool),
 }
+
+/// How long the coordinator's token may be gone, mid-run, while its process still runs, before
+/// the launcher reports the coordinator as frozen or unreachable.
+const COORDINATOR_GRACE: Duration = Duration::from_secs(1);
 
 async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let scenario = Scenario::from_args(&args.run)?;
@@ -147,8 +161,12 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         None => free_port()?,
     };
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let name = args.name.clone().unwrap_or_else(|| format!("run-{}-{port}", std::process::id()));
+    let name = match &args.name {
+        Some(n) => n.clone(),
+        None => format!("run-{}-{port}-{}", std::process::id(), auth::random_hex(4)?),
+    };
     net::check_run_name(&name)?;
+    let creds = if args.insecure { None } else { Some(auth::Credentials::generate(n)?) };
     let mut sigint = signal(SignalKind::interrupt())?;
     let mut sigterm = signal(SignalKind::terminate())?;
 
@@ -159,8 +177,10 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         .arg(&args.out)
         .args(["--deadline-ms", &args.deadline_ms.to_string()])
         .args(["--listen", &endpoint, "--exit-on-stdin-eof"])
+        .args(args.strict.then_some("--strict"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped());
+    pass_credentials(&mut cmd, creds.as_ref());
     let mut child = cmd.spawn().with_context(|| format!("cannot start {}", coordinator_bin.display()))?;
     let stdin = child.stdin.take();
     let stdout = child.stdout.take().expect("stdout is piped");
@@ -181,7 +201,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
             l = rx.recv() => match l {
                 Some(Line::Coordinator(l)) if l.starts_with("listening on ") => break,
                 Some(Line::Coordinator(l)) => tail.push(l),
-                Some(Line::Metrics(_)) => {}
+                Some(Line::Metrics(_) | Line::World(_)) => {}
                 None => bail!("the coordinator exited before listening"),
             },
             _ = tokio::time::sleep_until(listening) => bail!("the coordinator did not start listening within 20 s"),
@@ -193,11 +213,13 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         }
     }
 
-    let session = zenoh::open(ConnectArgs { connect: vec![endpoint.clone()], ..ConnectArgs::default() }.zenoh_config(
+    let mut watcher = ConnectArgs { connect: vec![endpoint.clone()], ..ConnectArgs::default() }.zenoh_config(
         Defaults { mode: Mode::Client, endpoint: net::DEFAULT_ENDPOINT, connect_timeout: Duration::from_secs(10) },
-    )?)
-    .await
-    .map_err(|e| anyhow::anyhow!("cannot watch the run: {e}"))?;
+    )?;
+    if let Some(c) = &creds {
+        c.apply_user(&mut watcher, auth::LAUNCHER)?;
+    }
+    let session = zenoh::open(watcher).await.map_err(|e| anyhow::anyhow!("cannot watch the run: {e}"))?;
     let metrics_tx = tx.clone();
     let sub = session
         .declare_subscriber(net::metrics(&name))
@@ -206,6 +228,16 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         })
         .await
         .map_err(|e| anyhow::anyhow!("cannot watch the run: {e}"))?;
+    let world_tx = tx.clone();
+    let world_sub = session
+        .liveliness()
+        .declare_subscriber(net::alive(&name, Member::World))
+        .history(true)
+        .callback(move |s| {
+            let _ = world_tx.send(Line::World(s.kind() == zenoh::sample::SampleKind::Put));
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot watch the coordinator: {e}"))?;
 
     for i in 0..n {
         let mut a = Command::new(&agent_bin);
@@ -218,6 +250,11 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         if let Some(p) = &args.robots.policy {
             a.arg("--policy").arg(p);
         }
+        let own = match &creds {
+            Some(c) => Some(agent_credentials(c, i, n, args.agent_mode)?),
+            None => None,
+        };
+        pass_credentials(&mut a, own.as_ref());
         let child = a.spawn().with_context(|| format!("cannot start {}", agent_bin.display()))?;
         fleet.agents.push(Some(child));
     }
@@ -227,6 +264,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ticks {msg}").expect("a valid template"),
     );
     let mut killed = vec![false; n];
+    let mut watch = Watch { horizon: scenario.config.horizon, ticks_done: 0, world_gone: None, strict: args.strict };
     let mut poll = tokio::time::interval(Duration::from_millis(25));
     let started = Instant::now();
     let result: Result<()> = loop {
@@ -235,6 +273,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
                 Some(Line::Metrics(bytes)) => {
                     let Ok(rec) = serde_json::from_slice::<serde_json::Value>(&bytes) else { continue };
                     let tick = rec["tick"].as_u64().unwrap_or(0) as u32;
+                    watch.ticks_done = watch.ticks_done.max(tick + 1);
                     bar.set_position(u64::from(tick) + 1);
                     bar.set_message(format!(
                         "collected {:.2}, {} active",
@@ -255,16 +294,20 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
                     });
                 }
                 Some(Line::Coordinator(l)) => tail.push(l),
+                Some(Line::World(put)) => watch.world(put),
                 None => {}
             },
             _ = poll.tick() => {
                 if let Some(st) = fleet.coordinator.as_mut().and_then(|c| c.try_wait().ok().flatten()) {
                     fleet.coordinator = None;
                     break if st.success() { Ok(()) } else {
-                        Err(anyhow::anyhow!("the coordinator failed ({st})"))
+                        Err(anyhow::anyhow!("the coordinator failed ({})", describe(st)))
                     };
                 }
-                if let Some(e) = reap_agents(&mut fleet, &killed) {
+                if let Some(e) = watch.coordinator_lost(&fleet) {
+                    break Err(e);
+                }
+                if let Some(e) = reap_agents(&mut fleet, &killed, &watch) {
                     break Err(e);
                 }
             }
@@ -273,16 +316,19 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         }
     };
     bar.finish_and_clear();
-    drop(sub);
+    drop((sub, world_sub));
     net::close_bounded(session, Duration::from_millis(500)).await;
     if let Err(e) = result {
         fleet.stop_all(Duration::from_secs(1));
         return Err(e);
     }
-    // The coordinator has told every robot to stop and seen them leave; reap them.
+    // The coordinator has told every robot to stop and seen them leave; reap them. A robot
+    // still frozen (SIGSTOP) will not leave: it goes at once.
     let until = Instant::now() + Duration::from_secs(3);
+    let done = Watch { strict: false, ..watch };
     while fleet.agents.iter().any(Option::is_some) && Instant::now() < until {
-        reap_agents(&mut fleet, &killed);
+        reap_agents(&mut fleet, &killed, &done);
+        kill_frozen(&mut fleet);
         poll.tick().await;
     }
     fleet.stop_all(Duration::ZERO);
@@ -292,18 +338,119 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     serde_json::from_str(&text).with_context(|| format!("cannot parse {}", path.display()))
 }
 
-/// Reaps robots that exited; a robot that failed on its own (not killed by the plan) is an error.
-fn reap_agents(fleet: &mut Fleet, killed: &[bool]) -> Option<anyhow::Error> {
+/// A child's credentials go in its environment, which only its owner can read
+/// (`/proc/<pid>/environ` is private, its command line is not); none: the variable is cleared,
+/// so a child never inherits the caller's.
+fn pass_credentials(cmd: &mut Command, creds: Option<&auth::Credentials>) {
+    match creds {
+        Some(c) => cmd.env(auth::ENV, c.to_text()),
+        None => cmd.env_remove(auth::ENV),
+    };
+}
+
+/// What robot `i` is given: its own line; in peer mode also its teammates' (it checks the
+/// teammates that connect to it), never the launcher's.
+fn agent_credentials(c: &auth::Credentials, i: usize, n: usize, mode: Mode) -> Result<auth::Credentials> {
+    let me = auth::robot_user(i as RobotId);
+    let users: Vec<String> = match mode {
+        Mode::Peer => std::iter::once(me.clone())
+            .chain((0..n).filter(|&j| j != i).map(|j| auth::robot_user(j as RobotId)))
+            .collect(),
+        _ => vec![me],
+    };
+    Ok(c.only(&users.iter().map(String::as_str).collect::<Vec<_>>())?)
+}
+
+/// What the launcher knows of the run's progress and of the coordinator, to tell a robot's
+/// failure from the coordinator's.
+#[derive(Debug, Clone, Copy)]
+struct Watch {
+    horizon: u32,
+    ticks_done: u32,
+    /// Since when the coordinator's liveliness token is gone.
+    world_gone: Option<Instant>,
+    strict: bool,
+}
+
+impl Watch {
+    fn world(&mut self, alive: bool) {
+        self.world_gone = if alive { None } else { self.world_gone.or(Some(Instant::now())) };
+    }
+
+    /// The coordinator's token vanished before the last tick and, `COORDINATOR_GRACE` later, its
+    /// process still runs: it is frozen (SIGSTOP) or unreachable, and the run cannot go on.
+    fn coordinator_lost(&self, fleet: &Fleet) -> Option<anyhow::Error> {
+        let gone = self.world_gone?;
+        if self.ticks_done >= self.horizon || gone.elapsed() < COORDINATOR_GRACE {
+            return None;
+        }
+        let pid = fleet.coordinator.as_ref()?.id();
+        Some(anyhow::anyhow!(
+            "the coordinator (pid {pid}) stopped responding at tick {}: its liveliness token vanished {:.1} s ago \
+             and the process is {}",
+            self.ticks_done,
+            gone.elapsed().as_secs_f64(),
+            process_state(pid)
+        ))
+    }
+}
+
+/// Reaps robots that exited. A robot that failed on its own (not killed by the plan) is marked
+/// failed by the world, which noticed its token vanish, and the run goes on; with `--strict` it
+/// is an error, blamed on the coordinator if the coordinator's token is gone too (robots give up
+/// when the coordinator disappears).
+fn reap_agents(fleet: &mut Fleet, killed: &[bool], watch: &Watch) -> Option<anyhow::Error> {
     for (i, slot) in fleet.agents.iter_mut().enumerate() {
         let Some(st) = slot.as_mut().and_then(|c| c.try_wait().ok().flatten()) else {
             continue;
         };
         *slot = None;
-        if !st.success() && !killed[i] {
-            return Some(anyhow::anyhow!("robot {i} failed ({})", describe(st)));
+        if st.success() || killed[i] {
+            continue;
         }
+        if !watch.strict {
+            eprintln!(
+                "marlas run: robot {i} exited outside the plan ({}) near tick {}; the world marks it failed",
+                describe(st),
+                watch.ticks_done
+            );
+            continue;
+        }
+        if watch.world_gone.is_some() {
+            return Some(anyhow::anyhow!(
+                "the coordinator disappeared near tick {} (robot {i} then gave up: {})",
+                watch.ticks_done,
+                describe(st)
+            ));
+        }
+        return Some(anyhow::anyhow!("robot {i} failed ({}) and --strict is set", describe(st)));
     }
     None
+}
+
+/// Kills (and reaps) the robots whose process is stopped (SIGSTOP): they cannot leave.
+fn kill_frozen(fleet: &mut Fleet) {
+    for slot in &mut fleet.agents {
+        if slot.as_ref().is_some_and(|c| process_state(c.id()).starts_with("stopped")) {
+            if let Some(mut c) = slot.take() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
+}
+
+/// A process's state from `/proc/<pid>/stat`, in words.
+fn process_state(pid: u32) -> String {
+    let stat = std::fs::read_to_string(Path::new("/proc").join(pid.to_string()).join("stat")).unwrap_or_default();
+    let state = stat.rsplit_once(')').and_then(|(_, rest)| rest.trim_start().chars().next());
+    match state {
+        Some('T') => "stopped (SIGSTOP or a debugger)".into(),
+        Some('t') => "stopped by a debugger".into(),
+        Some('Z') | None => "gone".into(),
+        Some('D') => "waiting on the disk".into(),
+        Some(c) => format!("running (state {c}) but unreachable"),
+    }
 }
 
 fn describe(st: ExitStatus) -> String {

@@ -1,6 +1,7 @@
 //! The vocabulary both sides of MARLAS speak: grid geometry and the 8 actions, reward fields,
 //! configuration, seeded random streams and (with the runtime) the wire protocol.
 
+pub mod auth;
 pub mod config;
 pub mod field;
 pub mod grid;

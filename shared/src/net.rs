@@ -9,7 +9,7 @@
 //! |-----------------------------------|-------------------------|-------------------------|
 //! | `marlas/<run>/world/<id>`         | `WorldMsg` (postcard)   | coordinator -> robot id |
 //! | `marlas/<run>/agent/<id>/act`     | `AgentMsg` (postcard)   | robot id -> coordinator |
-//! | `marlas/<run>/agent/<to>/history` | `HistoryMsg` (postcard) | linked teammate -> `to` |
+//! | `marlas/<run>/agent/<to>/history/<from>` | `HistoryMsg` (postcard) | teammate `from` -> `to` |
 //! | `marlas/<run>/agent/<id>/stats`   | [`AgentStats`] (JSON)   | robot id -> coordinator |
 //! | `marlas/<run>/alive/<id>`         | liveliness token        | robot id                |
 //! | `marlas/<run>/alive/world`        | liveliness token        | coordinator             |
@@ -33,6 +33,9 @@ pub const WORLD: &str = "world";
 
 /// The endpoint the coordinator listens on, and robots connect to, when none is given.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// Where a peer-mode robot listens when `--listen` is not given.
+pub const PEER_LISTEN: &str = "tcp/127.0.0.1:0";
 
 /// Why the network layer cannot start.
 #[derive(Debug, Error)]
@@ -76,10 +79,25 @@ pub fn all_acts(run: &str) -> String {
     format!("{ROOT}/{run}/agent/*/act")
 }
 
-/// `marlas/<run>/agent/<to>/history`: histories addressed to robot `to`; a sender puts its
-/// history on the key of each teammate the world linked it with this tick.
-pub fn history_to(run: &str, to: RobotId) -> String {
-    format!("{ROOT}/{run}/agent/{to}/history")
+/// `marlas/<run>/agent/<to>/history/<from>`: robot `from`'s history for robot `to`; a sender
+/// puts its history on such a key for each teammate the world linked it with this tick. The
+/// sender's id in the key lets the router's access control keep robot `from` the only one to
+/// publish there (see [`crate::auth`]), and the receiver drops a payload naming another sender.
+pub fn history(run: &str, to: RobotId, from: RobotId) -> String {
+    format!("{ROOT}/{run}/agent/{to}/history/{from}")
+}
+
+/// `marlas/<run>/agent/<to>/history/*`: every history addressed to robot `to`.
+pub fn history_to_me(run: &str, to: RobotId) -> String {
+    format!("{ROOT}/{run}/agent/{to}/history/*")
+}
+
+/// `(to, from)` of a key `marlas/<run>/agent/<to>/history/<from>` (None for any other key).
+pub fn parse_history_key(run: &str, key: &str) -> Option<(RobotId, RobotId)> {
+    let rest = key.strip_prefix(&run_root(run))?.strip_prefix("/agent/")?;
+    let (to, rest) = rest.split_once('/')?;
+    let from = rest.strip_prefix("history/")?;
+    Some((parse_id(to)?, parse_id(from)?))
 }
 
 /// `marlas/<run>/agent/<id>/stats`: robot `id`'s [`AgentStats`], sent once as it stops.
@@ -187,6 +205,10 @@ pub struct ConnectArgs {
     /// Link lease in milliseconds: a frozen process is declared gone after about this long
     #[arg(long, default_value_t = 1000)]
     pub lease_ms: u64,
+    /// The run's credentials, `user:password` lines, in a file only its owner can read (default:
+    /// the MARLAS_CREDENTIALS variable's text; none: no authentication). See docs/RUNTIME.md
+    #[arg(long, value_name = "PATH")]
+    pub credentials: Option<PathBuf>,
 }
 
 impl Default for ConnectArgs {
@@ -200,6 +222,7 @@ impl Default for ConnectArgs {
             no_multicast_scouting: false,
             zenoh_config: None,
             lease_ms: 1000,
+            credentials: None,
         }
     }
 }
@@ -238,6 +261,11 @@ impl ConnectArgs {
             Mode::Router if listen.is_empty() => listen.push(defaults.endpoint.into()),
             Mode::Client | Mode::Peer if connect.is_empty() => connect.push(defaults.endpoint.into()),
             _ => {}
+        }
+        // A peer accepts its teammates' connections: on loopback only, unless told otherwise
+        // (zenoh's default is every interface).
+        if mode == Mode::Peer && listen.is_empty() {
+            listen.push(PEER_LISTEN.into());
         }
         if !connect.is_empty() {
             set("connect/endpoints", json_list(&connect))?;
@@ -359,7 +387,10 @@ mod tests {
     fn keys_are_namespaced_and_parse_back() {
         assert_eq!(world_to("r1", 3), "marlas/r1/world/3");
         assert_eq!(act("r1", 3), "marlas/r1/agent/3/act");
-        assert_eq!(history_to("r1", 0), "marlas/r1/agent/0/history");
+        assert_eq!(history("r1", 0, 2), "marlas/r1/agent/0/history/2");
+        assert_eq!(parse_history_key("r1", &history("r1", 0, 2)), Some((0, 2)));
+        assert_eq!(parse_history_key("r1", "marlas/r1/agent/0/history"), None);
+        assert_eq!(parse_history_key("r1", "marlas/r1/agent/0/history/02"), None);
         assert_eq!(alive("r1", Member::World), "marlas/r1/alive/world");
         assert_eq!(metrics("r1"), "marlas/r1/metrics");
         assert_eq!(parse_alive("r1", &alive("r1", Member::Robot(7))), Some(Member::Robot(7)));
@@ -396,6 +427,8 @@ mod tests {
         .unwrap();
         assert!(r.get_json("listen/endpoints").unwrap().contains("9999"));
         assert_eq!(r.get_json("scouting/delay").unwrap(), "0");
+        let p = ConnectArgs { mode: Some(Mode::Peer), ..ConnectArgs::default() }.zenoh_config(d).unwrap();
+        assert_eq!(p.get_json("listen/endpoints").unwrap(), r#"["tcp/127.0.0.1:0"]"#, "peers listen on loopback");
     }
 
     #[test]

@@ -103,6 +103,9 @@ impl Project {
         let out = dir.join("compose");
         std::fs::create_dir_all(&out).expect("output folder");
         let name = format!("marlas-it-{}-{case}", std::process::id());
+        // This run's credentials, one file per service (at most five robots here).
+        let secrets = dir.join("secrets");
+        ok(Command::new(repo().join("scripts/docker-credentials.sh")).arg("5").arg(&secrets), Duration::from_secs(10));
         // Every variable the compose file reads, so nothing leaks in from the caller's shell.
         let env = vec![
             ("MARLAS_IMAGE", IMAGE.to_string()),
@@ -114,6 +117,7 @@ impl Project {
             ("MARLAS_FLAGS", String::new()),
             ("MARLAS_OUT", out.display().to_string()),
             ("MARLAS_PLAN", plan.display().to_string()),
+            ("MARLAS_SECRETS", secrets.display().to_string()),
             ("MARLAS_USER", user()),
             ("MARLAS_LEASE_MS", "1000".into()),
             ("MARLAS_DEADLINE_MS", "2000".into()),

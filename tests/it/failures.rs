@@ -1,5 +1,6 @@
-//! Real process failures: a robot SIGKILLed mid-run, the coordinator killed mid-run, and the
-//! launcher stopped by SIGTERM or killed outright; in every case nothing is left running.
+//! Real process failures: a robot SIGKILLed mid-run by the plan (the run equals `marlas sim`
+//! with the same plan), the coordinator killed mid-run, and the launcher stopped by SIGTERM or
+//! killed outright; in every case nothing is left running. Unplanned failures: `crashes.rs`.
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -7,26 +8,29 @@ use std::time::{Duration, Instant};
 use crate::support::*;
 
 #[test]
-fn a_robot_killed_at_tick_20_leaves_the_run_to_finish_with_the_rest() {
+fn a_robot_killed_at_tick_20_leaves_the_run_to_finish_with_the_rest_as_in_sim() {
     let dir = out_dir("kill");
     let plan = dir.join("plan.toml");
     std::fs::write(&plan, "[[robot_failure]]\nrobot = 1\ntick = 20\nkind = \"kill\"\n").unwrap();
     let name = run_name("kill");
     let out = dir.join("run");
+    let flags = ["--agents", "4", "--horizon", "60"];
     run_ok(
-        bin("marlas")
-            .args(["run", "--agents", "4", "--horizon", "60", "--name", &name])
-            .arg("--failures")
-            .arg(&plan)
-            .arg("--out")
-            .arg(&out),
+        bin("marlas").arg("run").args(flags).args(["--name", &name]).arg("--failures").arg(&plan).arg("--out").arg(&out),
         Duration::from_secs(60),
     );
+    let sim_out = dir.join("sim");
+    run_ok(
+        bin("marlas").arg("sim").args(flags).arg("--failures").arg(&plan).arg("--out").arg(&sim_out),
+        Duration::from_secs(60),
+    );
+    assert_same_files(&sim_out, &out, &["trajectories.csv", "summary.json", "ticks.jsonl"]);
     let s = json(&out.join("summary.json"));
     assert_eq!(s["robots_finished"], 3);
     assert_eq!(s["failed_robots"], serde_json::json!([1]));
     let rt = json(&out.join("runtime.json"));
     assert_eq!(rt["robots_lost"][0]["robot"], 1);
+    assert_eq!(rt["robots_lost"][0]["cause"], "planned_kill");
     assert!(rt["robots_lost"][0]["tick"].as_u64().unwrap() >= 20);
     assert_eq!(rt["ticks_done"], 60);
     assert!(wait_for(Duration::from_secs(3), || procs_with_arg(&name).is_empty()));
@@ -109,8 +113,8 @@ fn sigterm_to_marlas_run_stops_every_child() {
 }
 
 #[test]
-fn a_robot_dying_on_its_own_stops_the_whole_run() {
-    let (name, _dir, mut guard) = start_long_run("agentdies");
+fn a_robot_dying_on_its_own_is_marked_failed_and_the_run_goes_on() {
+    let (name, dir, mut guard) = start_long_run("agentdies");
     let agent = procs_with_arg(&name)
         .into_iter()
         .find(|pid| {
@@ -119,17 +123,15 @@ fn a_robot_dying_on_its_own_stops_the_whole_run() {
         })
         .expect("a robot process");
     let pid = agent.to_string();
+    let ticks = dir.join("ticks.jsonl");
+    let before = lines(&ticks);
     assert!(Command::new("kill").args(["-KILL", &pid]).status().unwrap().success());
-    assert!(
-        wait_for(Duration::from_secs(5), || matches!(guard.0[0].try_wait(), Ok(Some(_)))),
-        "marlas run did not stop when a robot died outside the plan"
-    );
-    assert!(!guard.0[0].try_wait().unwrap().unwrap().success());
-    assert!(
-        wait_for(Duration::from_secs(3), || procs_with_arg(&name).is_empty()),
-        "children left: {:?}",
-        procs_with_arg(&name)
-    );
+    assert!(wait_for(Duration::from_secs(10), || lines(&ticks) > before + 50), "the others did not go on");
+    assert!(matches!(guard.0[0].try_wait(), Ok(None)), "marlas run stopped when a robot died outside the plan");
+    assert_eq!(procs_with_arg(&name).len(), 4, "launcher, coordinator and 2 robots");
+    let text = std::fs::read_to_string(&ticks).unwrap();
+    let last: serde_json::Value = text.lines().rev().find_map(|l| serde_json::from_str(l).ok()).unwrap();
+    assert_eq!(last["active"], 2);
 }
 
 #[test]

@@ -3,10 +3,12 @@
 //! per topic.
 
 mod builds;
+mod crashes;
 mod docker;
 mod equivalence;
 mod experiments;
 mod failures;
 mod foreign;
+mod security;
 mod support;
 mod two_runs;

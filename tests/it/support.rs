@@ -144,3 +144,18 @@ pub async fn client_session(ep: &str) -> zenoh::Session {
     c.insert_json5("connect/timeout_ms", "20000").unwrap();
     zenoh::open(c).await.expect("the coordinator's router answers")
 }
+
+/// A Zenoh client of the router at `ep` as `user` with `password` (none: no credentials), or
+/// the error `open` gives within `timeout_ms`.
+pub async fn session_as(ep: &str, login: Option<(&str, &str)>, timeout_ms: u64) -> zenoh::Result<zenoh::Session> {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", r#""client""#).unwrap();
+    c.insert_json5("connect/endpoints", &format!(r#"["{ep}"]"#)).unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    c.insert_json5("connect/timeout_ms", &timeout_ms.to_string()).unwrap();
+    if let Some((user, password)) = login {
+        c.insert_json5("transport/auth/usrpwd/user", &format!("{user:?}")).unwrap();
+        c.insert_json5("transport/auth/usrpwd/password", &format!("{password:?}")).unwrap();
+    }
+    zenoh::open(c).await
+}

@@ -56,6 +56,9 @@ pub struct AgentCore {
     early: Vec<HistoryMsg>,
     gone: BTreeSet<RobotId>,
     world_seen: bool,
+    /// Since when the coordinator's token is gone, and how long to wait for it to come back.
+    world_gone: Option<Instant>,
+    coordinator_grace: Duration,
     stats: AgentStats,
 }
 
@@ -72,8 +75,18 @@ impl AgentCore {
             early: Vec::new(),
             gone: BTreeSet::new(),
             world_seen: false,
+            world_gone: None,
+            coordinator_grace: Duration::ZERO,
             stats: AgentStats { robot: id, ..AgentStats::default() },
         }
+    }
+
+    /// How long the coordinator's token may be gone before the robot gives up (zero: at once).
+    /// A robot frozen past the lease loses its link, and with it the coordinator's token; when
+    /// it resumes, its session reconnects and the coordinator tells it whether it still counts.
+    pub fn with_coordinator_grace(mut self, grace: Duration) -> Self {
+        self.coordinator_grace = grace;
+        self
     }
 
     pub fn has_setup(&self) -> bool {
@@ -192,6 +205,19 @@ impl AgentCore {
         }
     }
 
+    /// A payload that came on key `marlas/<run>/agent/<to>/history/<from>` (`key`: the parsed
+    /// `(to, from)`): used only if it is addressed to this robot and names `from` as its sender,
+    /// the one robot the router lets publish on that key.
+    pub fn on_history_from(&mut self, key: Option<(RobotId, RobotId)>, bytes: &[u8], out: &mut Vec<Out>) {
+        let Some((_, from)) = key.filter(|(to, _)| *to == self.id) else {
+            return bump(&mut self.stats.dropped, "foreign_key");
+        };
+        match decode::<HistoryMsg>(bytes) {
+            Ok(m) if m.sender != from => bump(&mut self.stats.dropped, "forged_sender"),
+            _ => self.on_history(bytes, out),
+        }
+    }
+
     fn accept(&mut self, msg: &HistoryMsg) {
         let (Some(brain), Some(p)) = (self.brain.as_mut(), self.pending.as_mut()) else {
             return;
@@ -211,8 +237,14 @@ impl AgentCore {
     /// A liveliness token appeared or went.
     pub fn on_alive(&mut self, member: Member, alive: bool, out: &mut Vec<Out>) {
         match member {
-            Member::World if alive => self.world_seen = true,
-            Member::World => out.push(Out::Fatal("the coordinator disappeared".into())),
+            Member::World if alive => {
+                self.world_seen = true;
+                self.world_gone = None;
+            }
+            Member::World if self.coordinator_grace.is_zero() => {
+                out.push(Out::Fatal("the coordinator disappeared".into()));
+            }
+            Member::World => self.world_gone = self.world_gone.or(Some(Instant::now())),
             Member::Robot(j) if j == self.id => {}
             Member::Robot(j) => {
                 if alive {
@@ -228,6 +260,19 @@ impl AgentCore {
     /// Whether the coordinator's token has been seen (a robot may start before it).
     pub fn world_seen(&self) -> bool {
         self.world_seen
+    }
+
+    /// When the robot gives up on a coordinator whose token is gone, if it is.
+    pub fn coordinator_deadline(&self) -> Option<Instant> {
+        self.world_gone.map(|t| t + self.coordinator_grace)
+    }
+
+    /// The coordinator's grace passed: if it is still gone, the robot cannot go on.
+    pub fn on_coordinator_timeout(&mut self, now: Instant, out: &mut Vec<Out>) {
+        if self.coordinator_deadline().is_some_and(|d| now >= d) {
+            let ms = self.coordinator_grace.as_millis();
+            out.push(Out::Fatal(format!("the coordinator disappeared (gone for {ms} ms)")));
+        }
     }
 
     /// The history deadline passed: decide with what arrived.

@@ -142,3 +142,35 @@ fn a_repeated_setup_is_answered_before_the_start_only() {
     bad.on_world(&s, Instant::now(), &mut out);
     assert!(matches!(&out[..], [Out::Fatal(m)] if m.contains("setup refused")));
 }
+
+#[test]
+fn with_a_grace_the_coordinator_may_come_back_before_it_is_fatal() {
+    let mut core = ready_core(2).with_coordinator_grace(Duration::from_millis(500));
+    let mut out = Vec::new();
+    core.on_alive(Member::World, true, &mut out);
+    core.on_alive(Member::World, false, &mut out);
+    assert!(out.is_empty(), "{out:?}");
+    let d = core.coordinator_deadline().expect("armed");
+    core.on_coordinator_timeout(d - Duration::from_millis(1), &mut out);
+    assert!(out.is_empty());
+    core.on_alive(Member::World, true, &mut out);
+    assert_eq!(core.coordinator_deadline(), None, "back in time: disarmed");
+    core.on_alive(Member::World, false, &mut out);
+    let d = core.coordinator_deadline().expect("armed again");
+    core.on_coordinator_timeout(d, &mut out);
+    assert!(matches!(&out[..], [Out::Fatal(m)] if m.contains("coordinator disappeared")), "{out:?}");
+}
+
+#[test]
+fn a_history_must_come_on_its_senders_key_addressed_to_us() {
+    let mut core = ready_core(3);
+    let mut out = Vec::new();
+    core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
+    core.on_history_from(Some((0, 2)), &history(1, 0, Cell::new(0, 2)), &mut out);
+    core.on_history_from(Some((1, 1)), &history(1, 0, Cell::new(0, 2)), &mut out);
+    core.on_history_from(None, &history(1, 0, Cell::new(0, 2)), &mut out);
+    assert!(acts(&out).is_empty(), "none of those counts");
+    assert_eq!((core.stats().dropped["forged_sender"], core.stats().dropped["foreign_key"]), (1, 2));
+    core.on_history_from(Some((0, 1)), &history(1, 0, Cell::new(0, 2)), &mut out);
+    assert_eq!(acts(&out), vec![0]);
+}

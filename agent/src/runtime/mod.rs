@@ -17,8 +17,8 @@ use thiserror::Error;
 use tokio::sync::mpsc;
 use zenoh::qos::CongestionControl;
 
-use marlas_shared::RobotId;
 use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
+use marlas_shared::{RobotId, auth};
 use marlas_shared::protocol::agent_to_coordinator::AgentMsg;
 use marlas_shared::protocol::coordinator_to_agent::StopReason;
 use marlas_shared::protocol::encode;
@@ -43,6 +43,10 @@ pub struct AgentArgs {
     /// How long to wait for the router and then for the setup before giving up
     #[arg(long, default_value_t = 30_000)]
     pub startup_timeout_ms: u64,
+    /// How long the coordinator may be gone (its token vanished) before this robot gives up; a
+    /// robot resumed after a freeze reconnects within it and is told whether it still counts
+    #[arg(long, default_value_t = 1500)]
+    pub coordinator_grace_ms: u64,
     #[command(flatten)]
     pub net: ConnectArgs,
 }
@@ -56,6 +60,8 @@ pub enum AgentError {
     Open { id: RobotId, message: String },
     #[error("robot {id}: zenoh: {message}")]
     Zenoh { id: RobotId, message: String },
+    #[error("robot {id}: {source}")]
+    Auth { id: RobotId, source: auth::AuthError },
     #[error("robot {id}: no setup from the coordinator of run '{run}' within {secs} s")]
     StartupTimeout { id: RobotId, run: String, secs: u64 },
     #[error("robot {id} of run '{run}': {reason}")]
@@ -71,7 +77,8 @@ pub enum Outcome {
 
 enum Event {
     World(Vec<u8>),
-    History(Vec<u8>),
+    /// A history and the key it came on (which names its sender).
+    History(String, Vec<u8>),
     Alive(String, bool),
 }
 
@@ -82,17 +89,37 @@ pub async fn run(args: AgentArgs) -> Result<Outcome, AgentError> {
     let zerr = |e: zenoh::Error| AgentError::Zenoh { id, message: e.to_string() };
     net::check_run_name(&run).map_err(|source| AgentError::Net { id, source })?;
     let startup = Duration::from_millis(args.startup_timeout_ms);
-    let config = args
+    let mut config = args
         .net
         .zenoh_config(Defaults { mode: Mode::Client, endpoint: net::DEFAULT_ENDPOINT, connect_timeout: startup })
         .map_err(|source| AgentError::Net { id, source })?;
+    let dictionary = authenticate(&mut config, &args.net, id).map_err(|source| AgentError::Auth { id, source })?;
     let session = zenoh::open(config).await.map_err(|e| AgentError::Open { id, message: e.to_string() })?;
+    drop(dictionary);
     let result = drive(&session, &args, startup).await.map_err(|e| match e {
         DriveError::Zenoh(e) => zerr(e),
         DriveError::Agent(a) => a,
     });
     net::close_bounded(session, Duration::from_millis(500)).await;
     result
+}
+
+/// With credentials (`--credentials` or `$MARLAS_CREDENTIALS`): this robot connects as
+/// `robot-<id>`; in peer mode it also checks the teammates that connect to it against the
+/// credentials it was given (the returned dictionary file must live until the session is open).
+fn authenticate(
+    config: &mut zenoh::Config,
+    net: &ConnectArgs,
+    id: RobotId,
+) -> Result<Option<auth::PrivateFile>, auth::AuthError> {
+    let Some(creds) = auth::Credentials::from_process(net.credentials.as_deref())? else {
+        return Ok(None);
+    };
+    creds.apply_user(config, &auth::robot_user(id))?;
+    if net.mode == Some(Mode::Peer) {
+        return creds.apply_dictionary(config).map(Some);
+    }
+    Ok(None)
 }
 
 enum DriveError {
@@ -116,7 +143,13 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
         }
     };
     let _world = session.declare_subscriber(net::world_to(run, id)).callback(forward(Event::World)).await?;
-    let _history = session.declare_subscriber(net::history_to(run, id)).callback(forward(Event::History)).await?;
+    let history_tx = tx.clone();
+    let _history = session
+        .declare_subscriber(net::history_to_me(run, id))
+        .callback(move |s| {
+            let _ = history_tx.send(Event::History(s.key_expr().to_string(), s.payload().to_bytes().into_owned()));
+        })
+        .await?;
     let alive_tx = tx.clone();
     let _alive = net::watch_alive(session, run, move |key, put| {
         let _ = alive_tx.send(Event::Alive(key, put));
@@ -125,7 +158,8 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
     let act = session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?;
     let token = session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?;
     let mut teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>> = BTreeMap::new();
-    let mut core = AgentCore::new(id, args.policy.clone(), Duration::from_millis(args.history_wait_ms));
+    let mut core = AgentCore::new(id, args.policy.clone(), Duration::from_millis(args.history_wait_ms))
+        .with_coordinator_grace(Duration::from_millis(args.coordinator_grace_ms));
     let startup_deadline = tokio::time::Instant::now() + startup;
     let mut sigterm = signal(tokio::signal::unix::SignalKind::terminate())?;
     let mut sigint = signal(tokio::signal::unix::SignalKind::interrupt())?;
@@ -133,12 +167,13 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
     let fatal = |reason: String| DriveError::Agent(AgentError::Fatal { id, run: run.to_string(), reason });
     loop {
         let deadline = core.deadline().map(tokio::time::Instant::from_std);
+        let coordinator = core.coordinator_deadline().map(tokio::time::Instant::from_std);
         tokio::select! {
             ev = rx.recv() => {
                 let now = Instant::now();
                 match ev.expect("the subscriptions hold a sender") {
                     Event::World(b) => core.on_world(&b, now, &mut out),
-                    Event::History(b) => core.on_history(&b, &mut out),
+                    Event::History(key, b) => core.on_history_from(net::parse_history_key(run, &key), &b, &mut out),
                     Event::Alive(key, put) => match net::parse_alive(run, &key) {
                         Some(m) => core.on_alive(m, put, &mut out),
                         None => tracing::debug!(robot = id, key, "foreign liveliness token"),
@@ -147,6 +182,9 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
             }
             _ = tokio::time::sleep_until(deadline.unwrap_or(startup_deadline)), if deadline.is_some() => {
                 core.on_deadline(Instant::now(), &mut out);
+            }
+            _ = tokio::time::sleep_until(coordinator.unwrap_or(startup_deadline)), if coordinator.is_some() => {
+                core.on_coordinator_timeout(Instant::now(), &mut out);
             }
             _ = tokio::time::sleep_until(startup_deadline), if !core.has_setup() => {
                 return Err(DriveError::Agent(AgentError::StartupTimeout {
@@ -168,7 +206,7 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
                             std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
                             std::collections::btree_map::Entry::Vacant(e) => e.insert(
                                 session
-                                    .declare_publisher(net::history_to(run, j))
+                                    .declare_publisher(net::history(run, j, id))
                                     .congestion_control(CongestionControl::Block)
                                     .await?,
                             ),

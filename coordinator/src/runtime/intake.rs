@@ -80,11 +80,14 @@ pub fn stats_payload(run: &str, key: &str, bytes: &[u8], agents: usize, counts: 
     }
 }
 
-/// A robot whose liveliness token vanished while it was active.
-#[derive(Debug, Clone, Serialize)]
+/// A robot lost while the run went on: `tick` is the world's tick when it was noticed, `cause`
+/// one of `token` (its liveliness token vanished), `missed_deadlines` (see
+/// [`super::faults`]) or `planned_kill` (the plan's SIGKILL, noticed through the token).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Lost {
     pub robot: RobotId,
     pub tick: u32,
+    pub cause: &'static str,
 }
 
 /// Tick durations (publish observations to step applied), in milliseconds.

@@ -8,6 +8,7 @@
 //! All subscriptions forward into one channel and one task owns the world, so every decision is
 //! taken in one defined order.
 
+pub mod faults;
 pub mod intake;
 
 use std::future::Future;
@@ -19,11 +20,13 @@ use clap::Args;
 use tokio::sync::mpsc;
 use zenoh::qos::CongestionControl;
 
+use marlas_shared::auth;
 use marlas_shared::net::{self, ConnectArgs, Counts, Defaults, Member, Mode, bump};
 use marlas_shared::protocol::coordinator_to_agent::{StopReason, WorldMsg};
 use marlas_shared::protocol::encode;
 use marlas_shared::{Action, RobotId};
 
+use self::faults::{Faults, Verdict};
 use self::intake::{Intake, Lost, RuntimeReport, TickTimes};
 use crate::Summary;
 use crate::output::{self, TickLog};
@@ -51,6 +54,12 @@ pub struct CoordinatorArgs {
     /// How long to wait for every robot to connect and be ready
     #[arg(long, default_value_t = 30_000)]
     pub startup_timeout_ms: u64,
+    /// A robot that misses this many deadlines in a row is marked failed (like a lost token)
+    #[arg(long, default_value_t = 3)]
+    pub max_missed: u32,
+    /// Abort the run when a robot is lost outside the plan, instead of marking it failed
+    #[arg(long)]
+    pub strict: bool,
     #[command(flatten)]
     pub net: ConnectArgs,
 }
@@ -73,6 +82,7 @@ struct Coordinator {
     n: usize,
     rx: mpsc::UnboundedReceiver<Event>,
     alive: Vec<bool>,
+    faults: Faults,
     counts: Counts,
     report: RuntimeReport,
 }
@@ -81,26 +91,28 @@ struct Coordinator {
 /// process is asked to stop: the robots are told `Stop(Aborted)` and the run ends with an error.
 pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) -> Result<Finished> {
     net::check_run_name(&args.run)?;
-    let mut scenario = Scenario::from_args(&args.scenario)?;
-    // SIGKILLing a process is `marlas run`'s job; here the robot must simply not be stopped.
-    let before = scenario.plan.robot_failure.len();
-    scenario.plan.robot_failure.retain(|f| f.kind != FailureKind::Kill);
-    let kill_entries = before - scenario.plan.robot_failure.len();
+    let scenario = Scenario::from_args(&args.scenario)?;
+    // SIGKILLing a process is `marlas run`'s job; the world fails the robot at the plan's tick
+    // as `marlas sim` does, and `faults` keeps the robot from being told (see faults.rs).
+    let kill_entries = scenario.plan.robot_failure.iter().filter(|f| f.kind == FailureKind::Kill).count();
     if kill_entries > 0 {
         tracing::info!(kill_entries, "kill entries of the plan are left to marlas run");
     }
     let world = scenario.world();
     let n = scenario.config.agents;
+    let faults = Faults::new(n, &scenario.plan, args.strict, args.max_missed);
     let setup = encode(&WorldMsg::Setup(Box::new(world.setup(&args.controller))));
     let mut log = TickLog::create(&args.out)?;
 
-    let config = args.net.zenoh_config(Defaults {
+    let mut config = args.net.zenoh_config(Defaults {
         mode: Mode::Router,
         endpoint: net::DEFAULT_ENDPOINT,
         connect_timeout: Duration::from_millis(args.startup_timeout_ms),
     })?;
+    let dictionary = secure_router(&mut config, &args, n)?;
     let opened = Instant::now();
     let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    drop(dictionary);
     let (tx, rx) = mpsc::unbounded_channel();
     let mut c = Coordinator {
         run: args.run.clone(),
@@ -108,6 +120,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
         n,
         rx,
         alive: vec![false; n],
+        faults,
         counts: Counts::new(),
         report: RuntimeReport {
             run: args.run.clone(),
@@ -148,6 +161,18 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     output::write_atomic(&args.out.join("runtime.json"), json.as_bytes())?;
     net::close_bounded(session, Duration::from_millis(500)).await;
     outcome.map(|summary| Finished { summary, report: c.report })
+}
+
+/// With credentials (`--credentials` or `$MARLAS_CREDENTIALS`): the router admits only their
+/// users and enforces the run's access rules (`marlas_shared::auth`). The dictionary file it
+/// returns must live until the session is open. Without: an open router, and a warning.
+fn secure_router(config: &mut zenoh::Config, args: &CoordinatorArgs, n: usize) -> Result<Option<auth::PrivateFile>> {
+    let Some(creds) = auth::Credentials::from_process(args.net.credentials.as_deref())? else {
+        tracing::warn!(run = args.run, "no credentials: anyone who reaches this router can read and steer the run");
+        return Ok(None);
+    };
+    auth::apply_acl(config, &args.run, n)?;
+    Ok(Some(creds.apply_dictionary(config)?))
 }
 
 fn endpoints(a: &ConnectArgs) -> Option<String> {
@@ -345,10 +370,11 @@ impl Coordinator {
                 _ = std::future::ready(()) => {}
             }
             for (i, msg) in self.world.messages() {
-                if self.alive[usize::from(i)] {
+                if self.alive[usize::from(i)] && !self.faults.withhold(i, t, &msg) {
                     io.send(i, encode(&msg)).await?;
                 }
             }
+            self.retell_failed(io).await?;
             actions.iter_mut().for_each(|a| *a = None);
             // Wait for the active robots, except those already known to be gone.
             let mut waiting = vec![false; self.n];
@@ -356,7 +382,7 @@ impl Coordinator {
                 let id = i as RobotId;
                 *w = self.world.is_active(id);
                 if *w && !self.alive[i] {
-                    self.lose(id);
+                    self.lose(id)?;
                     *w = false;
                 }
             }
@@ -367,12 +393,13 @@ impl Coordinator {
                     _ = tokio::time::sleep_until(until) => {
                         let late: Vec<usize> = (0..self.n).filter(|&i| waiting[i]).collect();
                         tracing::warn!(tick = t, robots = ?late, "robots missed the deadline");
+                        self.missed_deadline(io, &late).await?;
                         break;
                     }
                 };
                 match seen {
                     Seen::Left(i) => {
-                        self.lose(i);
+                        self.lose(i)?;
                         waiting[usize::from(i)] = false;
                     }
                     Seen::Msg(Intake::Act { robot, tick, action }) => {
@@ -384,11 +411,13 @@ impl Coordinator {
                         } else {
                             actions[r] = Some(action);
                             waiting[r] = false;
+                            self.faults.acted(robot);
                             self.report.acts_accepted += 1;
                         }
                     }
                     Seen::Msg(Intake::Ready { .. }) => bump(&mut self.counts, "ready_after_start"),
-                    Seen::Joined(_) | Seen::Nothing => {}
+                    Seen::Joined(i) => self.rejoined(io, i).await?,
+                    Seen::Nothing => {}
                 }
             }
             let rec = self.world.step(&actions);
@@ -405,14 +434,52 @@ impl Coordinator {
         Ok(())
     }
 
-    /// A robot's token vanished: it fails from this tick on.
-    fn lose(&mut self, robot: RobotId) {
-        if self.world.is_active(robot) {
-            let tick = self.world.tick();
-            tracing::warn!(robot, tick, "robot gone: its liveliness token disappeared");
-            self.world.mark_failed(robot);
-            self.report.robots_lost.push(Lost { robot, tick });
+    /// A robot's token vanished: it fails from this tick on (or, `--strict`, the run aborts).
+    fn lose(&mut self, robot: RobotId) -> Result<()> {
+        let tick = self.world.tick();
+        let verdict = self.faults.token_gone(robot, tick, self.world.is_active(robot));
+        self.apply(verdict, "its liveliness token disappeared")
+    }
+
+    /// Robots still awaited when the deadline passed: beyond `--max-missed` in a row, lost.
+    async fn missed_deadline(&mut self, io: &Io, late: &[usize]) -> Result<()> {
+        for &r in late {
+            let verdict = self.faults.missed(r as RobotId, self.world.tick());
+            self.apply(verdict, "it missed too many deadlines in a row")?;
         }
+        self.retell_failed(io).await
+    }
+
+    fn apply(&mut self, (verdict, lost): (Verdict, Option<Lost>), why: &str) -> Result<()> {
+        let tick = self.world.tick();
+        match (verdict, lost) {
+            (Verdict::Abort, _) => bail!("a robot was lost at tick {tick} ({why}) and --strict is set"),
+            (Verdict::Fail, Some(l)) => {
+                tracing::warn!(robot = l.robot, tick, "robot gone: {why}; it fails from this tick on");
+                self.world.mark_failed(l.robot);
+                self.report.robots_lost.push(l);
+            }
+            (_, Some(l)) => self.report.robots_lost.push(l),
+            (_, None) => {}
+        }
+        Ok(())
+    }
+
+    /// A lost robot that is connected (frozen and resumed, or late on every deadline) is told
+    /// `Stop(Failed)`, so it leaves cleanly instead of waiting for a world that moved on.
+    async fn retell_failed(&mut self, io: &Io) -> Result<()> {
+        for i in self.faults.due_for_stop(&self.alive, Instant::now()) {
+            io.send(i, encode(&WorldMsg::Stop(StopReason::Failed))).await?;
+        }
+        Ok(())
+    }
+
+    async fn rejoined(&mut self, io: &Io, robot: RobotId) -> Result<()> {
+        if self.faults.rejoined(robot) {
+            tracing::info!(robot, "a lost robot is back: telling it that it failed");
+            self.retell_failed(io).await?;
+        }
+        Ok(())
     }
 
     /// Tells the robots still running that the episode is over and waits (briefly) for them
@@ -420,9 +487,15 @@ impl Coordinator {
     async fn finish(&mut self, io: &Io) -> Result<()> {
         let mut told = Vec::new();
         for i in 0..self.n as RobotId {
-            if self.alive[usize::from(i)] {
+            if !self.alive[usize::from(i)] {
+                continue;
+            }
+            if self.world.is_active(i) {
                 io.send(i, encode(&WorldMsg::Stop(StopReason::Finished))).await?;
                 told.push(i);
+            } else {
+                // Failed but still connected (a planned kill not executed, a resumed robot).
+                io.send(i, encode(&WorldMsg::Stop(StopReason::Failed))).await?;
             }
         }
         // A token's undeclaration can overtake the stats put just before it, so wait for both.
