@@ -36,8 +36,8 @@ printf '%-9s %6s %10s %10s %12s\n' mode runs best_s median_s median_tick/s
 for mode in secure insecure; do
     read -r best med <<<"$(stat "$out/$mode.wall")"
     read -r _ tps <<<"$(stat "$out/$mode.tps")"
-    printf '%-9s %6s %10.3f %10.3f %12.1f\n' "$mode" "$repeat" "$(echo "$best / 1e9" | bc -l)" \
-        "$(echo "$med / 1e9" | bc -l)" "$tps"
+    printf '%-9s %6s %10.3f %10.3f %12.1f\n' "$mode" "$repeat" "$(echo "$best / 1000000000" | bc -l)" \
+        "$(echo "$med / 1000000000" | bc -l)" "$tps"
     eval "${mode}_med=$med ${mode}_tps=$tps"
 done
 # shellcheck disable=SC2154

@@ -21,16 +21,8 @@ cleanup() {
 }
 trap cleanup EXIT
 
-# The pid of robot $2 of run $1 (scans /proc; the run name is unique to this script).
-agent_pid() {
-    local f
-    for f in /proc/[0-9]*/cmdline; do
-        if tr '\0' ' ' <"$f" 2>/dev/null | grep -q -- "marlas-agent --id $2 --run $1 "; then
-            basename "$(dirname "$f")"
-            return
-        fi
-    done
-}
+# The pid of robot $2 of run $1 (the run name is unique to this script).
+agent_pid() { pgrep -f -- "marlas-agent --id $2 --run $1 " | head -1 || true; }
 
 good=0
 for ((r = 0; r < runs; r++)); do
@@ -50,13 +42,19 @@ for ((r = 0; r < runs; r++)); do
     launcher=$!
     done_=(false false false)
     resume_pid=; resume_at=
+    pids=(); hits=()
     while kill -0 "$launcher" 2>/dev/null; do
-        logged=$(wc -l <"$out/ticks.jsonl" 2>/dev/null || echo 0)
+        logged=0
+        [ -f "$out/ticks.jsonl" ] && logged=$(wc -l <"$out/ticks.jsonl")
+        for k in 0 1 2; do # look each victim up once, as soon as it runs
+            [ -n "${pids[k]:-}" ] || pids[k]=$(agent_pid "$name" "${victims[k]}")
+        done
         for k in 0 1 2; do
-            if ! ${done_[k]} && [ "$logged" -ge "${ticks[k]}" ]; then
-                pid=$(agent_pid "$name" "${victims[k]}")
-                [ -n "$pid" ] && kill -"${kinds[k]}" "$pid" 2>/dev/null || true
+            if [ -n "${pids[k]}" ] && ! ${done_[k]} && [ "$logged" -ge "${ticks[k]}" ]; then
+                pid=${pids[k]}
+                kill -"${kinds[k]}" "$pid" 2>/dev/null || echo "    robot ${victims[k]} (pid $pid) was gone already"
                 done_[k]=true
+                hits[k]="${victims[k]}:${kinds[k]}@$logged"
                 if [ "${kinds[k]}" = STOP ]; then resume_pid=$pid; resume_at=$(($(date +%s) + 3)); fi
             fi
         done
@@ -79,8 +77,8 @@ for ((r = 0; r < runs; r++)); do
         verdict=ok
         good=$((good + 1))
     fi
-    printf 'run %2d: %s exit %s, %5.1f s, victims %s at ticks %s (%s), failed %s, lost %s\n' \
-        "$r" "$verdict" "$code" "$secs" "$want" "${ticks[*]}" "${kinds[*]}" "$got" "$lost"
+    printf 'run %2d: %s exit %s, %5.1f s, hit (robot:signal@tick) %s, failed %s, lost %s\n' \
+        "$r" "$verdict" "$code" "$secs" "${hits[*]}" "$got" "$lost"
     [ "$verdict" = ok ] || sed 's/^/    /' "$work/err$r" | tail -5
 done
 echo "crash-soak: $good of $runs runs finished with exit 0 and a correct summary"

@@ -20,8 +20,8 @@ use tokio::sync::mpsc;
 use marlas_coordinator::Summary;
 use marlas_coordinator::plan::FailureKind;
 use marlas_coordinator::scenario::{RunArgs, Scenario};
-use marlas_shared::{RobotId, auth};
 use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
+use marlas_shared::{RobotId, auth};
 
 #[derive(Debug, Clone, Args)]
 pub struct RunCmdArgs {
@@ -213,9 +213,12 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         }
     }
 
-    let mut watcher = ConnectArgs { connect: vec![endpoint.clone()], ..ConnectArgs::default() }.zenoh_config(
-        Defaults { mode: Mode::Client, endpoint: net::DEFAULT_ENDPOINT, connect_timeout: Duration::from_secs(10) },
-    )?;
+    let mut watcher =
+        ConnectArgs { connect: vec![endpoint.clone()], ..ConnectArgs::default() }.zenoh_config(Defaults {
+            mode: Mode::Client,
+            endpoint: net::DEFAULT_ENDPOINT,
+            connect_timeout: Duration::from_secs(10),
+        })?;
     if let Some(c) = &creds {
         c.apply_user(&mut watcher, auth::LAUNCHER)?;
     }

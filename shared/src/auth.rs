@@ -174,7 +174,8 @@ impl Credentials {
 
     /// Sets this process's own user and password (`user` must have a line) in `config`.
     pub fn apply_user(&self, config: &mut zenoh::Config, user: &str) -> Result<(), AuthError> {
-        let password = self.password(user).ok_or_else(|| AuthError::NoUser { origin: "given".into(), user: user.into() })?;
+        let password =
+            self.password(user).ok_or_else(|| AuthError::NoUser { origin: "given".into(), user: user.into() })?;
         set(config, "transport/auth/usrpwd/user", user)?;
         set(config, "transport/auth/usrpwd/password", password)
     }
@@ -230,9 +231,7 @@ pub fn acl_json(run: &str, agents: usize) -> String {
     let mut rules = Vec::new();
     let mut subjects = Vec::new();
     let mut policies = Vec::new();
-    let rule = |id: String, flow: &str, messages: &[&str], keys: Vec<String>| {
-        serde_json::json!({ "id": id, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": keys })
-    };
+    let rule = |id: String, flow: &str, messages: &[&str], keys: Vec<String>| serde_json::json!({ "id": id, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": keys });
     for i in 0..agents as RobotId {
         let user = robot_user(i);
         let ids = [format!("{user}-in"), format!("{user}-out"), format!("{user}-token"), format!("{user}-watch")];

@@ -218,7 +218,9 @@ fn a_robot_resumed_after_a_freeze_is_told_it_failed_and_exits_cleanly() {
             .unwrap(),
     );
     for i in 0..3 {
-        procs.0.push(bin("marlas-agent").args(["--id", &i.to_string(), "--run", &name, "--connect", &ep]).spawn().unwrap());
+        procs.0.push(
+            bin("marlas-agent").args(["--id", &i.to_string(), "--run", &name, "--connect", &ep]).spawn().unwrap(),
+        );
     }
     let ticks = dir.join("ticks.jsonl");
     assert!(wait_for(Duration::from_secs(30), || lines(&ticks) >= 20), "the run did not get going");

@@ -16,7 +16,14 @@ fn a_robot_killed_at_tick_20_leaves_the_run_to_finish_with_the_rest_as_in_sim() 
     let out = dir.join("run");
     let flags = ["--agents", "4", "--horizon", "60"];
     run_ok(
-        bin("marlas").arg("run").args(flags).args(["--name", &name]).arg("--failures").arg(&plan).arg("--out").arg(&out),
+        bin("marlas")
+            .arg("run")
+            .args(flags)
+            .args(["--name", &name])
+            .arg("--failures")
+            .arg(&plan)
+            .arg("--out")
+            .arg(&out),
         Duration::from_secs(60),
     );
     let sim_out = dir.join("sim");

@@ -84,10 +84,13 @@ fn the_router_refuses_strangers_and_keeps_each_robot_to_its_own_keys() {
         .unwrap();
 
         let attacker = session_as(&ep, Some((&u2, &p2)), 5000).await.expect("robot 2's credentials are accepted");
-        let (spied, _s2) = count(&attacker, format!("{}/world/**", net::run_root(&name))).await;
-        let (spied3, _s3) = count(&attacker, net::world_to(&name, 3)).await;
-        let (metrics, _s4) = count(&attacker, net::metrics(&name)).await;
-        let (acts, _s5) = count(&attacker, format!("{}/agent/*/act", net::run_root(&name))).await;
+        // A second session of robot 2 reads (a session's own puts reach its own subscribers
+        // without the router, so the reader must not be the writer).
+        let spy = session_as(&ep, Some((&u2, &p2)), 5000).await.expect("robot 2's credentials are accepted");
+        let (spied, _s2) = count(&spy, format!("{}/world/**", net::run_root(&name))).await;
+        let (spied3, _s3) = count(&spy, net::world_to(&name, 3)).await;
+        let (metrics, _s4) = count(&spy, net::metrics(&name)).await;
+        let (acts, _s5) = count(&spy, format!("{}/agent/*/act", net::run_root(&name))).await;
         let _fake3 = attacker.liveliness().declare_token(net::alive(&name, Member::Robot(3))).await.unwrap();
         let _fake7 = attacker.liveliness().declare_token(net::alive(&name, Member::Robot(7))).await.unwrap();
         for _ in 0..20 {

@@ -18,10 +18,10 @@ use tokio::sync::mpsc;
 use zenoh::qos::CongestionControl;
 
 use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
-use marlas_shared::{RobotId, auth};
 use marlas_shared::protocol::agent_to_coordinator::AgentMsg;
 use marlas_shared::protocol::coordinator_to_agent::StopReason;
 use marlas_shared::protocol::encode;
+use marlas_shared::{RobotId, auth};
 
 use self::lockstep::{AgentCore, Out};
 

@@ -52,7 +52,8 @@ pub struct Faults {
 
 impl Faults {
     pub fn new(n: usize, plan: &FailurePlan, strict: bool, max_missed: u32) -> Self {
-        let kills = plan.robot_failure.iter().filter(|f| f.kind == FailureKind::Kill).map(|f| (f.robot, f.tick)).collect();
+        let kills =
+            plan.robot_failure.iter().filter(|f| f.kind == FailureKind::Kill).map(|f| (f.robot, f.tick)).collect();
         Self {
             strict,
             max_missed: max_missed.max(1),
