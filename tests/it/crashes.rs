@@ -198,7 +198,8 @@ fn a_frozen_coordinator_is_reported_as_the_coordinator() {
     signal(coordinator, "-STOP");
     let err = ends_with_error(&mut guard, Duration::from_secs(10));
     assert!(err.contains("the coordinator") && err.contains("stopped"), "{err}");
-    assert!(!err.contains("robot 0"), "{err}");
+    // The robots print their own loss of the coordinator; the launcher must not blame one.
+    assert!(!err.contains("robot 0 failed") && !err.contains("marlas: error: robot"), "{err}");
     assert!(wait_for(Duration::from_secs(3), || procs_with_arg(&name).is_empty()), "children left");
 }
 
