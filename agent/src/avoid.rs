@@ -1,8 +1,10 @@
 //! Potential-field collision avoidance (paper section 3, after Khatib 1986). Within d_o of the
 //! nearest sensed teammate the policy's action is replaced by the 8-way action best aligned with
 //! the repulsive force; when a teammate is sensed in the robot's own cell the action is random.
+//! Moves into a wall (a nodata cell) are never chosen: both the aligned and the random action
+//! are taken among the moves `Walls::allows`.
 
-use marlas_shared::{Action, Cell};
+use marlas_shared::{Action, Cell, Walls};
 use rand::Rng as _;
 
 /// What avoidance decided.
@@ -14,15 +16,35 @@ pub enum Avoidance {
     Replace(Action),
 }
 
+/// A uniformly random move among those allowed from `own` (one draw; with no wall in reach it is
+/// `Action::ALL[random_range(0..8)]`, the draw the brains always made).
+pub fn random_allowed(walls: &Walls, own: Cell, rng: &mut marlas_shared::rng::Rng) -> Action {
+    let ok = walls.allowed(own);
+    if ok.iter().all(|&b| b) {
+        return Action::ALL[rng.random_range(0..8)];
+    }
+    let moves: Vec<Action> = Action::ALL.into_iter().filter(|a| ok[a.index()]).collect();
+    if moves.is_empty() {
+        return Action::N;
+    }
+    moves[rng.random_range(0..moves.len())]
+}
+
 /// `sensed` are the cells where teammates were detected this tick.
-pub fn avoid(own: Cell, sensed: &[Cell], avoid_radius: f64, rng: &mut marlas_shared::rng::Rng) -> Avoidance {
+pub fn avoid(
+    own: Cell,
+    sensed: &[Cell],
+    avoid_radius: f64,
+    walls: &Walls,
+    rng: &mut marlas_shared::rng::Rng,
+) -> Avoidance {
     let near: Vec<(Cell, f64)> =
         sensed.iter().map(|&c| (c, own.distance(c))).filter(|&(_, d)| d <= avoid_radius).collect();
     if near.is_empty() {
         return Avoidance::Inactive;
     }
     if near.iter().any(|&(_, d)| d == 0.0) {
-        return Avoidance::Replace(Action::ALL[rng.random_range(0..8)]);
+        return Avoidance::Replace(random_allowed(walls, own, rng));
     }
     // Khatib's repulsive force: eta (1/d - 1/d_o) / d^2 along the unit vector away from the other.
     let (mut fr, mut fc) = (0.0f64, 0.0f64);
@@ -33,16 +55,21 @@ pub fn avoid(own: Cell, sensed: &[Cell], avoid_radius: f64, rng: &mut marlas_sha
     }
     if fr.abs() < 1e-12 && fc.abs() < 1e-12 {
         // Forces cancel (teammates on opposite sides): any move is as good; pick at random.
-        return Avoidance::Replace(Action::ALL[rng.random_range(0..8)]);
+        return Avoidance::Replace(random_allowed(walls, own, rng));
     }
     let mut best = (Action::N, f64::NEG_INFINITY);
-    for a in Action::ALL {
+    let ok = walls.allowed(own);
+    for a in Action::ALL.into_iter().filter(|a| ok[a.index()]) {
         let (dr, dc) = a.delta();
         let norm = ((dr * dr + dc * dc) as f64).sqrt();
         let align = (fr * dr as f64 + fc * dc as f64) / norm;
         if align > best.1 {
             best = (a, align);
         }
+    }
+    if best.1 == f64::NEG_INFINITY {
+        // Walled in on every side: no move leaves the cell, so keep the controller's.
+        return Avoidance::Inactive;
     }
     Avoidance::Replace(best.0)
 }
@@ -56,22 +83,42 @@ mod tests {
     fn pushes_away_from_the_nearest_teammate() {
         let mut rng = stream(1, Stream::Robot(0));
         let own = Cell::new(5, 5);
-        assert_eq!(avoid(own, &[Cell::new(5, 6)], 2.0, &mut rng), Avoidance::Replace(Action::W));
-        assert_eq!(avoid(own, &[Cell::new(6, 6)], 2.0, &mut rng), Avoidance::Replace(Action::NW));
-        assert_eq!(avoid(own, &[Cell::new(5, 9)], 2.0, &mut rng), Avoidance::Inactive);
+        let w = Walls::none(marlas_shared::Grid::new(10, 10));
+        assert_eq!(avoid(own, &[Cell::new(5, 6)], 2.0, &w, &mut rng), Avoidance::Replace(Action::W));
+        assert_eq!(avoid(own, &[Cell::new(6, 6)], 2.0, &w, &mut rng), Avoidance::Replace(Action::NW));
+        assert_eq!(avoid(own, &[Cell::new(5, 9)], 2.0, &w, &mut rng), Avoidance::Inactive);
         // Two teammates: the nearer one dominates.
-        assert_eq!(avoid(own, &[Cell::new(4, 5), Cell::new(7, 5)], 2.0, &mut rng), Avoidance::Replace(Action::S));
+        assert_eq!(avoid(own, &[Cell::new(4, 5), Cell::new(7, 5)], 2.0, &w, &mut rng), Avoidance::Replace(Action::S));
     }
 
     #[test]
     fn shared_cell_gives_a_random_move() {
         let mut rng = stream(1, Stream::Robot(0));
         let mut seen = std::collections::BTreeSet::new();
+        let w = Walls::none(marlas_shared::Grid::new(10, 10));
         for _ in 0..64 {
-            if let Avoidance::Replace(a) = avoid(Cell::new(5, 5), &[Cell::new(5, 5)], 2.0, &mut rng) {
+            if let Avoidance::Replace(a) = avoid(Cell::new(5, 5), &[Cell::new(5, 5)], 2.0, &w, &mut rng) {
                 seen.insert(a);
             }
         }
         assert!(seen.len() >= 6, "random escapes should vary, saw {seen:?}");
+    }
+
+    #[test]
+    fn never_pushes_into_a_wall() {
+        // Walls west of column 5: the push away from a teammate to the east would go west.
+        let nodata: Vec<bool> = (0..100).map(|k| k % 10 < 5).collect();
+        let f = marlas_shared::field::Field::with_nodata(10, 10, vec![1.0; 100], nodata).unwrap();
+        let w = Walls::of(&f);
+        let mut rng = stream(1, Stream::Robot(0));
+        let own = Cell::new(5, 5);
+        for _ in 0..32 {
+            for sensed in [[Cell::new(5, 6)], [Cell::new(5, 5)]] {
+                match avoid(own, &sensed, 2.0, &w, &mut rng) {
+                    Avoidance::Replace(a) => assert!(w.allows(own, a), "{a:?} reaches a wall"),
+                    Avoidance::Inactive => panic!("a teammate in range must trigger avoidance"),
+                }
+            }
+        }
     }
 }

@@ -14,11 +14,11 @@ use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup};
 use marlas_shared::protocol::{CompactHistory, HistoryError};
 use marlas_shared::rng::{Rng, Stream, stream};
-use marlas_shared::{Action, Cell, Grid, RobotId};
+use marlas_shared::{Action, Cell, Grid, RobotId, Walls};
 use rand::Rng as _;
 use thiserror::Error;
 
-use crate::avoid::{Avoidance, avoid};
+use crate::avoid::{Avoidance, avoid, random_allowed};
 use crate::features::{FEATURES, FeatureScratch, extract};
 use crate::filter::SensorModel;
 use crate::filter::{Disk, Scratch};
@@ -96,6 +96,8 @@ pub enum SetupError {
     Config(#[from] marlas_shared::config::ConfigError),
     #[error("start cell {0} is outside the prior map")]
     StartOutside(Cell),
+    #[error("start cell {0} is a nodata cell of the prior map (a wall)")]
+    StartOnWall(Cell),
     #[error(transparent)]
     Darp(#[from] crate::baselines::DarpError),
 }
@@ -111,6 +113,10 @@ pub struct Decision {
 pub struct Brain {
     id: RobotId,
     grid: Grid,
+    /// The prior's nodata cells: never entered (`docs/MODEL.md`, "Walls").
+    walls: Walls,
+    /// Decisions the last safety net had to turn away from a wall (0 for every masked controller).
+    wall_corrections: u32,
     cfg: ModelConfig,
     /// The history length this robot keeps and accepts (l, or the whole horizon for the
     /// independent baseline, which exchanges full histories).
@@ -149,6 +155,10 @@ impl Brain {
         if let Some(&c) = setup.starts.iter().find(|c| !grid.contains(i64::from(c.row), i64::from(c.col))) {
             return Err(SetupError::StartOutside(c));
         }
+        let walls = Walls::of(&setup.prior);
+        if let Some(&c) = setup.starts.iter().find(|&&c| !walls.passable(c)) {
+            return Err(SetupError::StartOnWall(c));
+        }
         let teammates = (0..cfg.agents as RobotId)
             .filter(|&j| j != id)
             .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)]))
@@ -157,6 +167,7 @@ impl Brain {
             disk: Disk::new(cfg.sense_radius),
             false_positive: cfg.false_positive,
             false_negative: cfg.false_negative,
+            walls: walls.clone(),
         };
         let own = setup.starts[usize::from(id)];
         let baseline = match &controller {
@@ -179,6 +190,8 @@ impl Brain {
         Ok(Self {
             id,
             grid,
+            walls,
+            wall_corrections: 0,
             map: BeliefMap::new(&setup.prior, cfg.history_len),
             history: std::collections::VecDeque::with_capacity(history_len + 1),
             history_len,
@@ -209,6 +222,22 @@ impl Brain {
     /// The features of the last decision (what the policy saw).
     pub fn features(&self) -> &[f32; FEATURES] {
         &self.features
+    }
+
+    /// The robot's cell at the current tick.
+    pub fn own(&self) -> Cell {
+        self.own
+    }
+
+    /// The walls (nodata cells) of the prior, which this robot never enters.
+    pub fn walls(&self) -> &Walls {
+        &self.walls
+    }
+
+    /// How many decisions the last safety net turned away from a wall: a controller that masks
+    /// walls itself (all of this crate's) never needs it.
+    pub fn wall_corrections(&self) -> u32 {
+        self.wall_corrections
     }
 
     /// The current belief reward map.
@@ -302,29 +331,36 @@ impl Brain {
         self.map.recompute();
         let mut chosen = self.choose(tick);
         // The stall guard (learned policies only) overrides a policy looping on consumed cells.
-        let guarded = self.guard.action(self.grid, self.map.fhat(), self.own);
+        let guarded = self.guard.action(&self.walls, self.map.fhat(), self.own);
         if let Some(a) = guarded {
             chosen = a;
         }
-        match avoid(self.own, &self.sensed, self.cfg.avoid_radius, &mut self.rng) {
+        let mut d = match avoid(self.own, &self.sensed, self.cfg.avoid_radius, &self.walls, &mut self.rng) {
             Avoidance::Inactive => Decision { action: chosen, from_policy: guarded.is_none() },
             Avoidance::Replace(a) => {
                 self.guard.yielded();
                 Decision { action: a, from_policy: false }
             }
+        };
+        // The last safety for every controller: never a move into a wall.
+        let safe = self.walls.nearest_allowed(self.own, d.action);
+        if safe != d.action {
+            self.wall_corrections += 1;
+            d = Decision { action: safe, from_policy: false };
         }
+        d
     }
 
     fn choose(&mut self, tick: u32) -> Action {
         match &self.controller {
-            Controller::Random => Action::ALL[self.rng.random_range(0..8)],
-            Controller::Greedy => greedy(self.grid, self.map.fhat(), self.own, &mut self.rng),
+            Controller::Random => random_allowed(&self.walls, self.own, &mut self.rng),
+            Controller::Greedy => greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng),
             Controller::Darp(_) => {
                 let planned = match &mut self.baseline {
-                    crate::baselines::State::Path(p) => p.action(self.own),
+                    crate::baselines::State::Path(p) => p.action(self.own, &self.walls),
                     _ => None,
                 };
-                planned.unwrap_or_else(|| greedy(self.grid, self.map.fhat(), self.own, &mut self.rng))
+                planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Maxima => {
                 let me = usize::from(self.id);
@@ -341,11 +377,11 @@ impl Brain {
                 let exclusion = crate::baselines::maxima::exclusion_radius(self.grid);
                 let planned = match &mut self.baseline {
                     crate::baselines::State::Maxima(m) => {
-                        m.choose(self.grid, self.map.fhat(), me, &positions, exclusion)
+                        m.choose(&self.walls, self.map.fhat(), me, &positions, exclusion)
                     }
                     _ => None,
                 };
-                planned.unwrap_or_else(|| greedy(self.grid, self.map.fhat(), self.own, &mut self.rng))
+                planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Marlas(net) | Controller::Independent(net) => {
                 let team = self.map.team_at(tick).expect("slot opened this tick");
@@ -353,7 +389,7 @@ impl Brain {
                 if !self.estimate_teammates {
                     self.features[crate::features::REGIONS..2 * crate::features::REGIONS].fill(0.0);
                 }
-                let p = net.probabilities(&self.features);
+                let p = mask_walls(net.probabilities(&self.features), self.walls.allowed(self.own));
                 let k = match self.selection {
                     Selection::Argmax => argmax(&p),
                     Selection::Sample => sample(&p, self.rng.random::<f32>()),
@@ -364,14 +400,39 @@ impl Brain {
     }
 }
 
-/// The best-valued neighbouring cell of the belief map, ties broken at random.
-fn greedy(grid: Grid, fhat: &[f32], own: Cell, rng: &mut Rng) -> Action {
+/// The policy's probabilities renormalised over the moves that do not reach a wall (unchanged
+/// when every move is allowed, or when none is).
+pub fn mask_walls(mut p: [f32; 8], allowed: [bool; 8]) -> [f32; 8] {
+    if allowed.iter().all(|&b| b) || !allowed.iter().any(|&b| b) {
+        return p;
+    }
+    for (v, ok) in p.iter_mut().zip(allowed) {
+        if !ok {
+            *v = 0.0;
+        }
+    }
+    let total: f32 = p.iter().sum();
+    if total > 0.0 {
+        p.iter_mut().for_each(|v| *v /= total);
+    } else {
+        let n = allowed.iter().filter(|&&b| b).count() as f32;
+        for (v, ok) in p.iter_mut().zip(allowed) {
+            *v = if ok { 1.0 / n } else { 0.0 };
+        }
+    }
+    p
+}
+
+/// The best-valued neighbouring cell of the belief map, ties broken at random; neighbours off
+/// the grid or on a wall are skipped.
+fn greedy(walls: &Walls, fhat: &[f32], own: Cell, rng: &mut Rng) -> Action {
+    let grid = walls.grid();
     let mut best = f32::NEG_INFINITY;
     let mut ties: Vec<Action> = Vec::with_capacity(8);
     for a in Action::ALL {
         let (dr, dc) = a.delta();
         let (r, c) = (i64::from(own.row) + dr, i64::from(own.col) + dc);
-        if !grid.contains(r, c) {
+        if !grid.contains(r, c) || !walls.passable(Cell::new(r as u16, c as u16)) {
             continue;
         }
         let v = fhat[r as usize * grid.w + c as usize];

@@ -11,14 +11,16 @@
 //! every cell outside the disk 1. See `docs/MODEL.md`, "Sensing".
 
 pub use marlas_shared::grid::Disk;
-use marlas_shared::{Cell, Grid};
+use marlas_shared::{Action, Cell, Grid, Walls};
 
-/// The sensing disk and noise rates every teammate filter shares.
+/// The sensing disk, noise rates and walls every teammate filter shares.
 #[derive(Debug, Clone)]
 pub struct SensorModel {
     pub disk: Disk,
     pub false_positive: f64,
     pub false_negative: f64,
+    /// The field's nodata cells: a teammate's random walk never enters them.
+    pub walls: Walls,
 }
 
 /// Scratch space reused across updates so a step allocates nothing.
@@ -86,6 +88,27 @@ impl Belief {
         }
         // Rounding drifts the total by ~1e-7 per step; renormalise so beliefs stay distributions.
         normalise(p);
+    }
+
+    /// Random-walk prediction on a grid with walls: each of the 8 moves, with probability 1/8,
+    /// under the world's rule (a move reaching a wall stays in place, `Walls::step`). Direct
+    /// 8-point form (the walls break the separable passes); about 8 additions per cell.
+    pub fn action_update_walls(&mut self, walls: &Walls, scratch: &mut Scratch) {
+        let grid = walls.grid();
+        let out = &mut scratch.rows;
+        out.clear();
+        out.resize(grid.cells(), 0.0);
+        for (k, &m) in self.p.iter().enumerate() {
+            if m == 0.0 {
+                continue;
+            }
+            let c = grid.cell_of(k);
+            for a in Action::ALL {
+                out[grid.index(walls.step(c, a))] += m * 0.125;
+            }
+        }
+        self.p.copy_from_slice(out);
+        normalise(&mut self.p);
     }
 
     /// Bayes sensor update with the cells read as occupied inside the disk around `own`.
@@ -181,6 +204,30 @@ mod tests {
     }
 
     #[test]
+    fn the_walk_never_enters_a_wall() {
+        // 3x3 with the centre column walled except the bottom cell.
+        let nodata = vec![false, true, false, false, true, false, false, false, false];
+        let f = marlas_shared::field::Field::with_nodata(3, 3, vec![1.0; 9], nodata).unwrap();
+        let walls = Walls::of(&f);
+        let mut b = Belief::point(walls.grid(), Cell::new(0, 0));
+        let mut s = Scratch::default();
+        b.action_update_walls(&walls, &mut s);
+        // From (0,0): N, NE (wall), E (wall), SE (wall), W, NW stay; S and SW reach (1,0).
+        assert!((b.p[0] - 6.0 / 8.0).abs() < 1e-6 && (b.p[3] - 2.0 / 8.0).abs() < 1e-6, "{:?}", b.p);
+        for _ in 0..50 {
+            b.action_update_walls(&walls, &mut s);
+        }
+        assert_eq!((b.p[1], b.p[4]), (0.0, 0.0));
+        assert!((sum(&b) - 1.0).abs() < 1e-5);
+        assert!(b.p[2] > 0.0, "mass goes round through the gap");
+        // Without walls it is the separable update.
+        let (mut x, mut y) = (Belief::point(Grid::new(4, 5), Cell::new(1, 1)), Belief::point(Grid::new(4, 5), Cell::new(1, 1)));
+        x.action_update(Grid::new(4, 5), &mut s);
+        y.action_update_walls(&Walls::none(Grid::new(4, 5)), &mut s);
+        assert!(x.p.iter().zip(&y.p).all(|(a, b)| (a - b).abs() < 1e-6));
+    }
+
+    #[test]
     fn stays_normalised_over_many_steps() {
         let g = Grid::new(7, 4);
         let mut b = Belief::point(g, Cell::new(6, 3));
@@ -195,7 +242,8 @@ mod tests {
     #[test]
     fn detection_collapses_and_miss_keeps_mass_outside() {
         let g = Grid::new(20, 20);
-        let sensor = SensorModel { disk: Disk::new(3.0), false_positive: 0.001, false_negative: 0.05 };
+        let sensor =
+            SensorModel { disk: Disk::new(3.0), false_positive: 0.001, false_negative: 0.05, walls: Walls::none(g) };
         let mut s = Scratch::default();
         let mut b = Belief { p: vec![1.0 / 400.0; 400] };
         b.sensor_update(g, &sensor, Cell::new(10, 10), &[Cell::new(11, 10)], &mut s);

@@ -22,7 +22,7 @@
 
 use std::collections::VecDeque;
 
-use marlas_shared::{Action, Cell, Grid};
+use marlas_shared::{Action, Cell, Grid, Walls};
 
 /// The guard heads for cells holding at least this share of the belief map's largest value.
 pub const TARGET_SHARE: f32 = 0.1;
@@ -78,7 +78,9 @@ impl StallGuard {
     }
 
     /// The guard's move from `own` on belief map `fhat`, or None to let the policy choose.
-    pub fn action(&mut self, grid: Grid, fhat: &[f32], own: Cell) -> Option<Action> {
+    /// Steps go around walls (`Walls::toward`); an unreachable target ends the recovery.
+    pub fn action(&mut self, walls: &Walls, fhat: &[f32], own: Cell) -> Option<Action> {
+        let grid = walls.grid();
         if self.window == 0 {
             return None;
         }
@@ -95,9 +97,11 @@ impl StallGuard {
             self.recovering = false;
             return None;
         };
-        let dr = (i64::from(t.row) - i64::from(own.row)).signum();
-        let dc = (i64::from(t.col) - i64::from(own.col)).signum();
-        Action::ALL.into_iter().find(|a| a.delta() == (dr, dc))
+        let step = walls.toward(own, t);
+        if step.is_none() {
+            self.recovering = false;
+        }
+        step
     }
 
     fn looping(&self) -> bool {
@@ -158,21 +162,21 @@ mod tests {
         let (a, b) = (Cell::new(3, 2), Cell::new(2, 2));
         for t in 0..8 {
             assert_eq!(
-                guard.action(g, &fhat, if t % 2 == 0 { a } else { b }),
+                guard.action(&Walls::none(g), &fhat, if t % 2 == 0 { a } else { b }),
                 None,
                 "no trigger before the window fills"
             );
             guard.entered(if t % 2 == 0 { b } else { a }, 0.0);
         }
         // Eight empty ticks over two cells: a loop. The robot at (3,2) heads north-east to (2,8).
-        assert_eq!(guard.action(g, &fhat, a), Some(Action::NE));
+        assert_eq!(guard.action(&Walls::none(g), &fhat, a), Some(Action::NE));
         assert!(guard.recovering());
         // It keeps recovering while crossing empty cells, then stops once it enters value.
         guard.entered(Cell::new(2, 3), 0.0);
-        assert_eq!(guard.action(g, &fhat, Cell::new(2, 3)), Some(Action::E));
+        assert_eq!(guard.action(&Walls::none(g), &fhat, Cell::new(2, 3)), Some(Action::E));
         guard.entered(Cell::new(2, 8), 0.5);
         assert!(!guard.recovering());
-        assert_eq!(guard.action(g, &fhat, Cell::new(2, 8)), None);
+        assert_eq!(guard.action(&Walls::none(g), &fhat, Cell::new(2, 8)), None);
     }
 
     #[test]
@@ -183,12 +187,12 @@ mod tests {
         for c in 0..8 {
             guard.entered(Cell::new(0, c), 0.0); // eight different empty cells
         }
-        assert_eq!(guard.action(g, &fhat, Cell::new(0, 7)), None);
+        assert_eq!(guard.action(&Walls::none(g), &fhat, Cell::new(0, 7)), None);
         let mut guard = StallGuard::new(8);
         for t in 0..8 {
             guard.entered(Cell::new(0, t % 2), if t == 5 { 0.2 } else { 0.0 }); // one had value
         }
-        assert_eq!(guard.action(g, &fhat, Cell::new(0, 1)), None);
+        assert_eq!(guard.action(&Walls::none(g), &fhat, Cell::new(0, 1)), None);
     }
 
     #[test]
@@ -199,13 +203,13 @@ mod tests {
             guard.yielded();
             guard.entered(Cell::new(0, 0), 0.0);
         }
-        assert_eq!(guard.action(g, &[1.0; 100], Cell::new(0, 0)), None, "six yields are no loop");
+        assert_eq!(guard.action(&Walls::none(g), &[1.0; 100], Cell::new(0, 0)), None, "six yields are no loop");
         for _ in 0..3 {
             guard.entered(Cell::new(0, 0), 0.0);
         }
-        assert_eq!(guard.action(g, &[1.0; 100], Cell::new(0, 0)), None, "three of four policy ticks");
+        assert_eq!(guard.action(&Walls::none(g), &[1.0; 100], Cell::new(0, 0)), None, "three of four policy ticks");
         guard.entered(Cell::new(0, 0), 0.0);
-        assert!(guard.action(g, &[1.0; 100], Cell::new(0, 0)).is_some());
+        assert!(guard.action(&Walls::none(g), &[1.0; 100], Cell::new(0, 0)).is_some());
     }
 
     #[test]
@@ -215,12 +219,12 @@ mod tests {
         for _ in 0..20 {
             off.entered(Cell::new(0, 0), 0.0);
         }
-        assert_eq!(off.action(g, &[1.0; 100], Cell::new(0, 0)), None);
+        assert_eq!(off.action(&Walls::none(g), &[1.0; 100], Cell::new(0, 0)), None);
         let mut guard = StallGuard::new(4);
         for _ in 0..4 {
             guard.entered(Cell::new(0, 0), 0.0);
         }
-        assert_eq!(guard.action(g, &[0.0; 100], Cell::new(0, 0)), None, "an empty map has no target");
+        assert_eq!(guard.action(&Walls::none(g), &[0.0; 100], Cell::new(0, 0)), None, "an empty map has no target");
         assert!(!guard.recovering());
     }
 

@@ -115,7 +115,11 @@ fn apply(b: &mut Belief, grid: Grid, sensor: &SensorModel, r: &Reading, scratch:
         return;
     }
     if r.tick > 0 {
-        b.action_update(grid, scratch);
+        if sensor.walls.any() {
+            b.action_update_walls(&sensor.walls, scratch);
+        } else {
+            b.action_update(grid, scratch);
+        }
     }
     b.sensor_update(grid, sensor, r.own, &r.detected, scratch);
 }
@@ -129,7 +133,12 @@ mod tests {
     #[test]
     fn fix_replaces_filtered_ticks_with_truth() {
         let g = Grid::new(9, 9);
-        let sensor = SensorModel { disk: Disk::new(1.0), false_positive: 0.001, false_negative: 0.05 };
+        let sensor = SensorModel {
+            disk: Disk::new(1.0),
+            false_positive: 0.001,
+            false_negative: 0.05,
+            walls: marlas_shared::Walls::none(Grid::new(9, 9)),
+        };
         let mut s = Scratch::default();
         let prior = Field::new(9, 9, vec![1.0; 81]).unwrap();
         let mut map = BeliefMap::new(&prior, 10);

@@ -3,6 +3,8 @@
 //! The world is a deterministic state machine ([`world::World`]); the Zenoh process around it
 //! arrives with the runtime.
 
+pub mod extras;
+pub mod geo;
 pub mod metrics;
 pub mod output;
 pub mod plan;

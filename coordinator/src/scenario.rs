@@ -10,6 +10,7 @@ use thiserror::Error;
 
 use marlas_shared::config::{ConfigError, ModelConfig, StartRule};
 use marlas_shared::field::{self, FieldError, TimeVaryingMog};
+use marlas_shared::geo::GeoRef;
 use marlas_shared::rng::{Stream, stream};
 use marlas_shared::{Cell, Grid, RobotId};
 
@@ -19,7 +20,7 @@ use crate::world::{Truth, World};
 /// The flags that define a run.
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
-    /// The true field: mog | cshape | diffusion | tvmog (changing mixture of Gaussians) | a .csv, .npy or .png file
+    /// The true field: mog | cshape | diffusion | tvmog (changing mixture of Gaussians) | a .csv, .npy, .png or GeoTIFF (.tif) file
     #[arg(long, default_value = "mog")]
     pub field: String,
     /// Seed of generated fields (the default 30x30 mog with seed 7 is the training map)
@@ -88,6 +89,13 @@ pub struct RunArgs {
     /// Side of the coarse grid for fresh priors
     #[arg(long)]
     pub prior_resolution: Option<usize>,
+    /// Cell side in metres, for a field without georeference (with --origin): runs then write
+    /// trajectories.geojson and waypoints.csv in WGS 84 (docs/MODEL.md, "Coordinates")
+    #[arg(long, requires = "origin")]
+    pub cell_size: Option<f64>,
+    /// Longitude,latitude of the grid's north-west corner, for a field without georeference (with --cell-size)
+    #[arg(long, requires = "cell_size", value_parser = marlas_shared::geo::parse_origin, allow_hyphen_values = true)]
+    pub origin: Option<(f64, f64)>,
 }
 
 fn parse_size(s: &str) -> Result<(usize, usize), String> {
@@ -123,6 +131,8 @@ pub enum ScenarioError {
     Plan(#[from] PlanError),
     #[error("start '{0}' is not random, corner, row, R,C or R,C;R,C;...")]
     Start(String),
+    #[error("{0}")]
+    Geo(String),
 }
 
 /// A fully resolved run.
@@ -134,21 +144,35 @@ pub struct Scenario {
     pub starts: Vec<Cell>,
     pub seed: u64,
     pub plan: FailurePlan,
+    /// Where the cells are on the Earth (a GeoTIFF's georeference, or --cell-size/--origin).
+    pub geo: Option<GeoRef>,
 }
 
 impl Scenario {
     pub fn from_args(a: &RunArgs) -> Result<Self, ScenarioError> {
         let (h, w) = a.size;
+        let mut geo = None;
         let truth = match a.field.as_str() {
             "tvmog" => Truth::Varying(TimeVaryingMog::new(h, w, field::TRAINING_COMPONENTS, a.field_seed)),
             name => match field::by_name(name, h, w, a.field_seed) {
                 Some(f) => Truth::Static(f),
                 None if name.contains('.') || name.contains('/') => {
-                    Truth::Static(field::load_resampled(std::path::Path::new(name), h, w)?)
+                    let (f, g) = field::load_resampled_geo(std::path::Path::new(name), h, w)?;
+                    geo = g;
+                    Truth::Static(f)
                 }
                 None => return Err(ScenarioError::UnknownField(name.to_string())),
             },
         };
+        if let (Some(size), Some((lon, lat))) = (a.cell_size, a.origin) {
+            if geo.is_some() {
+                return Err(ScenarioError::Geo(format!(
+                    "{} has its own georeference: --cell-size and --origin are only for fields without one",
+                    a.field
+                )));
+            }
+            geo = Some(GeoRef::local(size, lon, lat).map_err(ScenarioError::Geo)?);
+        }
         let config = ModelConfig {
             agents: a.agents,
             horizon: a.horizon,
@@ -177,7 +201,11 @@ impl Scenario {
             ),
             s => StartRule::Given(vec![parse_cell(s).ok_or_else(|| ScenarioError::Start(s.into()))?; a.agents]),
         };
-        let starts = rule.cells(grid, a.agents, &mut stream(a.seed, Stream::Starts))?;
+        let walls = match &truth {
+            Truth::Static(f) => marlas_shared::Walls::of(f),
+            Truth::Varying(_) => marlas_shared::Walls::none(grid),
+        };
+        let starts = rule.cells_on(&walls, a.agents, &mut stream(a.seed, Stream::Starts))?;
         let mut plan = match &a.failures {
             Some(p) => FailurePlan::load(p)?,
             None => FailurePlan::default(),
@@ -201,7 +229,7 @@ impl Scenario {
             p.resolution = a.prior_resolution.or(p.resolution);
         }
         plan.validate(a.agents)?;
-        Ok(Self { truth, field_name: a.field.clone(), config, starts, seed: a.seed, plan })
+        Ok(Self { truth, field_name: a.field.clone(), config, starts, seed: a.seed, plan, geo })
     }
 
     pub fn world(&self) -> World {
@@ -240,6 +268,17 @@ mod tests {
         assert!(e(&["--field", "/no/such/map.csv"]).contains("/no/such/map.csv"));
         assert!(e(&["--start", "1,2;x"]).contains("start"));
         assert!(e(&["--fail", "9@3"]).contains("robot 9"));
+        assert!(e(&["--cell-size", "0", "--origin", "6,49"]).contains("--cell-size 0"));
+        assert!(e(&["--cell-size", "10", "--origin", "6,99"]).contains("latitude"));
+    }
+
+    #[test]
+    fn cell_size_and_origin_georeference_a_plain_field() {
+        let s = Scenario::from_args(&args(&["--cell-size", "50", "--origin", "-61.5,13.2"])).unwrap();
+        let g = s.geo.expect("a local georeference");
+        assert!(g.crs.is_wgs84());
+        assert_eq!(g.at(0.0, 0.0), (-61.5, 13.2));
+        assert!(Scenario::from_args(&args(&[])).unwrap().geo.is_none());
     }
 
     #[test]

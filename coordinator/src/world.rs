@@ -12,7 +12,7 @@ use marlas_shared::field::{Field, TimeVaryingMog};
 use marlas_shared::grid::Disk;
 use marlas_shared::protocol::coordinator_to_agent::{Detection, Observation, Setup, StopReason, WorldMsg};
 use marlas_shared::rng::{Rng, Stream, stream};
-use marlas_shared::{Action, Cell, Grid, RobotId};
+use marlas_shared::{Action, Cell, Grid, RobotId, Walls};
 use rand::Rng as _;
 use serde::Serialize;
 
@@ -61,6 +61,8 @@ pub struct TickRecord {
 
 pub struct World {
     grid: Grid,
+    /// The nodata cells of the truth: no robot enters them (`docs/MODEL.md`, "Walls").
+    walls: Walls,
     cfg: ModelConfig,
     seed: u64,
     truth: Truth,
@@ -97,6 +99,7 @@ impl World {
         let bound = metrics::coverage_bound(field.data(), grid, &starts, n * cfg.horizon as usize);
         Self {
             grid,
+            walls: Walls::of(&field),
             disk: Disk::new(cfg.sense_radius),
             rng: stream(seed, Stream::Sensing),
             seed,
@@ -142,6 +145,9 @@ impl World {
     pub fn field(&self) -> &Field {
         &self.field
     }
+    pub fn walls(&self) -> &Walls {
+        &self.walls
+    }
     pub fn is_active(&self, robot: RobotId) -> bool {
         self.status.get(usize::from(robot)) == Some(&Status::Active)
     }
@@ -161,7 +167,7 @@ impl World {
     fn prior(&self, tick: u32) -> Field {
         let f = self.truth.at(tick);
         match self.plan.priors.as_ref().and_then(|p| p.resolution) {
-            Some(r) => f.resample(r.min(f.h()), r.min(f.w())).resample(f.h(), f.w()),
+            Some(r) => f.resample(r.min(f.h()), r.min(f.w())).resample(f.h(), f.w()).with_mask_of(&f),
             None => f,
         }
     }
@@ -284,7 +290,7 @@ impl World {
                 continue;
             }
             match actions.get(i).copied().flatten() {
-                Some(a) => self.positions[i] = self.grid.step(self.positions[i], a),
+                Some(a) => self.positions[i] = self.walls.step(self.positions[i], a),
                 None => missed.push(i as RobotId),
             }
         }
@@ -375,6 +381,11 @@ impl World {
 }
 
 impl World {
+    /// The data each robot collected so far (undiscounted), by robot id.
+    pub fn collected_by_robot(&self) -> Vec<f64> {
+        self.data.iter().map(|d| d.iter().sum()).collect()
+    }
+
     /// The value still unconsumed in the true field (to tell a stalled robot from a finished map).
     pub fn remaining_value(&self) -> f64 {
         self.field.data().iter().zip(&self.consumed).filter(|(_, c)| !**c).map(|(v, _)| v).sum()

@@ -9,3 +9,8 @@ pub mod run;
 pub mod sim;
 pub mod stats;
 pub mod train;
+
+#[cfg(test)]
+mod geo_tests;
+#[cfg(test)]
+mod walls_tests;

@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 #[derive(Parser)]
 #[command(name = "marlas", version = marlas_shared::VERSION, about = "MARLAS: decentralised multi-robot adaptive sampling")]
@@ -23,6 +23,18 @@ enum Command {
     Experiment(marlas_launch::experiment::ExperimentArgs),
     /// Run one episode as N robot processes and a coordinator over Zenoh (same flags as sim)
     Run(marlas_launch::run::RunCmdArgs),
+    /// Print a shell completion script: marlas completions bash > ~/.local/share/bash-completion/completions/marlas
+    Completions {
+        /// bash | zsh | fish | elvish | powershell
+        shell: clap_complete::Shell,
+    },
+}
+
+/// The completion script for `shell`.
+fn completions(shell: clap_complete::Shell) -> Vec<u8> {
+    let mut out = Vec::new();
+    clap_complete::generate(shell, &mut Cli::command(), "marlas", &mut out);
+    out
 }
 
 fn main() -> ExitCode {
@@ -40,6 +52,10 @@ fn main() -> ExitCode {
             say(&marlas_coordinator::output::table(&s));
             say(&format!("outputs in {}\n", args.out.display()));
         }),
+        Command::Completions { shell } => {
+            say(&String::from_utf8_lossy(&completions(shell)));
+            Ok(())
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -54,4 +70,20 @@ fn main() -> ExitCode {
 fn say(s: &str) {
     use std::io::Write;
     let _ = std::io::stdout().write_all(s.as_bytes());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn completion_scripts_know_the_commands_and_flags() {
+        for shell in [clap_complete::Shell::Bash, clap_complete::Shell::Zsh, clap_complete::Shell::Fish] {
+            let script = String::from_utf8(completions(shell)).unwrap();
+            for word in ["sim", "run", "experiment", "completions", "field", "gif"] {
+                assert!(script.contains(word), "{shell:?} completion lacks {word}");
+            }
+        }
+        Cli::command().debug_assert();
+    }
 }

@@ -44,6 +44,8 @@ pub struct RunCmdArgs {
     /// How the robots join: client (through the coordinator's router) or peer
     #[arg(long, value_enum, default_value = "client")]
     pub agent_mode: Mode,
+    #[command(flatten)]
+    pub gif: marlas_coordinator::extras::GifArgs,
 }
 
 /// The child processes of a run; whatever is still running when this is dropped is killed and
@@ -86,17 +88,23 @@ pub fn run(args: &RunCmdArgs) -> Result<Summary> {
     rt.block_on(launch(args))
 }
 
+/// Where `marlas run` finds its children: next to this executable (a `target/` folder, or
+/// `~/.cargo/bin` after `cargo install --path agent` and `--path coordinator`), else on `PATH`.
+pub fn find_binary(name: &str, exe: &Path, path_var: Option<&std::ffi::OsStr>) -> Option<PathBuf> {
+    let beside = exe.parent().map(|d| d.join(name)).filter(|p| p.is_file());
+    beside.or_else(|| path_var.and_then(|v| std::env::split_paths(v).map(|d| d.join(name)).find(|p| p.is_file())))
+}
+
 fn binary(name: &str) -> Result<PathBuf> {
     let exe = std::env::current_exe().context("cannot find the current executable")?;
-    let dir = exe.parent().context("the executable has no folder")?;
-    let path = dir.join(name);
-    if !path.is_file() {
+    let Some(path) = find_binary(name, &exe, std::env::var_os("PATH").as_deref()) else {
         bail!(
-            "{} not found next to {} (build it with `cargo build --workspace --bins`)",
-            path.display(),
+            "{name} not found next to {} nor on PATH: build it with `cargo build --workspace --bins`, or \
+             install all three with `cargo install --path launch && cargo install --path agent && \
+             cargo install --path coordinator`",
             exe.display()
         );
-    }
+    };
     // A child built from other sources (say, after `cargo build -p marlas-launch` alone) would run
     // another model without a word: its `--version` carries the build id, which must be ours.
     // Checked once per binary and process (`experiment --distributed` launches hundreds of runs).
@@ -158,6 +166,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         .arg("--out")
         .arg(&args.out)
         .args(["--deadline-ms", &args.deadline_ms.to_string()])
+        .args(args.gif.flags())
         .args(["--listen", &endpoint, "--exit-on-stdin-eof"])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped());
@@ -350,6 +359,8 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
         fail,
         prior_every,
         prior_resolution,
+        cell_size,
+        origin,
     } = a;
     // Floats go through `{:?}`, which round-trips every f64 exactly.
     let mut v: Vec<String> = vec![
@@ -380,6 +391,8 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
     opt("estimation-fail-at", estimation_fail_at.map(|t| t.to_string()));
     opt("prior-every", prior_every.map(|t| t.to_string()));
     opt("prior-resolution", prior_resolution.map(|t| t.to_string()));
+    opt("cell-size", cell_size.map(|m| format!("{m:?}")));
+    opt("origin", origin.map(|(lon, lat)| format!("{lon:?},{lat:?}")));
     if *global_comm {
         v.push("--global-comm".into());
     }
@@ -433,11 +446,30 @@ mod tests {
             "--fail=2@6",
             "--prior-every=50",
             "--prior-resolution=6",
+            "--cell-size=12.5",
+            "--origin=-61.25,13.5",
         ];
         let a = Cli::parse_from(std::iter::once("x").chain(given)).run;
         let flags = scenario_flags(&a);
         let b = Cli::parse_from(std::iter::once("x".to_string()).chain(flags)).run;
         assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+
+    #[test]
+    fn children_are_found_beside_the_executable_then_on_path() {
+        let base = std::env::temp_dir().join(format!("marlas-find-{}", std::process::id()));
+        let (bin, other) = (base.join("bin"), base.join("other"));
+        std::fs::create_dir_all(&bin).unwrap();
+        std::fs::create_dir_all(&other).unwrap();
+        let exe = bin.join("marlas");
+        std::fs::write(other.join("marlas-agent"), "").unwrap();
+        let path = std::env::join_paths([base.join("nowhere"), other.clone()]).unwrap();
+        assert_eq!(find_binary("marlas-agent", &exe, Some(&path)), Some(other.join("marlas-agent")));
+        std::fs::write(bin.join("marlas-agent"), "").unwrap();
+        assert_eq!(find_binary("marlas-agent", &exe, Some(&path)), Some(bin.join("marlas-agent")));
+        assert_eq!(find_binary("marlas-coordinator", &exe, Some(&path)), None);
+        assert_eq!(find_binary("marlas-coordinator", &exe, None), None);
+        std::fs::remove_dir_all(&base).ok();
     }
 
     #[test]

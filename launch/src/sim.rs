@@ -38,6 +38,8 @@ pub struct SimArgs {
     /// Output folder
     #[arg(long, default_value = "out/sim")]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub gif: marlas_coordinator::extras::GifArgs,
 }
 
 struct Log(TickLog, Option<anyhow::Error>);
@@ -69,6 +71,7 @@ pub fn run(args: &SimArgs) -> Result<Summary> {
         scenario.seed
     );
     output::write_final(&args.out, &summary, world.field(), world.trajectories(), &title)?;
+    marlas_coordinator::extras::write(&args.out, &world, scenario.geo.as_ref(), &args.gif, &title)?;
     Ok(summary)
 }
 

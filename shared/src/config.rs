@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::grid::{Cell, Grid};
+use crate::walls::Walls;
 
 /// The numbers that the world and every robot must agree on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -70,6 +71,10 @@ pub enum ConfigError {
     StartOutside { robot: usize, cell: Cell, h: usize, w: usize },
     #[error("{given} start cells given for {agents} robots")]
     StartCount { given: usize, agents: usize },
+    #[error("start cell {cell} of robot {robot} is a nodata cell (a wall no robot may enter)")]
+    StartOnWall { robot: usize, cell: Cell },
+    #[error("{agents} robots do not fit on the {cells} passable cells of the field")]
+    TooFewPassable { agents: usize, cells: usize },
 }
 
 fn check(ok: bool, name: &'static str, value: impl ToString, expected: &'static str) -> Result<(), ConfigError> {
@@ -122,6 +127,43 @@ pub enum StartRule {
 impl StartRule {
     /// The start cells for `agents` robots on `grid`.
     pub fn cells(&self, grid: Grid, agents: usize, rng: &mut crate::rng::Rng) -> Result<Vec<Cell>, ConfigError> {
+        self.cells_on(&Walls::none(grid), agents, rng)
+    }
+
+    /// The start cells for `agents` robots on a grid with walls (nodata cells). Without walls
+    /// this is exactly `cells`; with walls, `corner` is the passable cell nearest the upper-left
+    /// corner (fewest moves, then row-major), `row` counts passable cells only, `random` draws
+    /// among passable cells, and a given cell on a wall is refused (`docs/MODEL.md`, "Walls").
+    pub fn cells_on(&self, walls: &Walls, agents: usize, rng: &mut crate::rng::Rng) -> Result<Vec<Cell>, ConfigError> {
+        use rand::seq::index::sample;
+        let grid = walls.grid();
+        if !walls.any() {
+            return self.cells_open(grid, agents, rng);
+        }
+        let open = walls.passable_cells();
+        match self {
+            StartRule::Corner => {
+                let first = open.iter().min_by_key(|c| (c.row.max(c.col), c.row, c.col)).copied();
+                Ok(vec![first.ok_or(ConfigError::TooFewPassable { agents, cells: 0 })?; agents])
+            }
+            StartRule::Row => Ok((0..agents).map(|i| open[(2 * i) % open.len()]).collect()),
+            StartRule::Random => {
+                if agents > open.len() {
+                    return Err(ConfigError::TooFewPassable { agents, cells: open.len() });
+                }
+                Ok(sample(rng, open.len(), agents).into_iter().map(|k| open[k]).collect())
+            }
+            StartRule::Given(_) => {
+                let cells = self.cells_open(grid, agents, rng)?;
+                match cells.iter().position(|&c| !walls.passable(c)) {
+                    Some(robot) => Err(ConfigError::StartOnWall { robot, cell: cells[robot] }),
+                    None => Ok(cells),
+                }
+            }
+        }
+    }
+
+    fn cells_open(&self, grid: Grid, agents: usize, rng: &mut crate::rng::Rng) -> Result<Vec<Cell>, ConfigError> {
         use rand::seq::index::sample;
         match self {
             StartRule::Corner => Ok(vec![Cell::new(0, 0); agents]),
@@ -180,5 +222,26 @@ mod tests {
         d.dedup();
         assert_eq!(d.len(), 5);
         assert!(StartRule::Given(vec![Cell::new(40, 0)]).cells(g, 1, &mut rng).is_err());
+    }
+
+    #[test]
+    fn start_rules_avoid_walls() {
+        // A 4x4 field whose first row and first column are nodata.
+        let nodata: Vec<bool> = (0..16).map(|k| k < 4 || k % 4 == 0).collect();
+        let f = crate::field::Field::with_nodata(4, 4, vec![1.0; 16], nodata).unwrap();
+        let walls = Walls::of(&f);
+        let mut rng = crate::rng::stream(1, crate::rng::Stream::Starts);
+        assert_eq!(StartRule::Corner.cells_on(&walls, 2, &mut rng).unwrap(), vec![Cell::new(1, 1); 2]);
+        assert_eq!(StartRule::Row.cells_on(&walls, 2, &mut rng).unwrap(), vec![Cell::new(1, 1), Cell::new(1, 3)]);
+        for _ in 0..20 {
+            let r = StartRule::Random.cells_on(&walls, 9, &mut rng).unwrap();
+            assert!(r.iter().all(|&c| walls.passable(c)), "{r:?}");
+        }
+        assert_eq!(
+            StartRule::Random.cells_on(&walls, 10, &mut rng),
+            Err(ConfigError::TooFewPassable { agents: 10, cells: 9 })
+        );
+        let e = StartRule::Given(vec![Cell::new(2, 2), Cell::new(0, 3)]).cells_on(&walls, 2, &mut rng).unwrap_err();
+        assert_eq!(e.to_string(), "start cell (0,3) of robot 1 is a nodata cell (a wall no robot may enter)");
     }
 }

@@ -3,12 +3,15 @@
 
 pub mod config;
 pub mod field;
+pub mod geo;
 pub mod grid;
 pub mod net;
 pub mod protocol;
 pub mod rng;
+pub mod walls;
 
 pub use grid::{Action, Cell, Grid};
+pub use walls::Walls;
 
 /// This build's id: a hash of the sources that decide how robots and the world behave (see
 /// `shared/build.rs`). Robots and the coordinator of one run must share it.

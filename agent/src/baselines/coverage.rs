@@ -15,8 +15,11 @@ use marlas_shared::{Cell, Grid};
 use super::grid_util::{neighbours, path_to};
 
 /// The positions of the walk, starting with `start`. `region[k]` marks the region's cells; the
-/// region must be 8-connected (cells it cannot reach are left out).
-pub fn coverage_path(grid: Grid, region: &[bool], start: Cell, prior: &[f64]) -> Vec<Cell> {
+/// region must be 8-connected (cells it cannot reach are left out). `passable[k]` marks the
+/// cells the walk may cross (false only on walls): it walks in through them, and when walls cut
+/// the region into pieces it crosses from piece to piece through them.
+pub fn coverage_path(grid: Grid, region: &[bool], passable: &[bool], start: Cell, prior: &[f64]) -> Vec<Cell> {
+    let walled = passable.iter().any(|&p| !p);
     let mut path = vec![start];
     let mut cur = grid.index(start);
     let mut visited = vec![false; grid.cells()];
@@ -28,8 +31,7 @@ pub fn coverage_path(grid: Grid, region: &[bool], start: Cell, prior: &[f64]) ->
         visited[cur] = true;
         left -= 1;
     } else {
-        let all = vec![true; grid.cells()];
-        let Some(way) = path_to(grid, cur, &all, |k| region[k]) else {
+        let Some(way) = path_to(grid, cur, passable, |k| region[k]) else {
             return path;
         };
         for &k in &way {
@@ -48,7 +50,9 @@ pub fn coverage_path(grid: Grid, region: &[bool], start: Cell, prior: &[f64]) ->
             .min_by(|&a, &b| free(a).cmp(&free(b)).then(prior[b].total_cmp(&prior[a])));
         let way = match next {
             Some(y) => vec![y],
-            None => match path_to(grid, cur, region, |k| region[k] && !visited[k]) {
+            None => match path_to(grid, cur, region, |k| region[k] && !visited[k])
+                .or_else(|| walled.then(|| path_to(grid, cur, passable, |k| region[k] && !visited[k])).flatten())
+            {
                 Some(w) => w,
                 None => break,
             },
@@ -71,7 +75,7 @@ mod tests {
 
     fn check(grid: Grid, region: &[bool], start: Cell) -> Vec<Cell> {
         let prior: Vec<f64> = (0..grid.cells()).map(|k| (k % 7) as f64).collect();
-        let path = coverage_path(grid, region, start, &prior);
+        let path = coverage_path(grid, region, &vec![true; grid.cells()], start, &prior);
         assert_eq!(path[0], start);
         for w in path.windows(2) {
             assert!(grid.action_between(w[0], w[1]).is_some(), "{} -> {} is not one move", w[0], w[1]);
@@ -108,5 +112,21 @@ mod tests {
         let region: Vec<bool> = (0..g.cells()).map(|k| g.cell_of(k).col >= 3).collect();
         let p = check(g, &region, Cell::new(0, 0));
         assert_eq!(p[1], Cell::new(0, 1));
+    }
+
+    #[test]
+    fn walls_split_a_region_and_are_never_entered() {
+        // Column 3 is a wall except at row 5; the region is every other cell.
+        let g = Grid::new(6, 7);
+        let passable: Vec<bool> = (0..g.cells()).map(|k| k % 7 != 3 || k / 7 == 5).collect();
+        let region: Vec<bool> = passable.iter().enumerate().map(|(k, &p)| p && k / 7 < 5).collect();
+        let path = coverage_path(g, &region, &passable, Cell::new(0, 0), &vec![1.0; g.cells()]);
+        for w in path.windows(2) {
+            assert!(g.action_between(w[0], w[1]).is_some());
+        }
+        assert!(path.iter().all(|&c| passable[g.index(c)]), "entered a wall");
+        for (k, &inside) in region.iter().enumerate() {
+            assert!(!inside || path.contains(&g.cell_of(k)), "cell {} never visited", g.cell_of(k));
+        }
     }
 }

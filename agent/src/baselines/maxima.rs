@@ -10,9 +10,9 @@
 //! teammate the position is its estimate (the mode of the robot's belief about it); for itself,
 //! its true cell. A robot only needs the assignment up to its own id.
 
-use marlas_shared::{Action, Cell, Grid};
+use marlas_shared::{Action, Cell, Grid, Walls};
 
-use super::grid_util::{chebyshev, step_towards};
+use super::grid_util::chebyshev;
 
 /// Per-move discount of a candidate target's score.
 const DISTANCE_FACTOR: f64 = 0.97;
@@ -41,6 +41,7 @@ impl Maxima {
         positions: &[Cell],
         exclusion: f64,
     ) -> Option<Action> {
+        let grid = walls.grid();
         let own = positions[me];
         let stale = match self.target {
             None => true,
@@ -50,7 +51,7 @@ impl Maxima {
             self.target = assign(grid, fhat, positions, exclusion, me).map(|c| (c, fhat[grid.index(c)]));
         }
         let (t, _) = self.target?;
-        step_towards(own, t)
+        walls.toward(own, t)
     }
 }
 
@@ -122,13 +123,13 @@ mod tests {
             if me == Cell::new(7, 6) {
                 break;
             }
-            let a = m.choose(g, &f, 0, &[me], 3.0).unwrap();
+            let a = m.choose(&Walls::none(g), &f, 0, &[me], 3.0).unwrap();
             me = g.step(me, a);
             f[g.index(me)] = 0.0;
         }
         assert_eq!(me, Cell::new(7, 6));
         // Then it re-chooses: the max is consumed, another cell is targeted.
-        m.choose(g, &f, 0, &[me], 3.0).unwrap();
+        m.choose(&Walls::none(g), &f, 0, &[me], 3.0).unwrap();
         assert_ne!(m.target(), Some(Cell::new(7, 6)));
     }
 

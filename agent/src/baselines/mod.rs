@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 use marlas_shared::protocol::coordinator_to_agent::Setup;
-use marlas_shared::{Action, Cell, Grid, RobotId};
+use marlas_shared::{Action, Cell, Grid, RobotId, Walls};
 
 pub use darp::{DarpError, DarpParams, Partition, partition};
 pub use grid_util::{chebyshev, step_towards};
@@ -92,8 +92,13 @@ impl PathFollower {
     pub fn darp(planner: &DarpPlanner, id: RobotId, setup: &Setup) -> Result<Self, DarpError> {
         let part = planner.partition(setup)?;
         let grid = setup.prior.grid();
-        let region: Vec<bool> = part.owner.iter().map(|&o| o == id).collect();
-        let path = coverage::coverage_path(grid, &region, setup.starts[usize::from(id)], setup.prior.data());
+        // The split is of the whole grid; the path covers only the region's passable cells and
+        // travels through passable cells (`docs/MODEL.md`, "Walls").
+        let walls = Walls::of(&setup.prior);
+        let passable: Vec<bool> = (0..grid.cells()).map(|k| walls.passable_index(k)).collect();
+        let region: Vec<bool> = part.owner.iter().zip(&passable).map(|(&o, &p)| o == id && p).collect();
+        let start = setup.starts[usize::from(id)];
+        let path = coverage::coverage_path(grid, &region, &passable, start, setup.prior.data());
         Ok(Self { path, next: 1 })
     }
 
@@ -102,14 +107,14 @@ impl PathFollower {
     }
 
     /// The move towards the next cell of the path. A robot pushed off its path (collision
-    /// avoidance, a blocked move) heads straight back to the cell it was going to. None once
-    /// the path is done.
-    pub fn action(&mut self, own: Cell) -> Option<Action> {
+    /// avoidance, a blocked move) heads back to the cell it was going to (straight, or around
+    /// walls). None once the path is done.
+    pub fn action(&mut self, own: Cell, walls: &Walls) -> Option<Action> {
         while self.next < self.path.len() && self.path[self.next] == own {
             self.next += 1;
         }
         let target = *self.path.get(self.next)?;
-        step_towards(own, target)
+        walls.toward(own, target)
     }
 }
 

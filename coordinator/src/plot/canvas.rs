@@ -35,6 +35,11 @@ impl Canvas {
         Self { width, height, data }
     }
 
+    /// The pixels, row-major, 3 bytes (R, G, B) each.
+    pub fn rgb(&self) -> &[u8] {
+        &self.data
+    }
+
     pub fn width(&self) -> u32 {
         self.width
     }

@@ -14,8 +14,11 @@ const MARGIN: i32 = 16;
 const TEXT_SCALE: u32 = 2;
 const BAR_GAP: i32 = 20;
 const BAR_W: i32 = 20;
-const WHITE: [u8; 3] = [255, 255, 255];
-const INK: [u8; 3] = [20, 20, 20];
+pub(crate) const WHITE: [u8; 3] = [255, 255, 255];
+pub(crate) const INK: [u8; 3] = [20, 20, 20];
+/// Nodata cells (walls): light grey with a darker diagonal hatch.
+pub(crate) const NODATA: [u8; 3] = [200, 200, 200];
+pub(crate) const HATCH: [u8; 3] = [150, 150, 150];
 /// The heat map's longer side aims at this many pixels, so images are about 600-800 px.
 const TARGET_SIDE: usize = 720;
 
@@ -64,7 +67,8 @@ pub(crate) fn heat(value: f64, max: f64) -> [u8; 3] {
 
 /// The picture of a run: heat map, per-robot paths through cell centres (start as a circle,
 /// end as a triangle, both outlined in white), a colour bar with 0/max labels and an optional
-/// title. Cells outside the field are drawn where they would be and clipped.
+/// title. Nodata cells are grey and hatched. Cells outside the field are drawn where they would
+/// be and clipped.
 pub fn render_run(field: &Field, trajectories: &[Vec<Cell>], title: &str, path: &Path) -> std::io::Result<()> {
     draw_run(field, trajectories, title).save_png(path)
 }
@@ -79,11 +83,20 @@ pub(crate) fn draw_run(field: &Field, trajectories: &[Vec<Cell>], title: &str) -
     if !title.is_empty() {
         cv.text(MARGIN, MARGIN, title, TEXT_SCALE, INK);
     }
+    let nodata = field.nodata();
     for (i, &v) in field.data().iter().enumerate().take(h.saturating_mul(w)) {
         let (r, c) = ((i / w) as i32, (i % w) as i32);
         let x = lay.map_x + c * lay.cell;
         let y = lay.map_y + r * lay.cell;
-        cv.fill_rect(x, y, x + lay.cell, y + lay.cell, heat(v, max));
+        if nodata.is_some_and(|m| m[i]) {
+            cv.fill_rect(x, y, x + lay.cell, y + lay.cell, NODATA);
+            if lay.cell >= 6 {
+                let (x0, y0, k) = (f64::from(x), f64::from(y), f64::from(lay.cell));
+                cv.line(x0 + 0.5, y0 + k - 0.5, x0 + k - 0.5, y0 + 0.5, 1.0, HATCH);
+            }
+        } else {
+            cv.fill_rect(x, y, x + lay.cell, y + lay.cell, heat(v, max));
+        }
     }
 
     // Paths first, markers after, so no path hides another robot's start or end.

@@ -53,6 +53,8 @@ pub struct CoordinatorArgs {
     pub startup_timeout_ms: u64,
     #[command(flatten)]
     pub net: ConnectArgs,
+    #[command(flatten)]
+    pub gif: crate::extras::GifArgs,
 }
 
 enum Event {
@@ -134,6 +136,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
             let summary = c.world.summary(&args.controller, &scenario.field_name);
             let title = format!("{} on {} - N={} seed {}", args.controller, scenario.field_name, n, scenario.seed);
             output::write_final(&args.out, &summary, c.world.field(), c.world.trajectories(), &title)?;
+            crate::extras::write(&args.out, &c.world, scenario.geo.as_ref(), &args.gif, &title)?;
             c.report.completed = true;
             Ok(summary)
         }

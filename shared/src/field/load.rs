@@ -1,4 +1,4 @@
-//! Loading reward fields from files: .csv, .npy and .png, chosen by extension.
+//! Loading reward fields from files: .csv, .npy, .png and GeoTIFF (.tif, .tiff), by extension.
 //!
 //! Loaders never panic on file content; every problem becomes a `FieldError` naming the file.
 //! Values are returned as stored (metres, grey levels, ...): callers normalize, usually through
@@ -6,10 +6,13 @@
 
 use std::path::{Path, PathBuf};
 
+use super::geotiff::parse_tiff;
 use super::npy::parse_npy;
 use super::{Field, FieldError};
+use crate::geo::GeoRef;
 
-/// Loads a field by extension (case-insensitive): `.csv`, `.npy` or `.png`. Not normalized.
+/// Loads a field by extension (case-insensitive): `.csv`, `.npy`, `.png`, `.tif` or `.tiff`.
+/// Not normalized. The georeference of a GeoTIFF is dropped: see [`load_with_geo`].
 ///
 /// * CSV: comma-separated numbers, one grid row per line, optional spaces around values, blank
 ///   lines allowed only at the end.
@@ -17,12 +20,20 @@ use super::{Field, FieldError};
 ///   shape (H, W).
 /// * PNG: 8- or 16-bit grey, grey+alpha, RGB, RGBA or palette; colour becomes the mean of R, G
 ///   and B, alpha is ignored. Values are raw levels (0-255 or 0-65535).
+/// * GeoTIFF: one band, see `geotiff.rs`; the GDAL nodata value (and NaN) marks nodata cells.
 pub fn load_path(path: &Path) -> Result<Field, FieldError> {
+    load_with_geo(path).map(|(f, _)| f)
+}
+
+/// Loads a field and, for a georeferenced GeoTIFF, where its cells are.
+pub fn load_with_geo(path: &Path) -> Result<(Field, Option<GeoRef>), FieldError> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let parse: fn(&[u8]) -> Result<Field, Problem> = match ext.as_deref() {
-        Some("csv") => parse_csv,
-        Some("npy") => parse_npy,
-        Some("png") => parse_png,
+    // None: a GeoTIFF, the one format with a georeference.
+    let plain: Option<fn(&[u8]) -> Result<Field, Problem>> = match ext.as_deref() {
+        Some("csv") => Some(parse_csv),
+        Some("npy") => Some(parse_npy),
+        Some("png") => Some(parse_png),
+        Some("tif" | "tiff") => None,
         _ => {
             return Err(FieldError::UnknownExtension { path: path.to_path_buf() });
         }
@@ -31,15 +42,30 @@ pub fn load_path(path: &Path) -> Result<Field, FieldError> {
     if bytes.is_empty() {
         return Err(FieldError::EmptyFile { path: path.to_path_buf() });
     }
-    parse(&bytes).map_err(|p| p.at(path.to_path_buf()))
+    let parsed = match plain {
+        Some(parse) => parse(&bytes).map(|f| (f, None)),
+        None => parse_tiff(&bytes),
+    };
+    parsed.map_err(|p| p.at(path.to_path_buf()))
 }
 
 /// Loads a field, resamples it to `h` x `w` by area averaging and normalizes it to max 1.
 pub fn load_resampled(path: &Path, h: usize, w: usize) -> Result<Field, FieldError> {
+    load_resampled_geo(path, h, w).map(|(f, _)| f)
+}
+
+/// `load_resampled`, keeping the georeference (adjusted to the new cells).
+pub fn load_resampled_geo(path: &Path, h: usize, w: usize) -> Result<(Field, Option<GeoRef>), FieldError> {
     if h == 0 || w == 0 {
         return Err(FieldError::EmptyShape { h, w });
     }
-    Ok(load_path(path)?.resample(h, w).normalized())
+    let (f, geo) = load_with_geo(path)?;
+    let geo = geo.map(|g| g.resampled((f.h(), f.w()), (h, w)));
+    let f = f.resample(h, w);
+    if f.nodata().is_some_and(|m| m.iter().all(|&b| b)) {
+        return Err(FieldError::InFile { path: path.to_path_buf(), inner: Box::new(FieldError::AllNodata) });
+    }
+    Ok((f.normalized(), geo))
 }
 
 /// A parse failure before the path is known; `at` attaches it.

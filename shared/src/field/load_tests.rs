@@ -191,7 +191,7 @@ fn field_png_grey_and_rgb() {
 }
 
 fn real(name: &str) -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/")).join(name)
+    super::shared_data(name)
 }
 
 #[test]

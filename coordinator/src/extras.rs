@@ -1,0 +1,43 @@
+//! The optional outputs of a run, beside the ones `output::write_final` writes: `run.gif` (with
+//! `--gif`) and, when the field has a georeference, `trajectories.geojson` and `waypoints.csv`
+//! (`crate::geo`). `marlas sim` and the coordinator call [`write`] after `write_final`.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use marlas_shared::geo::GeoRef;
+
+use crate::world::World;
+
+/// The animation flags of `sim`, `run` and the coordinator.
+#[derive(Debug, Clone, Default, Args)]
+pub struct GifArgs {
+    /// Also write run.gif, the run picture growing over the episode (opt-in: it costs about as
+    /// much as the episode itself, see README)
+    #[arg(long)]
+    pub gif: bool,
+    /// A run.gif frame every this many ticks
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..))]
+    pub gif_every: u32,
+}
+
+impl GifArgs {
+    /// The flags again, for a child process.
+    pub fn flags(&self) -> Vec<String> {
+        if self.gif { vec!["--gif".into(), format!("--gif-every={}", self.gif_every)] } else { Vec::new() }
+    }
+}
+
+/// Writes the optional outputs of a finished run into `dir`.
+pub fn write(dir: &Path, world: &World, geo: Option<&GeoRef>, gif: &GifArgs, title: &str) -> Result<()> {
+    crate::geo::write(dir, world, geo)?;
+    if gif.gif {
+        let path = dir.join("run.gif");
+        let tmp = dir.join("run.gif.tmp");
+        crate::plot::render_gif(world.field(), world.trajectories(), title, gif.gif_every as usize, &tmp)
+            .with_context(|| format!("cannot write {}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+    }
+    Ok(())
+}
