@@ -221,7 +221,8 @@ mod tests {
         assert!((sum(&b) - 1.0).abs() < 1e-5);
         assert!(b.p[2] > 0.0, "mass goes round through the gap");
         // Without walls it is the separable update.
-        let (mut x, mut y) = (Belief::point(Grid::new(4, 5), Cell::new(1, 1)), Belief::point(Grid::new(4, 5), Cell::new(1, 1)));
+        let (mut x, mut y) =
+            (Belief::point(Grid::new(4, 5), Cell::new(1, 1)), Belief::point(Grid::new(4, 5), Cell::new(1, 1)));
         x.action_update(Grid::new(4, 5), &mut s);
         y.action_update_walls(&Walls::none(Grid::new(4, 5)), &mut s);
         assert!(x.p.iter().zip(&y.p).all(|(a, b)| (a - b).abs() < 1e-6));

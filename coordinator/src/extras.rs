@@ -37,7 +37,8 @@ pub fn write(dir: &Path, world: &World, geo: Option<&GeoRef>, gif: &GifArgs, tit
         let tmp = dir.join("run.gif.tmp");
         crate::plot::render_gif(world.field(), world.trajectories(), title, gif.gif_every as usize, &tmp)
             .with_context(|| format!("cannot write {}", tmp.display()))?;
-        std::fs::rename(&tmp, &path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+        std::fs::rename(&tmp, &path)
+            .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
     }
     Ok(())
 }

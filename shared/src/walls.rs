@@ -81,7 +81,10 @@ impl Walls {
             return None;
         }
         if !self.any() {
-            let d = ((i64::from(to.row) - i64::from(from.row)).signum(), (i64::from(to.col) - i64::from(from.col)).signum());
+            let d = (
+                (i64::from(to.row) - i64::from(from.row)).signum(),
+                (i64::from(to.col) - i64::from(from.col)).signum(),
+            );
             return Action::ALL.into_iter().find(|a| a.delta() == d);
         }
         // Breadth-first search backwards from the target, so the first move is read off at `from`.

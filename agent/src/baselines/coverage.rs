@@ -59,7 +59,8 @@ pub fn coverage_path(grid: Grid, region: &[bool], passable: &[bool], start: Cell
         };
         for &k in &way {
             path.push(grid.cell_of(k));
-            if !visited[k] {
+            // A way across walls may pass cells of other regions: only the region's count.
+            if region[k] && !visited[k] {
                 visited[k] = true;
                 left -= 1;
             }

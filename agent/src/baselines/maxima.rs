@@ -32,10 +32,11 @@ impl Maxima {
 
     /// The action towards the current target, re-choosing it when needed. `positions[j]` is
     /// robot j's (estimated) cell, `positions[me]` the robot's own. None when the belief map has
-    /// no value left (the caller falls back to another controller).
+    /// no value left (the caller falls back to another controller), or its target cannot be reached
+    /// around walls.
     pub fn choose(
         &mut self,
-        grid: Grid,
+        walls: &Walls,
         fhat: &[f32],
         me: usize,
         positions: &[Cell],

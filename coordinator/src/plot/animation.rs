@@ -47,11 +47,20 @@ pub fn frame_ticks(positions: usize, every: usize) -> Vec<usize> {
 }
 
 fn indexed(cv: &Canvas, palette: &[[u8; 3]], cache: &mut HashMap<[u8; 3], u8>) -> Vec<u8> {
-    cv.rgb().chunks_exact(3).map(|p| *cache.entry([p[0], p[1], p[2]]).or_insert_with(|| nearest(palette, [p[0], p[1], p[2]]))).collect()
+    cv.rgb()
+        .chunks_exact(3)
+        .map(|p| *cache.entry([p[0], p[1], p[2]]).or_insert_with(|| nearest(palette, [p[0], p[1], p[2]])))
+        .collect()
 }
 
 /// Writes the animation of a run to `path`, a frame every `every` ticks.
-pub fn render_gif(field: &Field, trajectories: &[Vec<Cell>], title: &str, every: usize, path: &Path) -> std::io::Result<()> {
+pub fn render_gif(
+    field: &Field,
+    trajectories: &[Vec<Cell>],
+    title: &str,
+    every: usize,
+    path: &Path,
+) -> std::io::Result<()> {
     let err = |e: ::gif::EncodingError| std::io::Error::other(e.to_string());
     let positions = trajectories.iter().map(Vec::len).max().unwrap_or(1);
     let pal = gif_palette();
@@ -117,7 +126,10 @@ mod tests {
     #[test]
     fn writes_a_decodable_animation() {
         let f = Field::new(4, 5, (0..20).map(f64::from).collect()).unwrap();
-        let trajs = vec![vec![Cell::new(0, 0), Cell::new(1, 1), Cell::new(2, 2)], vec![Cell::new(3, 4), Cell::new(3, 3), Cell::new(3, 3)]];
+        let trajs = vec![
+            vec![Cell::new(0, 0), Cell::new(1, 1), Cell::new(2, 2)],
+            vec![Cell::new(3, 4), Cell::new(3, 3), Cell::new(3, 3)],
+        ];
         let path = std::env::temp_dir().join(format!("marlas-anim-{}.gif", std::process::id()));
         render_gif(&f, &trajs, "t", 1, &path).unwrap();
         let mut opts = ::gif::DecodeOptions::new();

@@ -13,9 +13,9 @@ mod run;
 #[cfg(test)]
 mod tests;
 
+pub use animation::render_gif;
 pub use axes::compact;
 pub use canvas::Canvas;
 pub use chart::{Bars, CHART_H, CHART_W, Series, bar_chart, line_chart};
 pub use color::{colormap, palette};
-pub use animation::render_gif;
 pub use run::render_run;

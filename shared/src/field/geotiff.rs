@@ -13,8 +13,8 @@ use std::io::Cursor;
 use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
-use super::load::{Problem, format};
 use super::Field;
+use super::load::{Problem, format};
 use crate::geo::{Crs, CrsKind, GeoRef};
 
 /// The largest raster accepted, in cells (a 5792 x 5792 square; 256 MiB as f64 values).
@@ -57,11 +57,7 @@ pub(super) fn parse_tiff(bytes: &[u8]) -> Result<(Field, Option<GeoRef>), Proble
     }
     // NaN samples are nodata whatever the tag says (GDAL's convention for float rasters).
     let nodata: Vec<bool> = data.iter().map(|&v| v.is_nan() || Some(v) == nodata_value).collect();
-    let field = if nodata.iter().any(|&b| b) {
-        Field::with_nodata(h, w, data, nodata)
-    } else {
-        Field::new(h, w, data)
-    };
+    let field = if nodata.iter().any(|&b| b) { Field::with_nodata(h, w, data, nodata) } else { Field::new(h, w, data) };
     Ok((field.map_err(Problem::Value)?, geo))
 }
 
@@ -150,11 +146,15 @@ fn nodata_tag(d: &mut Tiff) -> Result<Option<f64>, Problem> {
     else {
         return Ok(None);
     };
-    let text = value.into_string().map_err(|_| Problem::Format("the GDAL nodata tag (42113) is not ASCII text".into()))?;
+    let text =
+        value.into_string().map_err(|_| Problem::Format("the GDAL nodata tag (42113) is not ASCII text".into()))?;
     let text = text.trim_matches(|c: char| c == '\0' || c.is_whitespace());
     match text.to_ascii_lowercase().as_str() {
         "nan" | "-nan" => Ok(Some(f64::NAN)),
-        t => t.parse::<f64>().map(Some).map_err(|_| Problem::Format(format!("the GDAL nodata tag '{text}' is not a number"))),
+        t => t
+            .parse::<f64>()
+            .map(Some)
+            .map_err(|_| Problem::Format(format!("the GDAL nodata tag '{text}' is not a number"))),
     }
 }
 
@@ -178,7 +178,9 @@ fn georeference(d: &mut Tiff) -> Result<Option<GeoRef>, Problem> {
     let mut transform = match (scale, tie, matrix) {
         (None, None, None) => {
             if keys.is_some() {
-                return format("the GeoKey directory is there but no ModelPixelScale/ModelTiepoint or ModelTransformation");
+                return format(
+                    "the GeoKey directory is there but no ModelPixelScale/ModelTiepoint or ModelTransformation",
+                );
             }
             return Ok(None);
         }
@@ -225,15 +227,17 @@ struct GeoKeys {
 
 /// The GeoKey directory (34735) with its ASCII parameters (34737).
 fn geokeys(d: &mut Tiff) -> Result<Option<GeoKeys>, Problem> {
-    let Some(dir) = d.find_tag(Tag::GeoKeyDirectoryTag).map_err(|e| Problem::Format(format!("bad GeoKey directory: {e}")))?
+    let Some(dir) =
+        d.find_tag(Tag::GeoKeyDirectoryTag).map_err(|e| Problem::Format(format!("bad GeoKey directory: {e}")))?
     else {
         return Ok(None);
     };
     let dir = dir.into_u16_vec().map_err(|_| Problem::Format("the GeoKey directory is not a list of shorts".into()))?;
-    let ascii = match d.find_tag(Tag::GeoAsciiParamsTag).map_err(|e| Problem::Format(format!("bad GeoAsciiParams: {e}")))? {
-        Some(v) => v.into_string().map_err(|_| Problem::Format("GeoAsciiParams is not ASCII text".into()))?,
-        None => String::new(),
-    };
+    let ascii =
+        match d.find_tag(Tag::GeoAsciiParamsTag).map_err(|e| Problem::Format(format!("bad GeoAsciiParams: {e}")))? {
+            Some(v) => v.into_string().map_err(|_| Problem::Format("GeoAsciiParams is not ASCII text".into()))?,
+            None => String::new(),
+        };
     let count = usize::from(*dir.get(3).unwrap_or(&0));
     if dir.len() < 4 || dir.len() < 4 + 4 * count {
         return format(format!("the GeoKey directory is truncated ({} shorts for {count} keys)", dir.len()));

@@ -47,7 +47,12 @@ fn strips_in_every_compression_give_the_same_field_and_nodata() {
     // 5 rows x 4 columns, -9999 = nodata.
     let data: Vec<i16> = (0..20).map(|k| if k % 7 == 3 { -9999 } else { k as i16 }).collect();
     let mut seen = Vec::new();
-    for c in [Compression::Uncompressed, Compression::Lzw, Compression::Deflate(DeflateLevel::Balanced), Compression::Packbits] {
+    for c in [
+        Compression::Uncompressed,
+        Compression::Lzw,
+        Compression::Deflate(DeflateLevel::Balanced),
+        Compression::Packbits,
+    ] {
         let (f, geo) = parse(&encode_i16(c, &data, 4, 5, Some("-9999"))).unwrap();
         assert_eq!((f.h(), f.w()), (5, 4));
         let mask = f.nodata().expect("nodata cells");
@@ -195,8 +200,9 @@ fn model_transformation_pixel_is_point_and_south_up() {
     assert!(!g.crs.is_wgs84());
     // Pixel-is-point: the tiepoint is the first cell's centre.
     let keys: [u16; 12] = [1, 1, 0, 2, 1024, 0, 1, 2, 1025, 0, 1, 2];
-    let tags = vec![doubles(33550, &[1.0, 1.0, 0.0]), doubles(33922, &[0.0, 0.0, 0.0, 10.0, 20.0, 0.0])];
-    let (_, g) = parse(&strip_u16(3, 2, [tags, vec![shorts(34735, &keys)]].concat())).unwrap();
+    let tags =
+        vec![doubles(33550, &[1.0, 1.0, 0.0]), doubles(33922, &[0.0, 0.0, 0.0, 10.0, 20.0, 0.0]), shorts(34735, &keys)];
+    let (_, g) = parse(&strip_u16(3, 2, tags)).unwrap();
     assert_eq!(g.unwrap().transform, [9.5, 1.0, 0.0, 20.5, 0.0, -1.0]);
     // South-up (a negative y scale): rows are flipped so row 0 is north.
     let keys: [u16; 8] = [1, 1, 0, 1, 1024, 0, 1, 2];
@@ -228,7 +234,8 @@ fn bad_files_are_refused_with_the_problem() {
     assert!(msg.contains("ModelTiepoint without ModelPixelScale"), "{msg}");
     let tags = vec![doubles(33550, &[1.0, 1.0, 0.0]), doubles(33922, &[0.0, 0.0, 0.0, 1.0, 2.0, 0.0])];
     assert!(e(&strip_u16(2, 2, tags)).contains("no GeoKey directory"));
-    let bad_keys = vec![doubles(33550, &[1.0, 1.0, 0.0]), doubles(33922, &[0.0; 6]), shorts(34735, &[1, 1, 0, 5, 1024])];
+    let bad_keys =
+        vec![doubles(33550, &[1.0, 1.0, 0.0]), doubles(33922, &[0.0; 6]), shorts(34735, &[1, 1, 0, 5, 1024])];
     assert!(e(&strip_u16(2, 2, bad_keys)).contains("GeoKey directory is truncated"));
     let nodata = Entry { tag: 42113, typ: 2, count: 4, bytes: b"abc\0".to_vec() };
     assert!(e(&strip_u16(2, 2, vec![nodata])).contains("nodata tag 'abc' is not a number"));

@@ -98,7 +98,7 @@ fn field_load_errors_name_the_path() {
     assert!(matches!(e, FieldError::Io { .. }));
     assert!(format!("{e:#}").starts_with(&format!("cannot read {}: ", missing.display())));
     let txt = TempFile::new("x.txt", b"1\n");
-    assert_eq!(txt.err(), ": unknown field file extension (expected .csv, .npy or .png)");
+    assert_eq!(txt.err(), ": unknown field file extension (expected .csv, .npy, .png or .tif)");
     let no_ext = TempFile::new("noext", b"1\n");
     assert!(matches!(no_ext.load(), Err(FieldError::UnknownExtension { .. })));
     assert!(matches!(load_resampled(&txt.0, 0, 5), Err(FieldError::EmptyShape { .. })));
@@ -191,7 +191,7 @@ fn field_png_grey_and_rgb() {
 }
 
 fn real(name: &str) -> PathBuf {
-    super::shared_data(name)
+    crate::field::shared_data(name)
 }
 
 #[test]
