@@ -23,14 +23,16 @@
 use std::ops::Range;
 
 pub use marlas_shared::grid::Disk;
-use marlas_shared::{Cell, Grid};
+use marlas_shared::{Action, Cell, Grid, Walls};
 
-/// The sensing disk and noise rates every teammate filter shares.
+/// The sensing disk, noise rates and walls every teammate filter shares.
 #[derive(Debug, Clone)]
 pub struct SensorModel {
     pub disk: Disk,
     pub false_positive: f64,
     pub false_negative: f64,
+    /// The field's nodata cells: a teammate's random walk never enters them.
+    pub walls: Walls,
 }
 
 impl SensorModel {
@@ -228,6 +230,29 @@ impl Belief {
     /// Random-walk prediction: one unobserved move to a uniformly random 8-connected neighbour.
     pub fn action_update(&mut self, grid: Grid, scratch: &mut Scratch) {
         self.predict(grid, scratch);
+        self.normalise(grid);
+    }
+
+    /// Random-walk prediction on a grid with walls: each of the 8 moves, with probability 1/8,
+    /// under the world's rule (a move reaching a wall stays in place, `Walls::step`). Direct
+    /// 8-point form (the walls break the separable passes); about 8 additions per cell.
+    pub fn action_update_walls(&mut self, walls: &Walls, scratch: &mut Scratch) {
+        let grid = walls.grid();
+        let out = &mut scratch.rows;
+        out.clear();
+        out.resize(grid.cells(), 0.0);
+        for (k, &m) in self.p.iter().enumerate() {
+            if m == 0.0 {
+                continue;
+            }
+            let c = grid.cell_of(k);
+            for a in Action::ALL {
+                out[grid.index(walls.step(c, a))] += m * 0.125;
+            }
+        }
+        self.p.copy_from_slice(out);
+        // A move changes a cell by at most one row and one column.
+        self.support = self.support.grown(grid, 1);
         self.normalise(grid);
     }
 

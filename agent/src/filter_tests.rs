@@ -178,3 +178,28 @@ fn all_mass_ruled_out_falls_back_to_uniform() {
     assert!(b.p().iter().all(|&v| v == 1.0 / 16.0));
     assert_eq!(b.support(), (0..4, 0..4));
 }
+
+#[test]
+fn the_walk_never_enters_a_wall() {
+    // 3x3 with the centre column walled except the bottom cell.
+    let nodata = vec![false, true, false, false, true, false, false, false, false];
+    let f = marlas_shared::field::Field::with_nodata(3, 3, vec![1.0; 9], nodata).unwrap();
+    let walls = Walls::of(&f);
+    let mut b = Belief::point(walls.grid(), Cell::new(0, 0));
+    let mut s = Scratch::default();
+    b.action_update_walls(&walls, &mut s);
+    // From (0,0): N, NE (wall), E (wall), SE (wall), W, NW stay; S and SW reach (1,0).
+    assert!((b.p()[0] - 6.0 / 8.0).abs() < 1e-6 && (b.p()[3] - 2.0 / 8.0).abs() < 1e-6, "{:?}", b.p());
+    for _ in 0..50 {
+        b.action_update_walls(&walls, &mut s);
+    }
+    assert_eq!((b.p()[1], b.p()[4]), (0.0, 0.0));
+    assert!((sum(&b) - 1.0).abs() < 1e-5);
+    assert!(b.p()[2] > 0.0, "mass goes round through the gap");
+    // Without walls it is the separable update.
+    let (mut x, mut y) =
+        (Belief::point(Grid::new(4, 5), Cell::new(1, 1)), Belief::point(Grid::new(4, 5), Cell::new(1, 1)));
+    x.action_update(Grid::new(4, 5), &mut s);
+    y.action_update_walls(&Walls::none(Grid::new(4, 5)), &mut s);
+    assert!(x.p().iter().zip(y.p()).all(|(a, b)| (a - b).abs() < 1e-6));
+}

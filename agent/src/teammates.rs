@@ -208,7 +208,14 @@ fn apply(b: &mut Belief, grid: Grid, sensor: &SensorModel, r: &Reading, scratch:
     if !r.estimation {
         return;
     }
-    b.step(grid, sensor, r.tick > 0, r.own, &r.detected, scratch);
+    if sensor.walls.any() {
+        if r.tick > 0 {
+            b.action_update_walls(&sensor.walls, scratch);
+        }
+        b.sensor_update(grid, sensor, r.own, &r.detected, scratch);
+    } else {
+        b.step(grid, sensor, r.tick > 0, r.own, &r.detected, scratch);
+    }
 }
 
 #[cfg(test)]
@@ -220,7 +227,12 @@ mod tests {
     #[test]
     fn fix_replaces_filtered_ticks_with_truth() {
         let g = Grid::new(9, 9);
-        let sensor = SensorModel { disk: Disk::new(1.0), false_positive: 0.001, false_negative: 0.05 };
+        let sensor = SensorModel {
+            disk: Disk::new(1.0),
+            false_positive: 0.001,
+            false_negative: 0.05,
+            walls: marlas_shared::Walls::none(Grid::new(9, 9)),
+        };
         let mut s = Scratch::default();
         let prior = Field::new(9, 9, vec![1.0; 81]).unwrap();
         let mut map = BeliefMap::new(&prior, 10);

@@ -298,6 +298,27 @@ mod tests {
     }
 
     #[test]
+    fn golden_bytes_of_a_prior_with_nodata() {
+        // The prior map carries its nodata cells (walls) to every robot: version 3.
+        use super::coordinator_to_agent::{Observation, WorldMsg};
+        let prior = crate::field::Field::with_nodata(1, 2, vec![0.5, 7.0], vec![false, true]).unwrap();
+        let obs = WorldMsg::Observe(Observation {
+            tick: 0,
+            own: Cell::new(0, 0),
+            detections: vec![],
+            links: vec![],
+            estimation: true,
+            new_prior: Some(prior),
+        });
+        let mut want = vec![3, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
+        want.extend_from_slice(&0.5f64.to_le_bytes());
+        want.extend_from_slice(&0.0f64.to_le_bytes());
+        want.extend_from_slice(&[2, 0, 1]);
+        assert_eq!(encode(&obs), want);
+        assert_eq!(decode::<WorldMsg>(&want).unwrap(), obs);
+    }
+
+    #[test]
     fn wrong_version_garbage_and_trailing_bytes_are_refused() {
         let mut bytes = encode(&AgentMsg::Ready { robot: 1, build: 7 });
         bytes[0] = 9;

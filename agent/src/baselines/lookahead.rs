@@ -19,7 +19,7 @@
 //! robot heads for the nearest cell its belief still values ([`crate::guard::nearest_value`]),
 //! so the planner never parks on consumed cells while value is left elsewhere.
 
-use marlas_shared::{Action, Cell, Grid, RobotId};
+use marlas_shared::{Action, Cell, Grid, RobotId, Walls};
 
 /// The largest depth accepted (8^depth sequences per decision).
 pub const MAX_DEPTH: u32 = 5;
@@ -70,10 +70,12 @@ impl Window {
 }
 
 /// The first move of the best depth-`depth` sequence for robot `me` at `own`, given its belief
-/// map and its teammates' beliefs (id, full-grid belief). None only on a fully consumed map.
+/// map and its teammates' beliefs (id, full-grid belief). Moves follow the world's rule
+/// (`Walls::step`: into a nodata cell means staying), and a first move into a wall is never
+/// chosen. None only on a fully consumed map (or no reachable value).
 #[allow(clippy::too_many_arguments)]
 pub fn plan<'a>(
-    grid: Grid,
+    walls: &Walls,
     fhat: &[f32],
     own: Cell,
     me: RobotId,
@@ -82,33 +84,37 @@ pub fn plan<'a>(
     gamma: f64,
     scratch: &mut Scratch,
 ) -> Option<Action> {
+    let grid = walls.grid();
     let d = depth.clamp(1, MAX_DEPTH) as usize;
     let win = Window::around(grid, own, 2 * d);
-    free_map(grid, &win, me, mates, d, scratch);
-    let mut search = Search { grid, fhat, win, own, gamma, free: &scratch.free, best: f64::NEG_INFINITY, first: None };
+    free_map(walls, &win, me, mates, d, scratch);
+    let mut search = Search { walls, fhat, win, own, gamma, free: &scratch.free, best: f64::NEG_INFINITY, first: None };
     let rotation = usize::from(me) % 8;
     let mut path = Vec::with_capacity(d);
     for i in 0..8 {
         let a = Action::ALL[(i + rotation) % 8];
-        search.descend(a, own, 1, d, 0.0, &mut path, a);
+        if walls.allows(own, a) {
+            search.descend(a, own, 1, d, 0.0, &mut path, a);
+        }
     }
     let max = fhat.iter().copied().fold(0.0f32, f32::max);
     if search.best > 1e-6 * f64::from(max) {
         return search.first;
     }
     let target = crate::guard::nearest_value(grid, fhat, own)?;
-    super::step_towards(own, target)
+    walls.toward(own, target)
 }
 
 /// Fills `scratch.free` with free(x, k) for k = 1..=d over the window.
 fn free_map<'a>(
-    grid: Grid,
+    walls: &Walls,
     win: &Window,
     me: RobotId,
     mates: impl Iterator<Item = (RobotId, &'a [f32])>,
     d: usize,
     s: &mut Scratch,
 ) {
+    let grid = walls.grid();
     let n = win.cells();
     s.free.clear();
     s.free.resize(d * n, 1.0);
@@ -129,7 +135,7 @@ fn free_map<'a>(
         s.cum.clear();
         s.cum.resize(n, 0.0);
         for k in 1..=d {
-            step(grid, win, &s.q, &mut s.next);
+            step(walls, win, &s.q, &mut s.next);
             std::mem::swap(&mut s.q, &mut s.next);
             for x in 0..n {
                 // first_j(x, k): at x before step k, or at step k with the lower id.
@@ -141,9 +147,9 @@ fn free_map<'a>(
     }
 }
 
-/// One random-walk step inside the window under the clamping boundary rule; mass leaving the
-/// window is dropped (it cannot come back to a candidate cell in time).
-fn step(grid: Grid, win: &Window, q: &[f64], out: &mut Vec<f64>) {
+/// One random-walk step inside the window under the world's move rule (clamping, walls); mass
+/// leaving the window is dropped (it cannot come back to a candidate cell in time).
+fn step(walls: &Walls, win: &Window, q: &[f64], out: &mut Vec<f64>) {
     out.clear();
     out.resize(q.len(), 0.0);
     for (x, &m) in q.iter().enumerate() {
@@ -152,7 +158,7 @@ fn step(grid: Grid, win: &Window, q: &[f64], out: &mut Vec<f64>) {
         }
         let cell = Cell::new((win.r0 + x / win.width()) as u16, (win.c0 + x % win.width()) as u16);
         for a in Action::ALL {
-            if let Some(y) = win.local(grid.step(cell, a)) {
+            if let Some(y) = win.local(walls.step(cell, a)) {
                 out[y] += m / 8.0;
             }
         }
@@ -160,7 +166,7 @@ fn step(grid: Grid, win: &Window, q: &[f64], out: &mut Vec<f64>) {
 }
 
 struct Search<'a> {
-    grid: Grid,
+    walls: &'a Walls,
     fhat: &'a [f32],
     win: Window,
     own: Cell,
@@ -173,11 +179,11 @@ struct Search<'a> {
 impl Search<'_> {
     #[allow(clippy::too_many_arguments)]
     fn descend(&mut self, a: Action, from: Cell, k: usize, d: usize, score: f64, path: &mut Vec<Cell>, first: Action) {
-        let to = self.grid.step(from, a);
+        let to = self.walls.step(from, a);
         let fresh = to != self.own && !path.contains(&to);
         let gain = match (fresh, self.win.local(to)) {
             (true, Some(x)) => {
-                let v = f64::from(self.fhat[self.grid.index(to)]);
+                let v = f64::from(self.fhat[self.walls.grid().index(to)]);
                 self.gamma.powi(k as i32 - 1) * v * self.free[(k - 1) * self.win.cells() + x]
             }
             _ => 0.0,
@@ -215,10 +221,10 @@ mod tests {
         f[g.index(Cell::new(5, 8))] = 1.0;
         f[g.index(Cell::new(5, 4))] = 0.2;
         // Every shortest way there (E, NE or SE first) scores the same.
-        let a = plan(g, &f, Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default());
+        let a = plan(&Walls::none(g), &f, Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default());
         assert_eq!(a.map(|a| a.delta().1), Some(1), "{a:?}");
         // Depth 1 sees only the neighbour.
-        let a = plan(g, &f, Cell::new(5, 5), 0, std::iter::empty(), 1, 0.9, &mut Scratch::default());
+        let a = plan(&Walls::none(g), &f, Cell::new(5, 5), 0, std::iter::empty(), 1, 0.9, &mut Scratch::default());
         assert_eq!(a, Some(Action::W));
     }
 
@@ -232,15 +238,33 @@ mod tests {
         let mut mate = flat(g, 0.0);
         mate[g.index(Cell::new(5, 8))] = 1.0;
         let east = |a: Option<Action>| a.map(|a| a.delta().1);
-        let alone = plan(g, &f, Cell::new(5, 5), 1, std::iter::empty(), 2, 0.9, &mut Scratch::default());
+        let alone = plan(&Walls::none(g), &f, Cell::new(5, 5), 1, std::iter::empty(), 2, 0.9, &mut Scratch::default());
         assert_eq!(east(alone), Some(1));
         let mates = [(0u16, &mate[..])];
-        let a = plan(g, &f, Cell::new(5, 5), 1, mates.iter().map(|(i, b)| (*i, *b)), 2, 0.9, &mut Scratch::default());
+        let a = plan(
+            &Walls::none(g),
+            &f,
+            Cell::new(5, 5),
+            1,
+            mates.iter().map(|(i, b)| (*i, *b)),
+            2,
+            0.9,
+            &mut Scratch::default(),
+        );
         // A lower-id teammate one step from the prize: at it at step 1 with 1/8, at step 2 (the tie,
         // which it wins) with 4/64, so free = 0.8125 and the prize is worth 0.8125 > 0.6.
         assert_eq!(east(a), Some(1));
         f[g.index(Cell::new(5, 3))] = 0.85;
-        let a = plan(g, &f, Cell::new(5, 5), 1, mates.iter().map(|(i, b)| (*i, *b)), 2, 0.9, &mut Scratch::default());
+        let a = plan(
+            &Walls::none(g),
+            &f,
+            Cell::new(5, 5),
+            1,
+            mates.iter().map(|(i, b)| (*i, *b)),
+            2,
+            0.9,
+            &mut Scratch::default(),
+        );
         assert_eq!(east(a), Some(-1), "0.8125 left of the eastern prize is less than the western 0.85");
     }
 
@@ -249,10 +273,19 @@ mod tests {
         let g = Grid::new(20, 20);
         let mut f = flat(g, 0.0);
         f[g.index(Cell::new(5, 15))] = 0.5; // ten steps east, beyond depth 3
-        let a = plan(g, &f, Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default());
+        let a = plan(&Walls::none(g), &f, Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default());
         assert_eq!(a, Some(Action::E));
         assert_eq!(
-            plan(g, &flat(g, 0.0), Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default()),
+            plan(
+                &Walls::none(g),
+                &flat(g, 0.0),
+                Cell::new(5, 5),
+                0,
+                std::iter::empty(),
+                3,
+                0.9,
+                &mut Scratch::default()
+            ),
             None
         );
     }
@@ -262,7 +295,9 @@ mod tests {
         let g = Grid::new(30, 30);
         let f = flat(g, 1.0);
         let firsts: Vec<Option<Action>> = (0..4u16)
-            .map(|me| plan(g, &f, Cell::new(15, 15), me, std::iter::empty(), 2, 0.9, &mut Scratch::default()))
+            .map(|me| {
+                plan(&Walls::none(g), &f, Cell::new(15, 15), me, std::iter::empty(), 2, 0.9, &mut Scratch::default())
+            })
             .collect();
         let mut distinct = firsts.clone();
         distinct.sort_by_key(|a| a.map(Action::index));
@@ -279,11 +314,11 @@ mod tests {
         let mut far = flat(g, 0.0);
         far[g.index(Cell::new(0, 0))] = 1.0;
         let mut s = Scratch::default();
-        free_map(g, &win, 1, [(0u16, &far[..])].into_iter(), 3, &mut s);
+        free_map(&Walls::none(g), &win, 1, [(0u16, &far[..])].into_iter(), 3, &mut s);
         assert!(s.free.iter().all(|&v| v == 1.0));
         let mut near = flat(g, 0.0);
         near[g.index(Cell::new(12, 14))] = 1.0;
-        free_map(g, &win, 1, [(0u16, &near[..])].into_iter(), 3, &mut s);
+        free_map(&Walls::none(g), &win, 1, [(0u16, &near[..])].into_iter(), 3, &mut s);
         let n = win.cells();
         let x = win.local(Cell::new(12, 13)).unwrap();
         // Lower id: at (12, 13) at step 1 with probability 1/8.
