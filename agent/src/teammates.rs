@@ -273,7 +273,12 @@ mod tests {
     /// A long absence, then a history: the belief map after the fix, and the teammate's memory.
     fn absence_then_fix(checkpoint_every: u32) -> (Vec<f32>, Vec<Vec<f32>>, usize) {
         let (g, l) = (Grid::new(30, 30), 10usize);
-        let sensor = SensorModel { disk: Disk::new(3.0), false_positive: 0.001, false_negative: 0.05 };
+        let sensor = SensorModel {
+            disk: Disk::new(3.0),
+            false_positive: 0.001,
+            false_negative: 0.05,
+            walls: marlas_shared::Walls::none(g),
+        };
         let mut s = Scratch::default();
         let prior = Field::new(30, 30, vec![1.0; 900]).unwrap();
         let mut map = BeliefMap::new(&prior, l);
