@@ -443,11 +443,11 @@ fn reap_agents(fleet: &mut Fleet, killed: &[bool], watch: &Watch) -> Option<anyh
 /// Kills (and reaps) the robots whose process is stopped (SIGSTOP): they cannot leave.
 fn kill_frozen(fleet: &mut Fleet) {
     for slot in &mut fleet.agents {
-        if slot.as_ref().is_some_and(|c| process_state(c.id()).starts_with("stopped")) {
-            if let Some(mut c) = slot.take() {
-                let _ = c.kill();
-                let _ = c.wait();
-            }
+        if slot.as_ref().is_some_and(|c| process_state(c.id()).starts_with("stopped"))
+            && let Some(mut c) = slot.take()
+        {
+            let _ = c.kill();
+            let _ = c.wait();
         }
     }
 }

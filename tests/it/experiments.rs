@@ -20,8 +20,8 @@ fn every_experiment_agrees_when_run_as_processes() {
     );
     // Brain methods x settings of each quick experiment (the oracle has no processes).
     let expected = [
-        ("compare", 7 * 4),
-        ("team-size", 3 * 2),
+        ("compare", 8 * 4),
+        ("team-size", 6 * 2),
         ("radius", 2 * 3),
         ("comm-failure", 4),
         ("robot-failure", 3 * 2),

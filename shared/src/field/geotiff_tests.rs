@@ -56,8 +56,8 @@ fn strips_in_every_compression_give_the_same_field_and_nodata() {
         let (f, geo) = parse(&encode_i16(c, &data, 4, 5, Some("-9999"))).unwrap();
         assert_eq!((f.h(), f.w()), (5, 4));
         let mask = f.nodata().expect("nodata cells");
-        for k in 0..20 {
-            assert_eq!(mask[k], k % 7 == 3, "cell {k}");
+        for (k, &m) in mask.iter().enumerate().take(20) {
+            assert_eq!(m, k % 7 == 3, "cell {k}");
             assert_eq!(f.data()[k], if k % 7 == 3 { 0.0 } else { k as f64 });
         }
         let geo = geo.expect("georeferenced");

@@ -25,11 +25,14 @@ pub fn load_path(path: &Path) -> Result<Field, FieldError> {
     load_with_geo(path).map(|(f, _)| f)
 }
 
+/// A parser of a format without a georeference.
+type PlainParser = fn(&[u8]) -> Result<Field, Problem>;
+
 /// Loads a field and, for a georeferenced GeoTIFF, where its cells are.
 pub fn load_with_geo(path: &Path) -> Result<(Field, Option<GeoRef>), FieldError> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     // None: a GeoTIFF, the one format with a georeference.
-    let plain: Option<fn(&[u8]) -> Result<Field, Problem>> = match ext.as_deref() {
+    let plain: Option<PlainParser> = match ext.as_deref() {
         Some("csv") => Some(parse_csv),
         Some("npy") => Some(parse_npy),
         Some("png") => Some(parse_png),
