@@ -50,14 +50,8 @@ fn signal(pid: u32, sig: &str) {
 fn run_with_faults(test: &str, agents: usize, horizon: u32, faults: &[(usize, u32, Fault)]) {
     let dir = out_dir(test);
     let name = run_name(test);
-    let child = bin("marlas")
-        .args(["run", "--agents", &agents.to_string(), "--horizon", &horizon.to_string(), "--name", &name])
-        .arg("--out")
-        .arg(&dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (n, h) = (agents.to_string(), horizon.to_string());
+    let child = spawn_run(&["--agents", &n, "--horizon", &h, "--name", &name], &dir);
     let mut guard = Procs(vec![child]);
     let ticks = dir.join("ticks.jsonl");
     let mut pending: Vec<(usize, u32, Fault)> = faults.to_vec();
@@ -155,15 +149,9 @@ fn every_kind_of_fault_at_once_two_kills_and_a_freeze_of_five() {
 fn long_run(test: &str, extra: &[&str]) -> (String, std::path::PathBuf, Procs) {
     let dir = out_dir(test);
     let name = run_name(test);
-    let child = bin("marlas")
-        .args(["run", "--agents", "3", "--horizon", "1000000", "--name", &name])
-        .args(extra)
-        .arg("--out")
-        .arg(&dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut args = vec!["--agents", "3", "--horizon", "1000000", "--name", &name];
+    args.extend_from_slice(extra);
+    let child = spawn_run(&args, &dir);
     let guard = Procs(vec![child]);
     assert!(wait_for(Duration::from_secs(30), || lines(&dir.join("ticks.jsonl")) >= 20), "the run did not get going");
     (name, dir, guard)

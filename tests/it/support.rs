@@ -63,6 +63,20 @@ pub fn wait_for(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
 }
 
 /// Runs a command to completion (with a timeout), asserting success; returns its output.
+/// Starts `marlas run ARGS --out DIR` in the background: stdout discarded, stderr piped for the
+/// test to read.
+pub fn spawn_run(args: &[&str], dir: &Path) -> Child {
+    bin("marlas")
+        .arg("run")
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("marlas run starts")
+}
+
 pub fn run_ok(cmd: &mut Command, timeout: Duration) -> Output {
     let child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("spawn");
     let mut guard = Procs(vec![child]);
