@@ -34,6 +34,17 @@ pub fn robot_user(id: RobotId) -> String {
     format!("robot-{id}")
 }
 
+/// The user of router `k` (`marlas run --routers`; router 0 is the coordinator's own, which
+/// connects to nothing and so has no user).
+pub fn router_user(k: usize) -> String {
+    format!("router-{k}")
+}
+
+/// Whether `user` names a router of the run (`router-<k>`).
+pub fn is_router_user(user: &str) -> bool {
+    user.strip_prefix("router-").is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
+}
+
 #[derive(Debug, Error)]
 pub enum AuthError {
     #[error("credentials {origin}, line {line}: {message}")]
@@ -82,6 +93,15 @@ impl Credentials {
             entries.push((robot_user(i as RobotId), random_hex(16)?));
         }
         Ok(Self { entries })
+    }
+
+    /// These credentials plus a fresh password for routers 1..`routers` (router 0 is the
+    /// coordinator's and needs none).
+    pub fn with_routers(mut self, routers: usize) -> Result<Self, AuthError> {
+        for k in 1..routers {
+            self.entries.push((router_user(k), random_hex(16)?));
+        }
+        Ok(self)
     }
 
     /// Parses `user:password` lines (blank lines and `#` comments skipped); `origin` names the
@@ -224,9 +244,33 @@ impl Drop for PrivateFile {
     }
 }
 
+/// The other routers a router of a tree trusts with the whole run (`marlas run --routers`): its
+/// child routers by user name (they connect to it and authenticate), its parent by Zenoh id (it
+/// connects to the parent, and `usrpwd` names only the side that connects, so the parent's link
+/// carries no user here). Both may carry every message of the run, nothing outside it.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Links {
+    pub child_users: Vec<String>,
+    pub parent_zid: Option<String>,
+}
+
+impl Links {
+    /// The child routers named in `creds` (their `router-<k>` lines) and no parent: router 0.
+    pub fn children_in(creds: &Credentials) -> Self {
+        let child_users = creds.users().filter(|u| is_router_user(u)).map(str::to_string).collect();
+        Self { child_users, parent_zid: None }
+    }
+}
+
 /// The access-control rules of run `run` with `agents` robots, as the JSON5 value of Zenoh's
 /// `access_control` key (see the module documentation).
 pub fn acl_json(run: &str, agents: usize) -> String {
+    acl_json_linked(run, agents, &Links::default())
+}
+
+/// [`acl_json`] for a router of a tree: plus one rule letting the routers of `links` carry
+/// every message of the run, both ways.
+pub fn acl_json_linked(run: &str, agents: usize, links: &Links) -> String {
     let r = net::run_root(run);
     let mut rules = Vec::new();
     let mut subjects = Vec::new();
@@ -282,6 +326,7 @@ pub fn acl_json(run: &str, agents: usize) -> String {
         "rules": ["launcher-in", "launcher-watch", "launcher-out", "launcher-token"],
         "subjects": [LAUNCHER],
     }));
+    link_rules(&r, links, &mut rules, &mut subjects, &mut policies);
     serde_json::json!({
         "enabled": true,
         "default_permission": "deny",
@@ -292,9 +337,55 @@ pub fn acl_json(run: &str, agents: usize) -> String {
     .to_string()
 }
 
+/// The routers of `links` may carry every message under the run's root, ingress and egress.
+fn link_rules(
+    root: &str,
+    links: &Links,
+    rules: &mut Vec<serde_json::Value>,
+    subjects: &mut Vec<serde_json::Value>,
+    policies: &mut Vec<serde_json::Value>,
+) {
+    let mut ids = Vec::new();
+    if !links.child_users.is_empty() {
+        subjects.push(serde_json::json!({ "id": "child-routers", "usernames": links.child_users }));
+        ids.push("child-routers");
+    }
+    if let Some(zid) = &links.parent_zid {
+        subjects.push(serde_json::json!({ "id": "parent-router", "zids": [zid] }));
+        ids.push("parent-router");
+    }
+    if ids.is_empty() {
+        return;
+    }
+    let every = [
+        "put",
+        "delete",
+        "declare_subscriber",
+        "query",
+        "declare_queryable",
+        "reply",
+        "liveliness_token",
+        "declare_liveliness_subscriber",
+        "liveliness_query",
+    ];
+    rules.push(serde_json::json!({
+        "id": "routers-carry-the-run",
+        "permission": "allow",
+        "flows": ["ingress", "egress"],
+        "messages": every,
+        "key_exprs": [format!("{root}/**")],
+    }));
+    policies.push(serde_json::json!({ "rules": ["routers-carry-the-run"], "subjects": ids }));
+}
+
 /// Turns on the router's access control for run `run` of `agents` robots.
 pub fn apply_acl(config: &mut zenoh::Config, run: &str, agents: usize) -> Result<(), AuthError> {
-    config.insert_json5("access_control", &acl_json(run, agents)).map_err(|e| AuthError::Parse {
+    apply_acl_linked(config, run, agents, &Links::default())
+}
+
+/// [`apply_acl`] for a router of a tree ([`acl_json_linked`]).
+pub fn apply_acl_linked(config: &mut zenoh::Config, run: &str, agents: usize, links: &Links) -> Result<(), AuthError> {
+    config.insert_json5("access_control", &acl_json_linked(run, agents, links)).map_err(|e| AuthError::Parse {
         origin: "zenoh configuration access_control".into(),
         line: 0,
         message: e.to_string(),
@@ -359,5 +450,19 @@ mod tests {
         let path = file.path.clone();
         drop(file);
         assert!(!path.exists(), "removed when dropped");
+    }
+
+    #[test]
+    fn routers_of_a_tree_get_the_run_and_nothing_else() {
+        let c = Credentials::generate(2).unwrap().with_routers(3).unwrap();
+        assert_eq!(c.users().filter(|u| is_router_user(u)).collect::<Vec<_>>(), ["router-1", "router-2"]);
+        assert!(!is_router_user("router-") && !is_router_user("robot-1") && !is_router_user("router-x"));
+        let links = Links { parent_zid: Some("a1b2".into()), ..Links::children_in(&c) };
+        let mut config = zenoh::Config::default();
+        apply_acl_linked(&mut config, "r1", 2, &links).unwrap();
+        let acl = config.get_json("access_control").unwrap();
+        assert!(acl.contains("routers-carry-the-run") && acl.contains("marlas/r1/**"), "{acl}");
+        assert!(acl.contains("router-2") && acl.contains("a1b2"), "{acl}");
+        assert!(!acl_json("r1", 2).contains("routers-carry-the-run"), "no routers, no rule");
     }
 }

@@ -209,6 +209,10 @@ pub struct ConnectArgs {
     /// the MARLAS_CREDENTIALS variable's text; none: no authentication). See docs/RUNTIME.md
     #[arg(long, value_name = "PATH")]
     pub credentials: Option<PathBuf>,
+    /// This process's Zenoh id, 1 to 32 hex digits (default: random). A router of a tree
+    /// (`marlas run --routers`) recognises its parent by it
+    #[arg(long, value_name = "HEX")]
+    pub zid: Option<String>,
 }
 
 impl Default for ConnectArgs {
@@ -223,6 +227,7 @@ impl Default for ConnectArgs {
             zenoh_config: None,
             lease_ms: 1000,
             credentials: None,
+            zid: None,
         }
     }
 }
@@ -255,6 +260,10 @@ impl ConnectArgs {
             })
         };
         set("mode", json_str(mode.as_str()))?;
+        if let Some(zid) = &self.zid {
+            check_zid(zid)?;
+            set("id", json_str(zid))?;
+        }
         let mut connect = self.connect.clone();
         let mut listen = self.listen.clone();
         match mode {
@@ -285,6 +294,20 @@ impl ConnectArgs {
         }
         Ok(c)
     }
+}
+
+/// A Zenoh id as the configuration takes it: 1 to 32 lower-case hex digits, not all zero.
+pub fn check_zid(zid: &str) -> Result<(), NetError> {
+    let hex =
+        !zid.is_empty() && zid.len() <= 32 && zid.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b));
+    if hex && zid.bytes().any(|b| b != b'0') {
+        return Ok(());
+    }
+    Err(NetError::Config {
+        key: "id".into(),
+        value: zid.into(),
+        message: "a zenoh id is 1 to 32 lower-case hex digits, not all zero".into(),
+    })
 }
 
 fn json_str(s: &str) -> String {
@@ -349,6 +372,18 @@ pub fn resident_kib(pid: &str) -> (Option<u64>, Option<u64>) {
             .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
     };
     (field("VmRSS:"), field("VmHWM:"))
+}
+
+/// User + system CPU time of process `pid` (`self` for this one), in seconds, from
+/// `/proc/<pid>/stat` (fields 14 and 15, in clock ticks of 1/100 s, Linux's USER_HZ).
+pub fn cpu_seconds(pid: &str) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = stat.rsplit_once(')')?.1;
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    // `rest` starts at field 3 (state): utime is field 14, stime field 15.
+    let utime: u64 = fields.get(11)?.parse().ok()?;
+    let stime: u64 = fields.get(12)?.parse().ok()?;
+    Some((utime + stime) as f64 / 100.0)
 }
 
 /// The one logging set-up of every binary: `tracing` to standard error, filtered by `RUST_LOG`.
@@ -429,6 +464,12 @@ mod tests {
         assert_eq!(r.get_json("scouting/delay").unwrap(), "0");
         let p = ConnectArgs { mode: Some(Mode::Peer), ..ConnectArgs::default() }.zenoh_config(d).unwrap();
         assert_eq!(p.get_json("listen/endpoints").unwrap(), r#"["tcp/127.0.0.1:0"]"#, "peers listen on loopback");
+        let z = ConnectArgs { zid: Some("a1b2c3".into()), ..ConnectArgs::default() }.zenoh_config(d).unwrap();
+        assert_eq!(z.get_json("id").unwrap(), r#""a1b2c3""#);
+        for bad in ["", "0", "xyz", "A1", &"1".repeat(33)] {
+            let a = ConnectArgs { zid: Some(bad.into()), ..ConnectArgs::default() };
+            assert!(a.zenoh_config(d).is_err(), "{bad}");
+        }
     }
 
     #[test]
@@ -436,6 +477,7 @@ mod tests {
         let (rss, hwm) = resident_kib("self");
         if std::path::Path::new("/proc/self/status").exists() {
             assert!(rss.unwrap() > 0 && hwm.unwrap() >= rss.unwrap());
+            assert!(cpu_seconds("self").unwrap() >= 0.0);
         }
     }
 }

@@ -140,6 +140,8 @@ pub struct RuntimeReport {
     pub history_bytes_mean: Option<f64>,
     pub agent_vm_hwm_kib_max: Option<u64>,
     pub coordinator_vm_hwm_kib: Option<u64>,
+    /// CPU time (user + system) of the coordinator process so far, in seconds (Linux `/proc`).
+    pub coordinator_cpu_seconds: Option<f64>,
     pub agent_stats: BTreeMap<RobotId, AgentStats>,
 }
 
@@ -159,6 +161,7 @@ impl RuntimeReport {
         self.history_bytes_mean = (msgs > 0).then(|| bytes as f64 / msgs as f64);
         self.agent_vm_hwm_kib_max = self.agent_stats.values().filter_map(|s| s.vm_hwm_kib).max();
         self.coordinator_vm_hwm_kib = net::resident_kib("self").1;
+        self.coordinator_cpu_seconds = net::cpu_seconds("self");
     }
 }
 

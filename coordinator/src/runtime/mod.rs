@@ -174,7 +174,10 @@ fn secure_router(config: &mut zenoh::Config, args: &CoordinatorArgs, n: usize) -
         tracing::warn!(run = args.run, "no credentials: anyone who reaches this router can read and steer the run");
         return Ok(None);
     };
-    auth::apply_acl(config, &args.run, n)?;
+    // Child routers of a tree (`marlas run --routers`) carry their robots' traffic: their users
+    // may pass every message of the run; the robots behind them are held to their own keys by
+    // their router's rules.
+    auth::apply_acl_linked(config, &args.run, n, &auth::Links::children_in(&creds))?;
     Ok(Some(creds.apply_dictionary(config)?))
 }
 
