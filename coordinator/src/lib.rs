@@ -9,6 +9,7 @@ pub mod metrics;
 pub mod output;
 pub mod plan;
 pub mod plot;
+pub mod router;
 pub mod runtime;
 pub mod scenario;
 pub mod world;

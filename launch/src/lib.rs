@@ -5,6 +5,7 @@ pub mod episode;
 pub mod evaluate;
 pub mod experiment;
 pub mod oracle;
+pub mod routers;
 pub mod run;
 pub mod sim;
 pub mod stats;

@@ -52,6 +52,10 @@ pub struct RunCmdArgs {
     /// the coordinator's router admits only its own members, each to its own keys)
     #[arg(long)]
     pub insecure: bool,
+    /// Zenoh routers in a tree (router 0 is the coordinator's; robot i joins router i mod K;
+    /// docs/RUNTIME.md, "Several routers"); client mode only
+    #[arg(long, default_value_t = 1)]
+    pub routers: usize,
     #[command(flatten)]
     pub gif: marlas_coordinator::extras::GifArgs,
 }
@@ -174,7 +178,18 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         None => format!("run-{}-{port}-{}", std::process::id(), auth::random_hex(4)?),
     };
     net::check_run_name(&name)?;
-    let creds = if args.insecure { None } else { Some(auth::Credentials::generate(n)?) };
+    if args.routers == 0 || args.routers > crate::routers::MAX_ROUTERS {
+        bail!("--routers {} is not between 1 and {}", args.routers, crate::routers::MAX_ROUTERS);
+    }
+    if args.routers > 1 && args.agent_mode != Mode::Client {
+        bail!("--routers {} needs --agent-mode client (peers link to each other, not to a tree)", args.routers);
+    }
+    let router_bin = if args.routers > 1 { Some(binary("marlas-router")?) } else { None };
+    let tree = crate::routers::Tree::new(endpoint.clone(), args.routers, free_port)?;
+    let creds = match args.insecure {
+        true => None,
+        false => Some(auth::Credentials::generate(n)?.with_routers(args.routers)?),
+    };
     let mut sigint = signal(SignalKind::interrupt())?;
     let mut sigterm = signal(SignalKind::terminate())?;
 
@@ -187,6 +202,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         .args(args.gif.flags())
         .args(["--listen", &endpoint, "--exit-on-stdin-eof"])
         .args(args.strict.then_some("--strict"))
+        .args(if args.routers > 1 { vec!["--zid", tree.zids[0].as_str()] } else { vec![] })
         .stdin(Stdio::piped())
         .stdout(Stdio::piped());
     pass_credentials(&mut cmd, creds.as_ref());
@@ -251,9 +267,13 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         .await
         .map_err(|e| anyhow::anyhow!("cannot watch the coordinator: {e}"))?;
 
+    let mut routers = match &router_bin {
+        Some(bin) => crate::routers::Routers::start(bin, &tree, &name, n, creds.as_ref())?,
+        None => crate::routers::Routers::none(),
+    };
     for i in 0..n {
         let mut a = Command::new(&agent_bin);
-        a.args(["--id", &i.to_string(), "--run", &name, "--connect", &endpoint])
+        a.args(["--id", &i.to_string(), "--run", &name, "--connect", tree.endpoint_of(i)])
             .stdin(Stdio::null())
             .stdout(Stdio::null());
         if args.agent_mode != Mode::Client {
@@ -316,6 +336,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
                         Err(anyhow::anyhow!("the coordinator failed ({})", describe(st)))
                     };
                 }
+                routers.reap(watch.ticks_done);
                 if let Some(e) = watch.coordinator_lost(&fleet) {
                     break Err(e);
                 }
@@ -344,6 +365,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         poll.tick().await;
     }
     fleet.stop_all(Duration::ZERO);
+    routers.stop_all();
     tracing::info!(seconds = started.elapsed().as_secs_f64(), "run done");
     let path = args.out.join("summary.json");
     let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;

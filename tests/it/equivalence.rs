@@ -75,3 +75,10 @@ fn the_lookahead_planner_with_a_non_default_depth() {
         &[],
     );
 }
+
+#[test]
+fn robots_spread_over_three_routers() {
+    // Robots 0, 3, 6 on the coordinator's router, 1 and 4 on router 1, 2 and 5 on router 2: from
+    // the corner every history crosses routers, with every router enforcing the run's rules.
+    equivalent("eqrouters", &["--agents", "7", "--horizon", "80", "--start", "corner"], &["--routers", "3"]);
+}

@@ -9,6 +9,7 @@ mod equivalence;
 mod experiments;
 mod failures;
 mod foreign;
+mod routers;
 mod security;
 mod support;
 mod two_runs;

@@ -17,7 +17,7 @@ pub fn bin_dir() -> PathBuf {
             exe.display()
         )
     });
-    for name in ["marlas-coordinator", "marlas-agent"] {
+    for name in ["marlas-coordinator", "marlas-agent", "marlas-router"] {
         assert!(
             dir.join(name).is_file(),
             "{} is missing: run `cargo build --workspace --bins` before the integration tests",
