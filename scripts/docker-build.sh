@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Builds the MARLAS container image without pulling anything: the three binaries (stripped),
+# Builds the MARLAS container image without pulling anything: the four binaries (stripped),
 # the shared libraries `ldd` lists for them and the dynamic loader are staged as a root
 # filesystem in target/docker/rootfs/, and docker/Dockerfile (FROM scratch) copies it in.
 #
@@ -28,7 +28,7 @@ while [ $# -gt 0 ]; do
     shift
 done
 
-bins=(marlas-coordinator marlas-agent marlas)
+bins=(marlas-coordinator marlas-agent marlas-router marlas)
 started=$(date +%s%N)
 source="$profile build"
 if [ -n "$bin_dir" ]; then
