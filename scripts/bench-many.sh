@@ -13,6 +13,12 @@
 #
 # The launcher's deadline is raised (DEADLINE_MS, 20000) because 100 processes on 2 cores can
 # take longer than the default 2 s for one tick's decisions; a run that misses any is reported.
+# So is the Zenoh lease (LEASE_MS, 5000; default 1000): with 100 busy processes on 2 cores a
+# process can go a second without being scheduled, and its link (and token) would be dropped.
+# And the robots' wait for their teammates' histories (HISTORY_WAIT_MS, 10000; default 1000):
+# at N = 100 a robot's history can leave a second late when 100 filter updates share 2 cores,
+# and a decision without it could differ from `marlas sim`.
+# SKIP_SIM=1 with OUT=DIR reuses the sim outputs and timing of an earlier call into DIR.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${BIN:-target/release}
@@ -22,6 +28,8 @@ size=${SIZE:-180x180}
 h=${H:-200}
 routers=${ROUTERS:-1}
 deadline=${DEADLINE_MS:-20000}
+lease=${LEASE_MS:-5000}
+wait_ms=${HISTORY_WAIT_MS:-10000}
 read -r -a extra <<<"${FLAGS:-}"
 out=${OUT:-$(mktemp -d)}
 mkdir -p "$out"
@@ -31,17 +39,24 @@ now() { date +%s%N; }
 secs() { awk -v ns="$1" 'BEGIN { printf "%.1f", ns / 1e9 }'; }
 flags=(--agents "$n" --size "$size" --horizon "$h" "${extra[@]}")
 
-t0=$(now)
-/usr/bin/time -f '%M %U %S' -o "$out/sim.time" timeout 3600 "$bin/marlas" sim "${flags[@]}" --out "$out/sim" >/dev/null
+if [ -n "${SKIP_SIM:-}" ] && [ -f "$out/sim.ns" ]; then
+    sim_ns=$(cat "$out/sim.ns")
+else
+    t0=$(now)
+    /usr/bin/time -f '%M %U %S' -o "$out/sim.time" timeout 3600 "$bin/marlas" sim "${flags[@]}" --out "$out/sim" >/dev/null
+    sim_ns=$(($(now) - t0))
+    echo "$sim_ns" >"$out/sim.ns"
+fi
 t1=$(now)
 /usr/bin/time -f '%M %U %S' -o "$out/run.time" timeout 3600 "$bin/marlas" run "${flags[@]}" \
-    --routers "$routers" --deadline-ms "$deadline" --out "$out/run" >"$out/run.log" 2>&1 || {
+    --routers "$routers" --deadline-ms "$deadline" --lease-ms "$lease" \
+    --history-wait-ms "$wait_ms" --out "$out/run" >"$out/run.log" 2>&1 || {
     echo "bench-many: marlas run failed:" >&2
     tail -20 "$out/run.log" >&2
     exit 1
 }
 t2=$(now)
-sim_ns=$((t1 - t0)) run_ns=$((t2 - t1))
+run_ns=$((t2 - t1))
 same=no
 if cmp -s "$out/sim/trajectories.csv" "$out/run/trajectories.csv" &&
     cmp -s "$out/sim/summary.json" "$out/run/summary.json"; then same=yes; fi

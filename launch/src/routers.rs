@@ -107,13 +107,21 @@ impl Routers {
 
     /// Starts routers 1..K of `tree` in order (a parent before its children) and waits for each
     /// to be linked to its parent and listening.
-    pub fn start(bin: &Path, tree: &Tree, run: &str, agents: usize, creds: Option<&auth::Credentials>) -> Result<Self> {
+    pub fn start(
+        bin: &Path,
+        tree: &Tree,
+        run: &str,
+        agents: usize,
+        creds: Option<&auth::Credentials>,
+        lease_ms: u64,
+    ) -> Result<Self> {
         let mut me = Self { procs: vec![None], stdins: vec![None], agents };
         for k in 1..tree.len() {
             let mut cmd = Command::new(bin);
             cmd.args(["--run", run, "--agents", &agents.to_string(), "--listen", &tree.endpoints[k]])
                 .args(["--connect", &tree.endpoints[parent(k)], "--zid", &tree.zids[k]])
                 .args(["--parent-zid", &tree.zids[parent(k)], "--exit-on-stdin-eof"])
+                .args(["--lease-ms", &lease_ms.to_string()])
                 .stdin(Stdio::piped())
                 .stdout(Stdio::piped());
             match creds {

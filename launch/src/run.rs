@@ -56,6 +56,15 @@ pub struct RunCmdArgs {
     /// docs/RUNTIME.md, "Several routers"); client mode only
     #[arg(long, default_value_t = 1)]
     pub routers: usize,
+    /// Zenoh link lease of every process, in ms: a frozen process is declared gone after about
+    /// this long (raise it for large teams on few cores, where a busy process can miss it)
+    #[arg(long, default_value_t = 1000)]
+    pub lease_ms: u64,
+    /// How long each robot waits for its linked teammates' histories before deciding without
+    /// them (a decision without one can differ from `marlas sim`; raise it with --deadline-ms
+    /// for large teams on few cores)
+    #[arg(long, default_value_t = 1000)]
+    pub history_wait_ms: u64,
     #[command(flatten)]
     pub gif: marlas_coordinator::extras::GifArgs,
 }
@@ -203,6 +212,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         .args(["--listen", &endpoint, "--exit-on-stdin-eof"])
         .args(args.strict.then_some("--strict"))
         .args(if args.routers > 1 { vec!["--zid", tree.zids[0].as_str()] } else { vec![] })
+        .args(["--lease-ms", &args.lease_ms.to_string()])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped());
     pass_credentials(&mut cmd, creds.as_ref());
@@ -268,12 +278,14 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         .map_err(|e| anyhow::anyhow!("cannot watch the coordinator: {e}"))?;
 
     let mut routers = match &router_bin {
-        Some(bin) => crate::routers::Routers::start(bin, &tree, &name, n, creds.as_ref())?,
+        Some(bin) => crate::routers::Routers::start(bin, &tree, &name, n, creds.as_ref(), args.lease_ms)?,
         None => crate::routers::Routers::none(),
     };
     for i in 0..n {
         let mut a = Command::new(&agent_bin);
         a.args(["--id", &i.to_string(), "--run", &name, "--connect", tree.endpoint_of(i)])
+            .args(["--lease-ms", &args.lease_ms.to_string()])
+            .args(["--history-wait-ms", &args.history_wait_ms.to_string()])
             .stdin(Stdio::null())
             .stdout(Stdio::null());
         if args.agent_mode != Mode::Client {

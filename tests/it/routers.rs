@@ -1,9 +1,18 @@
 //! `marlas run --routers K`: a router killed mid-run takes its robots off the run (the world
-//! marks them failed), the others finish, the launcher exits 0, and nothing is left running.
-//! (A run over three routers equals `marlas sim`: `equivalence::robots_spread_over_three_routers`.)
+//! marks them failed), the others finish, the launcher exits 0, and nothing is left running; a
+//! child router admits only its robots and holds each to its own keys, as router 0 does. (A run
+//! over three routers equals `marlas sim`: `equivalence::robots_spread_over_three_routers`.)
 
-use std::process::Command;
+use std::io::BufRead;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+use marlas_shared::RobotId;
+use marlas_shared::auth::{self, Credentials};
+use marlas_shared::net::{self, Member};
+use marlas_shared::protocol::coordinator_to_agent::{StopReason, WorldMsg};
+use marlas_shared::protocol::encode;
 
 use crate::support::*;
 
@@ -51,4 +60,92 @@ fn a_router_killed_mid_run_fails_its_robots_and_the_rest_finish() {
         assert!(lost["tick"].as_u64().unwrap() >= hit, "{test}: lost before the kill: {lost}");
     }
     assert!(wait_for(Duration::from_secs(5), || procs_with_arg(&name).is_empty()), "{test}: processes left");
+}
+
+/// Starts `marlas-router` as router 1 under the coordinator at `parent` and waits until it is
+/// linked and listening.
+fn child_router(name: &str, listen: &str, parent: &str, creds: &Credentials) -> Child {
+    let mut r = bin("marlas-router")
+        .args(["--run", name, "--agents", "4", "--listen", listen, "--connect", parent])
+        .args(["--zid", "a1", "--parent-zid", "a0", "--user", "router-1"])
+        .env(auth::ENV, creds.to_text())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = r.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let line = rx.recv_timeout(Duration::from_secs(30)).expect("router 1 prints a line");
+    assert!(line.starts_with("listening on "), "router 1: {line}");
+    r
+}
+
+#[test]
+fn a_child_router_admits_only_its_robots_and_keeps_each_to_its_own_keys() {
+    let creds = Credentials::generate(4).unwrap().with_routers(2).unwrap();
+    let (dir, name) = (out_dir("routeracl"), run_name("routeracl"));
+    let (ep0, ep1) = (format!("tcp/127.0.0.1:{}", free_port()), format!("tcp/127.0.0.1:{}", free_port()));
+    let coordinator = bin("marlas-coordinator")
+        .args(["--agents", "4", "--horizon", "1000000", "--run", &name, "--listen", &ep0, "--zid", "a0"])
+        .arg("--out")
+        .arg(&dir)
+        .env(auth::ENV, creds.to_text())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut procs = Procs(vec![coordinator]);
+    let mine = creds.only(&["router-1", "robot-1", "robot-3"]).unwrap();
+    procs.0.push(child_router(&name, &ep1, &ep0, &mine));
+    let login = |id: RobotId| {
+        let user = auth::robot_user(id);
+        let password = creds.password(&user).unwrap().to_string();
+        (user, password)
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    rt.block_on(async {
+        let ((u3, p3), (u1, p1), (u0, p0)) = (login(3), login(1), login(0));
+        let robot3 = session_as(&ep1, Some((&u3, &p3)), 20_000).await.expect("robot 3 is admitted by router 1");
+        assert!(session_as(&ep1, Some((&u0, &p0)), 2000).await.is_err(), "robot 0 belongs to router 0");
+        assert!(session_as(&ep1, None, 2000).await.is_err(), "a stranger connected to router 1");
+        let to3 = Arc::new(Mutex::new(0usize));
+        let c = to3.clone();
+        let _s3 = robot3.declare_subscriber(net::world_to(&name, 3)).callback(move |_| *c.lock().unwrap() += 1).await;
+        let tokens = Arc::new(Mutex::new(Vec::<String>::new()));
+        let t = tokens.clone();
+        let _alive = net::watch_alive(&robot3, &name, move |key, put| {
+            if put {
+                t.lock().unwrap().push(key);
+            }
+        })
+        .await
+        .unwrap();
+        let attacker = session_as(&ep1, Some((&u1, &p1)), 5000).await.expect("robot 1 is admitted by router 1");
+        let spy = session_as(&ep1, Some((&u1, &p1)), 5000).await.expect("robot 1 is admitted by router 1");
+        let spied = Arc::new(Mutex::new(0usize));
+        let c = spied.clone();
+        let world_all = format!("{}/world/**", net::run_root(&name));
+        let _s1 = spy.declare_subscriber(world_all).callback(move |_| *c.lock().unwrap() += 1).await.unwrap();
+        let _fake3 = attacker.liveliness().declare_token(net::alive(&name, Member::Robot(3))).await.unwrap();
+        for _ in 0..10 {
+            attacker.put(net::world_to(&name, 3), encode(&WorldMsg::Stop(StopReason::Aborted))).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        assert_eq!(*to3.lock().unwrap(), 0, "robot 1 published on robot 3's world key through router 1");
+        let seen = tokens.lock().unwrap().clone();
+        assert_eq!(
+            seen,
+            vec![net::alive(&name, Member::World)],
+            "the coordinator's token crosses, robot 1's fake does not"
+        );
+        // Robot 3 joins: the coordinator's setup crosses router 1 to it, and to no one else.
+        let _token3 = robot3.liveliness().declare_token(net::alive(&name, Member::Robot(3))).await.unwrap();
+        assert!(wait_for(Duration::from_secs(10), || *to3.lock().unwrap() > 0), "no setup reached robot 3");
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        assert_eq!(*spied.lock().unwrap(), 0, "robot 1 read world messages not addressed to it");
+        std::mem::forget((robot3, attacker, spy));
+    });
 }
