@@ -63,14 +63,18 @@ if cmp -s "$out/sim/trajectories.csv" "$out/run/trajectories.csv" &&
 rt="$out/run/runtime.json"
 hwm_max=$(jq '[.agent_stats[].vm_hwm_kib] | max / 1024' "$rt")
 hwm_median=$(jq '[.agent_stats[].vm_hwm_kib] | sort | .[length / 2 | floor] / 1024' "$rt")
-read -r sim_rss sim_user sim_sys <"$out/sim.time"
+read -r sim_rss sim_user sim_sys _ <"$out/sim.time"
 
 printf 'setting: N=%s %s H=%s routers=%s %s\n' "$n" "$size" "$h" "$routers" "${FLAGS:-}"
-printf '  sim wall          %8s s   (%.0f ticks/s, peak RSS %.0f MiB, CPU %.1f s)\n' "$(secs $sim_ns)" \
+printf '  sim wall          %8s s   (%.1f ticks/s, peak RSS %.0f MiB, CPU %.1f s)\n' "$(secs $sim_ns)" \
     "$(awk -v ns=$sim_ns -v h="$h" 'BEGIN { print h / (ns / 1e9) }')" "$(awk -v k="$sim_rss" 'BEGIN { print k / 1024 }')" \
     "$(awk -v u="$sim_user" -v s="$sim_sys" 'BEGIN { print u + s }')"
 printf '  run wall          %8s s   (whole launch: processes, sessions, %s ticks, outputs)\n' "$(secs $run_ns)" "$h"
 printf '  run / sim         %8.2f x\n' "$(awk -v r=$run_ns -v s=$sim_ns 'BEGIN { print r / s }')"
+read -r _ run_user run_sys <"$out/run.time"
+printf '  CPU run / sim     %8.2f x   (all processes of the run: %.1f s)\n' \
+    "$(awk -v u="$run_user" -v s="$run_sys" -v a="$sim_user" -v b="$sim_sys" 'BEGIN { print (u + s) / (a + b) }')" \
+    "$(awk -v u="$run_user" -v s="$run_sys" 'BEGIN { print u + s }')"
 printf '  run tick loop     %8.1f ticks/s (startup %.1f s, tick mean %.1f ms, p99 %.1f ms)\n' \
     "$(jq .ticks_per_second "$rt")" "$(jq .startup_seconds "$rt")" "$(jq .tick_millis.mean "$rt")" \
     "$(jq .tick_millis.p99 "$rt")"
