@@ -154,7 +154,7 @@ impl Brain {
             .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)]))
             .collect();
         let sensor = SensorModel {
-            disk: Disk::new(cfg.sense_radius),
+            disk: Disk::new(cfg.sense_radius, grid),
             false_positive: cfg.false_positive,
             false_negative: cfg.false_negative,
         };

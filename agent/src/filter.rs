@@ -108,9 +108,10 @@ impl Belief {
                 continue;
             }
             let k = grid.index(cell);
-            // Detections outside the disk cannot happen; ignore rather than trust them.
-            if let Some(e) = ratio.iter_mut().find(|e| e.0 == k) {
-                e.1 = hit;
+            // Detections outside the disk cannot happen; ignore rather than trust them. The disk's
+            // cells come in row-major order, so the ratio list is sorted by cell index.
+            if let Ok(at) = ratio.binary_search_by_key(&k, |e| e.0) {
+                ratio[at].1 = hit;
             }
         }
         for &(k, m) in ratio.iter() {
@@ -195,7 +196,7 @@ mod tests {
     #[test]
     fn detection_collapses_and_miss_keeps_mass_outside() {
         let g = Grid::new(20, 20);
-        let sensor = SensorModel { disk: Disk::new(3.0), false_positive: 0.001, false_negative: 0.05 };
+        let sensor = SensorModel { disk: Disk::new(3.0, g), false_positive: 0.001, false_negative: 0.05 };
         let mut s = Scratch::default();
         let mut b = Belief { p: vec![1.0 / 400.0; 400] };
         b.sensor_update(g, &sensor, Cell::new(10, 10), &[Cell::new(11, 10)], &mut s);

@@ -34,8 +34,8 @@ pub struct Mlp {
 
 #[derive(Debug, Error)]
 pub enum PolicyError {
-    #[error("cannot read policy file {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    #[error("cannot read policy file {path}: {error}")]
+    Io { path: String, error: std::io::Error },
     #[error("policy file {path}: {problem}")]
     Format { path: String, problem: String },
 }
@@ -108,8 +108,15 @@ impl Mlp {
     /// MARLAS shape (49 -> 128 -> 128 -> 8).
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, PolicyError> {
         let bad = |problem: String| PolicyError::Format { path: origin.to_string(), problem };
-        if bytes.len() < 12 || &bytes[..8] != MAGIC {
+        let magic_len = bytes.len().min(MAGIC.len());
+        if bytes.is_empty() || bytes[..magic_len] != MAGIC[..magic_len] {
             return Err(bad("not a MARLAS policy file (missing MARLASPL magic)".into()));
+        }
+        if bytes.len() < 12 {
+            return Err(bad(format!(
+                "truncated: the file ends after {} bytes, inside its 12-byte header",
+                bytes.len()
+            )));
         }
         let version = u16::from_le_bytes([bytes[8], bytes[9]]);
         if version != FORMAT_VERSION {
@@ -157,8 +164,7 @@ impl Mlp {
     }
 
     pub fn load(path: &Path) -> Result<Self, PolicyError> {
-        let bytes =
-            std::fs::read(path).map_err(|source| PolicyError::Io { path: path.display().to_string(), source })?;
+        let bytes = std::fs::read(path).map_err(|error| PolicyError::Io { path: path.display().to_string(), error })?;
         Self::from_bytes(&bytes, &path.display().to_string())
     }
 
@@ -198,11 +204,23 @@ mod tests {
     }
 
     #[test]
+    fn a_missing_file_names_the_os_error_once() {
+        let e = Mlp::load(Path::new("/no/such/policy.bin")).unwrap_err();
+        let chain = format!("{:#}", anyhow::Error::from(e));
+        assert_eq!(chain.matches("No such file").count(), 1, "{chain}");
+    }
+
+    #[test]
     fn wrong_files_are_refused_with_reasons() {
         let net = Mlp::init(&Mlp::shape(), &mut stream(1, Stream::Init));
         let bytes = net.to_bytes();
         let err = |b: &[u8]| Mlp::from_bytes(b, "p.bin").unwrap_err().to_string();
         assert!(err(b"hello world!!").contains("magic"));
+        assert!(err(b"").contains("magic"));
+        for short in [&MAGIC[..], &MAGIC[..5], &bytes[..11]] {
+            let e = err(short);
+            assert!(e.contains("truncated") && !e.contains("magic"), "{e}");
+        }
         let mut v = bytes.clone();
         v[8] = 7;
         assert!(err(&v).contains("format version 7"));

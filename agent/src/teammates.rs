@@ -129,7 +129,7 @@ mod tests {
     #[test]
     fn fix_replaces_filtered_ticks_with_truth() {
         let g = Grid::new(9, 9);
-        let sensor = SensorModel { disk: Disk::new(1.0), false_positive: 0.001, false_negative: 0.05 };
+        let sensor = SensorModel { disk: Disk::new(1.0, g), false_positive: 0.001, false_negative: 0.05 };
         let mut s = Scratch::default();
         let prior = Field::new(9, 9, vec![1.0; 81]).unwrap();
         let mut map = BeliefMap::new(&prior, 10);

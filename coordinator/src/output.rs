@@ -1,6 +1,13 @@
 //! A run's output folder: `summary.json`, `ticks.jsonl` (flushed every tick, so a crash loses at
 //! most the tick in flight), `trajectories.csv` (tick, robot, row, col) and `run.png`. Whole files
 //! are written to a temporary name and renamed, so a reader never sees half a file.
+//!
+//! One run writes a folder at a time ([`OutputDir`]): it holds a lock on `<out>/.marlas.lock`
+//! (a second run on the same folder fails at once), removes the previous run's outputs before it
+//! writes anything, and marks itself unfinished in `runtime.json` until it ends. A failed run
+//! leaves `runtime.json` saying why and its partial `ticks.jsonl`, never results of its own or of
+//! an earlier run. A new output file is one more write into the folder [`write_final`] is given;
+//! the folder keeps track of it by itself (`<out>/.outputs` lists the last run's files).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -8,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 use crate::Summary;
 use crate::world::TickRecord;
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use marlas_shared::Cell;
 use marlas_shared::field::Field;
 
@@ -17,6 +24,155 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
+}
+
+const LOCK: &str = ".marlas.lock";
+const MANIFEST: &str = ".outputs";
+/// What a failed run keeps: how far it got, and why it stopped.
+const KEPT_ON_FAILURE: [&str; 2] = ["ticks.jsonl", "runtime.json"];
+/// The outputs of runs from before the manifest existed.
+const LEGACY: [&str; 5] = ["summary.json", "ticks.jsonl", "trajectories.csv", "run.png", "runtime.json"];
+const UNFINISHED: &str = "the run has not finished: it is running, or it was killed before it could say why";
+
+/// An output folder held by one run: see the module documentation.
+#[derive(Debug)]
+pub struct OutputDir {
+    dir: PathBuf,
+    /// The names in the folder that are not this run's (the user's own files).
+    before: Vec<String>,
+    _lock: File,
+}
+
+/// Whether another run holds `dir` (for launchers that check before starting processes).
+pub fn check_free(dir: &Path) -> Result<()> {
+    if dir.join(LOCK).exists() {
+        let f = File::open(dir.join(LOCK)).with_context(|| format!("cannot open {}", dir.join(LOCK).display()))?;
+        lock(&f, dir)?;
+    }
+    Ok(())
+}
+
+fn lock(f: &File, dir: &Path) -> Result<()> {
+    match f.try_lock() {
+        Ok(()) => Ok(()),
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let pid = std::fs::read_to_string(dir.join(LOCK)).unwrap_or_default();
+            bail!(
+                "output folder {} is in use by another run (process {}); wait for it to end or choose another --out",
+                dir.display(),
+                pid.trim()
+            )
+        }
+        Err(std::fs::TryLockError::Error(e)) => {
+            Err(e).with_context(|| format!("cannot lock {}", dir.join(LOCK).display()))
+        }
+    }
+}
+
+impl OutputDir {
+    /// Takes the folder for this run: creates it, locks it (failing at once if another run
+    /// holds it), removes the previous run's outputs and marks the run as not finished.
+    pub fn open(dir: &Path) -> Result<Self> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
+        let path = dir.join(LOCK);
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .with_context(|| format!("cannot create the lock file {}", path.display()))?;
+        lock(&f, dir)?;
+        f.set_len(0)
+            .and_then(|()| writeln!(f, "{}", std::process::id()))
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        let previous = match std::fs::read_to_string(dir.join(MANIFEST)) {
+            Ok(text) => text.lines().map(str::to_string).collect(),
+            Err(_) => LEGACY.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+        };
+        for name in previous.iter().filter(|n| plain(n)) {
+            remove(&dir.join(name))?;
+        }
+        remove(&dir.join(MANIFEST))?;
+        let mut out = Self { dir: dir.to_path_buf(), before: Vec::new(), _lock: f };
+        out.before = out.names()?;
+        write_atomic(&out.dir.join("runtime.json"), status_json(UNFINISHED).as_bytes())?;
+        Ok(out)
+    }
+
+    /// The folder the run writes into.
+    pub fn path(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The run succeeded: records its files (a `runtime.json` it did not write goes).
+    pub fn commit(self) -> Result<()> {
+        if self.unfinished_marker() {
+            remove(&self.dir.join("runtime.json"))?;
+        }
+        let ours = self.ours()?;
+        self.record(&ours)
+    }
+
+    /// The run failed: removes its results but its partial `ticks.jsonl`, and leaves
+    /// `runtime.json` (the one the run wrote, or a short one saying `reason`).
+    pub fn fail(self, reason: &str) -> Result<()> {
+        if self.unfinished_marker() {
+            write_atomic(&self.dir.join("runtime.json"), status_json(reason).as_bytes())?;
+        }
+        let mut kept = Vec::new();
+        for name in self.ours()? {
+            if KEPT_ON_FAILURE.contains(&name.as_str()) {
+                kept.push(name);
+            } else {
+                remove(&self.dir.join(&name))?;
+            }
+        }
+        self.record(&kept)
+    }
+
+    fn unfinished_marker(&self) -> bool {
+        std::fs::read(self.dir.join("runtime.json")).is_ok_and(|b| b == status_json(UNFINISHED).as_bytes())
+    }
+
+    fn names(&self) -> Result<Vec<String>> {
+        let entries = std::fs::read_dir(&self.dir).with_context(|| format!("cannot list {}", self.dir.display()))?;
+        let mut names = Vec::new();
+        for e in entries {
+            let name = e.with_context(|| format!("cannot list {}", self.dir.display()))?.file_name();
+            names.push(name.to_string_lossy().into_owned());
+        }
+        names.retain(|n| plain(n) && !n.ends_with(".tmp"));
+        names.sort();
+        Ok(names)
+    }
+
+    /// The files this run wrote: whatever is new since it opened the folder.
+    fn ours(&self) -> Result<Vec<String>> {
+        Ok(self.names()?.into_iter().filter(|n| !self.before.contains(n)).collect())
+    }
+
+    fn record(self, names: &[String]) -> Result<()> {
+        write_atomic(&self.dir.join(MANIFEST), names.iter().map(|n| format!("{n}\n")).collect::<String>().as_bytes())
+    }
+}
+
+/// A name the folder may hold as an output: no path separators, not one of its own dot-files.
+fn plain(name: &str) -> bool {
+    !name.is_empty() && !name.starts_with('.') && !name.contains(['/', '\\'])
+}
+
+fn remove(path: &Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(e).with_context(|| format!("cannot remove the old output {}", path.display()))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// The `runtime.json` of a run that did not complete (the coordinator writes a fuller one).
+fn status_json(reason: &str) -> String {
+    serde_json::to_string_pretty(&serde_json::json!({ "completed": false, "aborted": reason })).expect("json") + "\n"
 }
 
 /// The streaming per-tick log.
@@ -93,3 +249,55 @@ pub fn table(summary: &Summary) -> String {
     }
     s
 }
+
+/// A progress line on standard error for long runs: nothing during the first 10 s, then at
+/// most one line every 10 s with the tick, the elapsed time and an estimate of the time left.
+pub struct Progress {
+    label: &'static str,
+    horizon: u32,
+    start: std::time::Instant,
+    next: std::time::Duration,
+}
+
+impl Progress {
+    const EVERY: std::time::Duration = std::time::Duration::from_secs(10);
+
+    pub fn new(label: &'static str, horizon: u32) -> Self {
+        Self { label, horizon, start: std::time::Instant::now(), next: Self::EVERY }
+    }
+
+    /// `done` ticks of the horizon are done; prints when a line is due.
+    pub fn tick(&mut self, done: u32) {
+        let elapsed = self.start.elapsed();
+        if elapsed < self.next || done == 0 {
+            return;
+        }
+        self.next = elapsed + Self::EVERY;
+        eprintln!("{}", self.line(done, elapsed.as_secs_f64()));
+    }
+
+    fn line(&self, done: u32, secs: f64) -> String {
+        let left = secs / f64::from(done) * f64::from(self.horizon.saturating_sub(done));
+        let pct = 100.0 * f64::from(done) / f64::from(self.horizon.max(1));
+        format!(
+            "{}: tick {done}/{} ({pct:.1} %), {} elapsed, about {} left",
+            self.label,
+            self.horizon,
+            clock(secs),
+            clock(left)
+        )
+    }
+}
+
+fn clock(secs: f64) -> String {
+    let s = secs.round() as u64;
+    match s {
+        0..60 => format!("{s} s"),
+        60..3600 => format!("{} min {} s", s / 60, s % 60),
+        _ => format!("{} h {} min", s / 3600, s % 3600 / 60),
+    }
+}
+
+#[cfg(test)]
+#[path = "output_tests.rs"]
+mod tests;

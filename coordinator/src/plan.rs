@@ -86,14 +86,18 @@ impl PriorSchedule {
 
 #[derive(Debug, Error)]
 pub enum PlanError {
-    #[error("cannot read failure plan {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    #[error("cannot read failure plan {path}: {error}")]
+    Io { path: String, error: std::io::Error },
     #[error("failure plan {path} is not valid: {message}")]
     Parse { path: String, message: String },
     #[error("failure plan names robot {robot}, but the team has {agents} robots")]
     UnknownRobot { robot: RobotId, agents: usize },
     #[error("failure plan: priors.resolution must be at least 1")]
     Resolution,
+    /// An entry that can never take effect, or repeats another; `origin` is the plan file (or
+    /// the flags), `entry` names the entry as the TOML does.
+    #[error("failure plan {origin}: {entry}: {problem}")]
+    Entry { origin: String, entry: String, problem: String },
 }
 
 impl FailurePlan {
@@ -102,12 +106,15 @@ impl FailurePlan {
     }
 
     pub fn load(path: &std::path::Path) -> Result<Self, PlanError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| PlanError::Io { path: path.display().to_string(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|error| PlanError::Io { path: path.display().to_string(), error })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
-    pub fn validate(&self, agents: usize) -> Result<(), PlanError> {
+    /// Refuses robots outside the team, entries at or after the horizon (they would never
+    /// happen), a robot failing twice and repeated robots or ticks; `origin` names the plan in
+    /// messages (its file, or "from the flags").
+    pub fn validate(&self, agents: usize, horizon: u32, origin: &str) -> Result<(), PlanError> {
         let outages = self.comm_failure.iter().chain(&self.estimation_failure);
         let named =
             outages.flat_map(|o| o.robots.iter().flatten().copied()).chain(self.robot_failure.iter().map(|f| f.robot));
@@ -119,6 +126,48 @@ impl FailurePlan {
         if self.priors.as_ref().is_some_and(|p| p.resolution == Some(0)) {
             return Err(PlanError::Resolution);
         }
+        self.validate_entries(horizon).map_err(|(entry, problem)| PlanError::Entry {
+            origin: origin.to_string(),
+            entry,
+            problem,
+        })
+    }
+
+    fn validate_entries(&self, horizon: u32) -> Result<(), (String, String)> {
+        let late = |tick: u32| {
+            format!(
+                "tick {tick} is not before the horizon {horizon} (ticks run 0 to {}), so it never happens",
+                horizon.saturating_sub(1)
+            )
+        };
+        for (name, outage) in [("comm_failure", &self.comm_failure), ("estimation_failure", &self.estimation_failure)] {
+            let Some(o) = outage else { continue };
+            if o.from_tick >= horizon {
+                return Err((format!("[{name}] from_tick"), late(o.from_tick)));
+            }
+            if let Some(r) = o.robots.as_ref().and_then(|r| first_repeat(r)) {
+                return Err((format!("[{name}] robots"), format!("robot {r} is listed twice")));
+            }
+        }
+        let mut seen: Vec<(RobotId, usize)> = Vec::new();
+        for (k, f) in self.robot_failure.iter().enumerate() {
+            let entry = format!("[[robot_failure]] entry {} (robot {} at tick {})", k + 1, f.robot, f.tick);
+            if f.tick >= horizon {
+                return Err((entry, late(f.tick)));
+            }
+            if let Some(&(_, first)) = seen.iter().find(|(r, _)| *r == f.robot) {
+                return Err((entry, format!("robot {} already fails in entry {}", f.robot, first + 1)));
+            }
+            seen.push((f.robot, k));
+        }
+        if let Some(p) = &self.priors {
+            if let Some(&t) = p.at.iter().find(|&&t| t >= horizon) {
+                return Err(("[priors] at".into(), late(t)));
+            }
+            if let Some(t) = first_repeat(&p.at) {
+                return Err(("[priors] at".into(), format!("tick {t} is listed twice")));
+            }
+        }
         Ok(())
     }
 
@@ -126,6 +175,11 @@ impl FailurePlan {
     pub fn failure_at(&self, robot: RobotId, tick: u32) -> Option<FailureKind> {
         self.robot_failure.iter().find(|f| f.robot == robot && f.tick == tick).map(|f| f.kind)
     }
+}
+
+/// The first value that occurs twice.
+fn first_repeat<T: PartialEq + Copy>(v: &[T]) -> Option<T> {
+    v.iter().enumerate().find(|(i, x)| v[..*i].contains(x)).map(|(_, x)| *x)
 }
 
 #[cfg(test)]
@@ -155,8 +209,37 @@ mod tests {
         assert!(p.estimation_failure.as_ref().unwrap().hits(1, 25));
         assert_eq!(p.failure_at(1, 20), Some(FailureKind::Kill));
         assert!(p.priors.as_ref().unwrap().due(200) && !p.priors.as_ref().unwrap().due(0));
-        p.validate(5).unwrap();
-        assert!(matches!(p.validate(3), Err(PlanError::UnknownRobot { robot: 3, agents: 3 })));
+        p.validate(5, 200, "plan.toml").unwrap();
+        assert!(matches!(p.validate(3, 200, "plan.toml"), Err(PlanError::UnknownRobot { robot: 3, agents: 3 })));
+    }
+
+    #[test]
+    fn duplicates_and_ticks_past_the_horizon_name_the_file_and_entry() {
+        let e = |text: &str| {
+            FailurePlan::from_toml(text, "p.toml").unwrap().validate(5, 100, "p.toml").unwrap_err().to_string()
+        };
+        let twice = "[[robot_failure]]\nrobot = 1\ntick = 5\nkind = \"stop\"\n\
+                     [[robot_failure]]\nrobot = 1\ntick = 9\nkind = \"kill\"\n";
+        assert_eq!(
+            e(twice),
+            "failure plan p.toml: [[robot_failure]] entry 2 (robot 1 at tick 9): robot 1 already fails in entry 1"
+        );
+        let late = e("[[robot_failure]]\nrobot = 0\ntick = 100\nkind = \"stop\"\n");
+        assert!(
+            late.starts_with("failure plan p.toml: [[robot_failure]] entry 1") && late.contains("horizon 100"),
+            "{late}"
+        );
+        assert!(e("[comm_failure]\nfrom_tick = 300\n").contains("[comm_failure] from_tick"));
+        assert!(e("[estimation_failure]\nfrom_tick = 3\nrobots = [2, 2]\n").contains("robot 2 is listed twice"));
+        assert!(e("[priors]\nat = [5, 5]\n").contains("tick 5 is listed twice"));
+        assert!(e("[priors]\nat = [500]\n").contains("[priors] at"));
+    }
+
+    #[test]
+    fn a_missing_plan_file_names_the_os_error_once() {
+        let e = FailurePlan::load(std::path::Path::new("/no/plan.toml")).unwrap_err();
+        let chain = format!("{:#}", anyhow::Error::from(e));
+        assert_eq!(chain.matches("No such file").count(), 1, "{chain}");
     }
 
     #[test]
@@ -177,7 +260,7 @@ mod shipped_plans {
         for entry in std::fs::read_dir(dir).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
-                FailurePlan::load(&path).unwrap().validate(5).unwrap();
+                FailurePlan::load(&path).unwrap().validate(5, 200, "docs plan").unwrap();
                 n += 1;
             }
         }

@@ -11,7 +11,7 @@ use thiserror::Error;
 use marlas_shared::config::{ConfigError, ModelConfig, StartRule};
 use marlas_shared::field::{self, FieldError, TimeVaryingMog};
 use marlas_shared::rng::{Stream, stream};
-use marlas_shared::{Cell, Grid, RobotId};
+use marlas_shared::{Cell, Grid, RobotId, limits};
 
 use crate::plan::{FailureKind, FailurePlan, Outage, PlanError, RobotFailure};
 use crate::world::{Truth, World};
@@ -88,6 +88,25 @@ pub struct RunArgs {
     /// Side of the coarse grid for fresh priors
     #[arg(long)]
     pub prior_resolution: Option<usize>,
+    /// Refuse a run whose memory estimate exceeds this, e.g. 8G or 512M (default: half the
+    /// physical memory; docs/RUNTIME.md, "Limits and validation")
+    #[arg(long, value_parser = limits::parse_bytes)]
+    pub max_memory: Option<u64>,
+    /// Refuse a run whose ticks.jsonl and trajectories.csv would exceed this size [default: 1G]
+    #[arg(long, value_parser = limits::parse_bytes)]
+    pub max_output: Option<u64>,
+}
+
+impl RunArgs {
+    /// `--max-memory`, or half the physical memory.
+    pub fn memory_limit(&self) -> u64 {
+        self.max_memory.unwrap_or_else(limits::default_max_memory)
+    }
+
+    /// `--max-output`, or [`limits::DEFAULT_MAX_OUTPUT`].
+    pub fn output_limit(&self) -> u64 {
+        self.max_output.unwrap_or(limits::DEFAULT_MAX_OUTPUT)
+    }
 }
 
 fn parse_size(s: &str) -> Result<(usize, usize), String> {
@@ -123,6 +142,8 @@ pub enum ScenarioError {
     Plan(#[from] PlanError),
     #[error("start '{0}' is not random, corner, row, R,C or R,C;R,C;...")]
     Start(String),
+    #[error(transparent)]
+    Limit(#[from] limits::TooBig),
 }
 
 /// A fully resolved run.
@@ -137,18 +158,10 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// Resolves the flags, refusing bad values and settings over the memory or output limit
+    /// before the field is built or loaded.
     pub fn from_args(a: &RunArgs) -> Result<Self, ScenarioError> {
         let (h, w) = a.size;
-        let truth = match a.field.as_str() {
-            "tvmog" => Truth::Varying(TimeVaryingMog::new(h, w, field::TRAINING_COMPONENTS, a.field_seed)),
-            name => match field::by_name(name, h, w, a.field_seed) {
-                Some(f) => Truth::Static(f),
-                None if name.contains('.') || name.contains('/') => {
-                    Truth::Static(field::load_resampled(std::path::Path::new(name), h, w)?)
-                }
-                None => return Err(ScenarioError::UnknownField(name.to_string())),
-            },
-        };
         let config = ModelConfig {
             agents: a.agents,
             horizon: a.horizon,
@@ -165,6 +178,18 @@ impl Scenario {
         };
         let grid = Grid::new(h, w);
         config.validate(grid)?;
+        limits::run_estimate(&config, grid).check(a.memory_limit())?;
+        limits::output_estimate(&config).check(a.output_limit())?;
+        let truth = match a.field.as_str() {
+            "tvmog" => Truth::Varying(TimeVaryingMog::new(h, w, field::TRAINING_COMPONENTS, a.field_seed)),
+            name => match field::by_name(name, h, w, a.field_seed) {
+                Some(f) => Truth::Static(f),
+                None if name.contains('.') || name.contains('/') => {
+                    Truth::Static(field::load_resampled_within(std::path::Path::new(name), h, w, a.memory_limit())?)
+                }
+                None => return Err(ScenarioError::UnknownField(name.to_string())),
+            },
+        };
         let rule = match a.start.as_str() {
             "random" => StartRule::Random,
             "corner" => StartRule::Corner,
@@ -200,7 +225,8 @@ impl Scenario {
             p.every = a.prior_every.or(p.every);
             p.resolution = a.prior_resolution.or(p.resolution);
         }
-        plan.validate(a.agents)?;
+        let origin = a.failures.as_ref().map_or_else(|| "from the flags".to_string(), |p| p.display().to_string());
+        plan.validate(a.agents, a.horizon, &origin)?;
         Ok(Self { truth, field_name: a.field.clone(), config, starts, seed: a.seed, plan })
     }
 
@@ -240,6 +266,65 @@ mod tests {
         assert!(e(&["--field", "/no/such/map.csv"]).contains("/no/such/map.csv"));
         assert!(e(&["--start", "1,2;x"]).contains("start"));
         assert!(e(&["--fail", "9@3"]).contains("robot 9"));
+    }
+
+    /// Each setting the hostile tester found is refused before anything is allocated, with the
+    /// estimate and the flags to change (limits given explicitly, so the test is the same on any
+    /// machine).
+    #[test]
+    fn settings_over_the_limits_name_the_flags_and_the_estimate() {
+        let e = |v: &[&str]| Scenario::from_args(&args(v)).unwrap_err().to_string();
+        let size = e(&["--size", "3000x3000", "--max-memory", "8G"]);
+        assert!(size.contains("this run needs about") && size.contains("more than --max-memory 8.00 GiB"), "{size}");
+        assert!(size.contains("mostly belief maps") && size.contains("lower --size and --history"), "{size}");
+        let agents = e(&["--agents", "500", "--max-memory", "2G"]);
+        assert!(agents.contains("--agents") && agents.contains("GiB"), "{agents}");
+        let horizon = e(&["--horizon", "10000000"]);
+        assert!(horizon.contains("lower --horizon and --agents"), "{horizon}");
+        let out = e(&["--horizon", "3000000", "--max-memory", "1T"]);
+        assert!(out.contains("of output, more than --max-output 1.00 GiB") && out.contains("ticks.jsonl"), "{out}");
+        let disk = e(&["--size", "1000x1000", "--sense-radius", "1e9", "--agents", "2", "--max-memory", "100M"]);
+        assert!(disk.contains("sensing disks") && disk.contains("--sense-radius"), "{disk}");
+    }
+
+    #[test]
+    fn a_huge_sensing_radius_is_clipped_to_the_grid() {
+        let s = Scenario::from_args(&args(&["--sense-radius", "1e9"])).unwrap();
+        let need = limits::run_estimate(&s.config, Grid::new(30, 30)).total();
+        assert!(need < 64 << 20, "{}", limits::human(need));
+    }
+
+    /// A 1x1 grey PNG whose header is patched to declare `w` x `h` pixels (a few dozen bytes).
+    fn declaring(w: u32, h: u32) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        let mut enc = png::Encoder::new(&mut bytes, 1, 1);
+        enc.set_color(png::ColorType::Grayscale);
+        enc.write_header().unwrap().write_image_data(&[7]).unwrap();
+        bytes[16..20].copy_from_slice(&w.to_be_bytes());
+        bytes[20..24].copy_from_slice(&h.to_be_bytes());
+        let crc = bytes[12..29].iter().fold(!0u32, |mut c, &b| {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+            }
+            c
+        });
+        bytes[29..33].copy_from_slice(&(!crc).to_be_bytes());
+        bytes
+    }
+
+    #[test]
+    fn a_small_image_declaring_a_huge_size_is_refused_before_decoding() {
+        let path = std::env::temp_dir().join(format!("marlas-huge-{}.png", std::process::id()));
+        std::fs::write(&path, declaring(20000, 20000)).unwrap();
+        let msg = Scenario::from_args(&args(&["--field", path.to_str().unwrap(), "--max-memory", "1G"]))
+            .unwrap_err()
+            .to_string();
+        let _ = std::fs::remove_file(&path);
+        assert!(
+            msg.contains("a 20000x20000 image needs about") && msg.contains("more than --max-memory 1.00 GiB"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -97,7 +97,7 @@ impl World {
         let bound = metrics::coverage_bound(field.data(), grid, &starts, n * cfg.horizon as usize);
         Self {
             grid,
-            disk: Disk::new(cfg.sense_radius),
+            disk: Disk::new(cfg.sense_radius, grid),
             rng: stream(seed, Stream::Sensing),
             seed,
             truth,

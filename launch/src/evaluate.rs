@@ -56,7 +56,7 @@ impl Observer for StallWatch {
 #[derive(Debug, Clone, Args)]
 pub struct EvalArgs {
     /// Trials (seeds) per method, field and start layout
-    #[arg(long, default_value_t = 40)]
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u64).range(1..))]
     pub trials: u64,
     /// MARLAS policy (default: the shipped one)
     #[arg(long)]

@@ -138,6 +138,7 @@ enum Line {
 async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let scenario = Scenario::from_args(&args.run)?;
     args.robots.build()?;
+    marlas_coordinator::output::check_free(&args.out)?;
     let n = scenario.config.agents;
     let mut kills: Vec<(RobotId, u32)> =
         scenario.plan.robot_failure.iter().filter(|f| f.kind == FailureKind::Kill).map(|f| (f.robot, f.tick)).collect();
@@ -350,6 +351,8 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
         fail,
         prior_every,
         prior_resolution,
+        max_memory,
+        max_output,
     } = a;
     // Floats go through `{:?}`, which round-trips every f64 exactly.
     let mut v: Vec<String> = vec![
@@ -380,6 +383,8 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
     opt("estimation-fail-at", estimation_fail_at.map(|t| t.to_string()));
     opt("prior-every", prior_every.map(|t| t.to_string()));
     opt("prior-resolution", prior_resolution.map(|t| t.to_string()));
+    opt("max-memory", max_memory.map(|b| b.to_string()));
+    opt("max-output", max_output.map(|b| b.to_string()));
     if *global_comm {
         v.push("--global-comm".into());
     }
@@ -433,6 +438,8 @@ mod tests {
             "--fail=2@6",
             "--prior-every=50",
             "--prior-resolution=6",
+            "--max-memory=3G",
+            "--max-output=1000",
         ];
         let a = Cli::parse_from(std::iter::once("x").chain(given)).run;
         let flags = scenario_flags(&a);

@@ -9,7 +9,7 @@ use marlas_coordinator::Summary;
 use marlas_coordinator::scenario::{RunArgs, Scenario};
 
 use crate::episode::{self, Observer};
-use marlas_coordinator::output::{self, TickLog};
+use marlas_coordinator::output::{self, OutputDir, Progress, TickLog};
 
 /// Which controller the robots run, for `marlas sim` and `marlas run` alike.
 #[derive(Debug, Clone, Args)]
@@ -40,23 +40,37 @@ pub struct SimArgs {
     pub out: PathBuf,
 }
 
-struct Log(TickLog, Option<anyhow::Error>);
+struct Log(TickLog, Option<anyhow::Error>, Progress);
 
 impl Observer for Log {
     fn tick(&mut self, _w: &marlas_coordinator::World, rec: &marlas_coordinator::world::TickRecord) {
         if self.1.is_none() {
             self.1 = self.0.write(rec).err();
         }
+        self.2.tick(rec.tick + 1);
     }
 }
 
-/// Runs the episode and writes the output folder; returns the summary.
+/// Runs the episode and writes the output folder; returns the summary. Refusals of the flags
+/// come before the folder is touched; a failure after that leaves `runtime.json` saying why.
 pub fn run(args: &SimArgs) -> Result<Summary> {
     let scenario = Scenario::from_args(&args.run)?;
     let controller = args.robots.build()?;
+    let dir = OutputDir::open(&args.out)?;
+    match episode_into(&scenario, &controller, dir.path()) {
+        Ok(summary) => dir.commit().map(|()| summary),
+        Err(e) => {
+            dir.fail(&format!("{e:#}"))?;
+            Err(e)
+        }
+    }
+}
+
+fn episode_into(scenario: &Scenario, controller: &Controller, out: &std::path::Path) -> Result<Summary> {
     let mut world = scenario.world();
-    let mut log = Log(TickLog::create(&args.out)?, None);
-    episode::run(&mut world, &controller, Selection::Argmax, true, &mut log).context("robots refused the setup")?;
+    let progress = Progress::new("sim", scenario.config.horizon);
+    let mut log = Log(TickLog::create(out)?, None, progress);
+    episode::run(&mut world, controller, Selection::Argmax, true, &mut log).context("robots refused the setup")?;
     if let Some(e) = log.1 {
         return Err(e);
     }
@@ -68,7 +82,7 @@ pub fn run(args: &SimArgs) -> Result<Summary> {
         scenario.config.agents,
         scenario.seed
     );
-    output::write_final(&args.out, &summary, world.field(), world.trajectories(), &title)?;
+    output::write_final(out, &summary, world.field(), world.trajectories(), &title)?;
     Ok(summary)
 }
 

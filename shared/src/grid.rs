@@ -127,43 +127,69 @@ impl Action {
     }
 }
 
-/// One sensing disk: the offsets of the cells within a radius, in row-major order.
+/// One sensing disk, clipped to a grid: per row offset `dr`, the largest column offset `half`
+/// with `dr^2 + dc^2 <= radius^2` for every `|dc| <= half`. Rows and columns further than the
+/// grid's extent are cut off, so the disk takes O(grid height) memory whatever the radius (an
+/// unclipped disk of radius 5000 would hold 78 million offsets). Cells are visited in row-major
+/// order, as before clipping.
 #[derive(Debug, Clone)]
 pub struct Disk {
-    offsets: Vec<(i32, i32)>,
+    rows: Vec<(i64, i64)>,
+    len: usize,
 }
 
 impl Disk {
-    pub fn new(radius: f64) -> Self {
-        let r = radius.floor() as i32;
-        let mut offsets = Vec::new();
-        for dr in -r..=r {
-            for dc in -r..=r {
-                if f64::from(dr * dr + dc * dc) <= radius * radius {
-                    offsets.push((dr, dc));
+    /// The disk of `radius` cells (Euclidean, boundary included) as seen on `grid`: offsets that
+    /// cannot land on the grid from any cell are dropped. A NaN or negative radius is empty.
+    pub fn new(radius: f64, grid: Grid) -> Self {
+        let inside = |dr: i64, dc: i64| ((dr * dr + dc * dc) as f64) <= radius * radius;
+        let (max_dr, max_dc) = (grid.h.saturating_sub(1) as i64, grid.w.saturating_sub(1) as i64);
+        let mut rows = Vec::new();
+        let mut len = 0;
+        if radius >= 0.0 && grid.cells() > 0 {
+            let r = (radius.floor() as i64).min(max_dr);
+            for dr in -r..=r {
+                let rest = (radius * radius - (dr * dr) as f64).max(0.0);
+                let mut half = (rest.sqrt().floor() as i64).min(max_dc);
+                while half < max_dc && inside(dr, half + 1) {
+                    half += 1;
+                }
+                while half >= 0 && !inside(dr, half) {
+                    half -= 1;
+                }
+                if half >= 0 {
+                    rows.push((dr, half));
+                    len += 2 * half as usize + 1;
                 }
             }
         }
-        Self { offsets }
+        Self { rows, len }
     }
 
-    /// Calls `f` with the index of every in-grid cell of the disk centred at `centre`.
+    /// Calls `f` with the index of every in-grid cell of the disk centred at `centre`, in
+    /// row-major order.
     pub fn for_each(&self, grid: Grid, centre: Cell, mut f: impl FnMut(usize)) {
-        let (r0, c0) = (i32::from(centre.row), i32::from(centre.col));
-        for &(dr, dc) in &self.offsets {
-            let (r, c) = (r0 + dr, c0 + dc);
-            if r >= 0 && c >= 0 && (r as usize) < grid.h && (c as usize) < grid.w {
-                f(r as usize * grid.w + c as usize);
+        let (r0, c0) = (i64::from(centre.row), i64::from(centre.col));
+        let (h, w) = (grid.h as i64, grid.w as i64);
+        for &(dr, half) in &self.rows {
+            let r = r0 + dr;
+            if r < 0 || r >= h {
+                continue;
+            }
+            let (from, to) = ((c0 - half).max(0), (c0 + half).min(w - 1));
+            for c in from..=to {
+                f((r * w + c) as usize);
             }
         }
     }
 
+    /// The number of offsets (an upper bound on the in-grid cells around any centre).
     pub fn len(&self) -> usize {
-        self.offsets.len()
+        self.len
     }
 
     pub fn is_empty(&self) -> bool {
-        self.offsets.is_empty()
+        self.len == 0
     }
 }
 
@@ -201,11 +227,54 @@ mod tests {
 
     #[test]
     fn disk_counts_cells() {
-        assert_eq!(Disk::new(0.0).len(), 1);
-        assert_eq!(Disk::new(1.0).len(), 5);
-        assert_eq!(Disk::new(1.5).len(), 9);
+        let g = Grid::new(10, 10);
+        assert_eq!(Disk::new(0.0, g).len(), 1);
+        assert_eq!(Disk::new(1.0, g).len(), 5);
+        assert_eq!(Disk::new(1.5, g).len(), 9);
+        assert!(Disk::new(f64::NAN, g).is_empty() && Disk::new(-1.0, g).is_empty());
         let mut n = 0;
-        Disk::new(2.0).for_each(Grid::new(10, 10), Cell::new(0, 0), |_| n += 1);
+        Disk::new(2.0, g).for_each(g, Cell::new(0, 0), |_| n += 1);
         assert_eq!(n, 6);
+    }
+
+    /// The cells of the unclipped (2r+1)^2 construction, for comparison.
+    fn reference(radius: f64, grid: Grid, centre: Cell) -> Vec<usize> {
+        let r = radius.floor() as i64;
+        let mut out = Vec::new();
+        for dr in -r..=r {
+            for dc in -r..=r {
+                let (row, col) = (i64::from(centre.row) + dr, i64::from(centre.col) + dc);
+                if ((dr * dr + dc * dc) as f64) <= radius * radius && grid.contains(row, col) {
+                    out.push(row as usize * grid.w + col as usize);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn clipped_disks_visit_the_same_cells_in_the_same_order() {
+        for (h, w) in [(1, 1), (3, 7), (12, 5), (30, 30)] {
+            let g = Grid::new(h, w);
+            for radius in [0.0, 0.5, 1.0, 1.5, 2.0_f64.sqrt(), 2.9, 5.0, 10.0, 41.0, 100.0] {
+                let disk = Disk::new(radius, g);
+                for centre in [Cell::new(0, 0), Cell::new((h / 2) as u16, (w / 3) as u16), g.cell_of(g.cells() - 1)] {
+                    let mut got = Vec::new();
+                    disk.for_each(g, centre, |k| got.push(k));
+                    assert_eq!(got, reference(radius, g, centre), "{h}x{w} r={radius} at {centre}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_huge_radius_costs_no_more_than_the_grid() {
+        let g = Grid::new(30, 30);
+        let disk = Disk::new(1e9, g);
+        assert_eq!(disk.len(), 59 * 59);
+        let mut n = 0;
+        disk.for_each(g, Cell::new(7, 9), |_| n += 1);
+        assert_eq!(n, 900);
+        assert_eq!(Disk::new(5000.0, g).len(), 59 * 59);
     }
 }

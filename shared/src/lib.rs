@@ -4,9 +4,11 @@
 pub mod config;
 pub mod field;
 pub mod grid;
+pub mod limits;
 pub mod net;
 pub mod protocol;
 pub mod rng;
+pub mod validate;
 
 pub use grid::{Action, Cell, Grid};
 

@@ -129,3 +129,79 @@ fn garbage_wrong_versions_and_forged_ids_change_nothing() {
         "{agents}"
     );
 }
+
+/// Observations a stranger forges for every tick of the run, each wrong in one way the
+/// validator checks: the first made robots panic (index out of bounds) before it.
+fn forged_observations(run: &str, horizon: u32) -> Vec<(String, Vec<u8>)> {
+    use marlas_shared::protocol::coordinator_to_agent::Detection;
+    let mut out = Vec::new();
+    for id in 0..N {
+        for tick in 0..horizon {
+            let obs = |own, detections, links| {
+                encode(&WorldMsg::Observe(Observation {
+                    tick,
+                    own,
+                    detections,
+                    links,
+                    estimation: true,
+                    new_prior: None,
+                }))
+            };
+            let far = Detection { robot: (id + 1) % N, cells: vec![Cell::new(900, 900)] };
+            out.push((net::world_to(run, id), obs(Cell::new(500, 3), vec![], vec![])));
+            out.push((net::world_to(run, id), obs(Cell::new(0, 0), vec![far], vec![])));
+            out.push((net::world_to(run, id), obs(Cell::new(0, 0), vec![], vec![id, 40])));
+        }
+    }
+    out
+}
+
+#[test]
+fn forged_observations_for_the_next_tick_are_dropped_and_counted() {
+    let flags = ["--agents", "3", "--horizon", "40", "--seed", "4"];
+    let dir = out_dir("forgedobs");
+    let (s, r) = (dir.join("sim"), dir.join("run"));
+    sim(&flags, &s);
+    let name = run_name("forgedobs");
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let mut procs = Procs(vec![
+        bin("marlas-coordinator")
+            .args(flags)
+            .args(["--run", &name, "--listen", &ep])
+            .arg("--out")
+            .arg(&r)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    ]);
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    rt.block_on(async {
+        let session = client_session(&ep).await;
+        let payloads = forged_observations(&name, 40);
+        for i in 0..N {
+            procs.0.push(
+                bin("marlas-agent").args(["--id", &i.to_string(), "--run", &name, "--connect", &ep]).spawn().unwrap(),
+            );
+        }
+        let mut rounds = 0u64;
+        while !matches!(procs.0[0].try_wait(), Ok(Some(_))) {
+            for (key, bytes) in &payloads {
+                session.put(key, bytes.clone()).await.unwrap();
+            }
+            rounds += 1;
+            assert!(rounds < 20_000, "the run did not finish");
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        let _ = tokio::time::timeout(Duration::from_secs(1), session.close()).await;
+        std::mem::forget(session);
+    });
+    assert!(procs.0[0].wait().unwrap().success(), "the coordinator failed");
+    for a in &mut procs.0[1..] {
+        assert!(a.wait().unwrap().success(), "a robot did not survive the forged observations");
+    }
+    assert_same_files(&s, &r, &["trajectories.csv", "summary.json", "ticks.jsonl"]);
+    let agents = &json(&r.join("runtime.json"))["agents_dropped"];
+    for reason in ["own_cell_off_grid", "bad_detection_cells", "bad_links"] {
+        assert!(agents[reason].as_u64().unwrap_or(0) > 0, "{reason}: {agents}");
+    }
+}

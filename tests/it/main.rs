@@ -8,5 +8,6 @@ mod equivalence;
 mod experiments;
 mod failures;
 mod foreign;
+mod outputs;
 mod support;
 mod two_runs;

@@ -2,7 +2,10 @@
 //! liveliness and the passing of a deadline into what to publish. The Zenoh loop in
 //! [`super`] only moves bytes, so this file is where the runtime's rules live and are tested:
 //!
-//! - an observation is accepted only for the next tick (0, 1, 2, ... with none skipped);
+//! - every message is checked against the run by `marlas_shared::validate` first (an
+//!   observation only for the next tick, 0, 1, 2, ... with none skipped, its cell on the grid and
+//!   one move from the last, its links and detections naming real teammates; a history only
+//!   from a real teammate); a setup whose memory estimate exceeds the robot's limit is refused;
 //! - a history is used only for the tick in progress, from a linked teammate, once; one for the
 //!   next tick waits in a small buffer (a teammate may observe before us), anything else is
 //!   counted and dropped;
@@ -14,11 +17,12 @@ use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use marlas_shared::RobotId;
 use marlas_shared::net::{AgentStats, Member, bump, decode_reason};
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup, StopReason, WorldMsg};
 use marlas_shared::protocol::{decode, encode};
+use marlas_shared::validate::{self, Invalid, RunView};
+use marlas_shared::{Cell, RobotId, limits};
 
 use crate::brain::{Brain, Controller, Reject, Selection};
 
@@ -57,7 +61,14 @@ pub struct AgentCore {
     gone: BTreeSet<RobotId>,
     world_seen: bool,
     stats: AgentStats,
+    /// The run as the setup describes it, and the cell of the last accepted observation.
+    view: Option<RunView>,
+    last: Cell,
+    max_memory: u64,
 }
+
+/// How many refusals of one kind are logged as warnings before the rest go to debug level.
+const WARN_FIRST: u64 = 10;
 
 impl AgentCore {
     pub fn new(id: RobotId, policy: Option<PathBuf>, history_wait: Duration) -> Self {
@@ -73,6 +84,27 @@ impl AgentCore {
             gone: BTreeSet::new(),
             world_seen: false,
             stats: AgentStats { robot: id, ..AgentStats::default() },
+            view: None,
+            last: Cell::new(0, 0),
+            max_memory: limits::FALLBACK_MAX_MEMORY,
+        }
+    }
+
+    /// Refuses setups whose memory estimate for this robot exceeds `bytes` (default
+    /// [`limits::FALLBACK_MAX_MEMORY`]; the binary passes `--max-memory`).
+    pub fn with_max_memory(mut self, bytes: u64) -> Self {
+        self.max_memory = bytes;
+        self
+    }
+
+    /// Counts a message that does not fit the run; the first few of each kind are warnings.
+    fn refuse(&mut self, what: &str, e: &Invalid) {
+        let reason = e.reason();
+        bump(&mut self.stats.dropped, reason);
+        if self.stats.dropped[reason] <= WARN_FIRST {
+            tracing::warn!(robot = self.id, reason, "{what} dropped: {e}");
+        } else {
+            tracing::debug!(robot = self.id, reason, "{what} dropped: {e}");
         }
     }
 
@@ -116,6 +148,13 @@ impl AgentCore {
             }
             return;
         }
+        if let Err(e) = validate::setup(self.id, setup) {
+            return out.push(Out::Fatal(format!("setup refused: {e}")));
+        }
+        let need = limits::brain_estimate(&setup.config, setup.prior.grid());
+        if let Err(e) = need.check(self.max_memory) {
+            return out.push(Out::Fatal(format!("setup refused: {e}")));
+        }
         let controller = match Controller::from_name(&setup.controller, self.policy.as_deref()) {
             Ok(c) => c,
             Err(e) => return out.push(Out::Fatal(format!("setup refused: {e}"))),
@@ -123,6 +162,8 @@ impl AgentCore {
         match Brain::new(self.id, setup, controller, Selection::Argmax) {
             Ok(b) => {
                 self.agents = setup.config.agents;
+                self.view = Some(RunView::new(self.id, setup.prior.grid(), &setup.config));
+                self.last = setup.starts[usize::from(self.id)];
                 self.brain = Some(b);
                 out.push(Out::Ready);
             }
@@ -131,11 +172,11 @@ impl AgentCore {
     }
 
     fn on_observe(&mut self, obs: Observation, now: Instant, out: &mut Vec<Out>) {
-        if self.brain.is_none() {
+        let Some(view) = &self.view else {
             return bump(&mut self.stats.dropped, "observation_before_setup");
-        }
-        if obs.tick != self.next_tick {
-            return bump(&mut self.stats.dropped, "wrong_tick_observation");
+        };
+        if let Err(e) = validate::observation(view, &obs, self.next_tick, self.last) {
+            return self.refuse("observation", &e);
         }
         // The coordinator moved on without our action: decide the old tick now (its action
         // arrives late and is dropped there) so the brain's tick sequence stays whole.
@@ -150,6 +191,7 @@ impl AgentCore {
             out.push(Out::History { to: obs.links.clone(), bytes });
         }
         self.next_tick = obs.tick + 1;
+        self.last = obs.own;
         self.pending =
             Some(Pending { tick: obs.tick, links: obs.links, got: BTreeSet::new(), deadline: now + self.history_wait });
         for msg in std::mem::take(&mut self.early) {
@@ -171,9 +213,14 @@ impl AgentCore {
                 return bump(&mut self.stats.dropped, decode_reason(&e));
             }
         };
-        let known = self.brain.is_none() || usize::from(msg.sender) < self.agents;
-        if msg.sender == self.id || !known {
-            return bump(&mut self.stats.dropped, "unknown_sender");
+        let checked = match &self.view {
+            Some(view) => validate::history(view, &msg),
+            // Before the setup the team is unknown: only the robot itself is surely no sender.
+            None if msg.sender == self.id => Err(Invalid::Sender { sender: msg.sender, agents: 0 }),
+            None => Ok(()),
+        };
+        if let Err(e) = checked {
+            return self.refuse("history", &e);
         }
         match &self.pending {
             Some(p) if p.tick == msg.tick => {
@@ -276,3 +323,7 @@ fn reject_reason(r: &Reject) -> &'static str {
 #[cfg(test)]
 #[path = "lockstep_tests.rs"]
 mod tests;
+
+#[cfg(test)]
+#[path = "lockstep_props.rs"]
+mod props;

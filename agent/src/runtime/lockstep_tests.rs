@@ -6,6 +6,7 @@ use marlas_shared::Cell;
 use marlas_shared::config::ModelConfig;
 use marlas_shared::field;
 use marlas_shared::protocol::CompactHistory;
+use marlas_shared::protocol::coordinator_to_agent::Detection;
 
 fn setup(agents: usize) -> Setup {
     Setup {
@@ -141,4 +142,73 @@ fn a_repeated_setup_is_answered_before_the_start_only() {
     let mut bad = AgentCore::new(5, None, Duration::from_secs(1));
     bad.on_world(&s, Instant::now(), &mut out);
     assert!(matches!(&out[..], [Out::Fatal(m)] if m.contains("setup refused")));
+}
+
+fn observe(tick: u32, own: Cell, detections: Vec<Detection>, links: Vec<RobotId>) -> Vec<u8> {
+    encode(&WorldMsg::Observe(Observation { tick, own, detections, links, estimation: true, new_prior: None }))
+}
+
+/// Each of these forged observations arrives for the tick the robot expects. Before validation,
+/// the first panicked the robot (index out of bounds in the brain) and the others were obeyed.
+#[test]
+fn forged_observations_are_counted_and_dropped() {
+    let mut core = ready_core(3);
+    let mut out = Vec::new();
+    let now = Instant::now();
+    let det = |robot, cell| vec![Detection { robot, cells: vec![cell] }];
+    let forged = [
+        (observe(0, Cell::new(40, 3), vec![], vec![]), "own_cell_off_grid"),
+        (observe(0, Cell::new(0, 0), det(1, Cell::new(500, 500)), vec![]), "bad_detection_cells"),
+        (observe(0, Cell::new(0, 0), det(9, Cell::new(0, 1)), vec![]), "bad_detections"),
+        (observe(0, Cell::new(0, 0), vec![], vec![7]), "bad_links"),
+        (observe(0, Cell::new(0, 0), vec![], vec![0]), "bad_links"),
+        (observe(0, Cell::new(9, 9), vec![], vec![]), "own_cell_teleport"),
+        (observe(3, Cell::new(0, 0), vec![], vec![]), "wrong_tick_observation"),
+    ];
+    for (bytes, reason) in &forged {
+        core.on_world(bytes, now, &mut out);
+        assert!(out.is_empty(), "{reason}: {out:?}");
+        assert!(core.stats().dropped.get(*reason).copied().unwrap_or(0) > 0, "{reason}");
+    }
+    assert_eq!(core.stats().dropped.values().sum::<u64>(), forged.len() as u64);
+    // The world's own observation still gets through, and the next must be one move away.
+    core.on_world(&observe(0, Cell::new(0, 0), det(1, Cell::new(0, 2)), vec![1]), now, &mut out);
+    assert!(matches!(&out[0], Out::History { to, .. } if to == &vec![1]));
+    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
+    assert_eq!(acts(&out), vec![0]);
+    core.on_world(&observe(1, Cell::new(2, 0), vec![], vec![]), now, &mut out);
+    assert_eq!(core.stats().dropped["own_cell_teleport"], 2);
+    core.on_world(&observe(1, Cell::new(1, 1), vec![], vec![]), now, &mut out);
+    assert_eq!(acts(&out), vec![0, 1]);
+}
+
+#[test]
+fn forged_histories_are_counted_and_dropped() {
+    let mut core = ready_core(3);
+    let mut out = Vec::new();
+    core.on_world(&observe(0, Cell::new(0, 0), vec![], vec![1, 2]), Instant::now(), &mut out);
+    let padded = HistoryMsg {
+        sender: 1,
+        tick: 0,
+        history: CompactHistory { start: Cell::new(0, 2), moves: 0, codes: vec![0; 4096], stays: vec![] },
+    };
+    core.on_history(&encode(&padded), &mut out);
+    core.on_history(&history(3, 0, Cell::new(0, 2)), &mut out);
+    assert!(acts(&out).is_empty());
+    let d = &core.stats().dropped;
+    assert_eq!((d["malformed_history"], d["unknown_sender"]), (1, 1));
+}
+
+#[test]
+fn a_setup_over_the_memory_limit_is_refused_before_allocating() {
+    let mut core = AgentCore::new(0, None, Duration::from_secs(1)).with_max_memory(1 << 20);
+    let mut big = setup(3);
+    big.prior = field::by_name("mog", 300, 300, 7).unwrap();
+    let mut out = Vec::new();
+    core.on_world(&encode(&WorldMsg::Setup(Box::new(big))), Instant::now(), &mut out);
+    assert!(
+        matches!(&out[..], [Out::Fatal(m)] if m.contains("--max-memory") && m.contains("this robot needs about")),
+        "{out:?}"
+    );
+    assert!(!core.has_setup());
 }

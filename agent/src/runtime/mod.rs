@@ -43,6 +43,10 @@ pub struct AgentArgs {
     /// How long to wait for the router and then for the setup before giving up
     #[arg(long, default_value_t = 30_000)]
     pub startup_timeout_ms: u64,
+    /// Refuse a setup whose memory estimate for this robot exceeds this, e.g. 2G (default: half
+    /// the physical memory)
+    #[arg(long, value_parser = marlas_shared::limits::parse_bytes)]
+    pub max_memory: Option<u64>,
     #[command(flatten)]
     pub net: ConnectArgs,
 }
@@ -125,7 +129,8 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
     let act = session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?;
     let token = session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?;
     let mut teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>> = BTreeMap::new();
-    let mut core = AgentCore::new(id, args.policy.clone(), Duration::from_millis(args.history_wait_ms));
+    let mut core = AgentCore::new(id, args.policy.clone(), Duration::from_millis(args.history_wait_ms))
+        .with_max_memory(args.max_memory.unwrap_or_else(marlas_shared::limits::default_max_memory));
     let startup_deadline = tokio::time::Instant::now() + startup;
     let mut sigterm = signal(tokio::signal::unix::SignalKind::terminate())?;
     let mut sigint = signal(tokio::signal::unix::SignalKind::interrupt())?;

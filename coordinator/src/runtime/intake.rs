@@ -1,6 +1,7 @@
 //! What the coordinator accepts from the network, with no IO: every payload on a robot's act key
-//! is checked against the key it came on, the team, the tick in progress and the robot's
-//! standing, and anything else is counted by reason and dropped. Also the `runtime.json` report.
+//! is checked against the key it came on and the team (`marlas_shared::validate::agent_msg`),
+//! the caller checks the tick in progress and the robot's standing, and anything else is counted
+//! by reason and dropped. A robot's stats are bounded in size. Also the `runtime.json` report.
 
 use std::collections::BTreeMap;
 
@@ -9,6 +10,7 @@ use serde::Serialize;
 use marlas_shared::net::{self, AgentStats, Counts, bump, decode_reason};
 use marlas_shared::protocol::agent_to_coordinator::AgentMsg;
 use marlas_shared::protocol::decode;
+use marlas_shared::validate;
 use marlas_shared::{Action, RobotId};
 
 /// A payload the coordinator will use.
@@ -48,26 +50,33 @@ pub fn act_payload(run: &str, key: &str, bytes: &[u8], agents: usize, counts: &m
         bump(counts, "forged_robot");
         return None;
     }
-    if usize::from(robot) >= agents {
-        bump(counts, "unknown_robot");
+    if let Err(e) = validate::agent_msg(&msg, agents) {
+        tracing::debug!(key, error = %e, "act payload dropped");
+        bump(counts, e.reason());
         return None;
     }
     match msg {
         AgentMsg::Ready { robot, build } => Some(Intake::Ready { robot, build }),
-        AgentMsg::Act { robot, tick, action } => match Action::ALL.get(usize::from(action)) {
-            Some(&a) => Some(Intake::Act { robot, tick, action: a }),
-            None => {
-                bump(counts, "bad_action");
-                None
-            }
-        },
+        AgentMsg::Act { robot, tick, action } => {
+            Some(Intake::Act { robot, tick, action: Action::ALL[usize::from(action)] })
+        }
     }
 }
+
+/// The most refusal reasons a robot's stats may list, and the longest name of one.
+pub const MAX_STATS_REASONS: usize = 64;
+pub const MAX_REASON_LEN: usize = 64;
 
 /// A robot's diagnostics from its stats key, or None (counted) if the payload is not that.
 pub fn stats_payload(run: &str, key: &str, bytes: &[u8], agents: usize, counts: &mut Counts) -> Option<AgentStats> {
     let robot = net::parse_agent_key(run, key, "stats");
     match (robot, serde_json::from_slice::<AgentStats>(bytes)) {
+        (Some(_), Ok(s))
+            if s.dropped.len() > MAX_STATS_REASONS || s.dropped.keys().any(|k| k.len() > MAX_REASON_LEN) =>
+        {
+            bump(counts, "oversized_stats");
+            None
+        }
         (Some(r), Ok(s)) if s.robot == r && usize::from(r) < agents => Some(s),
         (Some(_), Ok(_)) => {
             bump(counts, "forged_stats");
@@ -160,6 +169,10 @@ impl RuntimeReport {
 }
 
 #[cfg(test)]
+#[path = "intake_props.rs"]
+mod props;
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use marlas_shared::protocol::encode;
@@ -189,6 +202,16 @@ mod tests {
         assert!(stats_payload("r", &net::stats("r", 2), &s, 3, &mut c).is_some());
         assert!(stats_payload("r", &net::stats("r", 1), &s, 3, &mut c).is_none());
         assert!(stats_payload("r", &net::stats("r", 1), b"{", 3, &mut c).is_none());
+    }
+
+    #[test]
+    fn oversized_stats_are_dropped() {
+        let mut c = Counts::new();
+        let mut s = AgentStats { robot: 1, ..AgentStats::default() };
+        s.dropped = (0..100).map(|i| (format!("r{i}"), 1)).collect();
+        let json = serde_json::to_vec(&s).unwrap();
+        assert!(stats_payload("r", &net::stats("r", 1), &json, 3, &mut c).is_none());
+        assert_eq!(c.get("oversized_stats"), Some(&1));
     }
 
     #[test]

@@ -26,7 +26,7 @@ use marlas_shared::{Action, RobotId};
 
 use self::intake::{Intake, Lost, RuntimeReport, TickTimes};
 use crate::Summary;
-use crate::output::{self, TickLog};
+use crate::output::{self, OutputDir, TickLog};
 use crate::plan::FailureKind;
 use crate::scenario::{RunArgs, Scenario};
 use crate::world::World;
@@ -92,7 +92,8 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     let world = scenario.world();
     let n = scenario.config.agents;
     let setup = encode(&WorldMsg::Setup(Box::new(world.setup(&args.controller))));
-    let mut log = TickLog::create(&args.out)?;
+    let dir = OutputDir::open(&args.out)?;
+    let mut log = TickLog::create(dir.path())?;
 
     let config = args.net.zenoh_config(Defaults {
         mode: Mode::Router,
@@ -100,7 +101,14 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
         connect_timeout: Duration::from_millis(args.startup_timeout_ms),
     })?;
     let opened = Instant::now();
-    let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    let session = match zenoh::open(config).await {
+        Ok(s) => s,
+        Err(e) => {
+            let e = anyhow::anyhow!("cannot open the zenoh session: {e}");
+            dir.fail(&format!("{e:#}"))?;
+            return Err(e);
+        }
+    };
     let (tx, rx) = mpsc::unbounded_channel();
     let mut c = Coordinator {
         run: args.run.clone(),
@@ -129,23 +137,24 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
         }
         Err(e) => Err(e),
     };
-    let outcome = match result {
-        Ok(()) => {
-            let summary = c.world.summary(&args.controller, &scenario.field_name);
-            let title = format!("{} on {} - N={} seed {}", args.controller, scenario.field_name, n, scenario.seed);
-            output::write_final(&args.out, &summary, c.world.field(), c.world.trajectories(), &title)?;
-            c.report.completed = true;
-            Ok(summary)
-        }
-        Err(e) => {
-            c.report.aborted = Some(format!("{e:#}"));
-            Err(e)
-        }
-    };
+    let outcome = result.and_then(|()| {
+        let summary = c.world.summary(&args.controller, &scenario.field_name);
+        let title = format!("{} on {} - N={} seed {}", args.controller, scenario.field_name, n, scenario.seed);
+        output::write_final(dir.path(), &summary, c.world.field(), c.world.trajectories(), &title)?;
+        Ok(summary)
+    });
+    match &outcome {
+        Ok(_) => c.report.completed = true,
+        Err(e) => c.report.aborted = Some(format!("{e:#}")),
+    }
     c.report.dropped = std::mem::take(&mut c.counts);
     c.report.aggregate();
     let json = serde_json::to_string_pretty(&c.report)? + "\n";
-    output::write_atomic(&args.out.join("runtime.json"), json.as_bytes())?;
+    output::write_atomic(&dir.path().join("runtime.json"), json.as_bytes())?;
+    match &outcome {
+        Ok(_) => dir.commit()?,
+        Err(e) => dir.fail(&format!("{e:#}"))?,
+    }
     net::close_bounded(session, Duration::from_millis(500)).await;
     outcome.map(|summary| Finished { summary, report: c.report })
 }

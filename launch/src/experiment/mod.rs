@@ -39,7 +39,7 @@ pub struct ExperimentArgs {
     /// compare | team-size | radius | comm-failure | robot-failure | online | all
     pub name: String,
     /// Trials (seeds) per method and setting
-    #[arg(long, default_value_t = 40)]
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u64).range(1..))]
     pub trials: u64,
     /// Output folder (`all` writes one sub-folder per experiment and REPORT.md)
     #[arg(long, default_value = "out/experiment")]

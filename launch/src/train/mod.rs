@@ -48,7 +48,7 @@ pub enum FieldMode {
 #[derive(Debug, Clone, Args)]
 pub struct TrainArgs {
     /// Epochs to train
-    #[arg(long, default_value_t = 120)]
+    #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..))]
     pub epochs: u32,
     /// Adam learning rate
     #[arg(long, default_value_t = 3e-3)]

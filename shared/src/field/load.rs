@@ -17,9 +17,19 @@ use super::{Field, FieldError};
 ///   shape (H, W).
 /// * PNG: 8- or 16-bit grey, grey+alpha, RGB, RGBA or palette; colour becomes the mean of R, G
 ///   and B, alpha is ignored. Values are raw levels (0-255 or 0-65535).
+///
+/// Refuses, before decoding, a file whose decoded size exceeds the default memory limit
+/// ([`crate::limits::default_max_memory`]); [`load_path_within`] takes the limit.
 pub fn load_path(path: &Path) -> Result<Field, FieldError> {
+    load_path_within(path, crate::limits::default_max_memory())
+}
+
+/// [`load_path`] with a memory limit in bytes (`--max-memory`): the file itself, the decoded
+/// pixels or values and the field must fit, which is checked from the file size and the image
+/// or array header before anything of that size is allocated.
+pub fn load_path_within(path: &Path, max_memory: u64) -> Result<Field, FieldError> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let parse: fn(&[u8]) -> Result<Field, Problem> = match ext.as_deref() {
+    let parse: fn(&[u8], u64) -> Result<Field, Problem> = match ext.as_deref() {
         Some("csv") => parse_csv,
         Some("npy") => parse_npy,
         Some("png") => parse_png,
@@ -27,19 +37,30 @@ pub fn load_path(path: &Path) -> Result<Field, FieldError> {
             return Err(FieldError::UnknownExtension { path: path.to_path_buf() });
         }
     };
-    let bytes = std::fs::read(path).map_err(|error| FieldError::Io { path: path.to_path_buf(), error })?;
+    let io = |error| FieldError::Io { path: path.to_path_buf(), error };
+    let size = std::fs::metadata(path).map_err(io)?.len();
+    if size > max_memory {
+        return Err(Problem::TooLarge { what: format!("the file itself ({} bytes)", size), need: size }
+            .at(path.to_path_buf(), max_memory));
+    }
+    let bytes = std::fs::read(path).map_err(io)?;
     if bytes.is_empty() {
         return Err(FieldError::EmptyFile { path: path.to_path_buf() });
     }
-    parse(&bytes).map_err(|p| p.at(path.to_path_buf()))
+    parse(&bytes, max_memory).map_err(|p| p.at(path.to_path_buf(), max_memory))
 }
 
 /// Loads a field, resamples it to `h` x `w` by area averaging and normalizes it to max 1.
 pub fn load_resampled(path: &Path, h: usize, w: usize) -> Result<Field, FieldError> {
+    load_resampled_within(path, h, w, crate::limits::default_max_memory())
+}
+
+/// [`load_resampled`] with a memory limit in bytes (see [`load_path_within`]).
+pub fn load_resampled_within(path: &Path, h: usize, w: usize, max_memory: u64) -> Result<Field, FieldError> {
     if h == 0 || w == 0 {
         return Err(FieldError::EmptyShape { h, w });
     }
-    Ok(load_path(path)?.resample(h, w).normalized())
+    Ok(load_path_within(path, max_memory)?.resample(h, w).normalized())
 }
 
 /// A parse failure before the path is known; `at` attaches it.
@@ -47,16 +68,32 @@ pub(super) enum Problem {
     Empty,
     Format(String),
     Value(FieldError),
+    /// Decoding `what` would take `need` bytes, more than the limit.
+    TooLarge {
+        what: String,
+        need: u64,
+    },
 }
 
 impl Problem {
-    fn at(self, path: PathBuf) -> FieldError {
+    fn at(self, path: PathBuf, limit: u64) -> FieldError {
         match self {
             Problem::Empty => FieldError::EmptyFile { path },
             Problem::Format(problem) => FieldError::Format { path, problem },
             Problem::Value(inner) => FieldError::InFile { path, inner: Box::new(inner) },
+            Problem::TooLarge { what, need } => FieldError::TooLarge {
+                path,
+                what,
+                need: crate::limits::human(need),
+                limit: crate::limits::human(limit),
+            },
         }
     }
+}
+
+/// Refuses decoding `what` into `need` bytes when that exceeds `limit`.
+pub(super) fn fits(what: impl FnOnce() -> String, need: u64, limit: u64) -> Result<(), Problem> {
+    if need > limit { Err(Problem::TooLarge { what: what(), need }) } else { Ok(()) }
 }
 
 pub(super) fn format<T>(problem: impl Into<String>) -> Result<T, Problem> {
@@ -67,10 +104,15 @@ pub(super) fn build(h: usize, w: usize, data: Vec<f64>) -> Result<Field, Problem
     Field::new(h, w, data).map_err(Problem::Value)
 }
 
-fn parse_csv(bytes: &[u8]) -> Result<Field, Problem> {
+fn parse_csv(bytes: &[u8], limit: u64) -> Result<Field, Problem> {
     let Ok(text) = std::str::from_utf8(bytes) else {
         return format("not UTF-8 text (expected comma-separated numbers)");
     };
+    // Every value is 8 bytes once parsed and every line a 16-byte slice: count before parsing.
+    let (commas, lines) =
+        bytes.iter().fold((0u64, 1u64), |(c, l), &b| (c + u64::from(b == b','), l + u64::from(b == b'\n')));
+    let need = (bytes.len() as u64).saturating_add((commas + lines).saturating_mul(8)).saturating_add(lines * 16);
+    fits(|| format!("{} values on {lines} lines", commas + lines), need, limit)?;
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines: Vec<&str> = text.lines().collect();
     while lines.last().is_some_and(|l| l.trim().is_empty()) {
@@ -110,12 +152,16 @@ fn parse_csv(bytes: &[u8]) -> Result<Field, Problem> {
     build(lines.len(), width, data)
 }
 
-fn parse_png(bytes: &[u8]) -> Result<Field, Problem> {
+fn parse_png(bytes: &[u8], limit: u64) -> Result<Field, Problem> {
     use png::{BitDepth, ColorType, Transformations};
     let mut decoder = png::Decoder::new(bytes);
     // EXPAND turns palette images into RGB(A) and sub-byte grey into 8-bit.
     decoder.set_transformations(Transformations::EXPAND);
     let mut reader = decoder.read_info().map_err(|e| Problem::Format(format!("not a valid PNG: {e}")))?;
+    // The header declares the size: the pixel buffer and one f64 per pixel must fit the limit.
+    let (pw, ph) = (u64::from(reader.info().width), u64::from(reader.info().height));
+    let need = (reader.output_buffer_size() as u64).saturating_add(pw.saturating_mul(ph).saturating_mul(8));
+    fits(|| format!("a {pw}x{ph} image"), need, limit)?;
     let mut buf = vec![0; reader.output_buffer_size()];
     let info = reader.next_frame(&mut buf).map_err(|e| Problem::Format(format!("bad PNG data: {e}")))?;
     let channels = match info.color_type {

@@ -70,6 +70,13 @@ pub enum FieldError {
     /// The file is not well-formed for its format; `problem` says where and how.
     #[error("{}: {problem}", path.display())]
     Format { path: PathBuf, problem: String },
+    /// Decoding the file would take more memory than the limit allows.
+    #[error(
+        "{}: {what} needs about {need} of memory to decode, more than --max-memory {limit}; use a smaller \
+         file or raise --max-memory",
+        path.display()
+    )]
+    TooLarge { path: PathBuf, what: String, need: String, limit: String },
     /// The file parsed but its values are not a valid field (NaN, negative, ...).
     #[error("{}: {inner}", path.display())]
     InFile { path: PathBuf, inner: Box<FieldError> },

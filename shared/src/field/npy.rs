@@ -1,7 +1,7 @@
 //! Parsing NumPy .npy files (versions 1.0-3.0) into fields, header dict included.
 
 use super::Field;
-use super::load::{Problem, build, format};
+use super::load::{Problem, build, fits, format};
 
 /// The element types accepted in a .npy file.
 #[derive(Clone, Copy)]
@@ -11,7 +11,7 @@ enum Dtype {
     U1,
 }
 
-pub(super) fn parse_npy(bytes: &[u8]) -> Result<Field, Problem> {
+pub(super) fn parse_npy(bytes: &[u8], limit: u64) -> Result<Field, Problem> {
     const MAGIC: &[u8] = b"\x93NUMPY";
     if !bytes.starts_with(MAGIC) {
         return format("not a .npy file (missing the \\x93NUMPY magic)");
@@ -58,6 +58,9 @@ pub(super) fn parse_npy(bytes: &[u8]) -> Result<Field, Problem> {
     let Some(need) = h.checked_mul(w).and_then(|n| n.checked_mul(size)) else {
         return format(format!("shape {shape_text} is too large"));
     };
+    // The values and the field, one f64 each, on top of the file.
+    let decoded = (h as u64).saturating_mul(w as u64).saturating_mul(16).saturating_add(bytes.len() as u64);
+    fits(|| format!("a {h}x{w} array"), decoded, limit)?;
     let body = &bytes[start + header_len..];
     if body.len() != need {
         let what = if body.len() < need { "truncated data" } else { "trailing bytes after the data" };
