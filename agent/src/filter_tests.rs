@@ -72,7 +72,7 @@ fn stays_normalised_over_many_steps() {
 fn detection_collapses_and_miss_keeps_mass_outside() {
     let g = Grid::new(20, 20);
     let sensor =
-        SensorModel { disk: Disk::new(3.0), false_positive: 0.001, false_negative: 0.05, walls: Walls::none(g) };
+        SensorModel { disk: Disk::new(3.0, g), false_positive: 0.001, false_negative: 0.05, walls: Walls::none(g) };
     let mut s = Scratch::default();
     let mut b = Belief::from_probabilities(g, vec![1.0 / 400.0; 400]);
     b.sensor_update(g, &sensor, Cell::new(10, 10), &[Cell::new(11, 10)], &mut s);
@@ -121,7 +121,7 @@ const STEPS: usize = 300;
 fn compare_with_reference(h: usize, w: usize, radius: f64, seed: u64) -> f64 {
     let g = Grid::new(h, w);
     let sensor =
-        SensorModel { disk: Disk::new(radius), false_positive: 0.001, false_negative: 0.05, walls: Walls::none(g) };
+        SensorModel { disk: Disk::new(radius, g), false_positive: 0.001, false_negative: 0.05, walls: Walls::none(g) };
     let mut rng = stream(seed, Stream::Robot(0));
     let cell =
         |rng: &mut marlas_shared::rng::Rng| Cell::new(rng.random_range(0..h) as u16, rng.random_range(0..w) as u16);
@@ -175,7 +175,7 @@ fn all_mass_ruled_out_falls_back_to_uniform() {
     // With fn = 0 a miss on every cell that can hold mass leaves nothing: uniform ignorance.
     let g = Grid::new(4, 4);
     let sensor =
-        SensorModel { disk: Disk::new(2.0), false_positive: 0.001, false_negative: 0.0, walls: Walls::none(g) };
+        SensorModel { disk: Disk::new(2.0, g), false_positive: 0.001, false_negative: 0.0, walls: Walls::none(g) };
     let mut b = Belief::point(g, Cell::new(1, 1));
     b.sensor_update(g, &sensor, Cell::new(1, 1), &[], &mut Scratch::default());
     assert!(b.p().iter().all(|&v| v == 1.0 / 16.0));

@@ -228,7 +228,7 @@ mod tests {
     fn fix_replaces_filtered_ticks_with_truth() {
         let g = Grid::new(9, 9);
         let sensor = SensorModel {
-            disk: Disk::new(1.0),
+            disk: Disk::new(1.0, g),
             false_positive: 0.001,
             false_negative: 0.05,
             walls: marlas_shared::Walls::none(Grid::new(9, 9)),
@@ -274,7 +274,7 @@ mod tests {
     fn absence_then_fix(checkpoint_every: u32) -> (Vec<f32>, Vec<Vec<f32>>, usize) {
         let (g, l) = (Grid::new(30, 30), 10usize);
         let sensor = SensorModel {
-            disk: Disk::new(3.0),
+            disk: Disk::new(3.0, g),
             false_positive: 0.001,
             false_negative: 0.05,
             walls: marlas_shared::Walls::none(g),

@@ -6,9 +6,11 @@ pub mod config;
 pub mod field;
 pub mod geo;
 pub mod grid;
+pub mod limits;
 pub mod net;
 pub mod protocol;
 pub mod rng;
+pub mod validate;
 pub mod walls;
 
 pub use grid::{Action, Cell, Grid};
