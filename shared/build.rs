@@ -3,6 +3,11 @@
 //! children whose id differs from its own, and the coordinator refuses a robot of another build,
 //! so a stale `marlas-agent` (say, after `cargo build -p marlas-launch`) cannot silently run
 //! different code. FNV-1a, so the id is the same on every machine and toolchain.
+//!
+//! Only non-test code counts, so editing a test does not change the id: test-only files
+//! (`*_tests.rs`, `*_props.rs`, `tests.rs`, `filter_reference.rs`, the project's one layout for
+//! tests too long to sit inline) are skipped, and an inline `#[cfg(test)] mod tests` at the end of
+//! a file is cut off.
 
 use std::path::{Path, PathBuf};
 
@@ -14,9 +19,25 @@ fn files(dir: &Path, out: &mut Vec<PathBuf>) {
         let p = e.path();
         if p.is_dir() {
             files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "rs" || x == "bin") {
+        } else if p.extension().is_some_and(|x| x == "bin")
+            || (p.extension().is_some_and(|x| x == "rs") && !test_only(&p))
+        {
             out.push(p);
         }
+    }
+}
+
+fn test_only(p: &Path) -> bool {
+    let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    name == "tests.rs" || name == "filter_reference.rs" || name.ends_with("_tests.rs") || name.ends_with("_props.rs")
+}
+
+/// The file without its trailing inline test module.
+fn behaviour(bytes: Vec<u8>) -> Vec<u8> {
+    const MARK: &[u8] = b"\n#[cfg(test)]\nmod tests {";
+    match bytes.windows(MARK.len()).position(|w| w == MARK) {
+        Some(at) => bytes[..at].to_vec(),
+        None => bytes,
     }
 }
 
@@ -39,7 +60,7 @@ fn main() {
         let rel = p.strip_prefix(&root).unwrap_or(p);
         eat(rel.to_string_lossy().as_bytes());
         eat(&[0]);
-        eat(&std::fs::read(p).unwrap_or_default());
+        eat(&behaviour(std::fs::read(p).unwrap_or_default()));
         eat(&[0]);
     }
     println!("cargo:rustc-env=MARLAS_BUILD_ID={h:016x}");

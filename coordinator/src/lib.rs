@@ -1,7 +1,8 @@
 //! The MARLAS world coordinator: ground truth (positions, the true field and its consumption),
 //! rewards and collisions, noisy sensing, communication range, failure injection and metrics.
-//! The world is a deterministic state machine ([`world::World`]); the Zenoh process around it
-//! arrives with the runtime.
+//! The world is a deterministic state machine ([`world::World`]); [`runtime`] is the
+//! `marlas-coordinator` process around it (a Zenoh router, lockstep ticks, unplanned failures),
+//! and [`output`], [`extras`] and [`plot`] write a run's folder.
 
 pub mod extras;
 pub mod geo;

@@ -1,5 +1,6 @@
-//! The `marlas` command line as a library: the in-process simulator, output files and plots
-//! (training, experiments and process launching join as they arrive).
+//! The `marlas` command line as a library: the in-process episode loop and `sim`, `train`,
+//! `evaluate`, `experiment` (with the centralised oracle baseline and the statistics behind its
+//! confidence intervals) and `run`, which launches the coordinator and agent processes.
 
 pub mod episode;
 pub mod evaluate;

@@ -1,12 +1,14 @@
 //! The vocabulary both sides of MARLAS speak: grid geometry and the 8 actions, reward fields,
 //! configuration, seeded random streams and (with the runtime) the wire protocol.
 
+#[cfg(feature = "net")]
 pub mod auth;
 pub mod config;
 pub mod field;
 pub mod geo;
 pub mod grid;
 pub mod limits;
+#[cfg(feature = "net")]
 pub mod net;
 pub mod protocol;
 pub mod rng;
