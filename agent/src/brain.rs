@@ -185,7 +185,7 @@ impl Brain {
             .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len))
             .collect();
         let sensor = SensorModel {
-            disk: Disk::new(cfg.sense_radius),
+            disk: Disk::new(cfg.sense_radius, grid),
             false_positive: cfg.false_positive,
             false_negative: cfg.false_negative,
             walls: walls.clone(),
