@@ -12,6 +12,7 @@ pub mod plan;
 pub mod plot;
 pub mod runtime;
 pub mod scenario;
+pub mod spec;
 pub mod world;
 
 pub use metrics::Summary;

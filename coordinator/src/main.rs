@@ -5,7 +5,7 @@
 
 use std::io::{Read, Write};
 
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches, Parser};
 use marlas_coordinator::runtime::{self, CoordinatorArgs};
 use tokio::signal::unix::{SignalKind, signal};
 
@@ -64,7 +64,9 @@ fn main() {
         std::process::exit(code);
     }
     marlas_shared::net::init_tracing();
-    let cli = Cli::parse();
+    let matches = Cli::command().get_matches();
+    let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    cli.coordinator.scenario.typed = marlas_coordinator::spec::Typed::from_matches(&matches);
     let rt = marlas_shared::net::zenoh_runtime().expect("a tokio runtime starts");
     let out = cli.coordinator.out.clone();
     let watch = cli.exit_on_stdin_eof;

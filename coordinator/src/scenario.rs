@@ -6,6 +6,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use marlas_shared::config::{ConfigError, ModelConfig, StartRule};
@@ -17,9 +18,18 @@ use marlas_shared::{Cell, Grid, RobotId, limits};
 use crate::plan::{FailureKind, FailurePlan, Outage, PlanError, RobotFailure};
 use crate::world::{Truth, World};
 
-/// The flags that define a run.
-#[derive(Debug, Clone, Args)]
+/// The flags that define a run; also the body of a run spec (`crate::spec`), under the same
+/// names.
+#[derive(Debug, Clone, PartialEq, Args, Serialize, Deserialize)]
 pub struct RunArgs {
+    /// A run spec (TOML, docs/RUNTIME.md "Run specs"); flags typed on the command line override it
+    #[arg(long)]
+    #[serde(skip)]
+    pub spec: Option<PathBuf>,
+    /// The flags typed on the command line, which override `--spec` (set by the binaries' main)
+    #[arg(skip)]
+    #[serde(skip)]
+    pub typed: crate::spec::Typed,
     /// The true field: mog | cshape | diffusion | tvmog (changing mixture of Gaussians) | a .csv, .npy, .png or GeoTIFF (.tif) file
     #[arg(long, default_value = "mog")]
     pub field: String,
@@ -28,6 +38,7 @@ pub struct RunArgs {
     pub field_seed: u64,
     /// Grid size HxW (files are resampled to it by area averaging)
     #[arg(long, default_value = "30x30", value_parser = parse_size)]
+    #[serde(with = "size_text")]
     pub size: (usize, usize),
     /// Number of robots N
     #[arg(long, default_value_t = 5)]
@@ -73,7 +84,12 @@ pub struct RunArgs {
     pub lookahead_depth: u32,
     /// A failure plan (TOML; format in docs/RUNTIME.md, "Failure injection"; examples in docs/plans/)
     #[arg(long)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failures: Option<PathBuf>,
+    /// A failure plan given inline (a spec's `[plan]` table; a resolved spec inlines `failures`)
+    #[arg(skip)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<FailurePlan>,
     /// Communication fails for every robot from this tick (the paper's scenario two)
     #[arg(long)]
     pub comm_fail_at: Option<u32>,
@@ -85,6 +101,7 @@ pub struct RunArgs {
     pub global_comm: bool,
     /// Stop robot R at tick T (ROBOT@TICK; repeatable)
     #[arg(long = "fail", value_parser = parse_failure)]
+    #[serde(with = "fail_text")]
     pub fail: Vec<(RobotId, u32)>,
     /// Give robots a fresh prior every this many ticks (a changing field)
     #[arg(long)]
@@ -128,6 +145,33 @@ fn parse_size(s: &str) -> Result<(usize, usize), String> {
         return Err(format!("size '{s}': each side must be between 1 and 4096"));
     }
     Ok((h, w))
+}
+
+/// `size = "30x30"` in a spec, as on the command line.
+mod size_text {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+
+    pub fn serialize<S: Serializer>(&(h, w): &(usize, usize), s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&format!("{h}x{w}"))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<(usize, usize), D::Error> {
+        super::parse_size(&String::deserialize(d)?).map_err(D::Error::custom)
+    }
+}
+
+/// `fail = ["2@60"]` in a spec, as `--fail 2@60`.
+mod fail_text {
+    use marlas_shared::RobotId;
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+
+    pub fn serialize<S: Serializer>(v: &[(RobotId, u32)], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(v.iter().map(|(r, t)| format!("{r}@{t}")))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(RobotId, u32)>, D::Error> {
+        Vec::<String>::deserialize(d)?.iter().map(|e| super::parse_failure(e).map_err(D::Error::custom)).collect()
+    }
 }
 
 fn parse_failure(s: &str) -> Result<(RobotId, u32), String> {
@@ -214,9 +258,10 @@ impl Scenario {
             Truth::Varying(_) => marlas_shared::Walls::none(grid),
         };
         let starts = rule.cells_on(&walls, a.agents, &mut stream(a.seed, Stream::Starts))?;
-        let mut plan = match &a.failures {
-            Some(p) => FailurePlan::load(p)?,
-            None => FailurePlan::default(),
+        let mut plan = match (&a.plan, &a.failures) {
+            (Some(p), _) => p.clone(),
+            (None, Some(p)) => FailurePlan::load(p)?,
+            (None, None) => FailurePlan::default(),
         };
         if let Some(t) = a.comm_fail_at {
             plan.comm_failure = Some(Outage { from_tick: t, robots: None });
@@ -236,7 +281,11 @@ impl Scenario {
             p.every = a.prior_every.or(p.every);
             p.resolution = a.prior_resolution.or(p.resolution);
         }
-        let origin = a.failures.as_ref().map_or_else(|| "from the flags".to_string(), |p| p.display().to_string());
+        let origin = match (&a.plan, &a.failures) {
+            (Some(_), _) => "the run spec's [plan]".to_string(),
+            (None, Some(p)) => p.display().to_string(),
+            (None, None) => "from the flags".to_string(),
+        };
         plan.validate(a.agents, a.horizon, &origin)?;
         Ok(Self { truth, field_name: a.field.clone(), config, starts, seed: a.seed, plan, geo })
     }

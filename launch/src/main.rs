@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use clap::{CommandFactory, Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 #[derive(Parser)]
 #[command(name = "marlas", version = marlas_shared::VERSION, about = "MARLAS: decentralised multi-robot adaptive sampling")]
@@ -39,7 +39,15 @@ fn completions(shell: clap_complete::Shell) -> Vec<u8> {
 
 fn main() -> ExitCode {
     marlas_shared::net::init_tracing();
-    let cli = Cli::parse();
+    let matches = Cli::command().get_matches();
+    let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    // Flags typed after `--spec FILE` override the file (marlas_coordinator::spec).
+    let typed = matches.subcommand().map(|(_, m)| marlas_coordinator::spec::Typed::from_matches(m)).unwrap_or_default();
+    match &mut cli.command {
+        Command::Sim(a) => a.run.typed = typed,
+        Command::Run(a) => a.run.typed = typed,
+        _ => {}
+    }
     let result = match cli.command {
         Command::Sim(args) => marlas_launch::sim::run(&args).map(|s| {
             say(&marlas_coordinator::output::table(&s));

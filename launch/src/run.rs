@@ -20,6 +20,7 @@ use tokio::sync::mpsc;
 use marlas_coordinator::Summary;
 use marlas_coordinator::plan::FailureKind;
 use marlas_coordinator::scenario::{RunArgs, Scenario};
+use marlas_coordinator::spec::RunSpec;
 use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
 use marlas_shared::{RobotId, auth};
 
@@ -158,8 +159,9 @@ enum Line {
 const COORDINATOR_GRACE: Duration = Duration::from_secs(1);
 
 async fn launch(args: &RunCmdArgs) -> Result<Summary> {
-    let scenario = Scenario::from_args(&args.run)?;
-    args.robots.build()?;
+    let spec = RunSpec::resolve(&args.run, &args.robots.controller, args.robots.policy.as_deref())?;
+    let scenario = Scenario::from_args(&spec.run)?;
+    crate::sim::ControllerArgs { controller: spec.controller.clone(), policy: spec.policy.clone() }.build()?;
     marlas_coordinator::output::check_free(&args.out)?;
     let n = scenario.config.agents;
     let mut kills: Vec<(RobotId, u32)> =
@@ -179,9 +181,12 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let mut sigint = signal(SignalKind::interrupt())?;
     let mut sigterm = signal(SignalKind::terminate())?;
 
+    // The coordinator gets the run as a spec file (removed once it has started), not as flags.
+    let spec_file = SpecFile::write(&spec, &name)?;
     let mut cmd = Command::new(&coordinator_bin);
-    cmd.args(scenario_flags(&args.run))
-        .args(["--run", &name, "--controller", &args.robots.controller])
+    cmd.arg("--spec")
+        .arg(&spec_file.0)
+        .args(["--run", &name])
         .arg("--out")
         .arg(&args.out)
         .args(["--deadline-ms", &args.deadline_ms.to_string()])
@@ -223,6 +228,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         }
     }
 
+    drop(spec_file);
     let mut watcher =
         ConnectArgs { connect: vec![endpoint.clone()], ..ConnectArgs::default() }.zenoh_config(Defaults {
             mode: Mode::Client,
@@ -260,7 +266,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         if args.agent_mode != Mode::Client {
             a.args(["--mode", agent_mode_name(args.agent_mode)]);
         }
-        if let Some(p) = &args.robots.policy {
+        if let Some(p) = &spec.policy {
             a.arg("--policy").arg(p);
         }
         let own = match &creds {
@@ -354,6 +360,32 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
 /// A child's credentials go in its environment, which only its owner can read
 /// (`/proc/<pid>/environ` is private, its command line is not); none: the variable is cleared,
 /// so a child never inherits the caller's.
+/// The resolved spec handed to the coordinator, in the temporary folder (0600, the run's name
+/// in it); removed when dropped.
+struct SpecFile(PathBuf);
+
+impl SpecFile {
+    fn write(spec: &RunSpec, run: &str) -> Result<Self> {
+        use std::io::Write;
+        use std::os::unix::fs::OpenOptionsExt;
+        let path = std::env::temp_dir().join(format!("marlas-{run}.spec.toml"));
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(&path)
+            .with_context(|| format!("cannot write the run spec {}", path.display()))?;
+        f.write_all(spec.to_toml()?.as_bytes()).with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(Self(path))
+    }
+}
+
+impl Drop for SpecFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
 fn pass_credentials(cmd: &mut Command, creds: Option<&auth::Credentials>) {
     match creds {
         Some(c) => cmd.env(auth::ENV, c.to_text()),
@@ -483,82 +515,6 @@ fn agent_mode_name(m: Mode) -> &'static str {
     }
 }
 
-/// The scenario flags as the coordinator's command line. The pattern names every field, so a
-/// flag added to `RunArgs` does not compile until it is passed on here too.
-pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
-    let RunArgs {
-        field,
-        field_seed,
-        size,
-        agents,
-        horizon,
-        radius,
-        sense_radius,
-        history,
-        start,
-        seed,
-        false_positive,
-        false_negative,
-        avoid_radius,
-        beta_col,
-        gamma,
-        stall_guard,
-        lookahead_depth,
-        failures,
-        comm_fail_at,
-        estimation_fail_at,
-        global_comm,
-        fail,
-        prior_every,
-        prior_resolution,
-        cell_size,
-        origin,
-        max_memory,
-        max_output,
-    } = a;
-    // Floats go through `{:?}`, which round-trips every f64 exactly.
-    let mut v: Vec<String> = vec![
-        format!("--field={field}"),
-        format!("--field-seed={field_seed}"),
-        format!("--size={}x{}", size.0, size.1),
-        format!("--agents={agents}"),
-        format!("--horizon={horizon}"),
-        format!("--radius={radius:?}"),
-        format!("--history={history}"),
-        format!("--start={start}"),
-        format!("--seed={seed}"),
-        format!("--false-positive={false_positive:?}"),
-        format!("--false-negative={false_negative:?}"),
-        format!("--avoid-radius={avoid_radius:?}"),
-        format!("--beta-col={beta_col:?}"),
-        format!("--gamma={gamma:?}"),
-        format!("--stall-guard={stall_guard}"),
-        format!("--lookahead-depth={lookahead_depth}"),
-    ];
-    let mut opt = |flag: &str, value: Option<String>| {
-        if let Some(x) = value {
-            v.push(format!("--{flag}={x}"));
-        }
-    };
-    opt("sense-radius", sense_radius.map(|r| format!("{r:?}")));
-    opt("failures", failures.as_ref().map(|p| p.display().to_string()));
-    opt("comm-fail-at", comm_fail_at.map(|t| t.to_string()));
-    opt("estimation-fail-at", estimation_fail_at.map(|t| t.to_string()));
-    opt("prior-every", prior_every.map(|t| t.to_string()));
-    opt("prior-resolution", prior_resolution.map(|t| t.to_string()));
-    opt("cell-size", cell_size.map(|m| format!("{m:?}")));
-    opt("origin", origin.map(|(lon, lat)| format!("{lon:?},{lat:?}")));
-    opt("max-memory", max_memory.map(|b| b.to_string()));
-    opt("max-output", max_output.map(|b| b.to_string()));
-    if *global_comm {
-        v.push("--global-comm".into());
-    }
-    for (robot, tick) in fail {
-        v.push(format!("--fail={robot}@{tick}"));
-    }
-    v
-}
-
 /// Whether `path` names a process that is still running (for tests and diagnostics).
 pub fn process_alive(pid: u32) -> bool {
     let stat = std::fs::read_to_string(Path::new("/proc").join(pid.to_string()).join("stat"));
@@ -569,50 +525,6 @@ pub fn process_alive(pid: u32) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::Parser;
-
-    #[derive(Parser)]
-    struct Cli {
-        #[command(flatten)]
-        run: RunArgs,
-    }
-
-    #[test]
-    fn scenario_flags_round_trip() {
-        let given = [
-            "--field=cshape",
-            "--field-seed=3",
-            "--size=20x25",
-            "--agents=4",
-            "--horizon=33",
-            "--radius=7.5",
-            "--sense-radius=0.1",
-            "--history=9",
-            "--start=1,2;3,4;5,6;7,8",
-            "--seed=11",
-            "--false-positive=0.002",
-            "--false-negative=0.1",
-            "--avoid-radius=1.5",
-            "--beta-col=-3.25",
-            "--gamma=0.95",
-            "--failures=plan.toml",
-            "--comm-fail-at=20",
-            "--estimation-fail-at=21",
-            "--global-comm",
-            "--fail=1@5",
-            "--fail=2@6",
-            "--prior-every=50",
-            "--prior-resolution=6",
-            "--cell-size=12.5",
-            "--origin=-61.25,13.5",
-            "--max-memory=3G",
-            "--max-output=1000",
-        ];
-        let a = Cli::parse_from(std::iter::once("x").chain(given)).run;
-        let flags = scenario_flags(&a);
-        let b = Cli::parse_from(std::iter::once("x".to_string()).chain(flags)).run;
-        assert_eq!(format!("{a:?}"), format!("{b:?}"));
-    }
 
     #[test]
     fn children_are_found_beside_the_executable_then_on_path() {

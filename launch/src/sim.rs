@@ -7,6 +7,7 @@ use clap::Args;
 use marlas_agent::{Controller, Selection};
 use marlas_coordinator::Summary;
 use marlas_coordinator::scenario::{RunArgs, Scenario};
+use marlas_coordinator::spec::RunSpec;
 
 use crate::episode::{self, Observer};
 use marlas_coordinator::output::{self, OutputDir, Progress, TickLog};
@@ -56,10 +57,14 @@ impl Observer for Log {
 /// Runs the episode and writes the output folder; returns the summary. Refusals of the flags
 /// come before the folder is touched; a failure after that leaves `runtime.json` saying why.
 pub fn run(args: &SimArgs) -> Result<Summary> {
-    let scenario = Scenario::from_args(&args.run)?;
-    let controller = args.robots.build()?;
+    let spec = RunSpec::resolve(&args.run, &args.robots.controller, args.robots.policy.as_deref())?;
+    let scenario = Scenario::from_args(&spec.run)?;
+    let controller = ControllerArgs { controller: spec.controller.clone(), policy: spec.policy.clone() }.build()?;
     let dir = OutputDir::open(&args.out)?;
-    match episode_into(&scenario, &controller, &args.gif, dir.path()) {
+    match episode_into(&scenario, &controller, &args.gif, dir.path()).and_then(|summary| {
+        spec.write(&dir.path().join("spec.toml"))?;
+        Ok(summary)
+    }) {
         Ok(summary) => dir.commit().map(|()| summary),
         Err(e) => {
             dir.fail(&format!("{e:#}"))?;

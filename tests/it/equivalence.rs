@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use crate::support::*;
 
-const FILES: &[&str] = &["trajectories.csv", "summary.json", "ticks.jsonl"];
+const FILES: &[&str] = &["trajectories.csv", "summary.json", "ticks.jsonl", "spec.toml"];
 
 fn equivalent(test: &str, flags: &[&str], extra_run_flags: &[&str]) {
     let dir = out_dir(test);

@@ -11,5 +11,6 @@ mod failures;
 mod foreign;
 mod outputs;
 mod security;
+mod spec;
 mod support;
 mod two_runs;

@@ -93,7 +93,9 @@ struct Coordinator {
 /// process is asked to stop: the robots are told `Stop(Aborted)` and the run ends with an error.
 pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) -> Result<Finished> {
     net::check_run_name(&args.run)?;
-    let scenario = Scenario::from_args(&args.scenario)?;
+    let spec = crate::spec::RunSpec::resolve(&args.scenario, &args.controller, None)?;
+    let scenario = Scenario::from_args(&spec.run)?;
+    let controller = spec.controller.clone();
     // SIGKILLing a process is `marlas run`'s job; the world fails the robot at the plan's tick
     // as `marlas sim` does, and `faults` keeps the robot from being told (see faults.rs).
     let kill_entries = scenario.plan.robot_failure.iter().filter(|f| f.kind == FailureKind::Kill).count();
@@ -103,7 +105,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     let world = scenario.world();
     let n = scenario.config.agents;
     let faults = Faults::new(n, &scenario.plan, args.strict, args.max_missed);
-    let setup = encode(&WorldMsg::Setup(Box::new(world.setup(&args.controller))));
+    let setup = encode(&WorldMsg::Setup(Box::new(world.setup(&controller))));
     let dir = OutputDir::open(&args.out)?;
     let mut log = TickLog::create(dir.path())?;
 
@@ -153,8 +155,9 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
         Err(e) => Err(e),
     };
     let outcome = result.and_then(|()| {
-        let summary = c.world.summary(&args.controller, &scenario.field_name);
-        let title = format!("{} on {} - N={} seed {}", args.controller, scenario.field_name, n, scenario.seed);
+        let summary = c.world.summary(&controller, &scenario.field_name);
+        let title = format!("{controller} on {} - N={} seed {}", scenario.field_name, n, scenario.seed);
+        spec.write(&dir.path().join("spec.toml"))?;
         output::write_final(dir.path(), &summary, c.world.field(), c.world.trajectories(), &title)?;
         crate::extras::write(dir.path(), &c.world, scenario.geo.as_ref(), &args.gif, &title)?;
         Ok(summary)

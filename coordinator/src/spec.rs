@@ -1,0 +1,179 @@
+//! `RunSpec`: the one description of a run, as a TOML file. It holds every flag of
+//! [`RunArgs`] (field, team, model numbers, start, seed, failures) plus the controller and the
+//! policy file, under the flags' own names (`field_seed`, `comm_fail_at`, ...), so a spec and a
+//! command line say the same things in the same words:
+//!
+//! ```toml
+//! field = "cshape"
+//! size = "40x40"
+//! agents = 8
+//! start = "corner"
+//! seed = 3
+//! controller = "lookahead"
+//! fail = ["2@60"]
+//! ```
+//!
+//! Keys left out take the flags' defaults; an unknown key is refused by name. On the command
+//! line `--spec FILE` comes first and every flag typed after it overrides the file's value
+//! (`marlas sim --spec a.toml --seed 4`). The resolved spec, with a plan file's contents inlined
+//! as `[plan]`, is written as `spec.toml` into every run's output folder, so
+//! `marlas sim --spec out/x/spec.toml` re-runs that result exactly; `marlas run` hands the
+//! coordinator a spec file instead of rebuilding its flags.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use clap::{ArgMatches, Args, FromArgMatches, parser::ValueSource};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::plan::{FailurePlan, PlanError};
+use crate::scenario::RunArgs;
+
+/// A run: the scenario flags and what the robots run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    #[serde(flatten)]
+    pub run: RunArgs,
+    /// The controller every robot runs.
+    pub controller: String,
+    /// Policy weights for the learned controllers (none: the shipped policy).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<PathBuf>,
+}
+
+#[derive(Debug, Error)]
+pub enum SpecError {
+    #[error("cannot read the run spec {path}: {error}")]
+    Io { path: String, error: std::io::Error },
+    #[error("run spec {path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("run spec {path}: unknown key(s) {keys} (the keys are the flags' names with '_', e.g. field_seed)")]
+    Unknown { path: String, keys: String },
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error("cannot write the run spec: {0}")]
+    Write(String),
+}
+
+/// The flags a person typed on the command line (clap ids, which are the field names): they
+/// override a spec file. Defaults and absent flags do not.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Typed(BTreeSet<String>);
+
+impl Typed {
+    /// The flags given explicitly in `m` (a subcommand's matches hold its flattened flags).
+    pub fn from_matches(m: &ArgMatches) -> Self {
+        let ids = m.ids().filter(|id| matches!(m.value_source(id.as_str()), Some(ValueSource::CommandLine)));
+        Self(ids.map(|id| id.as_str().to_string()).collect())
+    }
+
+    /// No flag typed (a struct built in code, not parsed).
+    pub fn none() -> Self {
+        Self::default()
+    }
+}
+
+impl RunSpec {
+    /// The spec of this command line: `--spec FILE` (if given) overlaid with the flags typed
+    /// (`run.typed`), then a plan file (`--failures` or `failures` in the spec) inlined as `plan`.
+    pub fn resolve(run: &RunArgs, controller: &str, policy: Option<&Path>) -> Result<Self, SpecError> {
+        let typed = &run.typed;
+        let given =
+            Self { run: run.clone(), controller: controller.to_string(), policy: policy.map(Path::to_path_buf) };
+        let mut spec = match &run.spec {
+            None => given,
+            Some(path) => {
+                let mut table = defaults()?;
+                for (k, v) in read_table(path)? {
+                    table.insert(k, v);
+                }
+                let mine = to_table(&given)?;
+                for key in &typed.0 {
+                    match mine.get(key) {
+                        Some(v) => table.insert(key.clone(), v.clone()),
+                        None => table.remove(key),
+                    };
+                }
+                table.remove("spec");
+                from_table(table, &path.display().to_string())?
+            }
+        };
+        spec.run.spec = None;
+        spec.run.typed = Typed::none();
+        if let Some(file) = spec.run.failures.take() {
+            spec.run.plan = Some(FailurePlan::load(&file)?);
+        }
+        Ok(spec)
+    }
+
+    /// Reads a spec file as it is (defaults for the keys it leaves out; no overlay).
+    pub fn load(path: &Path) -> Result<Self, SpecError> {
+        let mut table = defaults()?;
+        for (k, v) in read_table(path)? {
+            table.insert(k, v);
+        }
+        from_table(table, &path.display().to_string())
+    }
+
+    /// The spec as TOML text.
+    pub fn to_toml(&self) -> Result<String, SpecError> {
+        let header = "# A MARLAS run (docs/RUNTIME.md, \"Run specs\"): marlas sim --spec THIS_FILE re-runs it.\n";
+        Ok(header.to_string() + &toml::to_string(&to_table(self)?).map_err(|e| SpecError::Write(e.to_string()))?)
+    }
+
+    /// Writes the spec to `path` (atomically).
+    pub fn write(&self, path: &Path) -> anyhow::Result<()> {
+        crate::output::write_atomic(path, self.to_toml()?.as_bytes())
+    }
+}
+
+/// Every flag's default, as a table (the defaults live once, in the clap attributes).
+fn defaults() -> Result<toml::Table, SpecError> {
+    let m = RunArgs::augment_args(clap::Command::new("spec")).get_matches_from(["spec"]);
+    let run = RunArgs::from_arg_matches(&m).map_err(|e| SpecError::Write(e.to_string()))?;
+    to_table(&RunSpec { run, controller: "marlas".into(), policy: None })
+}
+
+fn to_table(s: &RunSpec) -> Result<toml::Table, SpecError> {
+    toml::Table::try_from(s).map_err(|e| SpecError::Write(e.to_string()))
+}
+
+fn read_table(path: &Path) -> Result<toml::Table, SpecError> {
+    let at = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|error| SpecError::Io { path: at.clone(), error })?;
+    text.parse::<toml::Table>().map_err(|e| SpecError::Parse { path: at, message: e.to_string() })
+}
+
+/// Deserializes, refusing keys that no field took (flattened structs cannot deny them).
+fn from_table(table: toml::Table, path: &str) -> Result<RunSpec, SpecError> {
+    let keys: BTreeSet<String> = table.keys().cloned().collect();
+    let parse = |t: toml::Table| toml::Value::Table(t).try_into::<RunSpec>();
+    let spec = match parse(table.clone()) {
+        Ok(s) => s,
+        Err(e) => {
+            // Name the key: the first one that fails on its own over the defaults.
+            let base = defaults()?;
+            let culprit = table.iter().find(|&(k, v)| {
+                let mut t = base.clone();
+                t.insert(k.clone(), v.clone());
+                parse(t).is_err()
+            });
+            let message = match culprit {
+                Some((k, v)) => format!("key {k} = {v}: {}", e.to_string().trim()),
+                None => e.to_string().trim().to_string(),
+            };
+            return Err(SpecError::Parse { path: path.to_string(), message });
+        }
+    };
+    let known: BTreeSet<String> = to_table(&spec)?.keys().cloned().collect();
+    let unknown: Vec<&str> = keys.difference(&known).map(String::as_str).filter(|k| *k != "spec").collect();
+    if !unknown.is_empty() {
+        return Err(SpecError::Unknown { path: path.to_string(), keys: unknown.join(", ") });
+    }
+    Ok(spec)
+}
+
+#[cfg(test)]
+#[path = "spec_tests.rs"]
+mod tests;

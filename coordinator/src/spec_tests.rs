@@ -1,0 +1,120 @@
+use clap::{CommandFactory, Parser};
+
+use super::*;
+use crate::scenario::Scenario;
+
+#[derive(Parser)]
+struct Cli {
+    #[command(flatten)]
+    run: RunArgs,
+    #[arg(long, default_value = "marlas")]
+    controller: String,
+    #[arg(long)]
+    policy: Option<PathBuf>,
+}
+
+/// Parses a command line and resolves its spec as `marlas sim` does.
+fn resolve(argv: &[&str]) -> Result<RunSpec, SpecError> {
+    let m = Cli::command().get_matches_from(std::iter::once("x").chain(argv.iter().copied()));
+    let mut cli = Cli::from_arg_matches(&m).unwrap();
+    cli.run.typed = Typed::from_matches(&m);
+    RunSpec::resolve(&cli.run, &cli.controller, cli.policy.as_deref())
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("marlas-spec-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn every_flag_survives_a_round_trip_through_toml() {
+    let d = dir("round");
+    let plan = d.join("plan.toml");
+    std::fs::write(&plan, "[[robot_failure]]\nrobot = 1\ntick = 9\nkind = \"kill\"\n").unwrap();
+    let spec = resolve(&[
+        "--field=cshape",
+        "--field-seed=11",
+        "--size=17x23",
+        "--agents=4",
+        "--horizon=77",
+        "--radius=6.5",
+        "--sense-radius=0.1",
+        "--history=12",
+        "--start=corner",
+        "--seed=9",
+        "--false-positive=0.0001",
+        "--false-negative=0.3",
+        "--avoid-radius=1.5",
+        "--beta-col=-3.25",
+        "--gamma=0.95",
+        "--stall-guard=0",
+        "--lookahead-depth=2",
+        "--comm-fail-at=20",
+        "--estimation-fail-at=30",
+        "--global-comm",
+        "--fail=2@6",
+        "--fail=3@7",
+        "--prior-every=50",
+        "--prior-resolution=6",
+        "--cell-size=12.5",
+        "--origin=-61.25,13.5",
+        "--max-memory=3G",
+        "--max-output=1M",
+        "--controller=greedy",
+        "--policy=p.bin",
+        &format!("--failures={}", plan.display()),
+    ])
+    .unwrap();
+    assert!(spec.run.failures.is_none() && spec.run.plan.as_ref().is_some_and(|p| p.robot_failure.len() == 1));
+    let file = d.join("spec.toml");
+    spec.write(&file).unwrap();
+    let back = RunSpec::load(&file).unwrap();
+    assert_eq!(back, spec, "{}", std::fs::read_to_string(&file).unwrap());
+    let text = std::fs::read_to_string(&file).unwrap();
+    assert!(text.contains("size = \"17x23\"") && text.contains("fail = [\"2@6\", \"3@7\"]"), "{text}");
+    // And it resolves to the same scenario as the flags.
+    let (a, b) = (Scenario::from_args(&spec.run).unwrap(), Scenario::from_args(&back.run).unwrap());
+    assert_eq!((a.config, a.starts, a.plan), (b.config, b.starts, b.plan));
+}
+
+#[test]
+fn flags_typed_on_the_command_line_override_the_spec_and_the_rest_keeps_it() {
+    let d = dir("overlay");
+    let file = d.join("a.toml");
+    std::fs::write(&file, "field = \"diffusion\"\nagents = 7\nseed = 3\ncontroller = \"lookahead\"\n").unwrap();
+    let f = file.display().to_string();
+    let s = resolve(&["--spec", &f]).unwrap();
+    assert_eq!(
+        (s.run.field.as_str(), s.run.agents, s.run.seed, s.controller.as_str()),
+        ("diffusion", 7, 3, "lookahead")
+    );
+    assert_eq!(s.run.horizon, 200, "a key left out takes the flag's default");
+    let s = resolve(&["--spec", &f, "--seed", "4", "--controller", "greedy"]).unwrap();
+    assert_eq!((s.run.agents, s.run.seed, s.controller.as_str()), (7, 4, "greedy"));
+    // A typed flag equal to its default still wins over the file.
+    assert_eq!(resolve(&["--spec", &f, "--agents", "5"]).unwrap().run.agents, 5);
+    assert!(s.run.spec.is_none());
+}
+
+#[test]
+fn bad_specs_name_the_file_and_the_problem() {
+    let d = dir("bad");
+    let e = |text: &str| {
+        let file = d.join("bad.toml");
+        std::fs::write(&file, text).unwrap();
+        resolve(&["--spec", &file.display().to_string()]).unwrap_err().to_string()
+    };
+    let typo = e("agnets = 3\n");
+    assert!(typo.contains("bad.toml") && typo.contains("unknown key(s) agnets"), "{typo}");
+    let ty = e("agents = \"three\"\n");
+    assert!(ty.contains("bad.toml") && ty.contains("key agents = \"three\""), "{ty}");
+    let size = e("size = \"30by30\"\n");
+    assert!(size.contains("not HxW"), "{size}");
+    let fail = e("fail = [\"x@3\"]\n");
+    assert!(fail.contains("bad robot id"), "{fail}");
+    let syntax = e("agents = \n");
+    assert!(syntax.contains("bad.toml"), "{syntax}");
+    let missing = resolve(&["--spec", "/no/such/spec.toml"]).unwrap_err().to_string();
+    assert!(missing.contains("/no/such/spec.toml"), "{missing}");
+}
