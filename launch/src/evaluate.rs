@@ -82,6 +82,10 @@ pub struct EvalArgs {
     /// Folder holding the real fields (etopo1_barbados_depth_60.csv, andros_reef_lum_50.csv)
     #[arg(long, default_value = "../shared/data")]
     pub data_dir: PathBuf,
+    /// Evaluate on this field file instead of the built-in ones (repeatable; .csv, .npy, .png or
+    /// GeoTIFF, resampled to 30x30, nodata cells are walls)
+    #[arg(long = "field")]
+    pub fields: Vec<PathBuf>,
     /// Stall-guard window of the learned policies, 0 = off (the network alone)
     #[arg(long, default_value_t = ModelConfig::default().stall_guard)]
     pub stall_guard: u32,
@@ -92,6 +96,30 @@ pub struct EvalArgs {
     /// Output folder for results.csv and table.md
     #[arg(long, default_value = "out/evaluate")]
     pub out: PathBuf,
+}
+
+/// The fields an evaluation runs on: the user's files (`--field`, each resampled to 30x30 and
+/// named by its file stem; nodata cells are walls), or else the training field and the four
+/// test fields.
+pub fn fields_for(data_dir: &Path, given: &[PathBuf]) -> Result<Vec<(String, Field)>> {
+    if given.is_empty() {
+        return test_fields(data_dir);
+    }
+    let s = field::TRAINING_SIZE;
+    let mut out: Vec<(String, Field)> = Vec::with_capacity(given.len());
+    for p in given {
+        let f = field::load_resampled(p, s, s).with_context(|| format!("--field {}", p.display()))?;
+        let stem = p.file_stem().map_or_else(|| "field".to_string(), |x| x.to_string_lossy().into_owned());
+        let mut name = stem.clone();
+        for k in 2.. {
+            if !out.iter().any(|(n, _)| *n == name) {
+                break;
+            }
+            name = format!("{stem}-{k}");
+        }
+        out.push((name, f));
+    }
+    Ok(out)
 }
 
 /// The named evaluation fields, all 30x30, normalised to max 1.
@@ -130,14 +158,15 @@ pub fn trial(
     cfg: &ModelConfig,
     rule: &StartRule,
     seed: u64,
-) -> (marlas_coordinator::Summary, usize) {
-    let starts = rule.cells(field.grid(), cfg.agents, &mut stream(seed, Stream::Starts)).expect("valid starts");
+) -> Result<(marlas_coordinator::Summary, usize)> {
+    let starts = rule.cells_on(&marlas_shared::Walls::of(field), cfg.agents, &mut stream(seed, Stream::Starts))?;
     let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, seed, FailurePlan::default());
     let n = cfg.agents;
     let mut watch =
         StallWatch { recent: vec![Default::default(); n], stalled: vec![false; n], threshold: 0.1 * field.sum() };
-    episode::run(&mut world, controller, Selection::Argmax, false, &mut watch).expect("valid setup");
-    (world.summary(controller.name(), "eval"), watch.stalled.iter().filter(|s| **s).count())
+    episode::run(&mut world, controller, Selection::Argmax, false, &mut watch)
+        .context("the robots refused the setup")?;
+    Ok((world.summary(controller.name(), "eval"), watch.stalled.iter().filter(|s| **s).count()))
 }
 
 pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
@@ -147,7 +176,7 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
         println!("validation ({v:?}, network alone): {:.4}", crate::train::validate_with(&c, &cfg, v));
         return Ok(Vec::new());
     }
-    let fields = test_fields(&args.data_dir)?;
+    let fields = fields_for(&args.data_dir, &args.fields)?;
     // (label, controller, configuration): `marlas-noguard` is the shipped network with the stall
     // guard off, so one table shows what the guard changes.
     if args.trials == 0 {
@@ -194,8 +223,8 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
     let trials: Vec<Trial> = jobs
         .par_iter()
         .map(|(label, c, cfg, fname, f, rname, rule, seed)| {
-            let (s, stalled) = trial(c, f, cfg, rule, *seed);
-            Trial {
+            let (s, stalled) = trial(c, f, cfg, rule, *seed)?;
+            Ok(Trial {
                 method: label.to_string(),
                 field: fname.to_string(),
                 start: rname.to_string(),
@@ -204,9 +233,9 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
                 pairwise_overlap: s.pairwise_overlap,
                 coverage: s.coverage,
                 stalled_robots: stalled,
-            }
+            })
         })
-        .collect();
+        .collect::<Result<_>>()?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let mut csv = String::from("method,field,start,seed,discounted_reward,pairwise_overlap,coverage,stalled_robots\n");
     for t in &trials {
@@ -303,6 +332,24 @@ pub fn ratios(trials: &[Trial], methods: &[String], fields: &[(String, Field)], 
 mod tests {
     use super::*;
 
+    /// `--field`: the user's files replace the built-in fields, named by stem (made unique); a
+    /// bad file is refused naming the flag and the file.
+    #[test]
+    fn user_fields_replace_the_built_in_ones() {
+        let d = std::env::temp_dir().join(format!("marlas-evalf-{}", std::process::id()));
+        std::fs::create_dir_all(d.join("b")).unwrap();
+        for p in [d.join("x.csv"), d.join("b/x.csv")] {
+            std::fs::write(&p, "1,2,3\n4,5,6\n").unwrap();
+        }
+        let got = fields_for(Path::new("/nowhere"), &[d.join("x.csv"), d.join("b/x.csv")]).unwrap();
+        let names: Vec<&str> = got.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["x", "x-2"]);
+        assert_eq!(got[0].1.grid(), marlas_shared::Grid::new(30, 30));
+        std::fs::write(d.join("bad.csv"), "1,2\n3\n").unwrap();
+        let e = format!("{:#}", fields_for(Path::new("/nowhere"), &[d.join("bad.csv")]).unwrap_err());
+        assert!(e.contains("--field") && e.contains("bad.csv") && e.contains("ragged"), "{e}");
+    }
+
     /// The shipped network alone loops on consumed cells in this episode (two robots, found by
     /// `marlas evaluate --methods marlas-noguard`); the stall guard takes both out, and changes
     /// nothing in an episode where no robot loops.
@@ -312,12 +359,12 @@ mod tests {
         let field = field::training_field();
         let on = ModelConfig::default();
         let off = ModelConfig { stall_guard: 0, ..on.clone() };
-        let (_, stalled_off) = trial(&marlas, &field, &off, &StartRule::Row, 8);
-        let (_, stalled_on) = trial(&marlas, &field, &on, &StartRule::Row, 8);
+        let (_, stalled_off) = trial(&marlas, &field, &off, &StartRule::Row, 8).unwrap();
+        let (_, stalled_on) = trial(&marlas, &field, &on, &StartRule::Row, 8).unwrap();
         assert_eq!((stalled_off, stalled_on), (2, 0));
         // Seed 0 has no loop: the guard never acts, so the episode is the same.
-        let (a, sa) = trial(&marlas, &field, &off, &StartRule::Row, 0);
-        let (b, sb) = trial(&marlas, &field, &on, &StartRule::Row, 0);
+        let (a, sa) = trial(&marlas, &field, &off, &StartRule::Row, 0).unwrap();
+        let (b, sb) = trial(&marlas, &field, &on, &StartRule::Row, 0).unwrap();
         assert_eq!((sa, sb), (0, 0));
         assert_eq!(a.discounted_reward, b.discounted_reward);
     }

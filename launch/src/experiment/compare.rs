@@ -13,7 +13,7 @@ use marlas_shared::config::{ModelConfig, StartRule};
 
 use super::report::{self, FRACTION, OVERLAP, REWARD};
 use super::{Ctx, Method, Setting, Source, run_all};
-use crate::evaluate::test_fields;
+use crate::evaluate::fields_for;
 
 /// The methods of the comparison, in table order.
 pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
@@ -31,7 +31,7 @@ pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
 }
 
 pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
-    let fields = test_fields(&ctx.args.data_dir)?;
+    let fields = fields_for(&ctx.args.data_dir, &ctx.args.fields)?;
     let d_max = Grid::new(30, 30).max_distance();
     let radius = 0.2 * d_max;
     let cfg =
@@ -63,12 +63,12 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
         settings[0].cfg.comm_radius,
         ctx.trials()
     );
-    report::write_table(
-        dir,
-        "compare: every method on the four test fields",
-        &note,
-        &report::table(&rows, &[REWARD, FRACTION, OVERLAP]),
-    )?;
+    let title = if ctx.args.fields.is_empty() {
+        "compare: every method on the four test fields".to_string()
+    } else {
+        format!("compare: every method on {}", settings.iter().map(|s| s.label.as_str()).collect::<Vec<_>>().join(", "))
+    };
+    report::write_table(dir, &title, &note, &report::table(&rows, &[REWARD, FRACTION, OVERLAP]))?;
     report::bar_plot(dir, "compare_reward.png", "Discounted accumulated reward", &rows, REWARD)?;
     report::bar_plot(dir, "compare_overlap.png", "Average pair-wise overlap", &rows, OVERLAP)?;
     report::bar_plot(dir, "compare_fraction.png", "Discounted reward, % of the upper bound", &rows, FRACTION)?;

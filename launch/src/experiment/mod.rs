@@ -50,6 +50,10 @@ pub struct ExperimentArgs {
     /// Folder holding the real fields (etopo1_barbados_depth_60.csv, andros_reef_lum_50.csv)
     #[arg(long, default_value = "../shared/data")]
     pub data_dir: PathBuf,
+    /// `compare` on this field file instead of the four test fields (repeatable; .csv, .npy,
+    /// .png or GeoTIFF, resampled to 30x30, nodata cells are walls)
+    #[arg(long = "field")]
+    pub fields: Vec<PathBuf>,
     /// MARLAS policy (default: the shipped one)
     #[arg(long)]
     pub policy: Option<PathBuf>,
@@ -170,7 +174,9 @@ impl Observer for Recorder {
 pub fn trial(method: &Method, setting: &Setting, seed: u64, want_curves: bool) -> Result<(Row, Option<Curves>)> {
     let truth = setting.source.truth(seed);
     let grid = truth.at(0).grid();
-    let starts = setting.start.cells(grid, setting.cfg.agents, &mut stream(seed, Stream::Starts))?;
+    let walls = marlas_shared::Walls::of(&truth.at(0));
+    debug_assert_eq!(walls.grid(), grid);
+    let starts = setting.start.cells_on(&walls, setting.cfg.agents, &mut stream(seed, Stream::Starts))?;
     let mut cfg = setting.cfg.clone();
     if let Method::Brain { history: Some(l), .. } = method {
         cfg.history_len = *l;
@@ -273,6 +279,9 @@ pub fn run(args: &ExperimentArgs) -> Result<Vec<PathBuf>> {
         n if NAMES.contains(&n) => vec![n],
         other => bail!("unknown experiment '{other}': use {} or all", NAMES.join(", ")),
     };
+    if !args.fields.is_empty() && !names.contains(&"compare") {
+        bail!("--field applies to the compare experiment (and `marlas evaluate`), not to {}", args.name);
+    }
     let mut done = Vec::new();
     for name in &names {
         let dir = if args.name == "all" { args.out.join(name) } else { args.out.clone() };

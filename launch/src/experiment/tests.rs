@@ -14,7 +14,37 @@ fn args(name: &str, out: &Path) -> ExperimentArgs {
         independent_policy: None,
         distributed: false,
         distributed_trials: 2,
+        fields: Vec::new(),
     }
+}
+
+/// `compare --field`: a user's own files (one not in shared/data, one GeoTIFF with nodata) in
+/// place of the four test fields, and the flag refused where it does not apply.
+#[test]
+fn quick_compare_on_a_users_own_fields() {
+    let out = tmp("cmpf");
+    std::fs::create_dir_all(&out).unwrap();
+    let mine = out.join("mine.csv");
+    let rows: Vec<String> =
+        (0..12).map(|r| (0..12).map(|c| ((r * c) % 7).to_string()).collect::<Vec<_>>().join(",")).collect();
+    std::fs::write(&mine, rows.join("\n") + "\n").unwrap();
+    let mut a = args("compare", &out.join("run"));
+    a.trials = 1;
+    a.fields = vec![mine, a.data_dir.join("lux_elev_wgs84.tif")];
+    run(&a).unwrap();
+    let results = std::fs::read_to_string(out.join("run/results.csv")).unwrap();
+    for label in ["mine", "lux_elev_wgs84"] {
+        assert!(
+            results.lines().any(|l| l.contains(&format!(",{label},")) || l.starts_with(&format!("{label},"))),
+            "{label}: {results}"
+        );
+    }
+    assert!(!results.contains("cshape"), "the built-in fields are replaced");
+    let table = std::fs::read_to_string(out.join("run/table.md")).unwrap();
+    assert!(table.contains("compare: every method on mine, lux_elev_wgs84"), "{table}");
+    let mut bad = args("radius", &out.join("r"));
+    bad.fields = vec![out.join("mine.csv")];
+    assert!(run(&bad).unwrap_err().to_string().contains("--field applies to the compare experiment"));
 }
 
 fn tmp(name: &str) -> PathBuf {

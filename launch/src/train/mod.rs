@@ -247,7 +247,11 @@ pub fn validate_with(controller: &Controller, cfg: &ModelConfig, v: Validation) 
     let scores: Vec<f64> = cases
         .par_iter()
         .map(|(f, c, rule, s)| {
-            let r = crate::evaluate::trial(controller, f, c, rule, *s).0.discounted_reward;
+            // Built-in settings: valid by construction, so a failure here is a bug, not input.
+            let r = crate::evaluate::trial(controller, f, c, rule, *s)
+                .expect("a valid validation setting")
+                .0
+                .discounted_reward;
             if v == Validation::Extended { r * 5.0 / c.agents as f64 } else { r }
         })
         .collect();
