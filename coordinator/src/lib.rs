@@ -13,6 +13,7 @@ pub mod plot;
 pub mod router;
 pub mod runtime;
 pub mod scenario;
+pub mod spec;
 pub mod world;
 
 pub use metrics::Summary;

@@ -12,5 +12,6 @@ mod foreign;
 mod outputs;
 mod routers;
 mod security;
+mod spec;
 mod support;
 mod two_runs;
