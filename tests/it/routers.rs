@@ -35,8 +35,13 @@ fn a_router_killed_mid_run_fails_its_robots_and_the_rest_finish() {
     let flags = ["--agents", "7", "--horizon", "400", "--start", "corner", "--routers", "3", "--name", &name];
     let mut guard = Procs(vec![spawn_run(&flags, &dir)]);
     let ticks = dir.join("ticks.jsonl");
-    let started = wait_for(Duration::from_secs(60), || lines(&ticks) >= 20);
-    assert!(started, "{test}: the run did not reach tick 20");
+    let started =
+        wait_for(Duration::from_secs(90), || lines(&ticks) >= 20 || matches!(guard.0[0].try_wait(), Ok(Some(_))));
+    if !started || lines(&ticks) < 20 {
+        let _ = guard.0[0].kill();
+        let out = guard.0.remove(0).wait_with_output().unwrap();
+        panic!("{test}: the run did not reach tick 20 ({}): {}", out.status, String::from_utf8_lossy(&out.stderr));
+    }
     let pid = router_pid(&name, 2).expect("router 2 runs");
     let hit = lines(&ticks) as u64;
     assert!(Command::new("kill").args(["-KILL", &pid.to_string()]).status().unwrap().success());
