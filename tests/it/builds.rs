@@ -19,7 +19,7 @@ fn version(name: &str) -> String {
 
 #[test]
 fn every_binary_names_the_same_build() {
-    let ids: Vec<String> = ["marlas", "marlas-agent", "marlas-coordinator"]
+    let ids: Vec<String> = ["marlas", "marlas-agent", "marlas-coordinator", "marlas-router"]
         .iter()
         .map(|n| {
             let v = version(n);
