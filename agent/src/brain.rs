@@ -274,6 +274,28 @@ impl Brain {
         self.map.fhat()
     }
 
+    /// Where this robot believes each teammate is: the most likely cell of its filter and that
+    /// probability (the debug stream of `marlas watch --robot`).
+    pub fn teammate_guesses(&self) -> Vec<(RobotId, Cell, f32)> {
+        let w = self.grid.w;
+        self.teammates
+            .iter()
+            .map(|t| {
+                let (rows, cols) = t.support();
+                let p = t.belief();
+                let mut best = (Cell::new(rows.start as u16, cols.start as u16), 0.0f32);
+                for r in rows {
+                    for c in cols.clone() {
+                        if let Some(&v) = p.get(r * w + c).filter(|&&v| v > best.1) {
+                            best = (Cell::new(r as u16, c as u16), v);
+                        }
+                    }
+                }
+                (t.id, best.0, best.1)
+            })
+            .collect()
+    }
+
     /// Starts a tick: advances every teammate filter and returns the history to send to the
     /// teammates in `obs.links` (None when there are none).
     pub fn observe(&mut self, obs: &Observation) -> Option<HistoryMsg> {

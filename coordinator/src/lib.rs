@@ -11,6 +11,7 @@ pub mod plan;
 pub mod plot;
 pub mod runtime;
 pub mod scenario;
+pub mod view;
 pub mod world;
 
 pub use metrics::Summary;

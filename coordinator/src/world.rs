@@ -148,6 +148,17 @@ impl World {
     pub fn walls(&self) -> &Walls {
         &self.walls
     }
+    /// Cells consumed so far (row-major).
+    pub fn consumed(&self) -> &[bool] {
+        &self.consumed
+    }
+    /// Each robot's teammates linked in the current tick.
+    pub fn links(&self) -> &[Vec<RobotId>] {
+        &self.links
+    }
+    pub fn horizon(&self) -> u32 {
+        self.cfg.horizon
+    }
     pub fn is_active(&self, robot: RobotId) -> bool {
         self.status.get(usize::from(robot)) == Some(&Status::Active)
     }
@@ -384,6 +395,16 @@ impl World {
     /// The data each robot collected so far (undiscounted), by robot id.
     pub fn collected_by_robot(&self) -> Vec<f64> {
         self.data.iter().map(|d| d.iter().sum()).collect()
+    }
+
+    /// The team's discounted reward so far.
+    pub fn discounted_so_far(&self) -> f64 {
+        self.discounted_total
+    }
+
+    /// The team's collected data so far (undiscounted).
+    pub fn collected_so_far(&self) -> f64 {
+        self.collected_total
     }
 
     /// The value still unconsumed in the true field (to tell a stalled robot from a finished map).

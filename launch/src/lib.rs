@@ -9,6 +9,7 @@ pub mod run;
 pub mod sim;
 pub mod stats;
 pub mod train;
+pub mod watch;
 
 #[cfg(test)]
 mod geo_tests;

@@ -23,6 +23,8 @@ enum Command {
     Experiment(marlas_launch::experiment::ExperimentArgs),
     /// Run one episode as N robot processes and a coordinator over Zenoh (same flags as sim)
     Run(marlas_launch::run::RunCmdArgs),
+    /// Watch a running team live in the terminal (read-only): marlas watch --run NAME --connect ENDPOINT
+    Watch(marlas_launch::watch::WatchArgs),
     /// Print a shell completion script: marlas completions bash > ~/.local/share/bash-completion/completions/marlas
     Completions {
         /// bash | zsh | fish | elvish | powershell
@@ -52,6 +54,7 @@ fn main() -> ExitCode {
             say(&marlas_coordinator::output::table(&s));
             say(&format!("outputs in {}\n", args.out.display()));
         }),
+        Command::Watch(args) => marlas_launch::watch::run(&args).map(|_| ()),
         Command::Completions { shell } => {
             say(&String::from_utf8_lossy(&completions(shell)));
             Ok(())

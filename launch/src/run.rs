@@ -52,6 +52,10 @@ pub struct RunCmdArgs {
     /// the coordinator's router admits only its own members, each to its own keys)
     #[arg(long)]
     pub insecure: bool,
+    /// Every robot publishes its beliefs each tick, for `marlas watch --robot I` (a debug
+    /// stream: about 1 KB per robot and tick on a 30x30 field, see docs/RUNTIME.md)
+    #[arg(long)]
+    pub debug_beliefs: bool,
     #[command(flatten)]
     pub gif: marlas_coordinator::extras::GifArgs,
 }
@@ -177,6 +181,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let creds = if args.insecure { None } else { Some(auth::Credentials::generate(n)?) };
     let mut sigint = signal(SignalKind::interrupt())?;
     let mut sigterm = signal(SignalKind::terminate())?;
+    tell_watchers(&args.out, &name, &endpoint, creds.as_ref())?;
 
     let mut cmd = Command::new(&coordinator_bin);
     cmd.args(scenario_flags(&args.run))
@@ -261,6 +266,9 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         }
         if let Some(p) = &args.robots.policy {
             a.arg("--policy").arg(p);
+        }
+        if args.debug_beliefs {
+            a.arg("--debug-beliefs");
         }
         let own = match &creds {
             Some(c) => Some(agent_credentials(c, i, n, args.agent_mode)?),
@@ -348,6 +356,26 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let path = args.out.join("summary.json");
     let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
     serde_json::from_str(&text).with_context(|| format!("cannot parse {}", path.display()))
+}
+
+/// Writes the read-only `watch` user's line to `<out>/watch.credentials` (mode 0600; one of an
+/// earlier run in the same folder is replaced) and prints how to watch the run.
+fn tell_watchers(out: &Path, name: &str, endpoint: &str, creds: Option<&auth::Credentials>) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let path = out.join("watch.credentials");
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(e).with_context(|| format!("cannot replace {}", path.display()));
+        }
+        _ => {}
+    }
+    let mut cmd = format!("marlas watch --run {name} --connect {endpoint}");
+    if let Some(c) = creds {
+        c.only(&[auth::WATCH])?.write_private(&path)?;
+        cmd += &format!(" --credentials {}", path.display());
+    }
+    eprintln!("watch this run: {cmd}");
+    Ok(())
 }
 
 /// A child's credentials go in its environment, which only its owner can read

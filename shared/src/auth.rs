@@ -2,8 +2,9 @@
 //! access-control rules the coordinator's router enforces.
 //!
 //! Credentials are `user:password` lines, the format of Zenoh's dictionary file. The users of a
-//! run are `robot-<i>` (one per robot) and `launcher` (`marlas run`'s own session, which reads
-//! the metrics). They reach a process through `--credentials PATH` (a file only its owner may
+//! run are `robot-<i>` (one per robot), `launcher` (`marlas run`'s own session, which reads
+//! the metrics) and `watch` (`marlas watch`: read-only; `marlas run` writes its line to
+//! `<out>/watch.credentials`). They reach a process through `--credentials PATH` (a file only its owner may
 //! read) or the `MARLAS_CREDENTIALS` variable (its text); never on a command line, which every
 //! user of the host can read in `/proc`. The coordinator holds them all (its router checks every
 //! connection against them); a robot needs only its own line.
@@ -12,7 +13,8 @@
 //! (`agent/i/act`, `agent/i/stats`, histories it sends, `agent/*/history/i`), declare only its
 //! own token `alive/i`, and receive only what is addressed to it (`world/i`,
 //! `agent/i/history/*`) and the run's tokens. The launcher may only receive the metrics and the
-//! coordinator's token. The coordinator's own messages (setup, observations, stop, metrics) come
+//! coordinator's token; the watcher only the metrics, the view, the robots' beliefs and the
+//! coordinator's token: it may publish nothing and declare no token. The coordinator's own messages (setup, observations, stop, metrics) come
 //! from the router's session, which no client can impersonate.
 
 use std::io::Write;
@@ -28,6 +30,9 @@ pub const ENV: &str = "MARLAS_CREDENTIALS";
 
 /// The user of `marlas run`'s own session.
 pub const LAUNCHER: &str = "launcher";
+
+/// The user of `marlas watch` (read-only).
+pub const WATCH: &str = "watch";
 
 /// The user of robot `id`.
 pub fn robot_user(id: RobotId) -> String {
@@ -77,7 +82,7 @@ pub fn random_hex(len: usize) -> Result<String, AuthError> {
 impl Credentials {
     /// Fresh credentials for a run of `agents` robots: 128 random bits per password.
     pub fn generate(agents: usize) -> Result<Self, AuthError> {
-        let mut entries = vec![(LAUNCHER.to_string(), random_hex(16)?)];
+        let mut entries = vec![(LAUNCHER.to_string(), random_hex(16)?), (WATCH.to_string(), random_hex(16)?)];
         for i in 0..agents {
             entries.push((robot_user(i as RobotId), random_hex(16)?));
         }
@@ -239,7 +244,7 @@ pub fn acl_json(run: &str, agents: usize) -> String {
             ids[0].clone(),
             "ingress",
             &["put", "delete"],
-            vec![net::act(run, i), net::stats(run, i), format!("{r}/agent/*/history/{i}")],
+            vec![net::act(run, i), net::stats(run, i), net::belief(run, i), format!("{r}/agent/*/history/{i}")],
         ));
         rules.push(rule(
             ids[1].clone(),
@@ -282,6 +287,7 @@ pub fn acl_json(run: &str, agents: usize) -> String {
         "rules": ["launcher-in", "launcher-watch", "launcher-out", "launcher-token"],
         "subjects": [LAUNCHER],
     }));
+    watch_rules(run, &mut rules, &mut subjects, &mut policies);
     serde_json::json!({
         "enabled": true,
         "default_permission": "deny",
@@ -290,6 +296,23 @@ pub fn acl_json(run: &str, agents: usize) -> String {
         "policies": policies,
     })
     .to_string()
+}
+
+/// The watcher's rules: subscribe to the metrics, the view and the beliefs, and to the
+/// coordinator's token; no put, delete, token or query of its own is allowed (deny by default).
+fn watch_rules(run: &str, rules: &mut Vec<serde_json::Value>, subjects: &mut Vec<serde_json::Value>, policies: &mut Vec<serde_json::Value>) {
+    let streams = vec![net::metrics(run), net::view(run), net::all_beliefs(run)];
+    let world = vec![net::alive(run, Member::World)];
+    let rule = |id: &str, flow: &str, messages: &[&str], keys: &[String]| serde_json::json!({ "id": id, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": keys });
+    rules.push(rule("watch-in", "ingress", &["declare_subscriber"], &streams));
+    rules.push(rule("watch-alive", "ingress", &["declare_liveliness_subscriber", "liveliness_query"], &world));
+    rules.push(rule("watch-out", "egress", &["put"], &streams));
+    rules.push(rule("watch-token", "egress", &["liveliness_token"], &world));
+    subjects.push(serde_json::json!({ "id": WATCH, "usernames": [WATCH] }));
+    policies.push(serde_json::json!({
+        "rules": ["watch-in", "watch-alive", "watch-out", "watch-token"],
+        "subjects": [WATCH],
+    }));
 }
 
 /// Turns on the router's access control for run `run` of `agents` robots.
@@ -308,7 +331,7 @@ mod tests {
     #[test]
     fn generated_credentials_round_trip_and_hide_passwords() {
         let c = Credentials::generate(3).unwrap();
-        assert_eq!(c.users().collect::<Vec<_>>(), ["launcher", "robot-0", "robot-1", "robot-2"]);
+        assert_eq!(c.users().collect::<Vec<_>>(), ["launcher", "watch", "robot-0", "robot-1", "robot-2"]);
         assert_eq!(c.password("robot-1").unwrap().len(), 32);
         assert_ne!(c.password("robot-1"), c.password("robot-2"));
         assert_eq!(Credentials::parse(&c.to_text(), "t").unwrap(), c);

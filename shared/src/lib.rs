@@ -9,6 +9,7 @@ pub mod grid;
 pub mod net;
 pub mod protocol;
 pub mod rng;
+pub mod view;
 pub mod walls;
 
 pub use grid::{Action, Cell, Grid};

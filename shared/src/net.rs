@@ -14,6 +14,8 @@
 //! | `marlas/<run>/alive/<id>`         | liveliness token        | robot id                |
 //! | `marlas/<run>/alive/world`        | liveliness token        | coordinator             |
 //! | `marlas/<run>/metrics`            | `TickRecord` (JSON)     | coordinator -> anyone   |
+//! | `marlas/<run>/view`               | `ViewFrame` (postcard)  | coordinator -> watchers |
+//! | `marlas/<run>/agent/<id>/belief`  | `BeliefFrame` (postcard), with `--debug-beliefs` | robot id -> watchers |
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -126,6 +128,21 @@ pub fn all_alive(run: &str) -> String {
 /// `marlas/<run>/metrics`: each tick's `TickRecord` as JSON, for any Zenoh client to watch.
 pub fn metrics(run: &str) -> String {
     format!("{ROOT}/{run}/metrics")
+}
+
+/// `marlas/<run>/view`: each tick's [`crate::view::ViewFrame`], for `marlas watch`.
+pub fn view(run: &str) -> String {
+    format!("{ROOT}/{run}/view")
+}
+
+/// `marlas/<run>/agent/<id>/belief`: robot `id`'s [`crate::view::BeliefFrame`]s (opt-in).
+pub fn belief(run: &str, id: RobotId) -> String {
+    format!("{ROOT}/{run}/agent/{id}/belief")
+}
+
+/// `marlas/<run>/agent/*/belief`: every robot's beliefs.
+pub fn all_beliefs(run: &str) -> String {
+    format!("{ROOT}/{run}/agent/*/belief")
 }
 
 /// A participant of a run, as named in liveliness keys.

@@ -12,3 +12,4 @@ mod foreign;
 mod security;
 mod support;
 mod two_runs;
+mod watch;

@@ -290,6 +290,22 @@ impl AgentCore {
         }
     }
 
+    /// What this robot believes now (its belief map and teammate guesses), for the debug stream.
+    pub fn belief_frame(&self, tick: u32) -> Option<marlas_shared::view::BeliefFrame> {
+        let brain = self.brain.as_ref()?;
+        let grid = brain.walls().grid();
+        let values: Vec<f64> = brain.belief_map().iter().map(|&v| f64::from(v)).collect();
+        let walls: Vec<bool> = (0..grid.cells()).map(|k| !brain.walls().passable_index(k)).collect();
+        Some(marlas_shared::view::BeliefFrame {
+            robot: self.id,
+            tick,
+            h: grid.h.min(usize::from(u16::MAX)) as u16,
+            w: grid.w.min(usize::from(u16::MAX)) as u16,
+            levels: marlas_shared::view::levels(&values, Some(&walls)),
+            teammates: brain.teammate_guesses(),
+        })
+    }
+
     fn decide(&mut self, out: &mut Vec<Out>) {
         let (Some(brain), Some(p)) = (self.brain.as_mut(), self.pending.take()) else {
             return;

@@ -47,6 +47,10 @@ pub struct AgentArgs {
     /// robot resumed after a freeze reconnects within it and is told whether it still counts
     #[arg(long, default_value_t = 1500)]
     pub coordinator_grace_ms: u64,
+    /// Publish this robot's beliefs every tick on marlas/<run>/agent/<id>/belief (for
+    /// `marlas watch --robot`; costs bytes and time, see docs/RUNTIME.md)
+    #[arg(long)]
+    pub debug_beliefs: bool,
     #[command(flatten)]
     pub net: ConnectArgs,
 }
@@ -157,6 +161,10 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
     .await?;
     let act = session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?;
     let token = session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?;
+    let beliefs = match args.debug_beliefs {
+        true => Some(session.declare_publisher(net::belief(run, id)).congestion_control(CongestionControl::Drop).await?),
+        false => None,
+    };
     let mut teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>> = BTreeMap::new();
     let mut core = AgentCore::new(id, args.policy.clone(), Duration::from_millis(args.history_wait_ms))
         .with_coordinator_grace(Duration::from_millis(args.coordinator_grace_ms));
@@ -199,7 +207,12 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
         for o in out.drain(..) {
             match o {
                 Out::Ready => act.put(encode(&AgentMsg::Ready { robot: id, build: marlas_shared::build_id() })).await?,
-                Out::Act { tick, action } => act.put(encode(&AgentMsg::Act { robot: id, tick, action })).await?,
+                Out::Act { tick, action } => {
+                    act.put(encode(&AgentMsg::Act { robot: id, tick, action })).await?;
+                    if let (Some(p), Some(frame)) = (&beliefs, core.belief_frame(tick)) {
+                        p.put(encode(&frame)).await?;
+                    }
+                }
                 Out::History { to, bytes } => {
                     for j in to {
                         let p = match teammates.entry(j) {

@@ -186,6 +186,8 @@ fn endpoints(a: &ConnectArgs) -> Option<String> {
 struct Io {
     world: Vec<zenoh::pubsub::Publisher<'static>>,
     metrics: zenoh::pubsub::Publisher<'static>,
+    /// The watch stream: dropped under congestion, so no watcher can slow the run.
+    view: zenoh::pubsub::Publisher<'static>,
     _subs: Vec<zenoh::pubsub::Subscriber<()>>,
     _alive: zenoh::pubsub::Subscriber<()>,
     _token: zenoh::liveliness::LivelinessToken,
@@ -205,6 +207,7 @@ impl Io {
         }
         let metrics =
             s.declare_publisher(net::metrics(run)).congestion_control(CongestionControl::Block).await.map_err(z)?;
+        let view = s.declare_publisher(net::view(run)).congestion_control(CongestionControl::Drop).await.map_err(z)?;
         let forward = |wrap: fn(String, Vec<u8>) -> Event| {
             let tx = tx.clone();
             move |s: zenoh::sample::Sample| {
@@ -220,7 +223,7 @@ impl Io {
         .await
         .map_err(z)?;
         let token = s.liveliness().declare_token(net::alive(run, Member::World)).await.map_err(z)?;
-        Ok(Self { world, metrics, _subs: vec![acts, stats], _alive: alive, _token: token })
+        Ok(Self { world, metrics, view, _subs: vec![acts, stats], _alive: alive, _token: token })
     }
 
     async fn send(&self, robot: RobotId, bytes: Vec<u8>) -> Result<()> {
@@ -428,6 +431,8 @@ impl Coordinator {
             log.write(&rec)?;
             let json = serde_json::to_vec(&rec)?;
             io.metrics.put(json).await.map_err(|e| anyhow::anyhow!("zenoh put metrics: {e}"))?;
+            let frame = encode(&crate::view::frame(&self.world));
+            io.view.put(frame).await.map_err(|e| anyhow::anyhow!("zenoh put view: {e}"))?;
             self.report.ticks_done = t + 1;
             times.push(t0.elapsed().as_secs_f64() * 1e3);
         }
