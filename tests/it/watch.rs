@@ -19,20 +19,28 @@ fn watch_follows_a_run_to_its_end_and_exits_0() {
     let dir = out_dir("watch");
     let name = run_name("watch");
     let port = free_port().to_string();
-    let horizon = 150;
-    let flags = ["--agents", "3", "--size", "14x14", "--horizon", "150", "--seed", "5", "--name", &name, "--port", &port];
+    let horizon = 400;
+    let flags = ["--agents", "3", "--size", "14x14", "--horizon", "400", "--seed", "5", "--name", &name, "--port", &port];
     let mut procs = Procs(vec![spawn_run(&flags, &dir)]);
     let creds = dir.join("watch.credentials");
     assert!(wait_for(Duration::from_secs(20), || creds.is_file()), "marlas run wrote no watch.credentials");
     let ep = format!("tcp/127.0.0.1:{port}");
-    let out = run_ok(
-        bin("marlas")
-            .args(["watch", "--run", &name, "--connect", &ep, "--dump", "--size", "80x24", "--timeout-ms", "20000"])
-            .arg("--credentials")
-            .arg(&creds),
-        Duration::from_secs(90),
-    );
-    let text = String::from_utf8_lossy(&out.stdout);
+    // Frames go to a file: a pipe nobody reads until the end would fill and block the watcher.
+    let frames = dir.join("frames.txt");
+    let watcher = bin("marlas")
+        .args(["watch", "--run", &name, "--connect", &ep, "--dump", "--size", "100x24", "--timeout-ms", "20000"])
+        .arg("--credentials")
+        .arg(&creds)
+        .stdout(std::fs::File::create(&frames).unwrap())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    procs.0.push(watcher);
+    let done = wait_for(Duration::from_secs(90), || matches!(procs.0[1].try_wait(), Ok(Some(_))));
+    assert!(done, "marlas watch did not end within 90 s of the run's start");
+    let watched = procs.0.remove(1).wait_with_output().unwrap();
+    assert!(watched.status.success(), "marlas watch failed: {}", String::from_utf8_lossy(&watched.stderr));
+    let text = std::fs::read_to_string(&frames).unwrap();
     let ticks: Vec<u32> = text
         .lines()
         .filter_map(|l| l.strip_prefix("--- frame ")?.split_once(" tick ")?.1.parse().ok())
@@ -41,7 +49,7 @@ fn watch_follows_a_run_to_its_end_and_exits_0() {
     assert!(ticks.windows(2).all(|w| w[0] < w[1]), "ticks out of order: {ticks:?}");
     assert_eq!(*ticks.last().unwrap(), horizon - 1, "the last frame is not the run's last tick");
     let last = text.rsplit("--- frame ").next().unwrap();
-    assert!(last.contains(&format!("tick {horizon}/{horizon}")) && last.contains("ENDED"), "{last}");
+    assert!(last.contains(&format!("tick {horizon}/{horizon} ENDED")), "{last}");
     assert!(last.contains("active 3/3") && last.contains("links:"), "{last}");
     let run = procs.0.remove(0).wait_with_output().expect("marlas run ends");
     assert!(run.status.success(), "marlas run failed: {}", String::from_utf8_lossy(&run.stderr));

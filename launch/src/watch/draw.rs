@@ -51,14 +51,14 @@ fn header(s: &State) -> Vec<Line<'static>> {
         None => "waiting for the run's first frame".to_string(),
     };
     let rate = s.ticks_per_second.map_or("- ticks/s".to_string(), |r| format!("{r:.1} ticks/s"));
-    let end = if s.ended() { "  ENDED" } else { "" };
+    let end = if s.ended() { " ENDED" } else { "" };
     let first = format!(
-        "run {}  {tick}  {rate}  reward {:.2}  collected {:.2}  active {}/{}{end}",
-        s.run,
+        "{tick}{end}  {rate}  reward {:.2}  collected {:.2}  active {}/{}  run {}",
         s.discounted_total,
         s.collected_total,
         s.active(),
-        s.robots.len()
+        s.robots.len(),
+        s.run,
     );
     let mut second = "·░▒▓█ value  ' ' consumed  / nodata  • trail  ~ link  x failed  q quits".to_string();
     if s.missed_frames + s.refused > 0 {

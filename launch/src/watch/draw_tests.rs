@@ -39,7 +39,7 @@ fn draw(s: &State, w: u16, h: u16) -> Buffer {
 fn the_header_shows_tick_rate_and_reward() {
     let buf = draw(&state(), 100, 20);
     let lines = text(&buf);
-    assert!(lines[0].starts_with("run demo  tick 57/200  12.5 ticks/s  reward 10.52  collected 8.75  active 2/3"), "{}", lines[0]);
+    assert_eq!(lines[0], "tick 57/200  12.5 ticks/s  reward 10.52  collected 8.75  active 2/3  run demo");
     assert!(lines[1].contains("x failed"), "{}", lines[1]);
 }
 

@@ -109,9 +109,8 @@ async fn connect(args: &WatchArgs, tx: mpsc::Sender<Msg>) -> Result<(zenoh::Sess
         connect_timeout: Duration::from_millis(args.timeout_ms),
     })?;
     // Retry the router often: a watcher started with the run attaches before its first tick.
-    for (key, value) in [("connect/retry/period_init_ms", "100"), ("connect/retry/period_max_ms", "500")] {
-        config.insert_json5(key, value).map_err(|e| anyhow::anyhow!("zenoh configuration {key}: {e}"))?;
-    }
+    let retry = "{ period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2 }";
+    config.insert_json5("connect/retry", retry).map_err(|e| anyhow::anyhow!("zenoh configuration connect/retry: {e}"))?;
     let creds = auth::Credentials::from_process(args.net.credentials.as_deref())?;
     if let Some(c) = &creds {
         c.apply_user(&mut config, auth::WATCH)?;
