@@ -157,6 +157,8 @@ struct Feed<'a> {
     last: Instant,
     arrivals: VecDeque<(u32, Instant)>,
     world_seen: bool,
+    /// Frames and bytes received: view, belief.
+    received: [(u64, u64); 2],
 }
 
 enum Step {
@@ -177,6 +179,7 @@ impl<'a> Feed<'a> {
             last: Instant::now(),
             arrivals: VecDeque::new(),
             world_seen: false,
+            received: [(0, 0); 2],
         }
     }
 
@@ -186,8 +189,9 @@ impl<'a> Feed<'a> {
             Ok(m) => m,
             Err(mpsc::RecvTimeoutError::Timeout) => {
                 if self.last.elapsed() >= self.timeout {
+                    let hint = if self.world_seen { "" } else { " (its coordinator was never seen: is the name right?)" };
                     bail!(
-                        "nothing from run '{}' for {} ms (last tick seen: {}): is it running, and is the name right?",
+                        "nothing from run '{}' for {} ms (last tick seen: {}){hint}",
                         self.state.run,
                         self.timeout.as_millis(),
                         self.state.tick.map_or("none".into(), |t| t.to_string())
@@ -200,6 +204,7 @@ impl<'a> Feed<'a> {
         self.last = Instant::now();
         match msg {
             Msg::View(bytes) => {
+                self.received[0] = (self.received[0].0 + 1, self.received[0].1 + bytes.len() as u64);
                 let applied = decode::<ViewFrame>(&bytes).map_err(|e| e.to_string()).and_then(|f| self.state.apply(f));
                 if let Err(e) = applied {
                     tracing::debug!("view frame refused: {e}");
@@ -209,6 +214,7 @@ impl<'a> Feed<'a> {
                 Ok(if self.state.ended() { Step::Ended } else { Step::Frame })
             }
             Msg::Belief(bytes) => {
+                self.received[1] = (self.received[1].0 + 1, self.received[1].1 + bytes.len() as u64);
                 let applied = decode::<BeliefFrame>(&bytes).map_err(|e| e.to_string()).and_then(|b| self.state.apply_belief(b));
                 Ok(if applied.is_ok() { Step::Frame } else { Step::Idle })
             }
@@ -223,6 +229,21 @@ impl<'a> Feed<'a> {
                 self.state.tick.map_or("none".into(), |t| t.to_string())
             ),
         }
+    }
+
+    /// What arrived, for standard error at the end: the streams' cost in bytes.
+    fn report(&self) {
+        let per = |(n, b): (u64, u64)| if n == 0 { 0.0 } else { b as f64 / n as f64 };
+        eprintln!(
+            "watched run '{}': {} view frames ({:.0} B each on average), {} belief frames ({:.0} B each), {} missed, {} refused",
+            self.state.run,
+            self.received[0].0,
+            per(self.received[0]),
+            self.received[1].0,
+            per(self.received[1]),
+            self.state.missed_frames,
+            self.state.refused
+        );
     }
 
     /// Ticks per second over the last 20 frames, as they arrive here.
@@ -262,9 +283,11 @@ fn dump(args: &WatchArgs, rx: &mpsc::Receiver<Msg>) -> Result<End> {
         }
         shown += 1;
         if matches!(step, Step::Ended) {
+            feed.report();
             return Ok(End::Finished);
         }
         if args.frames.is_some_and(|n| shown >= n) {
+            feed.report();
             return Ok(End::Frames);
         }
     }
