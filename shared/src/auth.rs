@@ -300,7 +300,12 @@ pub fn acl_json(run: &str, agents: usize) -> String {
 
 /// The watcher's rules: subscribe to the metrics, the view and the beliefs, and to the
 /// coordinator's token; no put, delete, token or query of its own is allowed (deny by default).
-fn watch_rules(run: &str, rules: &mut Vec<serde_json::Value>, subjects: &mut Vec<serde_json::Value>, policies: &mut Vec<serde_json::Value>) {
+fn watch_rules(
+    run: &str,
+    rules: &mut Vec<serde_json::Value>,
+    subjects: &mut Vec<serde_json::Value>,
+    policies: &mut Vec<serde_json::Value>,
+) {
     let streams = vec![net::metrics(run), net::view(run), net::all_beliefs(run)];
     let world = vec![net::alive(run, Member::World)];
     let rule = |id: &str, flow: &str, messages: &[&str], keys: &[String]| serde_json::json!({ "id": id, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": keys });

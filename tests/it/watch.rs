@@ -20,7 +20,8 @@ fn watch_follows_a_run_to_its_end_and_exits_0() {
     let name = run_name("watch");
     let port = free_port().to_string();
     let horizon = 400;
-    let flags = ["--agents", "3", "--size", "14x14", "--horizon", "400", "--seed", "5", "--name", &name, "--port", &port];
+    let flags =
+        ["--agents", "3", "--size", "14x14", "--horizon", "400", "--seed", "5", "--name", &name, "--port", &port];
     let mut procs = Procs(vec![spawn_run(&flags, &dir)]);
     let creds = dir.join("watch.credentials");
     assert!(wait_for(Duration::from_secs(20), || creds.is_file()), "marlas run wrote no watch.credentials");
@@ -41,10 +42,8 @@ fn watch_follows_a_run_to_its_end_and_exits_0() {
     let watched = procs.0.remove(1).wait_with_output().unwrap();
     assert!(watched.status.success(), "marlas watch failed: {}", String::from_utf8_lossy(&watched.stderr));
     let text = std::fs::read_to_string(&frames).unwrap();
-    let ticks: Vec<u32> = text
-        .lines()
-        .filter_map(|l| l.strip_prefix("--- frame ")?.split_once(" tick ")?.1.parse().ok())
-        .collect();
+    let ticks: Vec<u32> =
+        text.lines().filter_map(|l| l.strip_prefix("--- frame ")?.split_once(" tick ")?.1.parse().ok()).collect();
     assert!(!ticks.is_empty(), "no frame:\n{text}");
     assert!(ticks.windows(2).all(|w| w[0] < w[1]), "ticks out of order: {ticks:?}");
     assert_eq!(*ticks.last().unwrap(), horizon - 1, "the last frame is not the run's last tick");
@@ -82,7 +81,10 @@ fn watch_gives_up_when_nothing_arrives() {
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
     procs.0.push(w.spawn().unwrap());
-    assert!(wait_for(Duration::from_secs(20), || matches!(procs.0[1].try_wait(), Ok(Some(_)))), "watch did not give up");
+    assert!(
+        wait_for(Duration::from_secs(20), || matches!(procs.0[1].try_wait(), Ok(Some(_)))),
+        "watch did not give up"
+    );
     let out = procs.0.remove(1).wait_with_output().unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
@@ -116,9 +118,18 @@ fn the_watch_user_can_publish_nothing() {
         let watch = session_as(&ep, Some((&uw, &pw)), 5000).await.expect("the watch user connects");
         let got = Arc::new(Mutex::new(Vec::<String>::new()));
         let mut subs = Vec::new();
-        for (s, key) in [(&robot3, net::world_to(&name, 3)), (&robot3, net::history_to_me(&name, 3)), (&launcher, net::metrics(&name))] {
+        for (s, key) in [
+            (&robot3, net::world_to(&name, 3)),
+            (&robot3, net::history_to_me(&name, 3)),
+            (&launcher, net::metrics(&name)),
+        ] {
             let g = got.clone();
-            subs.push(s.declare_subscriber(key).callback(move |x| g.lock().unwrap().push(x.key_expr().to_string())).await.unwrap());
+            subs.push(
+                s.declare_subscriber(key)
+                    .callback(move |x| g.lock().unwrap().push(x.key_expr().to_string()))
+                    .await
+                    .unwrap(),
+            );
         }
         let tokens = Arc::new(Mutex::new(Vec::<String>::new()));
         let t = tokens.clone();

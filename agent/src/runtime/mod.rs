@@ -162,7 +162,9 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
     let act = session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?;
     let token = session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?;
     let beliefs = match args.debug_beliefs {
-        true => Some(session.declare_publisher(net::belief(run, id)).congestion_control(CongestionControl::Drop).await?),
+        true => {
+            Some(session.declare_publisher(net::belief(run, id)).congestion_control(CongestionControl::Drop).await?)
+        }
         false => None,
     };
     let mut teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>> = BTreeMap::new();

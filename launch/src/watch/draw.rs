@@ -25,7 +25,10 @@ pub fn render(state: &State, area: Rect, buf: &mut Buffer) {
     Paragraph::new(header(state)).render(head, buf);
     let side_w = 40.min(body.width / 2);
     let [left, side] = Layout::horizontal([Constraint::Min(0), Constraint::Length(side_w)]).areas(body);
-    let title = format!(" field ({}) ", state.map.as_ref().map_or("waiting for a keyframe".into(), |m| format!("{}x{}", m.h, m.w)));
+    let title = format!(
+        " field ({}) ",
+        state.map.as_ref().map_or("waiting for a keyframe".into(), |m| format!("{}x{}", m.h, m.w))
+    );
     let block = Block::bordered().title(title);
     let inner = block.inner(left);
     block.render(left, buf);
@@ -138,7 +141,9 @@ fn paint_links(state: &State, map: &Map, area: Rect, buf: &mut Buffer) {
         let (p, q) = (s.pos(ra.cell), s.pos(rb.cell));
         let steps = p.0.abs_diff(q.0).max(p.1.abs_diff(q.1));
         for i in 1..steps {
-            let lerp = |u: u16, v: u16| (f64::from(u) + (f64::from(v) - f64::from(u)) * f64::from(i) / f64::from(steps)).round() as u16;
+            let lerp = |u: u16, v: u16| {
+                (f64::from(u) + (f64::from(v) - f64::from(u)) * f64::from(i) / f64::from(steps)).round() as u16
+            };
             put(buf, lerp(p.0, q.0), lerp(p.1, q.1), "~", style);
         }
     }
@@ -179,7 +184,11 @@ fn robots_table(state: &State, area: Rect, buf: &mut Buffer) {
         let st = r.failed_at.map_or("active".to_string(), |t| format!("FAILED@{t}"));
         let cell = format!("({},{})", r.cell.row, r.cell.col);
         let text = format!("{i:>3}  {cell:<9} {:>9.2}  {st}", r.collected);
-        let style = if r.failed_at.is_some() { Style::new().fg(Color::Red) } else { Style::new().fg(COLOURS[i % COLOURS.len()]) };
+        let style = if r.failed_at.is_some() {
+            Style::new().fg(Color::Red)
+        } else {
+            Style::new().fg(COLOURS[i % COLOURS.len()])
+        };
         lines.push(Line::styled(text, style));
     }
     let links: Vec<String> = state.links.iter().map(|(a, b)| format!("{a}-{b}")).collect();

@@ -21,7 +21,11 @@ fn state() -> State {
             w: 10,
             levels: (0..80).map(|k| if k == 79 { NODATA_LEVEL } else { (k * 3) as u8 }).collect(),
             consumed: vec![0; 10],
-            trails: vec![vec![Cell::new(0, 0), Cell::new(0, 1), Cell::new(1, 2)], vec![Cell::new(3, 7)], vec![Cell::new(6, 0)]],
+            trails: vec![
+                vec![Cell::new(0, 0), Cell::new(0, 1), Cell::new(1, 2)],
+                vec![Cell::new(3, 7)],
+                vec![Cell::new(6, 0)],
+            ],
         }),
     };
     s.apply(frame).unwrap();

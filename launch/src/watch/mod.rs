@@ -110,12 +110,15 @@ async fn connect(args: &WatchArgs, tx: mpsc::Sender<Msg>) -> Result<(zenoh::Sess
     })?;
     // Retry the router often: a watcher started with the run attaches before its first tick.
     let retry = "{ period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2 }";
-    config.insert_json5("connect/retry", retry).map_err(|e| anyhow::anyhow!("zenoh configuration connect/retry: {e}"))?;
+    config
+        .insert_json5("connect/retry", retry)
+        .map_err(|e| anyhow::anyhow!("zenoh configuration connect/retry: {e}"))?;
     let creds = auth::Credentials::from_process(args.net.credentials.as_deref())?;
     if let Some(c) = &creds {
         c.apply_user(&mut config, auth::WATCH)?;
     }
-    let endpoints = if args.net.connect.is_empty() { net::DEFAULT_ENDPOINT.to_string() } else { args.net.connect.join(",") };
+    let endpoints =
+        if args.net.connect.is_empty() { net::DEFAULT_ENDPOINT.to_string() } else { args.net.connect.join(",") };
     let session = zenoh::open(config).await.map_err(|e| {
         let hint = if creds.is_none() {
             " (an authenticated run needs --credentials <its --out folder>/watch.credentials)"
@@ -133,7 +136,9 @@ async fn connect(args: &WatchArgs, tx: mpsc::Sender<Msg>) -> Result<(zenoh::Sess
     };
     let view = session.declare_subscriber(net::view(&args.run)).callback(send(Msg::View)).await.map_err(z)?;
     let belief = match args.robot {
-        Some(i) => Some(session.declare_subscriber(net::belief(&args.run, i)).callback(send(Msg::Belief)).await.map_err(z)?),
+        Some(i) => {
+            Some(session.declare_subscriber(net::belief(&args.run, i)).callback(send(Msg::Belief)).await.map_err(z)?)
+        }
         None => None,
     };
     let world_tx = tx.clone();
@@ -189,7 +194,8 @@ impl<'a> Feed<'a> {
             Ok(m) => m,
             Err(mpsc::RecvTimeoutError::Timeout) => {
                 if self.last.elapsed() >= self.timeout {
-                    let hint = if self.world_seen { "" } else { " (its coordinator was never seen: is the name right?)" };
+                    let hint =
+                        if self.world_seen { "" } else { " (its coordinator was never seen: is the name right?)" };
                     bail!(
                         "nothing from run '{}' for {} ms (last tick seen: {}){hint}",
                         self.state.run,
@@ -215,7 +221,8 @@ impl<'a> Feed<'a> {
             }
             Msg::Belief(bytes) => {
                 self.received[1] = (self.received[1].0 + 1, self.received[1].1 + bytes.len() as u64);
-                let applied = decode::<BeliefFrame>(&bytes).map_err(|e| e.to_string()).and_then(|b| self.state.apply_belief(b));
+                let applied =
+                    decode::<BeliefFrame>(&bytes).map_err(|e| e.to_string()).and_then(|b| self.state.apply_belief(b));
                 Ok(if applied.is_ok() { Step::Frame } else { Step::Idle })
             }
             Msg::World(true) => {
@@ -301,9 +308,9 @@ impl Screen {
         use crossterm::{execute, terminal};
         terminal::enable_raw_mode().context("cannot put the terminal in raw mode (use --dump without a terminal)")?;
         let mut out = std::io::stdout();
-        let screen = execute!(out, terminal::EnterAlternateScreen)
-            .map_err(anyhow::Error::from)
-            .and_then(|()| ratatui::Terminal::new(ratatui::backend::CrosstermBackend::new(out)).map_err(anyhow::Error::from));
+        let screen = execute!(out, terminal::EnterAlternateScreen).map_err(anyhow::Error::from).and_then(|()| {
+            ratatui::Terminal::new(ratatui::backend::CrosstermBackend::new(out)).map_err(anyhow::Error::from)
+        });
         match screen {
             Ok(t) => Ok(Self(t)),
             Err(e) => {

@@ -78,7 +78,12 @@ impl State {
     fn try_apply(&mut self, f: ViewFrame) -> Result<(), String> {
         let n = f.positions.len();
         if n > MAX_ROBOTS || f.failed_at.len() != n || f.collected.len() != n {
-            return Err(format!("frame of tick {}: {n} positions, {} states, {} totals", f.tick, f.failed_at.len(), f.collected.len()));
+            return Err(format!(
+                "frame of tick {}: {n} positions, {} states, {} totals",
+                f.tick,
+                f.failed_at.len(),
+                f.collected.len()
+            ));
         }
         if f.links.iter().any(|&(a, b)| usize::from(a) >= n || usize::from(b) >= n) {
             return Err(format!("frame of tick {}: a link names a robot outside the team", f.tick));
@@ -104,7 +109,12 @@ impl State {
             self.robots = k
                 .trails
                 .iter()
-                .map(|t| Robot { cell: Cell::new(0, 0), failed_at: None, collected: 0.0, trail: t.iter().copied().collect() })
+                .map(|t| Robot {
+                    cell: Cell::new(0, 0),
+                    failed_at: None,
+                    collected: 0.0,
+                    trail: t.iter().copied().collect(),
+                })
                 .collect();
         }
         if let Some(map) = &self.map
@@ -127,7 +137,12 @@ impl State {
 
     fn update_robots(&mut self, f: &ViewFrame) {
         let n = f.positions.len();
-        self.robots.resize_with(n, || Robot { cell: Cell::new(0, 0), failed_at: None, collected: 0.0, trail: VecDeque::new() });
+        self.robots.resize_with(n, || Robot {
+            cell: Cell::new(0, 0),
+            failed_at: None,
+            collected: 0.0,
+            trail: VecDeque::new(),
+        });
         for (i, r) in self.robots.iter_mut().enumerate() {
             r.cell = f.positions[i];
             r.failed_at = f.failed_at[i];
