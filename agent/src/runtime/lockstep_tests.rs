@@ -174,3 +174,23 @@ fn a_history_must_come_on_its_senders_key_addressed_to_us() {
     core.on_history_from(Some((0, 1)), &history(1, 0, Cell::new(0, 2)), &mut out);
     assert_eq!(acts(&out), vec![0]);
 }
+
+#[test]
+fn the_belief_frame_has_the_map_and_every_teammate() {
+    let mut core = AgentCore::new(0, None, Duration::from_secs(1));
+    assert!(core.belief_frame(0).is_none(), "no brain before the setup");
+    core = ready_core(3);
+    let mut out = Vec::new();
+    core.on_world(&obs(0, Cell::new(0, 0), vec![]), Instant::now(), &mut out);
+    assert_eq!(acts(&out), vec![0]);
+    let f = core.belief_frame(0).unwrap();
+    assert_eq!((f.robot, f.tick, f.h, f.w, f.levels.len()), (0, 0, 12, 12, 144));
+    assert!(f.levels.contains(&254), "scaled to the map's maximum");
+    let mates: Vec<RobotId> = f.teammates.iter().map(|t| t.0).collect();
+    assert_eq!(mates, vec![1, 2]);
+    // Nobody moved yet: each teammate is most likely still at its start.
+    assert_eq!(f.teammates[0].1.row, 0);
+    assert!(f.teammates.iter().all(|t| t.2 > 0.0 && t.2 <= 1.0));
+    let bytes = encode(&f);
+    assert!(bytes.len() < 144 + 40, "{} bytes", bytes.len());
+}
