@@ -13,8 +13,8 @@ use crate::world::World;
 /// The animation flags of `sim`, `run` and the coordinator.
 #[derive(Debug, Clone, Default, Args)]
 pub struct GifArgs {
-    /// Also write run.gif, the run picture growing over the episode (opt-in: it costs about as
-    /// much as the episode itself, see README)
+    /// Also write run.gif, the run picture growing over the episode (opt-in: it makes a default
+    /// sim about 14 times slower, see README)
     #[arg(long)]
     pub gif: bool,
     /// A run.gif frame every this many ticks
