@@ -100,7 +100,7 @@ impl World {
         Self {
             grid,
             walls: Walls::of(&field),
-            disk: Disk::new(cfg.sense_radius),
+            disk: Disk::new(cfg.sense_radius, grid),
             rng: stream(seed, Stream::Sensing),
             seed,
             truth,

@@ -164,6 +164,7 @@ const COORDINATOR_GRACE: Duration = Duration::from_secs(1);
 async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let scenario = Scenario::from_args(&args.run)?;
     args.robots.build()?;
+    marlas_coordinator::output::check_free(&args.out)?;
     let n = scenario.config.agents;
     let mut kills: Vec<(RobotId, u32)> =
         scenario.plan.robot_failure.iter().filter(|f| f.kind == FailureKind::Kill).map(|f| (f.robot, f.tick)).collect();
@@ -181,7 +182,6 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let creds = if args.insecure { None } else { Some(auth::Credentials::generate(n)?) };
     let mut sigint = signal(SignalKind::interrupt())?;
     let mut sigterm = signal(SignalKind::terminate())?;
-    tell_watchers(&args.out, &name, &endpoint, creds.as_ref())?;
 
     let mut cmd = Command::new(&coordinator_bin);
     cmd.args(scenario_flags(&args.run))
@@ -227,6 +227,9 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         }
     }
 
+    // Only now: the coordinator holds the output folder's lock, so a second run on the same folder
+    // (refused) cannot replace this run's watch credentials.
+    tell_watchers(&args.out, &name, &endpoint, creds.as_ref())?;
     let mut watcher =
         ConnectArgs { connect: vec![endpoint.clone()], ..ConnectArgs::default() }.zenoh_config(Defaults {
             mode: Mode::Client,
@@ -540,6 +543,8 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
         prior_resolution,
         cell_size,
         origin,
+        max_memory,
+        max_output,
     } = a;
     // Floats go through `{:?}`, which round-trips every f64 exactly.
     let mut v: Vec<String> = vec![
@@ -573,6 +578,8 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
     opt("prior-resolution", prior_resolution.map(|t| t.to_string()));
     opt("cell-size", cell_size.map(|m| format!("{m:?}")));
     opt("origin", origin.map(|(lon, lat)| format!("{lon:?},{lat:?}")));
+    opt("max-memory", max_memory.map(|b| b.to_string()));
+    opt("max-output", max_output.map(|b| b.to_string()));
     if *global_comm {
         v.push("--global-comm".into());
     }
@@ -628,6 +635,8 @@ mod tests {
             "--prior-resolution=6",
             "--cell-size=12.5",
             "--origin=-61.25,13.5",
+            "--max-memory=3G",
+            "--max-output=1000",
         ];
         let a = Cli::parse_from(std::iter::once("x").chain(given)).run;
         let flags = scenario_flags(&a);

@@ -14,7 +14,7 @@ use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
 use super::Field;
-use super::load::{Problem, format};
+use super::load::{Problem, fits, format};
 use crate::geo::{Crs, CrsKind, GeoRef};
 
 /// The largest raster accepted, in cells (a 5792 x 5792 square; 256 MiB as f64 values).
@@ -23,7 +23,7 @@ pub const MAX_CELLS: u64 = 1 << 25;
 type Tiff<'a> = Decoder<Cursor<&'a [u8]>>;
 
 /// Reads a GeoTIFF's first image: the field (nodata cells marked) and its georeference, if any.
-pub(super) fn parse_tiff(bytes: &[u8]) -> Result<(Field, Option<GeoRef>), Problem> {
+pub(super) fn parse_tiff(bytes: &[u8], limit: u64) -> Result<(Field, Option<GeoRef>), Problem> {
     let mut limits = Limits::default();
     limits.decoding_buffer_size = (MAX_CELLS * 8) as usize;
     let mut d = Decoder::new(Cursor::new(bytes))
@@ -40,6 +40,8 @@ pub(super) fn parse_tiff(bytes: &[u8]) -> Result<(Field, Option<GeoRef>), Proble
              crop or downsample it first"
         ));
     }
+    // The decoded samples (up to 8 bytes each), the f64 values and the nodata mask.
+    fits(|| format!("a {w}x{h} raster"), cells.saturating_mul(8 + 8 + 1), limit)?;
     check_layout(&mut d)?;
     let mut data = samples(d.read_image().map_err(|e| Problem::Format(format!("cannot decode the image data: {e}")))?);
     if data.len() as u64 != cells {

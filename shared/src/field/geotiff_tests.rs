@@ -11,10 +11,15 @@ use crate::field::shared_data;
 use crate::field::{FieldError, load_path, load_resampled_geo, load_with_geo};
 
 fn parse(bytes: &[u8]) -> Result<(Field, Option<GeoRef>), String> {
-    parse_tiff(bytes).map_err(|p| match p {
+    parse_within(bytes, u64::MAX)
+}
+
+fn parse_within(bytes: &[u8], limit: u64) -> Result<(Field, Option<GeoRef>), String> {
+    parse_tiff(bytes, limit).map_err(|p| match p {
         Problem::Format(s) => s,
         Problem::Value(e) => e.to_string(),
         Problem::Empty => "empty".into(),
+        Problem::TooLarge { what, need } => format!("too large: {what} needs {need} bytes"),
     })
 }
 
@@ -67,6 +72,17 @@ fn strips_in_every_compression_give_the_same_field_and_nodata() {
         seen.push(f);
     }
     assert!(seen.windows(2).all(|p| p[0] == p[1]));
+}
+
+/// `--max-memory` holds for rasters too: refused from the header, before the pixels are decoded.
+#[test]
+fn a_raster_over_the_memory_limit_is_refused_before_decoding() {
+    let data: Vec<i16> = (0..20).collect();
+    let file = encode_i16(Compression::Uncompressed, &data, 4, 5, None);
+    // 20 cells x 17 bytes (samples, values, nodata mask) = 340 bytes.
+    let e = parse_within(&file, 339).unwrap_err();
+    assert!(e.contains("too large: a 4x5 raster needs 340 bytes"), "{e}");
+    assert!(parse_within(&file, 340).is_ok());
 }
 
 #[test]
