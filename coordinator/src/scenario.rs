@@ -282,7 +282,7 @@ impl Scenario {
             p.resolution = a.prior_resolution.or(p.resolution);
         }
         let origin = match (&a.plan, &a.failures) {
-            (Some(_), _) => "the run spec's [plan]".to_string(),
+            (Some(_), _) => "in the run spec's [plan] table".to_string(),
             (None, Some(p)) => p.display().to_string(),
             (None, None) => "from the flags".to_string(),
         };

@@ -102,7 +102,10 @@ impl RunSpec {
         spec.run.spec = None;
         spec.run.typed = Typed::none();
         if let Some(file) = spec.run.failures.take() {
-            spec.run.plan = Some(FailurePlan::load(&file)?);
+            // Checked here, while its file can still be named in the message.
+            let plan = FailurePlan::load(&file)?;
+            plan.validate(spec.run.agents, spec.run.horizon, &file.display().to_string())?;
+            spec.run.plan = Some(plan);
         }
         Ok(spec)
     }
