@@ -11,6 +11,7 @@ mod failures;
 mod foreign;
 mod outputs;
 mod security;
+mod spec;
 mod support;
 mod two_runs;
 mod watch;
