@@ -14,6 +14,7 @@ pub mod router;
 pub mod runtime;
 pub mod scenario;
 pub mod spec;
+pub mod view;
 pub mod world;
 
 pub use metrics::Summary;

@@ -13,6 +13,7 @@ pub mod net;
 pub mod protocol;
 pub mod rng;
 pub mod validate;
+pub mod view;
 pub mod walls;
 
 pub use grid::{Action, Cell, Grid};
