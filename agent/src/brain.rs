@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 
-use marlas_shared::config::ModelConfig;
+use marlas_shared::config::{ActRule, ModelConfig};
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup};
 use marlas_shared::protocol::{CompactHistory, HistoryError};
@@ -18,6 +18,7 @@ use marlas_shared::{Action, Cell, Grid, RobotId, Walls};
 use rand::Rng as _;
 use thiserror::Error;
 
+pub use crate::act::{argmax, mask_walls, sample};
 use crate::avoid::{Avoidance, avoid, random_allowed};
 use crate::features::{FEATURES, FeatureScratch, INTENT_FEATURES, MAX_FEATURES, extract};
 use crate::filter::SensorModel;
@@ -67,7 +68,8 @@ impl Controller {
     }
 }
 
-/// Stochastic sampling (training) or the most probable action (deployment).
+/// Stochastic sampling (training) or deployment: the most probable action, or the deployment
+/// rule `ModelConfig::act` (argmax by default).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Selection {
     Sample,
@@ -160,6 +162,8 @@ pub struct Brain {
     heard: Vec<Option<Heard>>,
     baseline: crate::baselines::State,
     guard: crate::guard::StallGuard,
+    /// This tick's move came from the `split` rule (collision avoidance keeps it).
+    split: bool,
 }
 
 impl Brain {
@@ -241,6 +245,7 @@ impl Brain {
             heard,
             guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
             baseline,
+            split: false,
         })
     }
 
@@ -362,13 +367,19 @@ impl Brain {
         }
         self.map.close_tick(tick);
         self.map.recompute();
+        self.split = false;
         let mut chosen = self.choose(tick);
         // The stall guard (learned policies only) overrides a policy looping on consumed cells.
         let guarded = self.guard.action(&self.walls, self.map.fhat(), self.own);
         if let Some(a) = guarded {
             chosen = a;
         }
-        let mut d = match avoid(self.own, &self.sensed, self.cfg.avoid_radius, &self.walls, &mut self.rng) {
+        let avoidance = if self.split {
+            Avoidance::Inactive
+        } else {
+            avoid(self.own, &self.sensed, self.cfg.avoid_radius, &self.walls, &mut self.rng)
+        };
+        let mut d = match avoidance {
             Avoidance::Inactive => Decision { action: chosen, from_policy: guarded.is_none() },
             Avoidance::Replace(a) => {
                 self.guard.yielded();
@@ -452,36 +463,34 @@ impl Brain {
                 }
                 let p = mask_walls(net.probabilities(&self.features[..self.feature_len]), self.walls.allowed(self.own));
                 let k = match self.selection {
-                    Selection::Argmax => argmax(&p),
+                    Selection::Argmax => self.deployed(&p, tick),
                     Selection::Sample => sample(&p, self.rng.random::<f32>()),
                 };
                 Action::ALL[k]
             }
         }
     }
-}
 
-/// The policy's probabilities renormalised over the moves that do not reach a wall (unchanged
-/// when every move is allowed, or when none is).
-pub fn mask_walls(mut p: [f32; 8], allowed: [bool; 8]) -> [f32; 8] {
-    if allowed.iter().all(|&b| b) || !allowed.iter().any(|&b| b) {
-        return p;
-    }
-    for (v, ok) in p.iter_mut().zip(allowed) {
-        if !ok {
-            *v = 0.0;
+    /// The deployment rule (`ModelConfig::act`) on the masked probabilities `p`.
+    fn deployed(&mut self, p: &[f32; 8], tick: u32) -> usize {
+        if tick >= self.cfg.act_ticks {
+            return argmax(p);
+        }
+        match self.cfg.act {
+            ActRule::Argmax => argmax(p),
+            ActRule::Sample => sample(p, self.rng.random::<f32>()),
+            ActRule::Split => {
+                // Teammates whose history of this tick ends on this robot's cell.
+                let here = |h: &Option<Heard>| h.is_some_and(|h| h.tick == tick && h.cell == self.own);
+                if !self.heard.iter().any(here) {
+                    return argmax(p);
+                }
+                let rank = self.heard.iter().zip(&self.teammates).filter(|(h, m)| m.id < self.id && here(h)).count();
+                self.split = true;
+                crate::act::ranked(p, self.walls.allowed(self.own), rank)
+            }
         }
     }
-    let total: f32 = p.iter().sum();
-    if total > 0.0 {
-        p.iter_mut().for_each(|v| *v /= total);
-    } else {
-        let n = allowed.iter().filter(|&&b| b).count() as f32;
-        for (v, ok) in p.iter_mut().zip(allowed) {
-            *v = if ok { 1.0 / n } else { 0.0 };
-        }
-    }
-    p
 }
 
 /// The best-valued neighbouring cell of the belief map, ties broken at random; neighbours off
@@ -509,29 +518,6 @@ fn greedy(walls: &Walls, fhat: &[f32], own: Cell, rng: &mut Rng) -> Action {
         return Action::N;
     }
     ties[rng.random_range(0..ties.len())]
-}
-
-/// The first index of the largest probability.
-pub fn argmax(p: &[f32; 8]) -> usize {
-    let mut best = 0;
-    for k in 1..8 {
-        if p[k] > p[best] {
-            best = k;
-        }
-    }
-    best
-}
-
-/// Inverse-CDF sampling with one uniform draw in [0, 1).
-pub fn sample(p: &[f32; 8], u: f32) -> usize {
-    let mut acc = 0.0;
-    for (k, &v) in p.iter().enumerate() {
-        acc += v;
-        if u < acc {
-            return k;
-        }
-    }
-    7
 }
 
 /// A controller name that no robot knows.

@@ -106,3 +106,45 @@ fn controller_names() {
         Controller::from_name("marlas", Some(std::path::Path::new("/no/such/policy.bin"))).unwrap_err().to_string();
     assert!(missing.contains("/no/such/policy.bin"), "{missing}");
 }
+
+/// Three robots on one cell at tick 0, each told by the others' histories: with `split` they take
+/// three distinct moves (ranked by the policy, lowest id its best) although each senses the
+/// others in its cell (avoidance would move them at random); with argmax, and no detections so
+/// that avoidance stays out, all three take the same move.
+#[test]
+fn the_split_rule_sends_robots_on_a_shared_cell_different_ways() {
+    let here = Cell::new(5, 5);
+    let decide_all = |act: ActRule| -> Vec<Action> {
+        let values: Vec<f64> = (0..100).map(|k| ((k * 37) % 11) as f64 / 10.0).collect();
+        let s = Setup {
+            run_seed: 1,
+            config: ModelConfig { agents: 3, act, ..ModelConfig::default() },
+            prior: Field::new(10, 10, values).unwrap(),
+            starts: vec![here; 3],
+            controller: "marlas".into(),
+        };
+        let net = Arc::new(crate::policy::shipped());
+        (0..3u16)
+            .map(|id| {
+                let mut b = Brain::new(id, &s, Controller::Marlas(net.clone()), Selection::Argmax).unwrap();
+                let others: Vec<u16> = (0..3).filter(|&j| j != id).collect();
+                let detections = if act == ActRule::Split {
+                    others.iter().map(|&r| Detection { robot: r, cells: vec![here] }).collect()
+                } else {
+                    vec![]
+                };
+                let o = Observation { detections, ..obs(0, here, others.clone()) };
+                b.observe(&o);
+                for &j in &others {
+                    let m = HistoryMsg { sender: j, tick: 0, history: CompactHistory::encode(&[here]) };
+                    b.receive(&m).unwrap();
+                }
+                b.decide().action
+            })
+            .collect()
+    };
+    let split = decide_all(ActRule::Split);
+    assert!(split[0] != split[1] && split[1] != split[2] && split[0] != split[2], "{split:?}");
+    let argmax = decide_all(ActRule::Argmax);
+    assert!(argmax.iter().all(|&a| a == argmax[0]), "{argmax:?}");
+}

@@ -45,8 +45,75 @@ impl Grads {
 
 /// Loss value and gradient of L = -sum_k weights[k] * log softmax(f(x_k))[actions[k]].
 pub fn policy_gradient(net: &Mlp, x: ArrayView2<f32>, actions: &[usize], weights: &[f32]) -> (f32, Grads) {
+    let (inputs, a) = forward(net, x);
+    // a = logits (B x A). dL/dz = w * (softmax - onehot).
+    let mut loss = 0.0f32;
+    let mut delta = a;
+    for (k, mut row) in delta.axis_iter_mut(Axis(0)).enumerate() {
+        softmax_row(row.view_mut());
+        loss -= weights[k] * row[actions[k]].max(1e-30).ln();
+        row[actions[k]] -= 1.0;
+        row.mapv_inplace(|v| v * weights[k]);
+    }
+    (loss, backward(net, &inputs, delta))
+}
+
+/// One batch of PPO's clipped objective (Schulman et al. 2017) with an entropy bonus.
+pub struct PpoBatch<'a> {
+    pub x: ArrayView2<'a, f32>,
+    pub actions: &'a [usize],
+    /// log pi_old(a_k | x_k) under the policy that collected the rollouts.
+    pub old_log_prob: &'a [f32],
+    pub advantage: &'a [f32],
+    /// Each row's weight in the loss (1 / batch size for a mean).
+    pub scale: f32,
+    /// The ratio's clip range epsilon.
+    pub clip: f32,
+    /// The entropy bonus coefficient.
+    pub entropy: f32,
+}
+
+/// Loss value and gradient of L = -scale * sum_k [min(rho_k A_k, clip(rho_k, 1 - eps, 1 + eps) A_k)
+/// + entropy * H(pi(. | x_k))], rho_k = pi(a_k | x_k) / pi_old(a_k | x_k).
+pub fn ppo_gradient(net: &Mlp, b: &PpoBatch) -> (f32, Grads) {
+    let (inputs, a) = forward(net, b.x);
+    let mut loss = 0.0f32;
+    let mut delta = a;
+    for (k, mut row) in delta.axis_iter_mut(Axis(0)).enumerate() {
+        softmax_row(row.view_mut());
+        let act = b.actions[k];
+        let adv = b.advantage[k];
+        let rho = (row[act].max(1e-30).ln() - b.old_log_prob[k]).exp();
+        let clipped = rho.clamp(1.0 - b.clip, 1.0 + b.clip);
+        let entropy: f32 = -row.iter().map(|&p| p * p.max(1e-30).ln()).sum::<f32>();
+        loss -= b.scale * ((rho * adv).min(clipped * adv) + b.entropy * entropy);
+        // d(-H)/dz_j = p_j (log p_j + H); the surrogate's gradient is zero where the clip binds.
+        let ent: Vec<f32> = row.iter().map(|&p| b.scale * b.entropy * p * (p.max(1e-30).ln() + entropy)).collect();
+        let active = rho * adv <= clipped * adv;
+        // d(-rho A)/dz = rho A (p - onehot).
+        let g = if active { b.scale * rho * adv } else { 0.0 };
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = g * (*v - if j == act { 1.0 } else { 0.0 }) + ent[j];
+        }
+    }
+    (loss, backward(net, &inputs, delta))
+}
+
+/// log pi(a_k | x_k) for a batch.
+pub fn log_probs(net: &Mlp, x: ArrayView2<f32>, actions: &[usize]) -> Vec<f32> {
+    let (_, mut z) = forward(net, x);
+    z.axis_iter_mut(Axis(0))
+        .enumerate()
+        .map(|(k, mut row)| {
+            softmax_row(row.view_mut());
+            row[actions[k]].max(1e-30).ln()
+        })
+        .collect()
+}
+
+/// The forward pass of a batch: every layer's input, and the logits.
+fn forward(net: &Mlp, x: ArrayView2<f32>) -> (Vec<Array2<f32>>, Array2<f32>) {
     let last = net.layers.len() - 1;
-    // Forward, keeping every layer's input.
     let mut inputs: Vec<Array2<f32>> = Vec::with_capacity(net.layers.len());
     let mut a = x.to_owned();
     for (i, l) in net.layers.iter().enumerate() {
@@ -56,18 +123,20 @@ pub fn policy_gradient(net: &Mlp, x: ArrayView2<f32>, actions: &[usize], weights
         }
         inputs.push(std::mem::replace(&mut a, z));
     }
-    // a = logits (B x A). dL/dz = w * (softmax - onehot).
-    let mut loss = 0.0f32;
-    let mut delta = a;
-    for (k, mut row) in delta.axis_iter_mut(Axis(0)).enumerate() {
-        let m = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        row.mapv_inplace(|v| (v - m).exp());
-        let s: f32 = row.sum();
-        row.mapv_inplace(|v| v / s);
-        loss -= weights[k] * row[actions[k]].max(1e-30).ln();
-        row[actions[k]] -= 1.0;
-        row.mapv_inplace(|v| v * weights[k]);
-    }
+    (inputs, a)
+}
+
+/// Softmax of one row of logits, in place.
+fn softmax_row(mut row: ndarray::ArrayViewMut1<f32>) {
+    let m = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    row.mapv_inplace(|v| (v - m).exp());
+    let s: f32 = row.sum();
+    row.mapv_inplace(|v| v / s);
+}
+
+/// The parameter gradient from the loss gradient `delta` at the logits.
+fn backward(net: &Mlp, inputs: &[Array2<f32>], mut delta: Array2<f32>) -> Grads {
+    let last = net.layers.len() - 1;
     let mut grads = Grads::zeros_like(net);
     for i in (0..=last).rev() {
         let input = &inputs[i];
@@ -80,7 +149,7 @@ pub fn policy_gradient(net: &Mlp, x: ArrayView2<f32>, actions: &[usize], weights
             delta = d;
         }
     }
-    (loss, grads)
+    grads
 }
 
 /// Adam (Kingma and Ba 2014) on the network's parameters, ascending -L via the loss gradient.
@@ -222,7 +291,7 @@ mod tests {
                 let ctx = k % 2;
                 x[(k, ctx)] = 1.0;
                 let p = net.probabilities(&[if ctx == 0 { 1.0 } else { 0.0 }, if ctx == 1 { 1.0 } else { 0.0 }]);
-                let a = crate::brain::sample(&p, rng.random());
+                let a = crate::act::sample(&p, rng.random());
                 actions.push(a);
                 rewards.push(if (ctx == 0 && a == 2) || (ctx == 1 && a == 5) { 1.0f32 } else { 0.0 });
             }
@@ -235,6 +304,49 @@ mod tests {
         let p1 = net.probabilities(&[0.0, 1.0]);
         assert!(p0[2] > 0.9, "context 0: {p0:?}");
         assert!(p1[5] > 0.9, "context 1: {p1:?}");
+    }
+
+    #[test]
+    fn ppo_backward_matches_finite_differences() {
+        let mut rng = stream(5, Stream::Init);
+        let net = Mlp::init(&[6, 5, 4, 8], &mut rng);
+        let x = Array2::from_shape_fn((9, 6), |_| rng.random_range(-1.0f32..1.0));
+        let actions: Vec<usize> = (0..9).map(|k| (k * 5) % 8).collect();
+        let advantage: Vec<f32> = (0..9).map(|k| k as f32 * 0.4 - 1.5).collect();
+        // Old probabilities around the current ones, so some ratios leave the clip range.
+        let old: Vec<f32> =
+            log_probs(&net, x.view(), &actions).iter().enumerate().map(|(k, l)| l + (k as f32 - 4.0) * 0.1).collect();
+        let batch = |net: &Mlp| {
+            let b = PpoBatch {
+                x: x.view(),
+                actions: &actions,
+                old_log_prob: &old,
+                advantage: &advantage,
+                scale: 1.0 / 9.0,
+                clip: 0.2,
+                entropy: 0.05,
+            };
+            ppo_gradient(net, &b)
+        };
+        let (_, g) = batch(&net);
+        let h = 1e-3f32;
+        for li in 0..net.layers.len() {
+            for idx in [(0usize, 0usize), (1, 2), (3, 3)] {
+                if idx.0 >= net.layers[li].w.nrows() || idx.1 >= net.layers[li].w.ncols() {
+                    continue;
+                }
+                let mut plus = net.clone();
+                plus.layers[li].w[idx] += h;
+                let mut minus = net.clone();
+                minus.layers[li].w[idx] -= h;
+                let numeric = f64::from(batch(&plus).0 - batch(&minus).0) / (2.0 * f64::from(h));
+                let analytic = f64::from(g.layers[li].w[idx]);
+                assert!(
+                    (numeric - analytic).abs() < 3e-3 + 2e-2 * numeric.abs(),
+                    "layer {li} w{idx:?}: numeric {numeric} analytic {analytic}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! This crate never depends on `marlas-coordinator`: a robot knows the world only through the
 //! messages of `marlas_shared::protocol`.
 
+pub mod act;
 pub mod avoid;
 pub mod baselines;
 pub mod brain;

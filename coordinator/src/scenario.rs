@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use clap::Args;
 use thiserror::Error;
 
-use marlas_shared::config::{ConfigError, ModelConfig, StartRule};
+use marlas_shared::config::{ActRule, ConfigError, ModelConfig, StartRule};
 use marlas_shared::field::{self, FieldError, TimeVaryingMog};
 use marlas_shared::geo::GeoRef;
 use marlas_shared::rng::{Stream, stream};
@@ -71,6 +71,13 @@ pub struct RunArgs {
     /// Depth d of the lookahead controller (8^d move sequences scored per decision, 1 to 5)
     #[arg(long, default_value_t = ModelConfig::default().lookahead_depth)]
     pub lookahead_depth: u32,
+    /// Deployment rule of the learned policies: argmax, sample or split (robots sharing a cell
+    /// take distinct moves ranked by their policy, lower id first; docs/MODEL.md, "Deployment rule")
+    #[arg(long, value_enum, default_value_t = ModelConfig::default().act)]
+    pub act: ActRule,
+    /// The first ticks to which --act sample or split applies (argmax afterwards)
+    #[arg(long, default_value_t = ModelConfig::default().act_ticks)]
+    pub act_ticks: u32,
     /// A failure plan (TOML; format in docs/RUNTIME.md, "Failure injection"; examples in docs/plans/)
     #[arg(long)]
     pub failures: Option<PathBuf>,
@@ -189,6 +196,8 @@ impl Scenario {
             gamma: a.gamma,
             stall_guard: a.stall_guard,
             lookahead_depth: a.lookahead_depth,
+            act: a.act,
+            act_ticks: a.act_ticks,
             ..ModelConfig::default()
         };
         let grid = Grid::new(h, w);

@@ -12,7 +12,7 @@ use clap::Args;
 use marlas_agent::{Controller, Selection};
 use marlas_coordinator::plan::FailurePlan;
 use marlas_coordinator::world::{TickRecord, Truth, World};
-use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::config::{ActRule, ModelConfig, StartRule};
 use marlas_shared::field::{self, Field};
 use marlas_shared::rng::{Stream, stream};
 use rayon::prelude::*;
@@ -79,14 +79,21 @@ pub struct EvalArgs {
     /// Depth d of the lookahead baseline
     #[arg(long, default_value_t = ModelConfig::default().lookahead_depth)]
     pub lookahead_depth: u32,
+    /// Deployment rule of the learned policies (argmax, sample, split; docs/MODEL.md)
+    #[arg(long, value_enum, default_value_t = ModelConfig::default().act)]
+    pub act: ActRule,
+    /// The first ticks to which --act sample or split applies
+    #[arg(long, default_value_t = ModelConfig::default().act_ticks)]
+    pub act_ticks: u32,
     /// Folder holding the real fields (etopo1_barbados_depth_60.csv, andros_reef_lum_50.csv)
     #[arg(long, default_value = "../shared/data")]
     pub data_dir: PathBuf,
     /// Stall-guard window of the learned policies, 0 = off (the network alone)
     #[arg(long, default_value_t = ModelConfig::default().stall_guard)]
     pub stall_guard: u32,
-    /// Print only the MARLAS policy's validation score (what selects checkpoints in training;
-    /// validation fields only, never a test field) on these validation settings
+    /// Print only the MARLAS policy's validation score (what selects checkpoints in training, on
+    /// seeds 0-3; validation fields only, never a test field) on these validation settings, and
+    /// its mean and 95% CI over --trials seeds (per-seed scores in validation.csv)
     #[arg(long, value_enum)]
     pub validation: Option<crate::train::Validation>,
     /// Output folder for results.csv and table.md
@@ -142,10 +149,7 @@ pub fn trial(
 
 pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
     if let Some(v) = args.validation {
-        let c = Controller::from_name("marlas", args.policy.as_deref())?;
-        let cfg = ModelConfig { stall_guard: 0, ..ModelConfig::default() };
-        println!("validation ({v:?}, network alone): {:.4}", crate::train::validate_with(&c, &cfg, v));
-        return Ok(Vec::new());
+        return validation(args, v).map(|()| Vec::new());
     }
     let fields = test_fields(&args.data_dir)?;
     // (label, controller, configuration): `marlas-noguard` is the shipped network with the stall
@@ -153,8 +157,13 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
     if args.trials == 0 {
         bail!("--trials must be at least 1");
     }
-    let guarded =
-        ModelConfig { stall_guard: args.stall_guard, lookahead_depth: args.lookahead_depth, ..ModelConfig::default() };
+    let guarded = ModelConfig {
+        stall_guard: args.stall_guard,
+        lookahead_depth: args.lookahead_depth,
+        act: args.act,
+        act_ticks: args.act_ticks,
+        ..ModelConfig::default()
+    };
     guarded.validate(fields[0].1.grid()).context("impossible evaluation settings")?;
     let methods: Vec<(String, Controller, ModelConfig)> = args
         .methods
@@ -222,6 +231,25 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
     marlas_coordinator::output::write_atomic(&args.out.join("table.md"), table.as_bytes())?;
     print!("{table}");
     Ok(trials)
+}
+
+/// `--validation`: the training score (seeds 0-3) and the mean with its 95% CI over `--trials`
+/// seeds of the MARLAS policy with the network alone (stall guard off) and the deployment rule.
+fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
+    let c = Controller::from_name("marlas", args.policy.as_deref())?;
+    let cfg = ModelConfig { stall_guard: 0, act: args.act, act_ticks: args.act_ticks, ..ModelConfig::default() };
+    cfg.validate(marlas_shared::Grid::new(30, 30)).context("impossible validation settings")?;
+    println!("validation ({v:?}, network alone, act {}): {:.4}", args.act, crate::train::validate_with(&c, &cfg, v));
+    let per_seed = crate::train::validate_seeds(&c, &cfg, v, args.trials);
+    let (mean, ci) = mean_ci(&per_seed);
+    println!("over {} seeds: {mean:.4} ± {ci:.4} (95% CI)", args.trials);
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let mut csv = String::from("seed,score\n");
+    for (seed, x) in per_seed.iter().enumerate() {
+        csv.push_str(&format!("{seed},{x}\n"));
+    }
+    marlas_coordinator::output::write_atomic(&args.out.join("validation.csv"), csv.as_bytes())?;
+    Ok(())
 }
 
 /// The markdown table: one row per field and start layout, mean +- 95% CI per method, and

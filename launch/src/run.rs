@@ -503,6 +503,8 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
         gamma,
         stall_guard,
         lookahead_depth,
+        act,
+        act_ticks,
         failures,
         comm_fail_at,
         estimation_fail_at,
@@ -531,6 +533,8 @@ pub fn scenario_flags(a: &RunArgs) -> Vec<String> {
         format!("--gamma={gamma:?}"),
         format!("--stall-guard={stall_guard}"),
         format!("--lookahead-depth={lookahead_depth}"),
+        format!("--act={act}"),
+        format!("--act-ticks={act_ticks}"),
     ];
     let mut opt = |flag: &str, value: Option<String>| {
         if let Some(x) = value {

@@ -41,6 +41,35 @@ pub struct ModelConfig {
     pub stall_guard: u32,
     /// Depth d of the `lookahead` baseline: it scores every sequence of d moves (8^d of them).
     pub lookahead_depth: u32,
+    /// How a learned policy turns its probabilities into a move at deployment (training rollouts
+    /// always sample): `docs/MODEL.md`, "Deployment rule".
+    pub act: ActRule,
+    /// The first ticks to which `act` applies (`Sample` and `Split`); argmax afterwards.
+    pub act_ticks: u32,
+}
+
+/// How a deployed learned policy picks its move from its probabilities.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum ActRule {
+    /// The most probable allowed move (the paper's deployment).
+    Argmax,
+    /// For the first `act_ticks` ticks a draw from the policy (the robot's own seeded stream).
+    Sample,
+    /// For the first `act_ticks` ticks, robots that know they share a cell (a teammate's history
+    /// of this tick ends on it) take distinct moves: the one with the r-th lowest id among them
+    /// takes its policy's (r+1)-th most probable allowed move, and collision avoidance does not
+    /// replace it.
+    Split,
+}
+
+impl std::fmt::Display for ActRule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ActRule::Argmax => "argmax",
+            ActRule::Sample => "sample",
+            ActRule::Split => "split",
+        })
+    }
 }
 
 impl Default for ModelConfig {
@@ -59,6 +88,8 @@ impl Default for ModelConfig {
             revisit_penalty: -0.1,
             stall_guard: 8,
             lookahead_depth: 3,
+            act: ActRule::Argmax,
+            act_ticks: 20,
         }
     }
 }
@@ -116,6 +147,7 @@ impl ModelConfig {
             self.lookahead_depth,
             "between 1 and 5 moves",
         )?;
+        check(self.act_ticks <= 100_000, "act_ticks", self.act_ticks, "at most 100000 ticks")?;
         Ok(())
     }
 }

@@ -10,7 +10,7 @@ use crate::RobotId;
 use crate::grid::{Cell, Grid};
 
 /// Bumped whenever the encoding of any message changes (golden-byte tests pin it).
-pub const PROTOCOL_VERSION: u16 = 3;
+pub const PROTOCOL_VERSION: u16 = 4;
 
 /// What every payload on the wire is: the version, then the message.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -288,18 +288,18 @@ mod tests {
     fn golden_bytes() {
         // Pin the wire: changing these bytes is a protocol change (bump PROTOCOL_VERSION).
         let act = AgentMsg::Act { robot: 2, tick: 300, action: 5 };
-        assert_eq!(encode(&act), vec![3, 1, 2, 172, 2, 5]);
+        assert_eq!(encode(&act), vec![4, 1, 2, 172, 2, 5]);
         let hist = HistoryMsg {
             sender: 1,
             tick: 2,
             history: CompactHistory::encode(&[Cell::new(1, 1), Cell::new(0, 1), Cell::new(0, 2)]),
         };
-        assert_eq!(encode(&hist), vec![3, 1, 2, 1, 1, 2, 1, 16, 0]);
+        assert_eq!(encode(&hist), vec![4, 1, 2, 1, 1, 2, 1, 16, 0]);
     }
 
     #[test]
     fn golden_bytes_of_a_prior_with_nodata() {
-        // The prior map carries its nodata cells (walls) to every robot: version 3.
+        // The prior map carries its nodata cells (walls) to every robot (since version 3).
         use super::coordinator_to_agent::{Observation, WorldMsg};
         let prior = crate::field::Field::with_nodata(1, 2, vec![0.5, 7.0], vec![false, true]).unwrap();
         let obs = WorldMsg::Observe(Observation {
@@ -310,7 +310,7 @@ mod tests {
             estimation: true,
             new_prior: Some(prior),
         });
-        let mut want = vec![3, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
+        let mut want = vec![4, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
         want.extend_from_slice(&0.5f64.to_le_bytes());
         want.extend_from_slice(&0.0f64.to_le_bytes());
         want.extend_from_slice(&[2, 0, 1]);
@@ -323,7 +323,7 @@ mod tests {
         let mut bytes = encode(&AgentMsg::Ready { robot: 1, build: 7 });
         bytes[0] = 9;
         assert_eq!(decode::<AgentMsg>(&bytes), Err(DecodeError::Version { found: 9, expected: PROTOCOL_VERSION }));
-        assert!(matches!(decode::<AgentMsg>(&[3, 200, 200, 200]), Err(DecodeError::Malformed(_))));
+        assert!(matches!(decode::<AgentMsg>(&[4, 200, 200, 200]), Err(DecodeError::Malformed(_))));
         let mut ok = encode(&AgentMsg::Ready { robot: 1, build: 7 });
         ok.push(0);
         assert_eq!(decode::<AgentMsg>(&ok), Err(DecodeError::Trailing(1)));

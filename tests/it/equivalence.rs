@@ -75,3 +75,13 @@ fn the_lookahead_planner_with_a_non_default_depth() {
         &[],
     );
 }
+
+#[test]
+fn the_split_deployment_rule_from_a_shared_corner() {
+    equivalent("eqsplit", &["--agents", "4", "--horizon", "40", "--start", "corner", "--act", "split"], &[]);
+}
+
+#[test]
+fn the_sampled_deployment_rule() {
+    equivalent("eqsample", &["--agents", "3", "--horizon", "40", "--act", "sample", "--act-ticks", "30"], &[]);
+}

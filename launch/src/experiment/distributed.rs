@@ -112,6 +112,8 @@ pub(super) fn run_args(ctx: &Ctx, s: &Setting, method: &Method, seed: u64, dir: 
         ("--gamma", c.gamma.to_string()),
         ("--stall-guard", c.stall_guard.to_string()),
         ("--lookahead-depth", c.lookahead_depth.to_string()),
+        ("--act", c.act.to_string()),
+        ("--act-ticks", c.act_ticks.to_string()),
         ("--start", start_flag(&s.start)),
         ("--seed", seed.to_string()),
         ("--controller", controller.name().to_string()),

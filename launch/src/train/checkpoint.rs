@@ -56,3 +56,40 @@ impl Checkpoint {
         Ok(ck)
     }
 }
+
+/// Writes `learning_curve.csv` and `learning_curve.png` to `dir`.
+pub fn write_curve(dir: &std::path::Path, curve: &[CurveRow]) -> Result<()> {
+    let mut csv =
+        String::from("epoch,mean_return,std_return,min_return,max_return,mean_discounted_data,validation,seconds\n");
+    for r in curve {
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{:.3}\n",
+            r.epoch,
+            r.mean_return,
+            r.std_return,
+            r.min_return,
+            r.max_return,
+            r.mean_discounted_data,
+            r.validation.map_or(String::new(), |v| v.to_string()),
+            r.seconds
+        ));
+    }
+    marlas_coordinator::output::write_atomic(&dir.join("learning_curve.csv"), csv.as_bytes())?;
+    let x: Vec<f64> = curve.iter().map(|r| f64::from(r.epoch)).collect();
+    let mean: Vec<f64> = curve.iter().map(|r| r.mean_return).collect();
+    let lo: Vec<f64> = curve.iter().map(|r| r.mean_return - r.std_return).collect();
+    let hi: Vec<f64> = curve.iter().map(|r| r.mean_return + r.std_return).collect();
+    let val: Vec<f64> = curve.iter().map(|r| r.validation.map_or(f64::NAN, |v| v / 5.0)).collect();
+    let series = vec![
+        marlas_coordinator::plot::Series {
+            name: "return per robot, 1 sd".into(),
+            x: x.clone(),
+            y: mean,
+            band: Some((lo, hi)),
+        },
+        marlas_coordinator::plot::Series { name: "validation (team / 5)".into(), x, y: val, band: None },
+    ];
+    let png = dir.join("learning_curve.png");
+    marlas_coordinator::plot::line_chart("MARLAS training", "epoch", "discounted return", &series, &png)
+        .with_context(|| format!("cannot write {}", png.display()))
+}

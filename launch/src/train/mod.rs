@@ -5,7 +5,9 @@
 //! so the same seed gives the same weights whatever the number of threads.
 
 pub mod checkpoint;
+pub mod ppo;
 pub mod rollout;
+pub mod validation;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -26,6 +28,7 @@ use rayon::prelude::*;
 
 use checkpoint::{CHECKPOINT_FORMAT, Checkpoint, CurveRow};
 use rollout::{Rollout, returns, rollout};
+pub use validation::{validate, validate_seeds, validate_with, validation_fields};
 
 /// Which reward each robot's return is built from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -56,6 +59,15 @@ pub enum FeatureSet {
     Basic,
     /// The 73 inputs: basic plus the regions' counts of teammates predicted along their headings.
     Intent,
+}
+
+/// The policy update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Algo {
+    /// The paper's REINFORCE with the per-robot, per-tick mean baseline: one step per epoch.
+    Reinforce,
+    /// PPO's clipped surrogate with GAE on that baseline and an entropy bonus (`ppo.rs`).
+    Ppo,
 }
 
 /// Which validation settings pick the shipped checkpoint.
@@ -135,6 +147,24 @@ pub struct TrainArgs {
     /// Input layout of the policy
     #[arg(long, value_enum, default_value_t = FeatureSet::Basic)]
     pub features: FeatureSet,
+    /// Policy update: the paper's REINFORCE, or PPO (clipped ratio, GAE, entropy bonus)
+    #[arg(long, value_enum, default_value_t = Algo::Reinforce)]
+    pub algo: Algo,
+    /// PPO: passes over each epoch's steps
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub ppo_passes: u32,
+    /// PPO: shuffled minibatches per pass (one Adam step each)
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub ppo_minibatches: u32,
+    /// PPO: clip range epsilon of the probability ratio
+    #[arg(long, default_value_t = 0.2)]
+    pub clip: f32,
+    /// PPO: entropy bonus coefficient
+    #[arg(long, default_value_t = 0.01)]
+    pub entropy: f32,
+    /// PPO: GAE lambda (1 = REINFORCE's return minus baseline)
+    #[arg(long, default_value_t = 0.95)]
+    pub gae_lambda: f64,
     /// Evaluate on the validation fields every this many epochs (the best is shipped)
     #[arg(long, default_value_t = 5)]
     pub eval_every: u32,
@@ -181,6 +211,13 @@ impl TrainArgs {
         if self.features == FeatureSet::Intent {
             f.push_str(" features=intent");
         }
+        if self.algo == Algo::Ppo {
+            let p = self.ppo();
+            f.push_str(&format!(
+                " ppo passes={} minibatches={} clip={} entropy={} lambda={}",
+                p.passes, p.minibatches, p.clip, p.entropy, p.lambda
+            ));
+        }
         f
     }
 
@@ -201,6 +238,16 @@ impl TrainArgs {
         )
     }
 
+    fn ppo(&self) -> ppo::PpoParams {
+        ppo::PpoParams {
+            passes: self.ppo_passes,
+            minibatches: self.ppo_minibatches,
+            clip: self.clip,
+            entropy: self.entropy,
+            lambda: self.gae_lambda,
+        }
+    }
+
     fn base_field(&self) -> Result<Field> {
         if self.field == "mog" {
             return Ok(field::training_field());
@@ -208,50 +255,6 @@ impl TrainArgs {
         let s = field::TRAINING_SIZE;
         Ok(field::load_resampled(std::path::Path::new(&self.field), s, s)?)
     }
-}
-
-/// The validation fields: mixtures of Gaussians that are neither the training map nor a test
-/// field. The shipped policy is the one that scores best on them.
-pub fn validation_fields() -> Vec<Field> {
-    [1001u64, 1002, 1003].iter().map(|&s| field::mixture_of_gaussians(30, 30, field::TRAINING_COMPONENTS, s)).collect()
-}
-
-/// Mean team discounted data reward of argmax deployment over the validation fields, with
-/// robots in a row and in the corner, seeds 0..4.
-pub fn validate(controller: &Controller, cfg: &ModelConfig) -> f64 {
-    validate_with(controller, cfg, Validation::Basic)
-}
-
-/// The validation score for a choice of validation settings. Extended adds random starts (N = 5)
-/// and N = 10 robots from the corner on two 45x45 mixtures (seeds 1004 and 1005), each setting's
-/// team reward divided by its team size so both sizes weigh alike.
-pub fn validate_with(controller: &Controller, cfg: &ModelConfig, v: Validation) -> f64 {
-    let fields = validation_fields();
-    let mut cases: Vec<(Field, ModelConfig, StartRule, u64)> = Vec::new();
-    let rules: &[StartRule] = match v {
-        Validation::Basic => &[StartRule::Row, StartRule::Corner],
-        Validation::Extended => &[StartRule::Row, StartRule::Corner, StartRule::Random],
-    };
-    for f in &fields {
-        for r in rules {
-            cases.extend((0..4u64).map(|s| (f.clone(), cfg.clone(), r.clone(), s)));
-        }
-    }
-    if v == Validation::Extended {
-        let big = ModelConfig { agents: 10, ..cfg.clone() };
-        for seed in [1004u64, 1005] {
-            let f = field::mixture_of_gaussians(45, 45, field::TRAINING_COMPONENTS, seed);
-            cases.extend((0..4u64).map(|s| (f.clone(), big.clone(), StartRule::Corner, s)));
-        }
-    }
-    let scores: Vec<f64> = cases
-        .par_iter()
-        .map(|(f, c, rule, s)| {
-            let r = crate::evaluate::trial(controller, f, c, rule, *s).0.discounted_reward;
-            if v == Validation::Extended { r * 5.0 / c.agents as f64 } else { r }
-        })
-        .collect();
-    scores.iter().sum::<f64>() / cases.len() as f64
 }
 
 /// One epoch's training setting: the team, the field and the start rule.
@@ -316,30 +319,29 @@ pub fn mixed_reward(own: f64, team_mean: f64, share: f64) -> f64 {
     (1.0 - share) * own + share * team_mean
 }
 
+/// Each robot's per-tick reward in `r` under the credit rule.
+pub fn credited(r: &Rollout, credit: CreditRule) -> Vec<Vec<f64>> {
+    let n = r.rewards.len();
+    let h = r.rewards[0].len();
+    let mean: Vec<f64> = (0..h).map(|t| r.rewards.iter().map(|rw| rw[t]).sum::<f64>() / n as f64).collect();
+    match credit {
+        CreditRule::Individual => r.rewards.clone(),
+        CreditRule::Team => vec![mean; n],
+        CreditRule::Mixed(share) => r
+            .rewards
+            .iter()
+            .map(|rw| rw.iter().zip(&mean).map(|(o, m)| mixed_reward(*o, *m, share)).collect())
+            .collect(),
+    }
+}
+
 /// One epoch's REINFORCE gradient from its rollouts.
 pub fn epoch_gradient(net: &Mlp, rollouts: &[Rollout], gamma: f64, credit: CreditRule) -> Grads {
     let n = rollouts[0].rewards.len();
     let m = rollouts.len();
     // G[m][i][t]
-    let g: Vec<Vec<Vec<f64>>> = rollouts
-        .iter()
-        .map(|r| {
-            let h = r.rewards[0].len();
-            let mean: Vec<f64> = (0..h).map(|t| r.rewards.iter().map(|rw| rw[t]).sum::<f64>() / n as f64).collect();
-            match credit {
-                CreditRule::Individual => r.rewards.iter().map(|rw| returns(rw, gamma)).collect(),
-                CreditRule::Team => vec![returns(&mean, gamma); n],
-                CreditRule::Mixed(share) => r
-                    .rewards
-                    .iter()
-                    .map(|rw| {
-                        let mixed: Vec<f64> = rw.iter().zip(&mean).map(|(o, m)| mixed_reward(*o, *m, share)).collect();
-                        returns(&mixed, gamma)
-                    })
-                    .collect(),
-            }
-        })
-        .collect();
+    let g: Vec<Vec<Vec<f64>>> =
+        rollouts.iter().map(|r| credited(r, credit).iter().map(|rw| returns(rw, gamma)).collect()).collect();
     let h = g[0][0].len();
     let baseline: Vec<Vec<f64>> =
         (0..n).map(|i| (0..h).map(|t| g.iter().map(|gm| gm[i][t]).sum::<f64>() / m as f64).collect()).collect();
@@ -401,6 +403,15 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
         if args.max_agents < 2 || args.max_agents > 40 {
             bail!("--max-agents must be between 2 and 40");
         }
+    }
+    if !(args.clip.is_finite() && args.clip > 0.0 && args.clip < 1.0) {
+        bail!("--clip must be in (0, 1), got {}", args.clip);
+    }
+    if !(args.entropy.is_finite() && args.entropy >= 0.0) {
+        bail!("--entropy must be a number >= 0, got {}", args.entropy);
+    }
+    if !(0.0..=1.0).contains(&args.gae_lambda) {
+        bail!("--gae-lambda must be between 0 and 1, got {}", args.gae_lambda);
     }
     if !(args.lr.is_finite() && args.lr > 0.0) {
         bail!("--lr must be a positive number, got {}", args.lr);
@@ -477,8 +488,16 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
             .into_par_iter()
             .map(|m| rollout(&shared, &setting.field, &setting.cfg, &setting.start, args.seed, epoch, m))
             .collect();
-        let g = epoch_gradient(&net, &rollouts, cfg.gamma, args.credit_rule());
-        adam.step(&mut net, &g);
+        match args.algo {
+            Algo::Reinforce => {
+                let g = epoch_gradient(&net, &rollouts, cfg.gamma, args.credit_rule());
+                adam.step(&mut net, &g);
+            }
+            Algo::Ppo => {
+                let mut shuffle = stream(args.seed, Stream::Rollout { epoch, index: u32::MAX - 1 });
+                ppo::update(&mut net, &mut adam, &rollouts, cfg.gamma, args.credit_rule(), &args.ppo(), &mut shuffle);
+            }
+        }
 
         let rets: Vec<f64> = rollouts
             .iter()
@@ -532,7 +551,7 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
     ck.save(&args.out.join("latest.ckpt"))?;
     best.save(&args.out.join("policy.bin")).context("cannot write policy.bin")?;
     net.save(&args.out.join("final.bin")).context("cannot write final.bin")?;
-    write_curve(&args.out, &curve)?;
+    checkpoint::write_curve(&args.out, &curve)?;
     eprintln!(
         "trained {} epochs in {:.1} s; best validation {:.4} at epoch {} -> {}",
         args.epochs - start_epoch,
@@ -542,42 +561,6 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
         args.out.join("policy.bin").display()
     );
     Ok(ck)
-}
-
-fn write_curve(dir: &std::path::Path, curve: &[CurveRow]) -> Result<()> {
-    let mut csv =
-        String::from("epoch,mean_return,std_return,min_return,max_return,mean_discounted_data,validation,seconds\n");
-    for r in curve {
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{:.3}\n",
-            r.epoch,
-            r.mean_return,
-            r.std_return,
-            r.min_return,
-            r.max_return,
-            r.mean_discounted_data,
-            r.validation.map_or(String::new(), |v| v.to_string()),
-            r.seconds
-        ));
-    }
-    marlas_coordinator::output::write_atomic(&dir.join("learning_curve.csv"), csv.as_bytes())?;
-    let x: Vec<f64> = curve.iter().map(|r| f64::from(r.epoch)).collect();
-    let mean: Vec<f64> = curve.iter().map(|r| r.mean_return).collect();
-    let lo: Vec<f64> = curve.iter().map(|r| r.mean_return - r.std_return).collect();
-    let hi: Vec<f64> = curve.iter().map(|r| r.mean_return + r.std_return).collect();
-    let val: Vec<f64> = curve.iter().map(|r| r.validation.map_or(f64::NAN, |v| v / 5.0)).collect();
-    let series = vec![
-        marlas_coordinator::plot::Series {
-            name: "return per robot, 1 sd".into(),
-            x: x.clone(),
-            y: mean,
-            band: Some((lo, hi)),
-        },
-        marlas_coordinator::plot::Series { name: "validation (team / 5)".into(), x, y: val, band: None },
-    ];
-    let png = dir.join("learning_curve.png");
-    marlas_coordinator::plot::line_chart("MARLAS training", "epoch", "discounted return", &series, &png)
-        .with_context(|| format!("cannot write {}", png.display()))
 }
 
 #[cfg(test)]

@@ -23,6 +23,12 @@ fn tiny(out: &std::path::Path) -> TrainArgs {
         max_side: 40,
         validation: Validation::Basic,
         features: FeatureSet::Basic,
+        algo: Algo::Reinforce,
+        ppo_passes: 4,
+        ppo_minibatches: 4,
+        clip: 0.2,
+        entropy: 0.01,
+        gae_lambda: 0.95,
         eval_every: 2,
         checkpoint_every: 1,
         resume: None,
@@ -56,6 +62,30 @@ fn same_seed_same_weights_on_one_or_two_threads() {
     }
     let csv = std::fs::read_to_string(a.join("learning_curve.csv")).unwrap();
     assert_eq!(csv.lines().count(), 4, "header and three epochs");
+}
+
+#[test]
+fn ppo_gives_the_same_weights_on_one_or_two_threads_and_resumes_exactly() {
+    let (a, b, c) = (tmp("p1"), tmp("p2"), tmp("p3"));
+    let args = TrainArgs { algo: Algo::Ppo, ppo_minibatches: 3, ..tiny(&a) };
+    let one = pool(1).install(|| run(&args)).unwrap();
+    let two = pool(2).install(|| run(&TrainArgs { out: b.clone(), ..args.clone() })).unwrap();
+    assert_eq!(one.net, two.net);
+    let reinforce = run(&TrainArgs { out: c.clone(), ..tiny(&c) }).unwrap();
+    assert_ne!(one.net, reinforce.net, "PPO is another update");
+    let mut first = TrainArgs { out: c.clone(), epochs: 1, ..args.clone() };
+    run(&first).unwrap();
+    first.epochs = 3;
+    first.resume = Some(c.join("checkpoint-0001.ckpt"));
+    assert_eq!(run(&first).unwrap().net, one.net);
+    // A REINFORCE checkpoint does not resume as PPO.
+    let mut wrong = TrainArgs { out: c.clone(), ..args.clone() };
+    wrong.algo = Algo::Reinforce;
+    wrong.resume = Some(c.join("checkpoint-0001.ckpt"));
+    assert!(format!("{:#}", run(&wrong).unwrap_err()).contains("other settings"));
+    for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
 
 #[test]
@@ -102,6 +132,12 @@ fn bad_settings_and_checkpoints_are_refused() {
     a.lr = 1e-2;
     a.resume = Some(other.join("latest.ckpt"));
     assert!(e(a).contains("other settings"));
+    let mut a = tiny(&d);
+    a.clip = 1.5;
+    assert!(e(a).contains("--clip"));
+    let mut a = tiny(&d);
+    a.gae_lambda = f64::NAN;
+    assert!(e(a).contains("--gae-lambda"));
 }
 
 #[test]
