@@ -338,7 +338,8 @@ mod tests {
     fn the_stall_guard_ends_the_shipped_networks_loops() {
         let marlas = Controller::from_name("marlas", None).unwrap();
         let field = field::training_field();
-        let on = ModelConfig::default();
+        // Under the paper's argmax rule (the split rule, default since, changes this episode).
+        let on = ModelConfig { act: ActRule::Argmax, ..ModelConfig::default() };
         let off = ModelConfig { stall_guard: 0, ..on.clone() };
         let (_, stalled_off) = trial(&marlas, &field, &off, &StartRule::Row, 8);
         let (_, stalled_on) = trial(&marlas, &field, &on, &StartRule::Row, 8);

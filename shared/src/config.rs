@@ -51,14 +51,14 @@ pub struct ModelConfig {
 /// How a deployed learned policy picks its move from its probabilities.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum ActRule {
-    /// The most probable allowed move (the paper's deployment).
+    /// The most probable allowed move every tick (the paper's deployment).
     Argmax,
     /// For the first `act_ticks` ticks a draw from the policy (the robot's own seeded stream).
     Sample,
     /// For the first `act_ticks` ticks, robots that know they share a cell (a teammate's history
     /// of this tick ends on it) take distinct moves: the one with the r-th lowest id among them
     /// takes its policy's (r+1)-th most probable allowed move, and collision avoidance does not
-    /// replace it.
+    /// replace it. The default: it wins on the validation fields (`docs/TRAINING.md`).
     Split,
 }
 
@@ -88,7 +88,7 @@ impl Default for ModelConfig {
             revisit_penalty: -0.1,
             stall_guard: 8,
             lookahead_depth: 3,
-            act: ActRule::Argmax,
+            act: ActRule::Split,
             act_ticks: 20,
         }
     }
