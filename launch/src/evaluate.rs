@@ -57,7 +57,7 @@ impl Observer for StallWatch {
 #[derive(Debug, Clone, Args)]
 pub struct EvalArgs {
     /// Trials (seeds) per method, field and start layout
-    #[arg(long, default_value_t = 40)]
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u64).range(1..))]
     pub trials: u64,
     /// MARLAS policy (default: the shipped one)
     #[arg(long)]
@@ -80,7 +80,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = ModelConfig::default().lookahead_depth)]
     pub lookahead_depth: u32,
     /// Deployment rule of the learned policies (argmax, sample, split; docs/MODEL.md)
-    #[arg(long, value_enum, default_value_t = ModelConfig::default().act)]
+    #[arg(long, default_value_t = ModelConfig::default().act)]
     pub act: ActRule,
     /// The first ticks to which --act sample or split applies
     #[arg(long, default_value_t = ModelConfig::default().act_ticks)]

@@ -49,7 +49,8 @@ pub struct ModelConfig {
 }
 
 /// How a deployed learned policy picks its move from its probabilities.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum ActRule {
     /// The most probable allowed move every tick (the paper's deployment).
     Argmax,
@@ -60,6 +61,19 @@ pub enum ActRule {
     /// takes its policy's (r+1)-th most probable allowed move, and collision avoidance does not
     /// replace it. The default: it wins on the validation fields (`docs/TRAINING.md`).
     Split,
+}
+
+impl std::str::FromStr for ActRule {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "argmax" => Ok(ActRule::Argmax),
+            "sample" => Ok(ActRule::Sample),
+            "split" => Ok(ActRule::Split),
+            other => Err(format!("unknown deployment rule '{other}': use argmax, sample or split")),
+        }
+    }
 }
 
 impl std::fmt::Display for ActRule {

@@ -9,6 +9,8 @@ mod equivalence;
 mod experiments;
 mod failures;
 mod foreign;
+mod outputs;
 mod security;
+mod spec;
 mod support;
 mod two_runs;
