@@ -381,12 +381,8 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (mean, (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt())
 }
 
-/// Runs training and writes `policy.bin` (best on validation), `final.bin`, checkpoints,
-/// `learning_curve.csv` and `learning_curve.png` to the output folder.
-pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
-    let cfg = args.config();
-    let base = args.base_field()?;
-    cfg.validate(base.grid()).context("impossible training settings")?;
+/// Refuses settings that cannot train, before any work.
+fn check_args(args: &TrainArgs) -> Result<()> {
     if args.rollouts < 2 {
         bail!("--rollouts must be at least 2 (the baseline is a mean over rollouts)");
     }
@@ -416,6 +412,16 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
     if !(args.lr.is_finite() && args.lr > 0.0) {
         bail!("--lr must be a positive number, got {}", args.lr);
     }
+    Ok(())
+}
+
+/// Runs training and writes `policy.bin` (best on validation), `final.bin`, checkpoints,
+/// `learning_curve.csv` and `learning_curve.png` to the output folder.
+pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
+    let cfg = args.config();
+    let base = args.base_field()?;
+    cfg.validate(base.grid()).context("impossible training settings")?;
+    check_args(args)?;
     let resumed = match &args.resume {
         Some(p) => {
             let ck = Checkpoint::load(p)?;
