@@ -53,6 +53,10 @@ pub struct RunCmdArgs {
     /// the coordinator's router admits only its own members, each to its own keys)
     #[arg(long)]
     pub insecure: bool,
+    /// Every robot publishes its beliefs each tick, for `marlas watch --robot I` (a debug
+    /// stream: about 1 KB per robot and tick on a 30x30 field, see docs/RUNTIME.md)
+    #[arg(long)]
+    pub debug_beliefs: bool,
     #[command(flatten)]
     pub gif: marlas_coordinator::extras::GifArgs,
 }
@@ -229,6 +233,9 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     }
 
     drop(spec_file);
+    // Only now: the coordinator holds the output folder's lock, so a second run on the same folder
+    // (refused) cannot replace this run's watch credentials.
+    tell_watchers(&args.out, &name, &endpoint, creds.as_ref())?;
     let mut watcher =
         ConnectArgs { connect: vec![endpoint.clone()], ..ConnectArgs::default() }.zenoh_config(Defaults {
             mode: Mode::Client,
@@ -268,6 +275,9 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         }
         if let Some(p) = &spec.policy {
             a.arg("--policy").arg(p);
+        }
+        if args.debug_beliefs {
+            a.arg("--debug-beliefs");
         }
         let own = match &creds {
             Some(c) => Some(agent_credentials(c, i, n, args.agent_mode)?),
@@ -355,6 +365,26 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let path = args.out.join("summary.json");
     let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
     serde_json::from_str(&text).with_context(|| format!("cannot parse {}", path.display()))
+}
+
+/// Writes the read-only `watch` user's line to `<out>/watch.credentials` (mode 0600; one of an
+/// earlier run in the same folder is replaced) and prints how to watch the run.
+fn tell_watchers(out: &Path, name: &str, endpoint: &str, creds: Option<&auth::Credentials>) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let path = out.join("watch.credentials");
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(e).with_context(|| format!("cannot replace {}", path.display()));
+        }
+        _ => {}
+    }
+    let mut cmd = format!("marlas watch --run {name} --connect {endpoint}");
+    if let Some(c) = creds {
+        c.only(&[auth::WATCH])?.write_private(&path)?;
+        cmd += &format!(" --credentials {}", path.display());
+    }
+    eprintln!("watch this run: {cmd}");
+    Ok(())
 }
 
 /// A child's credentials go in its environment, which only its owner can read

@@ -14,3 +14,4 @@ mod security;
 mod spec;
 mod support;
 mod two_runs;
+mod watch;
