@@ -82,3 +82,13 @@ fn robots_spread_over_three_routers() {
     // the corner every history crosses routers, with every router enforcing the run's rules.
     equivalent("eqrouters", &["--agents", "7", "--horizon", "80", "--start", "corner"], &["--routers", "3"]);
 }
+
+#[test]
+fn the_split_deployment_rule_from_a_shared_corner() {
+    equivalent("eqsplit", &["--agents", "4", "--horizon", "40", "--start", "corner", "--act", "split"], &[]);
+}
+
+#[test]
+fn the_sampled_deployment_rule() {
+    equivalent("eqsample", &["--agents", "3", "--horizon", "40", "--act", "sample", "--act-ticks", "30"], &[]);
+}
