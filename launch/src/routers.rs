@@ -64,7 +64,12 @@ impl Tree {
             if k > 0 {
                 endpoints.push(format!("tcp/127.0.0.1:{}", free_port()?));
             }
-            zids.push(auth::random_hex(16)?);
+            // Zenoh refuses an id with a leading zero digit (it parses the id as a number).
+            let mut zid = auth::random_hex(16)?;
+            if zid.starts_with('0') {
+                zid.replace_range(0..1, "1");
+            }
+            zids.push(zid);
         }
         Ok(Self { endpoints, zids })
     }

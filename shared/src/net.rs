@@ -313,17 +313,18 @@ impl ConnectArgs {
     }
 }
 
-/// A Zenoh id as the configuration takes it: 1 to 32 lower-case hex digits, not all zero.
+/// A Zenoh id as the configuration takes it: 1 to 32 lower-case hex digits, no leading zero
+/// (zenoh 1.10 refuses "Leading 0s", which also rules out all zeros).
 pub fn check_zid(zid: &str) -> Result<(), NetError> {
     let hex =
         !zid.is_empty() && zid.len() <= 32 && zid.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b));
-    if hex && zid.bytes().any(|b| b != b'0') {
+    if hex && !zid.starts_with('0') {
         return Ok(());
     }
     Err(NetError::Config {
         key: "id".into(),
         value: zid.into(),
-        message: "a zenoh id is 1 to 32 lower-case hex digits, not all zero".into(),
+        message: "a zenoh id is 1 to 32 lower-case hex digits, not starting with 0".into(),
     })
 }
 
@@ -433,6 +434,18 @@ pub async fn watch_alive(
 
 #[cfg(test)]
 mod tests {
+    use super::check_zid;
+
+    /// zenoh 1.10 parses an id as a number and refuses a leading zero (a random id starts with
+    /// one 1 time in 16: that made the router-kill test fail now and then).
+    #[test]
+    fn zenoh_ids_with_a_leading_zero_are_refused_before_zenoh_sees_them() {
+        assert!(check_zid("1f").is_ok() && check_zid("abc0").is_ok());
+        for bad in ["032032edfba23dacc0e74f085d4132cc", "0", "", "ABC", "xyz"] {
+            assert!(check_zid(bad).is_err(), "{bad}");
+        }
+    }
+
     use super::*;
 
     #[test]

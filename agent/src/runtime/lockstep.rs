@@ -125,6 +125,11 @@ impl AgentCore {
         self.brain.is_some()
     }
 
+    /// The team size, once the setup is accepted.
+    pub fn team_size(&self) -> Option<usize> {
+        self.view.as_ref().map(|v| v.agents)
+    }
+
     pub fn stats(&self) -> &AgentStats {
         &self.stats
     }

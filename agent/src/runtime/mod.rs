@@ -141,6 +141,39 @@ impl From<zenoh::Error> for DriveError {
     }
 }
 
+/// Peer mode: histories go straight to teammates, so one put before the peer link to a teammate
+/// exists would be lost (and that robot would decide its first tick without it, unlike in `sim`).
+/// Declares the history publisher to every teammate and waits, bounded by the startup deadline,
+/// until each has a matching subscriber; only then is the robot ready.
+async fn peer_links_up(
+    session: &zenoh::Session,
+    run: &str,
+    id: RobotId,
+    n: usize,
+    teammates: &mut BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>>,
+    until: tokio::time::Instant,
+) -> Result<(), DriveError> {
+    for j in (0..n as RobotId).filter(|&j| j != id) {
+        if !teammates.contains_key(&j) {
+            let p = session
+                .declare_publisher(net::history(run, j, id))
+                .congestion_control(CongestionControl::Block)
+                .await?;
+            teammates.insert(j, p);
+        }
+    }
+    for (j, p) in teammates.iter() {
+        while !p.matching_status().await?.matching() {
+            if tokio::time::Instant::now() >= until {
+                tracing::warn!(robot = id, teammate = j, "no peer link to this teammate yet; going on without it");
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+    Ok(())
+}
+
 async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) -> Result<Outcome, DriveError> {
     let (id, run) = (args.id, args.run.as_str());
     let (tx, mut rx) = mpsc::unbounded_channel();
@@ -213,7 +246,13 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
         }
         for o in out.drain(..) {
             match o {
-                Out::Ready => act.put(encode(&AgentMsg::Ready { robot: id, build: marlas_shared::build_id() })).await?,
+                Out::Ready => {
+                    if args.net.mode == Some(Mode::Peer) {
+                        let n = core.team_size().unwrap_or(0);
+                        peer_links_up(session, run, id, n, &mut teammates, startup_deadline).await?;
+                    }
+                    act.put(encode(&AgentMsg::Ready { robot: id, build: marlas_shared::build_id() })).await?
+                }
                 Out::Act { tick, action } => {
                     act.put(encode(&AgentMsg::Act { robot: id, tick, action })).await?;
                     if let (Some(p), Some(frame)) = (&beliefs, core.belief_frame(tick)) {
