@@ -154,12 +154,12 @@ async fn peer_links_up(
     until: tokio::time::Instant,
 ) -> Result<(), DriveError> {
     for j in (0..n as RobotId).filter(|&j| j != id) {
-        if !teammates.contains_key(&j) {
+        if let std::collections::btree_map::Entry::Vacant(e) = teammates.entry(j) {
             let p = session
                 .declare_publisher(net::history(run, j, id))
                 .congestion_control(CongestionControl::Block)
                 .await?;
-            teammates.insert(j, p);
+            e.insert(p);
         }
     }
     for (j, p) in teammates.iter() {
