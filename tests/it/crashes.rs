@@ -80,7 +80,9 @@ fn run_with_faults(test: &str, agents: usize, horizon: u32, faults: &[(usize, u3
             if Instant::now() < at {
                 return true;
             }
-            signal(pid, "-CONT");
+            // The launcher kills a robot still frozen when the run ends: then there is no one
+            // to resume (and the checks below still need it listed as failed).
+            let _ = Command::new("kill").args(["-CONT", &pid.to_string()]).stderr(Stdio::null()).status();
             false
         });
         std::thread::sleep(Duration::from_millis(2));
