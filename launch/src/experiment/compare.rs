@@ -57,7 +57,7 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     report::write_rows(dir, "compare", &rows)?;
     let note = format!(
         "N = 5 robots from the upper-left cell, 30x30 fields, H = {}, d_cr = 20% of D_max ({:.1} cells), \
-         argmax deployment, {} trials (seeds 0..) per method and field; mean ± 95% CI. `% of bound` is the \
+         learned policies split a shared start cell by id for the first ticks (the default deployment rule, docs/MODEL.md), {} trials (seeds 0..) per method and field; mean ± 95% CI. `% of bound` is the \
          discounted reward as a percentage of the upper bound (docs/EXPERIMENTS.md).",
         settings[0].cfg.horizon,
         settings[0].cfg.comm_radius,
