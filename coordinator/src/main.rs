@@ -3,11 +3,10 @@
 //! horizon, SIGTERM/SIGINT, or (with `--exit-on-stdin-eof`, as `marlas run` starts it) the end of
 //! standard input, which is how it notices that its launcher died without a chance to clean up.
 
-use std::io::{Read, Write};
+use std::io::Write;
 
 use clap::{CommandFactory, FromArgMatches, Parser};
 use marlas_coordinator::runtime::{self, CoordinatorArgs};
-use tokio::signal::unix::{SignalKind, signal};
 
 #[derive(Parser)]
 #[command(name = "marlas-coordinator", version = marlas_shared::VERSION, about = "The MARLAS world over Zenoh")]
@@ -17,28 +16,6 @@ struct Cli {
     /// Abort the run when standard input closes (the launcher holds the other end)
     #[arg(long, hide = true)]
     exit_on_stdin_eof: bool,
-}
-
-async fn shutdown(watch_stdin: bool) -> String {
-    let (tx, mut eof) = tokio::sync::mpsc::channel::<()>(1);
-    if watch_stdin {
-        std::thread::spawn(move || {
-            let mut sink = [0u8; 256];
-            let mut stdin = std::io::stdin();
-            while matches!(stdin.read(&mut sink), Ok(n) if n > 0) {}
-            let _ = tx.blocking_send(());
-        });
-    } else {
-        std::mem::forget(tx);
-    }
-    let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
-        return std::future::pending().await;
-    };
-    tokio::select! {
-        _ = term.recv() => "SIGTERM".into(),
-        _ = int.recv() => "SIGINT".into(),
-        _ = eof.recv() => "the launcher went away (standard input closed)".into(),
-    }
 }
 
 /// `marlas-coordinator --health [PORT]`: exits 0 if something accepts TCP connections on
@@ -71,7 +48,7 @@ fn main() {
     let out = cli.coordinator.out.clone();
     let watch = cli.exit_on_stdin_eof;
     let result = rt.block_on(async move {
-        let stop = tokio::spawn(shutdown(watch));
+        let stop = tokio::spawn(runtime::stop_signal(watch));
         let stop = async move { stop.await.unwrap_or_else(|e| e.to_string()) };
         runtime::run(cli.coordinator, stop).await
     });

@@ -11,12 +11,10 @@
 //! only the side that connects) may carry every message of the run.
 
 use std::future::Future;
-use std::io::Read;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use tokio::signal::unix::{SignalKind, signal};
 
 use marlas_shared::auth;
 use marlas_shared::net::{self, ConnectArgs, Defaults, Mode};
@@ -114,29 +112,6 @@ pub async fn serve(args: RouterArgs, shutdown: impl Future<Output = String>) -> 
     let why = shutdown.await;
     net::close_bounded(session, Duration::from_millis(500)).await;
     Ok(why)
-}
-
-/// Resolves on SIGTERM, SIGINT or (when `watch_stdin`) the end of standard input.
-pub async fn stop_signal(watch_stdin: bool) -> String {
-    let (tx, mut eof) = tokio::sync::mpsc::channel::<()>(1);
-    if watch_stdin {
-        std::thread::spawn(move || {
-            let mut sink = [0u8; 256];
-            let mut stdin = std::io::stdin();
-            while matches!(stdin.read(&mut sink), Ok(n) if n > 0) {}
-            let _ = tx.blocking_send(());
-        });
-    } else {
-        std::mem::forget(tx);
-    }
-    let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
-        return std::future::pending().await;
-    };
-    tokio::select! {
-        _ = term.recv() => "SIGTERM".into(),
-        _ = int.recv() => "SIGINT".into(),
-        _ = eof.recv() => "the launcher went away (standard input closed)".into(),
-    }
 }
 
 #[cfg(test)]

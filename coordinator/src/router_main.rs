@@ -23,7 +23,7 @@ fn main() {
     };
     let watch = cli.router.exit_on_stdin_eof;
     let result = rt.block_on(async move {
-        let stop = tokio::spawn(router::stop_signal(watch));
+        let stop = tokio::spawn(marlas_coordinator::runtime::stop_signal(watch));
         let stop = async move { stop.await.unwrap_or_else(|e| e.to_string()) };
         router::serve(cli.router, stop).await
     });

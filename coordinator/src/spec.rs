@@ -84,10 +84,7 @@ impl RunSpec {
         let mut spec = match &run.spec {
             None => given,
             Some(path) => {
-                let mut table = defaults()?;
-                for (k, v) in read_table(path)? {
-                    table.insert(k, v);
-                }
+                let mut table = file_over_defaults(path)?;
                 let mine = to_table(&given)?;
                 for key in &typed.0 {
                     match mine.get(key) {
@@ -112,11 +109,7 @@ impl RunSpec {
 
     /// Reads a spec file as it is (defaults for the keys it leaves out; no overlay).
     pub fn load(path: &Path) -> Result<Self, SpecError> {
-        let mut table = defaults()?;
-        for (k, v) in read_table(path)? {
-            table.insert(k, v);
-        }
-        from_table(table, &path.display().to_string())
+        from_table(file_over_defaults(path)?, &path.display().to_string())
     }
 
     /// The spec as TOML text.
@@ -136,6 +129,13 @@ fn defaults() -> Result<toml::Table, SpecError> {
     let m = RunArgs::augment_args(clap::Command::new("spec")).get_matches_from(["spec"]);
     let run = RunArgs::from_arg_matches(&m).map_err(|e| SpecError::Write(e.to_string()))?;
     to_table(&RunSpec { run, controller: "marlas".into(), policy: None })
+}
+
+/// A spec file's keys over every default.
+fn file_over_defaults(path: &Path) -> Result<toml::Table, SpecError> {
+    let mut table = defaults()?;
+    table.extend(read_table(path)?);
+    Ok(table)
 }
 
 fn to_table(s: &RunSpec) -> Result<toml::Table, SpecError> {

@@ -5,7 +5,6 @@
 
 use std::io::BufRead;
 use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use marlas_shared::RobotId;
@@ -116,24 +115,11 @@ fn a_child_router_admits_only_its_robots_and_keeps_each_to_its_own_keys() {
         let robot3 = session_as(&ep1, Some((&u3, &p3)), 20_000).await.expect("robot 3 is admitted by router 1");
         assert!(session_as(&ep1, Some((&u0, &p0)), 2000).await.is_err(), "robot 0 belongs to router 0");
         assert!(session_as(&ep1, None, 2000).await.is_err(), "a stranger connected to router 1");
-        let to3 = Arc::new(Mutex::new(0usize));
-        let c = to3.clone();
-        let _s3 = robot3.declare_subscriber(net::world_to(&name, 3)).callback(move |_| *c.lock().unwrap() += 1).await;
-        let tokens = Arc::new(Mutex::new(Vec::<String>::new()));
-        let t = tokens.clone();
-        let _alive = net::watch_alive(&robot3, &name, move |key, put| {
-            if put {
-                t.lock().unwrap().push(key);
-            }
-        })
-        .await
-        .unwrap();
+        let (to3, _s3) = count(&robot3, net::world_to(&name, 3)).await;
+        let (tokens, _alive) = tokens_declared(&robot3, &name).await;
         let attacker = session_as(&ep1, Some((&u1, &p1)), 5000).await.expect("robot 1 is admitted by router 1");
         let spy = session_as(&ep1, Some((&u1, &p1)), 5000).await.expect("robot 1 is admitted by router 1");
-        let spied = Arc::new(Mutex::new(0usize));
-        let c = spied.clone();
-        let world_all = format!("{}/world/**", net::run_root(&name));
-        let _s1 = spy.declare_subscriber(world_all).callback(move |_| *c.lock().unwrap() += 1).await.unwrap();
+        let (spied, _s1) = count(&spy, format!("{}/world/**", net::run_root(&name))).await;
         let _fake3 = attacker.liveliness().declare_token(net::alive(&name, Member::Robot(3))).await.unwrap();
         for _ in 0..10 {
             attacker.put(net::world_to(&name, 3), encode(&WorldMsg::Stop(StopReason::Aborted))).await.unwrap();

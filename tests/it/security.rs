@@ -4,7 +4,6 @@
 //! addressed to others; with such a client attacking throughout, a run still equals `marlas sim`.
 
 use std::process::{Child, Stdio};
-use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use marlas_shared::auth::{self, Credentials};
@@ -45,13 +44,6 @@ fn login(creds: &Credentials, id: RobotId) -> (String, String) {
 }
 
 /// Counts the samples a subscription of `session` on `key` receives.
-async fn count(session: &zenoh::Session, key: String) -> (Arc<Mutex<usize>>, zenoh::pubsub::Subscriber<()>) {
-    let n = Arc::new(Mutex::new(0));
-    let c = n.clone();
-    let sub = session.declare_subscriber(key).callback(move |_| *c.lock().unwrap() += 1).await.unwrap();
-    (n, sub)
-}
-
 fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap()
 }
@@ -73,15 +65,7 @@ fn the_router_refuses_strangers_and_keeps_each_robot_to_its_own_keys() {
         assert!(session_as(&ep, Some(("robot-9", &p2)), 2000).await.is_err(), "an unknown user connected");
 
         let (to3, _s1) = count(&robot3, net::world_to(&name, 3)).await;
-        let tokens = Arc::new(Mutex::new(Vec::<String>::new()));
-        let t = tokens.clone();
-        let _alive = net::watch_alive(&robot3, &name, move |key, put| {
-            if put {
-                t.lock().unwrap().push(key);
-            }
-        })
-        .await
-        .unwrap();
+        let (tokens, _alive) = tokens_declared(&robot3, &name).await;
 
         let attacker = session_as(&ep, Some((&u2, &p2)), 5000).await.expect("robot 2's credentials are accepted");
         // A second session of robot 2 reads (a session's own puts reach its own subscribers

@@ -173,3 +173,31 @@ pub async fn session_as(ep: &str, login: Option<(&str, &str)>, timeout_ms: u64) 
     }
     zenoh::open(c).await
 }
+
+/// Counts what `session` receives on `key` (keep the subscriber alive).
+pub async fn count(
+    session: &zenoh::Session,
+    key: String,
+) -> (std::sync::Arc<std::sync::Mutex<usize>>, zenoh::pubsub::Subscriber<()>) {
+    let n = std::sync::Arc::new(std::sync::Mutex::new(0));
+    let c = n.clone();
+    let sub = session.declare_subscriber(key).callback(move |_| *c.lock().unwrap() += 1).await.unwrap();
+    (n, sub)
+}
+
+/// The liveliness tokens of run `run` that `session` sees declared (keep the subscriber alive).
+pub async fn tokens_declared(
+    session: &zenoh::Session,
+    run: &str,
+) -> (std::sync::Arc<std::sync::Mutex<Vec<String>>>, zenoh::pubsub::Subscriber<()>) {
+    let tokens = std::sync::Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
+    let t = tokens.clone();
+    let sub = marlas_shared::net::watch_alive(session, run, move |key, put| {
+        if put {
+            t.lock().unwrap().push(key);
+        }
+    })
+    .await
+    .unwrap();
+    (tokens, sub)
+}

@@ -131,15 +131,7 @@ fn the_watch_user_can_publish_nothing() {
                     .unwrap(),
             );
         }
-        let tokens = Arc::new(Mutex::new(Vec::<String>::new()));
-        let t = tokens.clone();
-        let _alive = net::watch_alive(&robot3, &name, move |key, put| {
-            if put {
-                t.lock().unwrap().push(key);
-            }
-        })
-        .await
-        .unwrap();
+        let (tokens, _alive) = tokens_declared(&robot3, &name).await;
         let _fake = watch.liveliness().declare_token(net::alive(&name, Member::Robot(3))).await.unwrap();
         for _ in 0..20 {
             watch.put(net::world_to(&name, 3), encode(&WorldMsg::Stop(StopReason::Aborted))).await.unwrap();

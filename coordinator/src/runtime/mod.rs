@@ -178,6 +178,33 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     outcome.map(|summary| Finished { summary, report: c.report })
 }
 
+/// Resolves on SIGTERM, SIGINT or (when `watch_stdin`) the end of standard input.
+/// Shared by `marlas-coordinator` and `marlas-router`.
+pub async fn stop_signal(watch_stdin: bool) -> String {
+    let (tx, mut eof) = tokio::sync::mpsc::channel::<()>(1);
+    if watch_stdin {
+        std::thread::spawn(move || {
+            let mut sink = [0u8; 256];
+            let mut stdin = std::io::stdin();
+            while matches!(std::io::Read::read(&mut stdin, &mut sink), Ok(n) if n > 0) {}
+            let _ = tx.blocking_send(());
+        });
+    } else {
+        std::mem::forget(tx);
+    }
+    let (Ok(mut term), Ok(mut int)) = (
+        tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()),
+        tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt()),
+    ) else {
+        return std::future::pending().await;
+    };
+    tokio::select! {
+        _ = term.recv() => "SIGTERM".into(),
+        _ = int.recv() => "SIGINT".into(),
+        _ = eof.recv() => "the launcher went away (standard input closed)".into(),
+    }
+}
+
 /// With credentials (`--credentials` or `$MARLAS_CREDENTIALS`): the router admits only their
 /// users and enforces the run's access rules (`marlas_shared::auth`). The dictionary file it
 /// returns must live until the session is open. Without: an open router, and a warning.
