@@ -3,17 +3,18 @@
 # Build the image first (scripts/docker-build.sh), write this run's credentials, then:
 #   scripts/docker-credentials.sh 5 out/compose-secrets
 #   docker compose up --abort-on-container-exit --exit-code-from coordinator
-# (or docker-compose). The run is `marlas run`'s defaults (30x30 mog, N = 5, H = 200, seed 0);
-# the variables below change it, e.g. MARLAS_HORIZON=60 MARLAS_FLAGS="--comm-fail-at 20".
+# (or docker-compose). The run is the run spec mounted into the coordinator (docker/run.toml:
+# 30x30 mog, H = 200, seed 0, the plan docker/plan.toml; N = 5, the robots of this file); any
+# other spec (a run's spec.toml, say) runs with MARLAS_SPEC=path/to/spec.toml, and typed flags
+# override it, e.g. MARLAS_FLAGS="--seed 3 --comm-fail-at 20".
 # docs/DOCKER.md has the rest: another N, failure injection, tests.
 #
 #   MARLAS_IMAGE    image to run (marlas:dev)
 #   MARLAS_RUN      the run's name, the Zenoh key prefix marlas/<run>/ (compose)
-#   MARLAS_SEED     run seed (0)            MARLAS_FIELD  field (mog)
-#   MARLAS_HORIZON  time budget H (200)     MARLAS_SIZE   grid HxW (30x30)
-#   MARLAS_FLAGS    any other `marlas sim` scenario flags, passed to the coordinator ()
+#   MARLAS_SPEC     run spec mounted into the coordinator (./docker/run.toml)
+#   MARLAS_FLAGS    `marlas sim` scenario flags over the spec, passed to the coordinator ()
 #   MARLAS_OUT      host folder for the outputs (./out/compose)
-#   MARLAS_PLAN     failure plan mounted into the coordinator (./docker/plan.toml)
+#   MARLAS_PLAN     failure plan mounted at /etc/marlas/plan.toml (./docker/plan.toml)
 #   MARLAS_SECRETS  folder of the run's credentials, one file per service (./out/compose-secrets)
 #   MARLAS_USER     uid:gid the processes run as, so outputs belong to you (0:0)
 #   MARLAS_LEASE_MS Zenoh link lease: a silent robot is declared gone after about this (1000)
@@ -24,10 +25,8 @@ services:
   coordinator:
     image: ${MARLAS_IMAGE:-marlas:dev}
     command: >-
-      marlas-coordinator --run ${MARLAS_RUN:-compose} --agents 5
-      --field ${MARLAS_FIELD:-mog} --size ${MARLAS_SIZE:-30x30}
-      --horizon ${MARLAS_HORIZON:-200} --seed ${MARLAS_SEED:-0}
-      --failures /etc/marlas/plan.toml --out /out
+      marlas-coordinator --spec /etc/marlas/run.toml
+      --run ${MARLAS_RUN:-compose} --agents 5 --out /out
       --credentials /run/marlas/credentials
       --listen tcp/0.0.0.0:7447 --lease-ms ${MARLAS_LEASE_MS:-1000}
       --deadline-ms ${MARLAS_DEADLINE_MS:-2000}
@@ -37,6 +36,7 @@ services:
       RUST_LOG: "${MARLAS_LOG:-info,zenoh=warn}"
     volumes:
       - ${MARLAS_OUT:-./out/compose}:/out
+      - ${MARLAS_SPEC:-./docker/run.toml}:/etc/marlas/run.toml:ro
       - ${MARLAS_PLAN:-./docker/plan.toml}:/etc/marlas/plan.toml:ro
       - ${MARLAS_SECRETS:-./out/compose-secrets}/coordinator:/run/marlas/credentials:ro
     networks: [marlas]

@@ -5,7 +5,8 @@
 #
 #   scripts/docker-run.sh                        # docker-compose.yml: 5 robots
 #   scripts/docker-run.sh -n 8                   # a generated file for 8 robots
-#   MARLAS_HORIZON=60 MARLAS_PLAN=docs/plans/comm-failure.toml scripts/docker-run.sh
+#   MARLAS_FLAGS="--horizon 60" MARLAS_PLAN=docs/plans/comm-failure.toml scripts/docker-run.sh
+#   MARLAS_SPEC=out/sim/spec.toml scripts/docker-run.sh   # any run spec, e.g. a sim's
 #   scripts/docker-run.sh -p myrun --keep        # project name; leave the containers for a look
 #
 # Builds nothing: run scripts/docker-build.sh first. Outputs go to $MARLAS_OUT (out/compose).

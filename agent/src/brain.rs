@@ -10,6 +10,7 @@
 use std::sync::Arc;
 
 use marlas_shared::config::{ActRule, ModelConfig};
+pub use marlas_shared::controller::ControllerKind;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup};
 use marlas_shared::protocol::{CompactHistory, HistoryError};
@@ -55,16 +56,7 @@ pub enum Controller {
 
 impl Controller {
     pub fn name(&self) -> &'static str {
-        match self {
-            Controller::Marlas(_) => "marlas",
-            Controller::Blind(_) => "marlas-blind",
-            Controller::Independent(_) => "independent",
-            Controller::Greedy => "greedy",
-            Controller::Random => "random",
-            Controller::Darp(_) => "darp",
-            Controller::Maxima => "maxima",
-            Controller::Lookahead => "lookahead",
-        }
+        self.kind().name()
     }
 }
 
@@ -189,7 +181,7 @@ impl Brain {
             .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len))
             .collect();
         let sensor = SensorModel {
-            disk: Disk::new(cfg.sense_radius, grid),
+            disk: Disk::new(cfg.sense_radius(), grid),
             false_positive: cfg.false_positive,
             false_negative: cfg.false_negative,
             walls: walls.clone(),
@@ -542,39 +534,52 @@ fn greedy(walls: &Walls, fhat: &[f32], own: Cell, rng: &mut Rng) -> Action {
     ties[rng.random_range(0..ties.len())]
 }
 
-/// A controller name that no robot knows.
+/// A controller that cannot be built.
 #[derive(Debug, Error)]
 pub enum ControllerError {
-    #[error(
-        "unknown controller '{0}': use marlas, marlas-blind, independent, greedy, random, darp, maxima or lookahead"
-    )]
-    Unknown(String),
+    #[error(transparent)]
+    Unknown(#[from] marlas_shared::controller::UnknownController),
     #[error(transparent)]
     Policy(#[from] crate::policy::PolicyError),
 }
 
 impl Controller {
-    /// The controller called `name`; `marlas` uses the policy at `policy` or the shipped one.
+    /// The controller called `name`; the learned ones use the policy at `policy` or the shipped one.
     pub fn from_name(name: &str, policy: Option<&std::path::Path>) -> Result<Self, ControllerError> {
-        match name {
-            "marlas" => Ok(Controller::Marlas(Arc::new(match policy {
+        Self::of(name.parse()?, policy)
+    }
+
+    /// The controller `kind`; the learned ones use the policy at `policy` or the shipped one.
+    pub fn of(kind: ControllerKind, policy: Option<&std::path::Path>) -> Result<Self, ControllerError> {
+        let load = |shipped: fn() -> Mlp| -> Result<Arc<Mlp>, ControllerError> {
+            Ok(Arc::new(match policy {
                 Some(p) => Mlp::load(p)?,
-                None => crate::policy::shipped(),
-            }))),
-            "marlas-blind" => Ok(Controller::Blind(Arc::new(match policy {
-                Some(p) => Mlp::load(p)?,
-                None => crate::policy::shipped(),
-            }))),
-            "independent" => Ok(Controller::Independent(Arc::new(match policy {
-                Some(p) => Mlp::load(p)?,
-                None => crate::policy::shipped_independent(),
-            }))),
-            "greedy" => Ok(Controller::Greedy),
-            "random" => Ok(Controller::Random),
-            "darp" => Ok(Controller::Darp(Arc::new(crate::baselines::DarpPlanner::default()))),
-            "maxima" => Ok(Controller::Maxima),
-            "lookahead" => Ok(Controller::Lookahead),
-            other => Err(ControllerError::Unknown(other.to_string())),
+                None => shipped(),
+            }))
+        };
+        Ok(match kind {
+            ControllerKind::Marlas => Controller::Marlas(load(crate::policy::shipped)?),
+            ControllerKind::MarlasBlind => Controller::Blind(load(crate::policy::shipped)?),
+            ControllerKind::Independent => Controller::Independent(load(crate::policy::shipped_independent)?),
+            ControllerKind::Greedy => Controller::Greedy,
+            ControllerKind::Random => Controller::Random,
+            ControllerKind::Darp => Controller::Darp(Arc::new(crate::baselines::DarpPlanner::default())),
+            ControllerKind::Maxima => Controller::Maxima,
+            ControllerKind::Lookahead => Controller::Lookahead,
+        })
+    }
+
+    /// What kind of controller this is.
+    pub fn kind(&self) -> ControllerKind {
+        match self {
+            Controller::Marlas(_) => ControllerKind::Marlas,
+            Controller::Blind(_) => ControllerKind::MarlasBlind,
+            Controller::Independent(_) => ControllerKind::Independent,
+            Controller::Greedy => ControllerKind::Greedy,
+            Controller::Random => ControllerKind::Random,
+            Controller::Darp(_) => ControllerKind::Darp,
+            Controller::Maxima => ControllerKind::Maxima,
+            Controller::Lookahead => ControllerKind::Lookahead,
         }
     }
 }

@@ -18,4 +18,4 @@ pub mod policy;
 pub mod runtime;
 pub mod teammates;
 
-pub use brain::{Brain, Controller, ControllerError, Decision, Selection};
+pub use brain::{Brain, Controller, ControllerError, ControllerKind, Decision, Selection};

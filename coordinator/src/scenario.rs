@@ -9,7 +9,7 @@ use clap::Args;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use marlas_shared::config::{ActRule, ConfigError, ModelConfig, StartRule};
+use marlas_shared::config::{ConfigError, ModelConfig, StartRule};
 use marlas_shared::field::{self, FieldError, TimeVaryingMog};
 use marlas_shared::geo::GeoRef;
 use marlas_shared::rng::{Stream, stream};
@@ -40,55 +40,17 @@ pub struct RunArgs {
     #[arg(long, default_value = "30x30", value_parser = parse_size)]
     #[serde(with = "size_text")]
     pub size: (usize, usize),
-    /// Number of robots N
-    #[arg(long, default_value_t = 5)]
-    pub agents: usize,
-    /// Time budget H (moves per robot)
-    #[arg(long, default_value_t = 200)]
-    pub horizon: u32,
-    /// Communication (and, unless --sense-radius, sensing) radius d_cr in cells
-    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
-    pub radius: f64,
-    /// Sensing radius for teammate detection (default: the communication radius)
-    #[arg(long)]
-    pub sense_radius: Option<f64>,
-    /// History length l exchanged between robots
-    #[arg(long, default_value_t = 50)]
-    pub history: usize,
+    /// The model numbers (N, H, d_cr, l, noise, d_o, beta_col, gamma, deployment rules): every
+    /// field of `ModelConfig` is a flag and a spec key of its own name
+    #[command(flatten)]
+    #[serde(flatten)]
+    pub model: ModelConfig,
     /// Start cells: random | corner | row | R,C (all robots) | R,C;R,C;... (one per robot)
     #[arg(long, default_value = "random")]
     pub start: String,
     /// Run seed: sensing noise, random starts and every robot's own draws derive from it
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Per-cell false-positive rate of teammate detection
-    #[arg(long, default_value_t = ModelConfig::default().false_positive)]
-    pub false_positive: f64,
-    /// False-negative rate of teammate detection
-    #[arg(long, default_value_t = ModelConfig::default().false_negative)]
-    pub false_negative: f64,
-    /// Collision-avoidance range d_o
-    #[arg(long, default_value_t = 2.0)]
-    pub avoid_radius: f64,
-    /// Collision penalty beta_col
-    #[arg(long, default_value_t = -2.0, allow_hyphen_values = true)]
-    pub beta_col: f64,
-    /// Discount factor gamma
-    #[arg(long, default_value_t = 0.9)]
-    pub gamma: f64,
-    /// Stall-guard window of the learned policies in ticks, 0 = off (docs/MODEL.md, "Stall guard")
-    #[arg(long, default_value_t = ModelConfig::default().stall_guard)]
-    pub stall_guard: u32,
-    /// Depth d of the lookahead controller (8^d move sequences scored per decision, 1 to 5)
-    #[arg(long, default_value_t = ModelConfig::default().lookahead_depth)]
-    pub lookahead_depth: u32,
-    /// Deployment rule of the learned policies: argmax, sample or split (robots sharing a cell
-    /// take distinct moves ranked by their policy, lower id first; docs/MODEL.md, "Deployment rule")
-    #[arg(long, default_value_t = ModelConfig::default().act)]
-    pub act: ActRule,
-    /// The first ticks to which --act sample or split applies (argmax afterwards)
-    #[arg(long, default_value_t = ModelConfig::default().act_ticks)]
-    pub act_ticks: u32,
     /// A failure plan (TOML; format in docs/RUNTIME.md, "Failure injection"; examples in docs/plans/)
     #[arg(long)]
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -133,6 +95,14 @@ pub struct RunArgs {
 }
 
 impl RunArgs {
+    /// Every flag at its default (the defaults live once, in the clap attributes).
+    pub fn defaults() -> Self {
+        use clap::FromArgMatches;
+        let m = Self::augment_args(clap::Command::new("defaults")).get_matches_from(["defaults"]);
+        // No input: the flags' own defaults always parse (tested by `defaults_are_the_training_setting`).
+        Self::from_arg_matches(&m).expect("the flags' defaults parse")
+    }
+
     /// `--max-memory`, or half the physical memory.
     pub fn memory_limit(&self) -> u64 {
         self.max_memory.unwrap_or_else(limits::default_max_memory)
@@ -228,23 +198,7 @@ impl Scenario {
     /// before the field is built or loaded.
     pub fn from_args(a: &RunArgs) -> Result<Self, ScenarioError> {
         let (h, w) = a.size;
-        let config = ModelConfig {
-            agents: a.agents,
-            horizon: a.horizon,
-            comm_radius: a.radius,
-            sense_radius: a.sense_radius.unwrap_or(a.radius),
-            history_len: a.history,
-            false_positive: a.false_positive,
-            false_negative: a.false_negative,
-            avoid_radius: a.avoid_radius,
-            beta_col: a.beta_col,
-            gamma: a.gamma,
-            stall_guard: a.stall_guard,
-            lookahead_depth: a.lookahead_depth,
-            act: a.act,
-            act_ticks: a.act_ticks,
-            ..ModelConfig::default()
-        };
+        let config = a.model.clone().resolved();
         let grid = Grid::new(h, w);
         config.validate(grid)?;
         limits::run_estimate(&config, grid).check(a.memory_limit())?;
@@ -260,13 +214,13 @@ impl Scenario {
                     .collect::<Option<Vec<_>>>()
                     .ok_or_else(|| ScenarioError::Start(s.into()))?,
             ),
-            s => StartRule::Given(vec![parse_cell(s).ok_or_else(|| ScenarioError::Start(s.into()))?; a.agents]),
+            s => StartRule::Given(vec![parse_cell(s).ok_or_else(|| ScenarioError::Start(s.into()))?; a.model.agents]),
         };
         let walls = match &truth {
             Truth::Static(f) => marlas_shared::Walls::of(f),
             Truth::Varying(_) => marlas_shared::Walls::none(grid),
         };
-        let starts = rule.cells_on(&walls, a.agents, &mut stream(a.seed, Stream::Starts))?;
+        let starts = rule.cells_on(&walls, a.model.agents, &mut stream(a.seed, Stream::Starts))?;
         let mut plan = match (&a.plan, &a.failures) {
             (Some(p), _) => p.clone(),
             (None, Some(p)) => FailurePlan::load(p)?,
@@ -295,7 +249,7 @@ impl Scenario {
             (None, Some(p)) => p.display().to_string(),
             (None, None) => "from the flags".to_string(),
         };
-        plan.validate(a.agents, a.horizon, &origin)?;
+        plan.validate(a.model.agents, a.model.horizon, &origin)?;
         Ok(Self { truth, field_name: a.field.clone(), config, starts, seed: a.seed, plan, geo })
     }
 
@@ -351,7 +305,9 @@ mod tests {
     #[test]
     fn defaults_are_the_training_setting() {
         let s = Scenario::from_args(&args(&[])).unwrap();
-        assert_eq!(s.config, ModelConfig::default());
+        assert_eq!(s.config, ModelConfig::default().resolved());
+        assert_eq!(RunArgs::defaults(), args(&[]));
+        assert_eq!(RunArgs::defaults().model, ModelConfig::default());
         assert_eq!(s.starts.len(), 5);
     }
 

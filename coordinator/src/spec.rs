@@ -23,9 +23,11 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use clap::{ArgMatches, Args, FromArgMatches, parser::ValueSource};
+use clap::{ArgMatches, parser::ValueSource};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+use marlas_shared::controller::ControllerKind;
 
 use crate::plan::{FailurePlan, PlanError};
 use crate::scenario::RunArgs;
@@ -36,7 +38,7 @@ pub struct RunSpec {
     #[serde(flatten)]
     pub run: RunArgs,
     /// The controller every robot runs.
-    pub controller: String,
+    pub controller: ControllerKind,
     /// Policy weights for the learned controllers (none: the shipped policy).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy: Option<PathBuf>,
@@ -77,10 +79,9 @@ impl Typed {
 impl RunSpec {
     /// The spec of this command line: `--spec FILE` (if given) overlaid with the flags typed
     /// (`run.typed`), then a plan file (`--failures` or `failures` in the spec) inlined as `plan`.
-    pub fn resolve(run: &RunArgs, controller: &str, policy: Option<&Path>) -> Result<Self, SpecError> {
+    pub fn resolve(run: &RunArgs, controller: ControllerKind, policy: Option<&Path>) -> Result<Self, SpecError> {
         let typed = &run.typed;
-        let given =
-            Self { run: run.clone(), controller: controller.to_string(), policy: policy.map(Path::to_path_buf) };
+        let given = Self { run: run.clone(), controller, policy: policy.map(Path::to_path_buf) };
         let mut spec = match &run.spec {
             None => given,
             Some(path) => {
@@ -101,7 +102,7 @@ impl RunSpec {
         if let Some(file) = spec.run.failures.take() {
             // Checked here, while its file can still be named in the message.
             let plan = FailurePlan::load(&file)?;
-            plan.validate(spec.run.agents, spec.run.horizon, &file.display().to_string())?;
+            plan.validate(spec.run.model.agents, spec.run.model.horizon, &file.display().to_string())?;
             spec.run.plan = Some(plan);
         }
         Ok(spec)
@@ -126,9 +127,7 @@ impl RunSpec {
 
 /// Every flag's default, as a table (the defaults live once, in the clap attributes).
 fn defaults() -> Result<toml::Table, SpecError> {
-    let m = RunArgs::augment_args(clap::Command::new("spec")).get_matches_from(["spec"]);
-    let run = RunArgs::from_arg_matches(&m).map_err(|e| SpecError::Write(e.to_string()))?;
-    to_table(&RunSpec { run, controller: "marlas".into(), policy: None })
+    to_table(&RunSpec { run: RunArgs::defaults(), controller: ControllerKind::Marlas, policy: None })
 }
 
 /// A spec file's keys over every default.

@@ -1,4 +1,4 @@
-use clap::{CommandFactory, Parser};
+use clap::{CommandFactory, FromArgMatches, Parser};
 
 use super::*;
 use crate::scenario::Scenario;
@@ -7,8 +7,8 @@ use crate::scenario::Scenario;
 struct Cli {
     #[command(flatten)]
     run: RunArgs,
-    #[arg(long, default_value = "marlas")]
-    controller: String,
+    #[arg(long, value_enum, default_value_t = ControllerKind::Marlas)]
+    controller: ControllerKind,
     #[arg(long)]
     policy: Option<PathBuf>,
 }
@@ -18,7 +18,7 @@ fn resolve(argv: &[&str]) -> Result<RunSpec, SpecError> {
     let m = Cli::command().get_matches_from(std::iter::once("x").chain(argv.iter().copied()));
     let mut cli = Cli::from_arg_matches(&m).unwrap();
     cli.run.typed = Typed::from_matches(&m);
-    RunSpec::resolve(&cli.run, &cli.controller, cli.policy.as_deref())
+    RunSpec::resolve(&cli.run, cli.controller, cli.policy.as_deref())
 }
 
 fn dir(name: &str) -> PathBuf {
@@ -86,14 +86,14 @@ fn flags_typed_on_the_command_line_override_the_spec_and_the_rest_keeps_it() {
     let f = file.display().to_string();
     let s = resolve(&["--spec", &f]).unwrap();
     assert_eq!(
-        (s.run.field.as_str(), s.run.agents, s.run.seed, s.controller.as_str()),
+        (s.run.field.as_str(), s.run.model.agents, s.run.seed, s.controller.name()),
         ("diffusion", 7, 3, "lookahead")
     );
-    assert_eq!(s.run.horizon, 200, "a key left out takes the flag's default");
+    assert_eq!(s.run.model.horizon, 200, "a key left out takes the flag's default");
     let s = resolve(&["--spec", &f, "--seed", "4", "--controller", "greedy"]).unwrap();
-    assert_eq!((s.run.agents, s.run.seed, s.controller.as_str()), (7, 4, "greedy"));
+    assert_eq!((s.run.model.agents, s.run.seed, s.controller.name()), (7, 4, "greedy"));
     // A typed flag equal to its default still wins over the file.
-    assert_eq!(resolve(&["--spec", &f, "--agents", "5"]).unwrap().run.agents, 5);
+    assert_eq!(resolve(&["--spec", &f, "--agents", "5"]).unwrap().run.model.agents, 5);
     assert!(s.run.spec.is_none());
 }
 

@@ -89,6 +89,7 @@ pub struct World {
 impl World {
     /// `cfg` and `plan` must already be validated against the grid and team.
     pub fn new(truth: Truth, cfg: ModelConfig, starts: Vec<Cell>, seed: u64, plan: FailurePlan) -> Self {
+        let cfg = cfg.resolved();
         let field = truth.at(0);
         let grid = field.grid();
         let mut consumed = vec![false; grid.cells()];
@@ -100,7 +101,7 @@ impl World {
         Self {
             grid,
             walls: Walls::of(&field),
-            disk: Disk::new(cfg.sense_radius, grid),
+            disk: Disk::new(cfg.sense_radius(), grid),
             rng: stream(seed, Stream::Sensing),
             seed,
             truth,
@@ -265,7 +266,7 @@ impl World {
             let truth = self.positions[usize::from(j)];
             let truth_k = self.grid.index(truth);
             let mut cells = Vec::new();
-            if own.distance(truth) <= self.cfg.sense_radius && self.rng.random::<f64>() >= self.cfg.false_negative {
+            if own.distance(truth) <= self.cfg.sense_radius() && self.rng.random::<f64>() >= self.cfg.false_negative {
                 cells.push(truth);
             }
             if fp > 0.0 {

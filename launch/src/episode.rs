@@ -3,11 +3,17 @@
 //! `marlas sim` and `marlas run` give the same trajectories for the same seed.
 
 use marlas_agent::{Brain, Controller, Decision, Selection};
-use marlas_coordinator::world::{TickRecord, World};
+use marlas_coordinator::plan::FailurePlan;
+use marlas_coordinator::world::{TickRecord, Truth, World};
 use marlas_shared::RobotId;
+use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::field::Field;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::coordinator_to_agent::WorldMsg;
 use marlas_shared::protocol::{decode, encode};
+use marlas_shared::rng::{Stream, stream};
+
+use crate::stall::StallWatch;
 
 /// What an observer of the episode is shown after each tick.
 pub trait Observer {
@@ -76,6 +82,32 @@ pub fn run(
         obs.tick(world, &rec);
     }
     Ok(drops)
+}
+
+/// One deployment episode of `controller` on a fixed `field` from `rule`'s start cells (argmax,
+/// or `cfg.act` in the first ticks): its summary and how many robots stalled
+/// (`crate::stall`). Training's validation runs on it; experiments go through run specs.
+pub fn deploy(
+    controller: &Controller,
+    field: &Field,
+    cfg: &ModelConfig,
+    rule: &StartRule,
+    seed: u64,
+) -> anyhow::Result<(marlas_coordinator::Summary, usize)> {
+    let starts = rule.cells_on(&marlas_shared::Walls::of(field), cfg.agents, &mut stream(seed, Stream::Starts))?;
+    let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, seed, FailurePlan::default());
+    let mut watch = StallObserver(StallWatch::new(&world));
+    run(&mut world, controller, Selection::Argmax, false, &mut watch)
+        .map_err(|e| anyhow::anyhow!("the robots refused the setup: {e}"))?;
+    Ok((world.summary(controller.name(), "eval"), watch.0.count()))
+}
+
+struct StallObserver(StallWatch);
+
+impl Observer for StallObserver {
+    fn tick(&mut self, world: &World, rec: &TickRecord) {
+        self.0.tick(world, rec);
+    }
 }
 
 #[cfg(test)]

@@ -9,6 +9,7 @@ pub mod oracle;
 pub mod routers;
 pub mod run;
 pub mod sim;
+pub mod stall;
 pub mod stats;
 pub mod train;
 pub mod watch;

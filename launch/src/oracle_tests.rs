@@ -21,7 +21,8 @@ fn random_field(seed: u64, h: usize, w: usize) -> Field {
 fn setting(seed: u64) -> (Truth, ModelConfig, Vec<marlas_shared::Cell>) {
     let f =
         if seed.is_multiple_of(2) { random_field(seed, 8, 9) } else { field::mixture_of_gaussians(10, 10, 3, seed) };
-    let cfg = ModelConfig { agents: 3, horizon: 25, comm_radius: 4.0, sense_radius: 4.0, ..ModelConfig::default() };
+    let cfg =
+        ModelConfig { agents: 3, horizon: 25, comm_radius: 4.0, sense_radius: Some(4.0), ..ModelConfig::default() };
     let rule = if seed.is_multiple_of(3) { StartRule::Corner } else { StartRule::Random };
     let starts = rule.cells(f.grid(), 3, &mut stream(seed, Stream::Starts)).unwrap();
     (Truth::Static(f), cfg, starts)

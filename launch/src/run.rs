@@ -176,9 +176,9 @@ enum Line {
 const COORDINATOR_GRACE: Duration = Duration::from_secs(1);
 
 async fn launch(args: &RunCmdArgs) -> Result<Summary> {
-    let spec = RunSpec::resolve(&args.run, &args.robots.controller, args.robots.policy.as_deref())?;
+    let spec = RunSpec::resolve(&args.run, args.robots.controller, args.robots.policy.as_deref())?;
     let scenario = Scenario::from_args(&spec.run)?;
-    crate::sim::ControllerArgs { controller: spec.controller.clone(), policy: spec.policy.clone() }.build()?;
+    crate::sim::ControllerArgs { controller: spec.controller, policy: spec.policy.clone() }.build()?;
     marlas_coordinator::output::check_free(&args.out)?;
     let n = scenario.config.agents;
     let mut kills: Vec<(RobotId, u32)> =

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use marlas_agent::{Controller, Selection};
+use marlas_agent::{Controller, ControllerKind, Selection};
 use marlas_coordinator::Summary;
 use marlas_coordinator::scenario::{RunArgs, Scenario};
 use marlas_coordinator::spec::RunSpec;
@@ -15,10 +15,10 @@ use marlas_coordinator::output::{self, OutputDir, Progress, TickLog};
 /// Which controller the robots run, for `marlas sim` and `marlas run` alike.
 #[derive(Debug, Clone, Args)]
 pub struct ControllerArgs {
-    /// Controller every robot runs: marlas | marlas-blind | independent | darp | maxima | lookahead | greedy | random
-    #[arg(long, default_value = "marlas")]
-    pub controller: String,
-    /// Policy weights for the marlas controller (default: the shipped policy)
+    /// Controller every robot runs
+    #[arg(long, value_enum, default_value_t = ControllerKind::Marlas)]
+    pub controller: ControllerKind,
+    /// Policy weights for the learned controllers (default: the shipped policy)
     #[arg(long)]
     pub policy: Option<PathBuf>,
 }
@@ -26,7 +26,7 @@ pub struct ControllerArgs {
 impl ControllerArgs {
     /// The controller, refusing an unknown name or a policy file that does not load.
     pub fn build(&self) -> Result<Controller> {
-        Ok(Controller::from_name(&self.controller, self.policy.as_deref())?)
+        Ok(Controller::of(self.controller, self.policy.as_deref())?)
     }
 }
 
@@ -57,9 +57,9 @@ impl Observer for Log {
 /// Runs the episode and writes the output folder; returns the summary. Refusals of the flags
 /// come before the folder is touched; a failure after that leaves `runtime.json` saying why.
 pub fn run(args: &SimArgs) -> Result<Summary> {
-    let spec = RunSpec::resolve(&args.run, &args.robots.controller, args.robots.policy.as_deref())?;
+    let spec = RunSpec::resolve(&args.run, args.robots.controller, args.robots.policy.as_deref())?;
     let scenario = Scenario::from_args(&spec.run)?;
-    let controller = ControllerArgs { controller: spec.controller.clone(), policy: spec.policy.clone() }.build()?;
+    let controller = ControllerArgs { controller: spec.controller, policy: spec.policy.clone() }.build()?;
     let dir = OutputDir::open(&args.out)?;
     match episode_into(&scenario, &controller, &args.gif, dir.path()).and_then(|summary| {
         spec.write(&dir.path().join("spec.toml"))?;

@@ -8,43 +8,67 @@ use thiserror::Error;
 use crate::grid::{Cell, Grid};
 use crate::walls::Walls;
 
-/// The numbers that the world and every robot must agree on.
+/// The numbers that the world and every robot must agree on. This struct is also the model half
+/// of every run's flags and run spec (`marlas sim|run`, `marlas-coordinator`: flattened into
+/// `RunArgs`), so a new model parameter is added here once: its field, its default in
+/// [`Default`], its check in [`ModelConfig::validate`]; the flag, the spec key and the wire
+/// follow. Flags are the field names with `-`; spec keys are the field names.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "net", derive(clap::Args))]
 pub struct ModelConfig {
-    /// Number of robots N.
+    /// Number of robots N
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().agents))]
     pub agents: usize,
-    /// Time budget H: the number of moves each robot makes.
+    /// Time budget H: the number of moves each robot makes
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().horizon))]
     pub horizon: u32,
-    /// Communication radius d_cr in cells (Euclidean).
+    /// Communication (and, unless --sense-radius, sensing) radius d_cr in cells (Euclidean)
+    #[cfg_attr(feature = "net", arg(long, visible_alias = "radius", allow_hyphen_values = true,
+        default_value_t = ModelConfig::default().comm_radius))]
     pub comm_radius: f64,
-    /// Sensing radius for teammate detection; the paper sets it equal to d_cr.
-    pub sense_radius: f64,
-    /// History length l exchanged between robots.
+    /// Sensing radius for teammate detection (none: the communication radius, as in the paper;
+    /// a resolved run always holds a value, see [`ModelConfig::resolved`])
+    #[cfg_attr(feature = "net", arg(long, allow_hyphen_values = true))]
+    pub sense_radius: Option<f64>,
+    /// History length l exchanged between robots
+    #[cfg_attr(feature = "net", arg(long, visible_alias = "history", default_value_t = ModelConfig::default().history_len))]
     pub history_len: usize,
-    /// Per-cell probability that a cell inside the sensing disk reads "occupied" when it is not.
+    /// Per-cell probability that a cell inside the sensing disk reads "occupied" when it is not
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().false_positive))]
     pub false_positive: f64,
-    /// Probability that a teammate inside the sensing disk is missed.
+    /// Probability that a teammate inside the sensing disk is missed
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().false_negative))]
     pub false_negative: f64,
-    /// Collision-avoidance range d_o in cells.
+    /// Collision-avoidance range d_o in cells
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_radius))]
     pub avoid_radius: f64,
-    /// Collision penalty beta_col (per other robot in the same cell).
+    /// Collision penalty beta_col (per other robot in the same cell)
+    #[cfg_attr(feature = "net", arg(long, allow_hyphen_values = true, default_value_t = ModelConfig::default().beta_col))]
     pub beta_col: f64,
-    /// Discount factor gamma.
+    /// Discount factor gamma
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().gamma))]
     pub gamma: f64,
     /// Training reward for entering a cell whose data is already consumed (the paper's "set to a
-    /// negative value"); metrics never include it.
+    /// negative value"); metrics never include it
+    #[cfg_attr(feature = "net", arg(long, allow_hyphen_values = true,
+        default_value_t = ModelConfig::default().revisit_penalty))]
     pub revisit_penalty: f64,
-    /// Stall-guard window in ticks for the learned policies (0 = off): a robot whose last
+    /// Stall-guard window in ticks of the learned policies, 0 = off: a robot whose last
     /// `stall_guard` cells all held no value in its belief, over at most half as many distinct
-    /// cells, heads for the nearest valued cell (`marlas_agent::guard`; a deployment rule, not
-    /// the paper's; training rollouts run without it).
+    /// cells, heads for the nearest valued cell (docs/MODEL.md, "Stall guard"; a deployment rule,
+    /// not the paper's; training rollouts run without it)
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().stall_guard))]
     pub stall_guard: u32,
-    /// Depth d of the `lookahead` baseline: it scores every sequence of d moves (8^d of them).
+    /// Depth d of the lookahead controller (8^d move sequences scored per decision, 1 to 5)
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().lookahead_depth))]
     pub lookahead_depth: u32,
-    /// How a learned policy turns its probabilities into a move at deployment (training rollouts
-    /// always sample): `docs/MODEL.md`, "Deployment rule".
+    /// Deployment rule of the learned policies: argmax, sample or split (robots sharing a cell
+    /// take distinct moves ranked by their policy, lower id first; docs/MODEL.md, "Deployment
+    /// rule"); training rollouts always sample
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().act))]
     pub act: ActRule,
-    /// The first ticks to which `act` applies (`Sample` and `Split`); argmax afterwards.
+    /// The first ticks to which --act sample or split applies (argmax afterwards)
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().act_ticks))]
     pub act_ticks: u32,
 }
 
@@ -92,7 +116,7 @@ impl Default for ModelConfig {
             agents: 5,
             horizon: 200,
             comm_radius: 10.0,
-            sense_radius: 10.0,
+            sense_radius: None,
             history_len: 50,
             false_positive: 0.001,
             false_negative: 0.05,
@@ -130,6 +154,18 @@ fn check(ok: bool, name: &'static str, value: impl ToString, expected: &'static 
 }
 
 impl ModelConfig {
+    /// The sensing radius: `sense_radius`, or else the communication radius.
+    pub fn sense_radius(&self) -> f64 {
+        self.sense_radius.unwrap_or(self.comm_radius)
+    }
+
+    /// The configuration as a run holds it: the sensing radius made explicit, so that the world,
+    /// every robot and `summary.json` see one number.
+    pub fn resolved(mut self) -> Self {
+        self.sense_radius = Some(self.sense_radius());
+        self
+    }
+
     /// Refuses settings that cannot work, before any work starts.
     pub fn validate(&self, grid: Grid) -> Result<(), ConfigError> {
         check(self.agents >= 1, "agents", self.agents, "at least 1")?;
@@ -141,7 +177,9 @@ impl ModelConfig {
         check(self.horizon >= 1, "horizon", self.horizon, "at least 1")?;
         let finite_nonneg = |v: f64| v.is_finite() && v >= 0.0;
         check(finite_nonneg(self.comm_radius), "comm_radius", self.comm_radius, "a finite number >= 0")?;
-        check(finite_nonneg(self.sense_radius), "sense_radius", self.sense_radius, "a finite number >= 0")?;
+        if let Some(r) = self.sense_radius {
+            check(finite_nonneg(r), "sense_radius", r, "a finite number >= 0")?;
+        }
         check(finite_nonneg(self.avoid_radius), "avoid_radius", self.avoid_radius, "a finite number >= 0")?;
         check((1..=255).contains(&self.history_len), "history_len", self.history_len, "between 1 and 255")?;
         check((0.0..0.5).contains(&self.false_positive), "false_positive", self.false_positive, "in [0, 0.5)")?;

@@ -4,6 +4,7 @@
 #[cfg(feature = "net")]
 pub mod auth;
 pub mod config;
+pub mod controller;
 pub mod field;
 pub mod geo;
 pub mod grid;

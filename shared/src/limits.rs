@@ -140,7 +140,7 @@ pub fn brain_parts(cfg: &ModelConfig, grid: Grid) -> Vec<Part> {
     let cells = grid.cells() as u64;
     let mates = (cfg.agents as u64).saturating_sub(1);
     // The disk's cells around one centre: never more than the grid, however large the radius.
-    let disk = (Disk::new(cfg.sense_radius, grid).len() as u64).min(cells);
+    let disk = (Disk::new(cfg.sense_radius(), grid).len() as u64).min(cells);
     let fp_cells = (disk as f64 * cfg.false_positive).ceil() as u64 + 1;
     let sat = mul(&[grid.h as u64 + 1, grid.w as u64 + 1, 8]);
     vec![

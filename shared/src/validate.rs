@@ -97,7 +97,7 @@ pub struct RunView {
 
 impl RunView {
     pub fn new(me: RobotId, grid: Grid, cfg: &ModelConfig) -> Self {
-        Self { me, grid, agents: cfg.agents, horizon: cfg.horizon, sense_radius: cfg.sense_radius }
+        Self { me, grid, agents: cfg.agents, horizon: cfg.horizon, sense_radius: cfg.sense_radius() }
     }
 
     fn on_grid(&self, c: Cell) -> bool {

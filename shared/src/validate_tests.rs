@@ -4,7 +4,7 @@ use super::*;
 use crate::protocol::coordinator_to_agent::Detection;
 
 fn run() -> RunView {
-    let cfg = ModelConfig { agents: 3, horizon: 10, sense_radius: 2.0, ..ModelConfig::default() };
+    let cfg = ModelConfig { agents: 3, horizon: 10, sense_radius: Some(2.0), ..ModelConfig::default() };
     RunView::new(1, Grid::new(6, 8), &cfg)
 }
 

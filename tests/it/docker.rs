@@ -106,14 +106,16 @@ impl Project {
         // This run's credentials, one file per service (at most five robots here).
         let secrets = dir.join("secrets");
         ok(Command::new(repo().join("scripts/docker-credentials.sh")).arg("5").arg(&secrets), Duration::from_secs(10));
+        // The run spec the coordinator mounts: the shipped docker/run.toml with this horizon.
+        let shipped = std::fs::read_to_string(repo().join("docker/run.toml")).expect("docker/run.toml");
+        assert!(shipped.contains("\nhorizon = 200\n"), "docker/run.toml sets the horizon: {shipped}");
+        let spec = dir.join("run.toml");
+        std::fs::write(&spec, shipped.replace("\nhorizon = 200\n", &format!("\nhorizon = {horizon}\n"))).expect("spec");
         // Every variable the compose file reads, so nothing leaks in from the caller's shell.
         let env = vec![
             ("MARLAS_IMAGE", IMAGE.to_string()),
             ("MARLAS_RUN", run_name(&format!("dk-{case}"))),
-            ("MARLAS_SEED", "0".into()),
-            ("MARLAS_FIELD", "mog".into()),
-            ("MARLAS_SIZE", "30x30".into()),
-            ("MARLAS_HORIZON", horizon.to_string()),
+            ("MARLAS_SPEC", spec.display().to_string()),
             ("MARLAS_FLAGS", String::new()),
             ("MARLAS_OUT", out.display().to_string()),
             ("MARLAS_PLAN", plan.display().to_string()),
@@ -237,6 +239,10 @@ fn episode_equals_sim(tool: &[String]) {
     let sim_dir = p.out.parent().unwrap().join("sim");
     sim_into(&sim_flags(5, 200), &[], &sim_dir);
     assert_same_files(&sim_dir, &p.out, FILES);
+    // The spec the container wrote re-runs the episode on the host.
+    let again = p.out.parent().unwrap().join("sim-from-spec");
+    sim(&["--spec", p.out.join("spec.toml").to_str().expect("a UTF-8 path")], &again);
+    assert_same_files(&sim_dir, &again, FILES);
     let rt = json(&p.out.join("runtime.json"));
     assert_eq!(rt["completed"], true);
     assert_eq!(rt["missed_actions"], 0);

@@ -95,7 +95,7 @@ fn setup() -> impl Strategy<Value = Setup> {
                     agents,
                     horizon,
                     comm_radius: radius,
-                    sense_radius: radius,
+                    sense_radius: Some(radius),
                     history_len: history,
                     ..ModelConfig::default()
                 },

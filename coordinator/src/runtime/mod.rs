@@ -42,9 +42,9 @@ pub struct CoordinatorArgs {
     /// The run's name: every key of the run is under marlas/<run>/
     #[arg(long)]
     pub run: String,
-    /// Controller every robot runs: marlas | greedy | random
-    #[arg(long, default_value = "marlas")]
-    pub controller: String,
+    /// Controller every robot runs
+    #[arg(long, value_enum, default_value_t = marlas_shared::controller::ControllerKind::Marlas)]
+    pub controller: marlas_shared::controller::ControllerKind,
     /// Output folder
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
@@ -93,9 +93,9 @@ struct Coordinator {
 /// process is asked to stop: the robots are told `Stop(Aborted)` and the run ends with an error.
 pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) -> Result<Finished> {
     net::check_run_name(&args.run)?;
-    let spec = crate::spec::RunSpec::resolve(&args.scenario, &args.controller, None)?;
+    let spec = crate::spec::RunSpec::resolve(&args.scenario, args.controller, None)?;
     let scenario = Scenario::from_args(&spec.run)?;
-    let controller = spec.controller.clone();
+    let controller = spec.controller.name();
     // SIGKILLing a process is `marlas run`'s job; the world fails the robot at the plan's tick
     // as `marlas sim` does, and `faults` keeps the robot from being told (see faults.rs).
     let kill_entries = scenario.plan.robot_failure.iter().filter(|f| f.kind == FailureKind::Kill).count();
@@ -105,7 +105,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     let world = scenario.world();
     let n = scenario.config.agents;
     let faults = Faults::new(n, &scenario.plan, args.strict, args.max_missed);
-    let setup = encode(&WorldMsg::Setup(Box::new(world.setup(&controller))));
+    let setup = encode(&WorldMsg::Setup(Box::new(world.setup(controller))));
     let dir = OutputDir::open(&args.out)?;
     let mut log = TickLog::create(dir.path())?;
 
@@ -155,7 +155,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
         Err(e) => Err(e),
     };
     let outcome = result.and_then(|()| {
-        let summary = c.world.summary(&controller, &scenario.field_name);
+        let summary = c.world.summary(controller, &scenario.field_name);
         let title = format!("{controller} on {} - N={} seed {}", scenario.field_name, n, scenario.seed);
         spec.write(&dir.path().join("spec.toml"))?;
         output::write_final(dir.path(), &summary, c.world.field(), c.world.trajectories(), &title)?;

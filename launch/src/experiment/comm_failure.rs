@@ -6,18 +6,20 @@
 use std::path::Path;
 
 use anyhow::Result;
+use marlas_agent::ControllerKind;
 use marlas_coordinator::plan::{FailurePlan, Outage};
 use marlas_shared::Grid;
-use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::config::ModelConfig;
 
 use super::report::{self, FRACTION, OVERLAP_PCT, REWARD};
-use super::{Ctx, Method, Setting, Source, run_all};
+use super::{Ctx, Method, Setting, run_all};
 
 pub const FAIL_AT: u32 = 20;
 
 pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
     let r = 0.2 * Grid::new(30, 30).max_distance();
-    let cfg = ModelConfig { horizon: ctx.horizon(200), comm_radius: r, sense_radius: r, ..ModelConfig::default() };
+    let cfg =
+        ModelConfig { horizon: ctx.horizon(200), comm_radius: r, sense_radius: Some(r), ..ModelConfig::default() };
     let outage = || Some(Outage { from_tick: FAIL_AT, robots: None });
     let plans = [
         ("all working", FailurePlan::default()),
@@ -28,24 +30,18 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
         ),
         ("global comm", FailurePlan { global_comm: true, ..FailurePlan::default() }),
     ];
-    let reef = ctx.reef(30)?;
+    let reef = ctx.reef(30);
     Ok(plans
         .into_iter()
         .enumerate()
-        .map(|(i, (label, plan))| Setting {
-            label: label.to_string(),
-            x: i as f64,
-            source: Source::Fixed(reef.clone()),
-            cfg: cfg.clone(),
-            start: StartRule::Corner,
-            plan,
-            trials: ctx.trials(),
+        .map(|(i, (label, plan))| {
+            Setting::new(label, i as f64, reef.clone(), cfg.clone(), "corner", plan).trials(ctx.trials())
         })
         .collect())
 }
 
 pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
-    Ok(vec![ctx.brain("marlas", "marlas", None)?])
+    Ok(vec![ctx.brain("marlas", ControllerKind::Marlas, None)?])
 }
 
 pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
@@ -74,7 +70,7 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     let note = format!(
         "MARLAS, reef 30x30, N = 5 from the upper-left cell, d_cr = 20% of D_max, H = {}; failures from t = {FAIL_AT}; \
          {} trials per scenario. Final values; the curves are in curves.csv and the plots.",
-        settings[0].cfg.horizon,
+        settings[0].cfg().horizon,
         ctx.trials()
     );
     report::write_table(

@@ -6,26 +6,26 @@
 use std::path::Path;
 
 use anyhow::Result;
+use marlas_agent::ControllerKind;
 use marlas_coordinator::plan::FailurePlan;
-use marlas_coordinator::world::Truth;
 use marlas_shared::Grid;
-use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::config::ModelConfig;
 
 use super::report::{self, FRACTION, OVERLAP, REWARD};
-use super::{Ctx, Method, Setting, Source, run_all};
+use super::{Ctx, Method, Setting, run_all};
 use crate::evaluate::fields_for;
 
 /// The methods of the comparison, in table order.
 pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
     Ok(vec![
-        ctx.brain("marlas", "marlas", None)?,
-        ctx.brain("marlas-l2", "marlas", Some(2))?,
-        ctx.brain("independent", "independent", None)?,
-        ctx.brain("darp", "darp", None)?,
-        ctx.brain("maxima", "maxima", None)?,
-        ctx.brain("lookahead", "lookahead", None)?,
-        ctx.brain("greedy", "greedy", None)?,
-        ctx.brain("random", "random", None)?,
+        ctx.brain("marlas", ControllerKind::Marlas, None)?,
+        ctx.brain("marlas-l2", ControllerKind::Marlas, Some(2))?,
+        ctx.brain("independent", ControllerKind::Independent, None)?,
+        ctx.brain("darp", ControllerKind::Darp, None)?,
+        ctx.brain("maxima", ControllerKind::Maxima, None)?,
+        ctx.brain("lookahead", ControllerKind::Lookahead, None)?,
+        ctx.brain("greedy", ControllerKind::Greedy, None)?,
+        ctx.brain("random", ControllerKind::Random, None)?,
         Method::Oracle,
     ])
 }
@@ -34,20 +34,18 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
     let fields = fields_for(&ctx.args.data_dir, &ctx.args.fields)?;
     let d_max = Grid::new(30, 30).max_distance();
     let radius = 0.2 * d_max;
-    let cfg =
-        ModelConfig { horizon: ctx.horizon(200), comm_radius: radius, sense_radius: radius, ..ModelConfig::default() };
+    let cfg = ModelConfig {
+        horizon: ctx.horizon(200),
+        comm_radius: radius,
+        sense_radius: Some(radius),
+        ..ModelConfig::default()
+    };
     Ok(fields
         .into_iter()
         .filter(|(name, _)| name != "training")
         .enumerate()
-        .map(|(i, (name, f))| Setting {
-            label: name,
-            x: i as f64,
-            source: Source::Fixed(Truth::Static(f)),
-            cfg: cfg.clone(),
-            start: StartRule::Corner,
-            plan: FailurePlan::default(),
-            trials: ctx.trials(),
+        .map(|(i, (name, f))| {
+            Setting::new(name, i as f64, f, cfg.clone(), "corner", FailurePlan::default()).trials(ctx.trials())
         })
         .collect())
 }
@@ -59,8 +57,8 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
         "N = 5 robots from the upper-left cell, 30x30 fields, H = {}, d_cr = 20% of D_max ({:.1} cells), \
          learned policies split a shared start cell by id for the first ticks (the default deployment rule, docs/MODEL.md), {} trials (seeds 0..) per method and field; mean ± 95% CI. `% of bound` is the \
          discounted reward as a percentage of the upper bound (docs/EXPERIMENTS.md).",
-        settings[0].cfg.horizon,
-        settings[0].cfg.comm_radius,
+        settings[0].cfg().horizon,
+        settings[0].cfg().comm_radius,
         ctx.trials()
     );
     let title = if ctx.args.fields.is_empty() {

@@ -5,27 +5,20 @@
 //! fails if any trial differs. The oracle has no processes (it is centralised and sees the truth)
 //! and is left out.
 //!
-//! Any setting is turned into `marlas run` flags: a fixed field is written to
-//! `runs/fields/<setting>.csv` (Rust prints every f64 so that it parses back to the same bits),
-//! a changing field becomes `--field tvmog --field-seed <trial seed>`, and the failure plan is
-//! written as a TOML plan file. Before any process starts, the flags are resolved exactly as
-//! `marlas run` resolves them and compared with the setting (truth, model numbers, starts, plan):
-//! a setting the flags cannot express is refused by name instead of silently running something
-//! else.
+//! A trial here and its `marlas run` are one description: both take the setting's run spec
+//! with the trial's seed ([`Setting::trial_run`]); `marlas run` hands it to the coordinator as a
+//! spec file (kept as `spec.toml` in the run's folder), so nothing is turned into flags and back.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use marlas_coordinator::plan::FailurePlan;
-use marlas_coordinator::scenario::Scenario;
-use marlas_coordinator::world::Truth;
-use marlas_shared::config::StartRule;
-use marlas_shared::rng::{Stream, stream};
+use marlas_agent::ControllerKind;
 
-use super::{Ctx, Method, Setting, Source, trial};
+use super::{Ctx, Method, Setting, trial};
 use crate::run::RunCmdArgs;
 
+/// `marlas run`'s flags at their defaults (the run itself is set from the setting, not parsed).
 #[derive(Parser)]
 struct Wrap {
     #[command(flatten)]
@@ -37,127 +30,20 @@ fn slug(s: &str) -> String {
     s.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect()
 }
 
-/// The field flags of a setting, writing its fixed field to `fields/` when it has one.
-fn field_flags(s: &Setting, seed: u64, fields: &Path) -> Result<Vec<String>> {
-    let (field, field_seed, (h, w)) = match &s.source {
-        Source::Fixed(Truth::Static(f)) => {
-            let path = fields.join(format!("{}.csv", slug(&s.label)));
-            if !path.is_file() {
-                let mut text = String::with_capacity(f.data().len() * 20);
-                for row in f.data().chunks(f.w()) {
-                    let cells: Vec<String> = row.iter().map(|v| v.to_string()).collect();
-                    text.push_str(&cells.join(","));
-                    text.push('\n');
-                }
-                std::fs::create_dir_all(fields).with_context(|| format!("cannot create {}", fields.display()))?;
-                marlas_coordinator::output::write_atomic(&path, text.as_bytes())?;
-            }
-            (path.display().to_string(), 0, (f.h(), f.w()))
-        }
-        Source::Fixed(Truth::Varying(_)) => {
-            bail!("setting {}: a fixed changing field has no `marlas run` flag", s.label)
-        }
-        Source::Moving { side, components } => {
-            if *components != marlas_shared::field::TRAINING_COMPONENTS {
-                bail!(
-                    "setting {}: `marlas run --field tvmog` has {} components, the setting {components}",
-                    s.label,
-                    marlas_shared::field::TRAINING_COMPONENTS
-                );
-            }
-            ("tvmog".to_string(), seed, (*side, *side))
-        }
-    };
-    Ok(vec![
-        "--field".into(),
-        field,
-        "--field-seed".into(),
-        field_seed.to_string(),
-        "--size".into(),
-        format!("{h}x{w}"),
-    ])
-}
-
-fn start_flag(rule: &StartRule) -> String {
-    match rule {
-        StartRule::Random => "random".into(),
-        StartRule::Corner => "corner".into(),
-        StartRule::Row => "row".into(),
-        StartRule::Given(cells) => {
-            let v: Vec<String> = cells.iter().map(|c| format!("{},{}", c.row, c.col)).collect();
-            // One cell alone would mean "every robot here"; `;` always makes it a per-robot list.
-            if v.len() == 1 { format!("{};", v[0]) } else { v.join(";") }
-        }
-    }
-}
-
-/// The `marlas run` arguments of one trial, checked to resolve to exactly the in-process trial.
+/// The `marlas run` arguments of one trial: the setting's run with the trial's seed, the
+/// method's controller and policy, and an output folder under `dir/runs/`.
 pub(super) fn run_args(ctx: &Ctx, s: &Setting, method: &Method, seed: u64, dir: &Path) -> Result<RunCmdArgs> {
-    let Method::Brain { label, controller, history } = method else { bail!("the oracle cannot run as processes") };
-    let c = &s.cfg;
-    let out = dir.join("runs").join(format!("{}-{label}-{seed}", slug(&s.label)));
-    let mut v: Vec<String> = vec!["marlas-run".into()];
-    v.extend(field_flags(s, seed, &dir.join("runs").join("fields"))?);
-    let history = history.unwrap_or(c.history_len);
-    for (flag, value) in [
-        ("--agents", c.agents.to_string()),
-        ("--horizon", c.horizon.to_string()),
-        ("--radius", c.comm_radius.to_string()),
-        ("--sense-radius", c.sense_radius.to_string()),
-        ("--history", history.to_string()),
-        ("--false-positive", c.false_positive.to_string()),
-        ("--false-negative", c.false_negative.to_string()),
-        ("--avoid-radius", c.avoid_radius.to_string()),
-        ("--beta-col", c.beta_col.to_string()),
-        ("--gamma", c.gamma.to_string()),
-        ("--stall-guard", c.stall_guard.to_string()),
-        ("--lookahead-depth", c.lookahead_depth.to_string()),
-        ("--act", c.act.to_string()),
-        ("--act-ticks", c.act_ticks.to_string()),
-        ("--start", start_flag(&s.start)),
-        ("--seed", seed.to_string()),
-        ("--controller", controller.name().to_string()),
-        ("--out", out.display().to_string()),
-    ] {
-        v.extend([flag.to_string(), value]);
-    }
-    if s.plan != FailurePlan::default() {
-        let text = toml::to_string(&s.plan).with_context(|| format!("setting {}: plan as TOML", s.label))?;
-        let path = dir.join("runs").join(format!("{}.plan.toml", slug(&s.label)));
-        std::fs::create_dir_all(dir.join("runs"))?;
-        marlas_coordinator::output::write_atomic(&path, text.as_bytes())?;
-        v.extend(["--failures".to_string(), path.display().to_string()]);
-    }
-    let policy = match controller.name() {
-        "marlas" => ctx.args.policy.as_ref(),
-        "independent" => ctx.args.independent_policy.as_ref(),
+    let Method::Brain { label, controller, .. } = method else { bail!("the oracle cannot run as processes") };
+    let mut cmd = Wrap::try_parse_from(["marlas-run"]).context("`marlas run`'s defaults")?.cmd;
+    cmd.run = s.trial_run(method, seed);
+    cmd.robots.controller = controller.kind();
+    cmd.robots.policy = match controller.kind() {
+        ControllerKind::Marlas => ctx.args.policy.clone(),
+        ControllerKind::Independent => ctx.args.independent_policy.clone(),
         _ => None,
     };
-    if let Some(p) = policy {
-        v.extend(["--policy".to_string(), p.display().to_string()]);
-    }
-    let args = Wrap::try_parse_from(&v).with_context(|| format!("setting {}: `marlas run` flags {v:?}", s.label))?.cmd;
-
-    // The flags must mean exactly this trial.
-    let sc = Scenario::from_args(&args.run).with_context(|| format!("setting {}: resolving the flags", s.label))?;
-    let mut cfg = s.cfg.clone();
-    cfg.history_len = history;
-    let truth = s.source.truth(seed);
-    let starts = s.start.cells(truth.at(0).grid(), cfg.agents, &mut stream(seed, Stream::Starts))?;
-    let differs = |what: &str| bail!("setting {}: `marlas run` flags cannot express its {what}", s.label);
-    if sc.truth != truth {
-        return differs("field");
-    }
-    if sc.config != cfg {
-        return differs("model configuration");
-    }
-    if sc.starts != starts {
-        return differs("start cells");
-    }
-    if sc.plan != s.plan {
-        return differs("failure plan");
-    }
-    Ok(args)
+    cmd.out = dir.join("runs").join(format!("{}-{label}-{seed}", slug(&s.label)));
+    Ok(cmd)
 }
 
 /// Runs the first `ctx.args.distributed_trials` seeds of every brain method and setting through
@@ -169,9 +55,7 @@ pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Se
             jobs.extend((0..s.trials.min(ctx.args.distributed_trials)).map(|seed| (s, m, seed)));
         }
     }
-    // Field files of an earlier invocation may hold other data: write them afresh (once each).
-    let _ = std::fs::remove_dir_all(dir.join("runs").join("fields"));
-    // Resolve every job's flags before any process starts.
+    // Every job's arguments before any process starts.
     let prepared: Vec<RunCmdArgs> =
         jobs.iter().map(|(s, m, seed)| run_args(ctx, s, m, *seed, dir)).collect::<Result<_>>()?;
     let bar = indicatif::ProgressBar::new(jobs.len() as u64);

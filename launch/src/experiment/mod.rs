@@ -19,25 +19,55 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use marlas_agent::{Controller, Selection};
+use marlas_agent::{Controller, ControllerKind, Selection};
 use marlas_coordinator::metrics;
 use marlas_coordinator::plan::FailurePlan;
-use marlas_coordinator::world::{TickRecord, Truth, World};
-use marlas_shared::config::{ModelConfig, StartRule};
-use marlas_shared::field::TimeVaryingMog;
-use marlas_shared::rng::{Stream, stream};
+use marlas_coordinator::scenario::{RunArgs, Scenario};
+use marlas_coordinator::world::{TickRecord, World};
+use marlas_shared::config::ModelConfig;
 use rayon::prelude::*;
 
 use crate::episode::{self, Observer};
 use crate::oracle;
+use crate::stall::StallWatch;
 
 /// Every experiment's name, in the order `all` runs them.
 pub const NAMES: [&str; 6] = ["compare", "team-size", "radius", "comm-failure", "robot-failure", "online"];
 
+/// Which experiment `marlas experiment` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Experiment {
+    /// Every method on the four test fields (paper Fig. 4)
+    Compare,
+    /// Team size N with map side growing as sqrt(N) (paper Fig. 6)
+    TeamSize,
+    /// The communication radius (paper Fig. 7)
+    Radius,
+    /// Communication and estimation failures (paper Fig. 8 a, b)
+    CommFailure,
+    /// Robots that stop (paper Fig. 8 c)
+    RobotFailure,
+    /// A changing field with fresh priors (paper Fig. 9)
+    Online,
+    /// All of them, and REPORT.md
+    All,
+}
+
+impl Experiment {
+    /// The experiments this one runs, by name (`all`: every one, in order).
+    pub fn names(self) -> Vec<&'static str> {
+        match self {
+            Experiment::All => NAMES.to_vec(),
+            one => vec![NAMES[one as usize]],
+        }
+    }
+}
+
 #[derive(Debug, Clone, Args)]
 pub struct ExperimentArgs {
-    /// compare | team-size | radius | comm-failure | robot-failure | online | all
-    pub name: String,
+    /// The experiment
+    #[arg(value_enum)]
+    pub name: Experiment,
     /// Trials (seeds) per method and setting
     #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u64).range(1..))]
     pub trials: u64,
@@ -72,8 +102,8 @@ pub struct ExperimentArgs {
 /// A method as the experiments run it.
 #[derive(Debug, Clone)]
 pub enum Method {
-    /// Every robot runs `controller`; `history` overrides l.
-    Brain { label: String, controller: Controller, history: Option<usize> },
+    /// Every robot runs `controller`; `history` overrides l and `stall_guard` the guard's window.
+    Brain { label: String, controller: Controller, history: Option<usize>, stall_guard: Option<u32> },
     /// The centralised planner that sees the truth.
     Oracle,
 }
@@ -87,38 +117,97 @@ impl Method {
     }
 }
 
-/// Where the true field of a trial comes from.
-#[derive(Debug, Clone)]
-pub enum Source {
-    Fixed(Truth),
-    /// A changing mixture of Gaussians with the trial's seed (`online`).
-    Moving {
-        side: usize,
-        components: usize,
-    },
+/// Where a setting's true field comes from, in a run spec's words: a generator (`mog`, `cshape`,
+/// `diffusion`, `tvmog`) or a file, with its seed and grid size.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldRef {
+    pub name: String,
+    pub seed: u64,
+    pub size: (usize, usize),
+    /// The field seed is each trial's seed (a changing field drawn anew per trial, `online`).
+    pub per_trial: bool,
 }
 
-impl Source {
-    fn truth(&self, seed: u64) -> Truth {
-        match self {
-            Source::Fixed(t) => t.clone(),
-            Source::Moving { side, components } => Truth::Varying(TimeVaryingMog::new(*side, *side, *components, seed)),
-        }
+impl FieldRef {
+    /// A generated field.
+    pub fn generated(name: &str, seed: u64, size: (usize, usize)) -> Self {
+        Self { name: name.to_string(), seed, size, per_trial: false }
+    }
+
+    /// A field file, resampled to `size`.
+    pub fn file(path: &Path, size: (usize, usize)) -> Self {
+        Self { name: path.display().to_string(), seed: 0, size, per_trial: false }
+    }
+
+    /// The changing mixture of Gaussians, drawn from each trial's seed.
+    pub fn moving(side: usize) -> Self {
+        Self { name: "tvmog".to_string(), seed: 0, size: (side, side), per_trial: true }
     }
 }
 
-/// One setting of an experiment (a field, a team size, a radius, a failure scenario...).
+/// One setting of an experiment (a field, a team size, a radius, a failure scenario...): a run
+/// spec without its seed. Every trial is `run` with the trial's seed (and method), resolved by
+/// `Scenario::from_args` exactly as `marlas sim --spec` and `marlas run` resolve it, so the
+/// in-process trial and its `--distributed` run are one description.
 #[derive(Debug, Clone)]
 pub struct Setting {
     pub label: String,
     /// The setting's position on a line plot's x axis.
     pub x: f64,
-    pub source: Source,
-    pub cfg: ModelConfig,
-    pub start: StartRule,
-    pub plan: FailurePlan,
-    /// Trials of this setting (the biggest team-size settings run fewer).
+    /// The run of every trial but for the seed (and the controller, which the method sets).
+    pub run: RunArgs,
+    /// The field seed is each trial's seed.
+    pub field_per_trial: bool,
+    /// Trials of this setting.
     pub trials: u64,
+}
+
+impl Setting {
+    /// A setting on `field` with the model numbers `cfg`, start rule `start` (a `--start` value)
+    /// and failure plan `plan`; every other flag at its default.
+    pub fn new(
+        label: impl Into<String>,
+        x: f64,
+        field: FieldRef,
+        cfg: ModelConfig,
+        start: &str,
+        plan: FailurePlan,
+    ) -> Self {
+        let mut run = RunArgs::defaults();
+        run.field = field.name;
+        run.field_seed = field.seed;
+        run.size = field.size;
+        run.model = cfg;
+        run.start = start.to_string();
+        run.plan = (plan != FailurePlan::default()).then_some(plan);
+        Self { label: label.into(), x, run, field_per_trial: field.per_trial, trials: 1 }
+    }
+
+    /// With `trials` trials.
+    pub fn trials(mut self, trials: u64) -> Self {
+        self.trials = trials;
+        self
+    }
+
+    /// The model numbers of the setting.
+    pub fn cfg(&self) -> &ModelConfig {
+        &self.run.model
+    }
+
+    /// The run of one trial of `method`: the setting with the trial's seed and the method's
+    /// overrides of the model numbers.
+    pub fn trial_run(&self, method: &Method, seed: u64) -> RunArgs {
+        let mut run = self.run.clone();
+        run.seed = seed;
+        if self.field_per_trial {
+            run.field_seed = seed;
+        }
+        if let Method::Brain { history, stall_guard, .. } = method {
+            run.model.history_len = history.unwrap_or(run.model.history_len);
+            run.model.stall_guard = stall_guard.unwrap_or(run.model.stall_guard);
+        }
+        run
+    }
 }
 
 /// One trial's outcome: a row of `results.csv`.
@@ -134,6 +223,8 @@ pub struct Row {
     /// moves (the survivor of `robot-failure`).
     pub robot0_collected: f64,
     pub robot0_coverage: f64,
+    /// Robots that stalled (`stall::StallWatch`).
+    pub stalled_robots: usize,
 }
 
 impl Row {
@@ -155,11 +246,13 @@ pub struct Curves {
 struct Recorder {
     curves: Option<Curves>,
     robot0: f64,
+    stalls: StallWatch,
 }
 
 impl Observer for Recorder {
     fn tick(&mut self, world: &World, rec: &TickRecord) {
         self.robot0 += rec.data.first().copied().unwrap_or(0.0);
+        self.stalls.tick(world, rec);
         if let Some(c) = &mut self.curves {
             c.discounted.push(rec.discounted_total);
             c.collected.push(rec.collected_total);
@@ -172,27 +265,21 @@ impl Observer for Recorder {
 
 /// Runs one trial of `method` in `setting` with `seed`.
 pub fn trial(method: &Method, setting: &Setting, seed: u64, want_curves: bool) -> Result<(Row, Option<Curves>)> {
-    let truth = setting.source.truth(seed);
-    let grid = truth.at(0).grid();
-    let walls = marlas_shared::Walls::of(&truth.at(0));
-    debug_assert_eq!(walls.grid(), grid);
-    let starts = setting.start.cells_on(&walls, setting.cfg.agents, &mut stream(seed, Stream::Starts))?;
-    let mut cfg = setting.cfg.clone();
-    if let Method::Brain { history: Some(l), .. } = method {
-        cfg.history_len = *l;
-    }
-    let mut world = World::new(truth.clone(), cfg.clone(), starts.clone(), seed, setting.plan.clone());
-    let mut rec = Recorder { curves: want_curves.then(Curves::default), robot0: 0.0 };
+    let sc = Scenario::from_args(&setting.trial_run(method, seed))
+        .with_context(|| format!("setting {} of {}", setting.label, method.label()))?;
+    let mut world = sc.world();
+    let mut rec = Recorder { curves: want_curves.then(Curves::default), robot0: 0.0, stalls: StallWatch::new(&world) };
     match method {
         Method::Brain { controller, .. } => {
             episode::run(&mut world, controller, Selection::Argmax, false, &mut rec)
                 .with_context(|| format!("{} in setting {}", method.label(), setting.label))?;
         }
-        Method::Oracle => oracle::run(&mut world, cfg.gamma, oracle::DEPTH, &mut rec),
+        Method::Oracle => oracle::run(&mut world, sc.config.gamma, oracle::DEPTH, &mut rec),
     }
     let summary = world.summary(method.label(), &setting.label);
-    let bound = oracle::upper_bound(&truth, &setting.cfg, &starts);
-    let single = metrics::coverage_bound(truth.at(0).data(), grid, &starts, cfg.horizon as usize);
+    let bound = oracle::upper_bound(&sc.truth, &sc.config, &sc.starts);
+    let grid = world.grid();
+    let single = metrics::coverage_bound(sc.truth.at(0).data(), grid, &sc.starts, sc.config.horizon as usize);
     let row = Row {
         setting: setting.label.clone(),
         x: setting.x,
@@ -202,6 +289,7 @@ pub fn trial(method: &Method, setting: &Setting, seed: u64, want_curves: bool) -
         bound,
         robot0_collected: rec.robot0,
         robot0_coverage: if single > 0.0 { rec.robot0 / single } else { 0.0 },
+        stalled_robots: rec.stalls.count(),
     };
     Ok((row, rec.curves))
 }
@@ -250,20 +338,17 @@ impl Ctx<'_> {
     pub fn horizon(&self, full: u32) -> u32 {
         if self.args.quick { full.min(50) } else { full }
     }
-    pub fn brain(&self, label: &str, name: &str, history: Option<usize>) -> Result<Method> {
-        let controller = match name {
-            "marlas" => self.marlas.clone(),
-            "independent" => self.independent.clone(),
-            other => Controller::from_name(other, None)?,
+    pub fn brain(&self, label: &str, kind: ControllerKind, history: Option<usize>) -> Result<Method> {
+        let controller = match kind {
+            ControllerKind::Marlas => self.marlas.clone(),
+            ControllerKind::Independent => self.independent.clone(),
+            other => Controller::of(other, None)?,
         };
-        Ok(Method::Brain { label: label.to_string(), controller, history })
+        Ok(Method::Brain { label: label.to_string(), controller, history, stall_guard: None })
     }
     /// The reef field at `side`x`side`, as the paper's scaling experiments use.
-    pub fn reef(&self, side: usize) -> Result<Truth> {
-        let p = self.args.data_dir.join("andros_reef_lum_50.csv");
-        Ok(Truth::Static(
-            marlas_shared::field::load_resampled(&p, side, side).with_context(|| format!("field {}", p.display()))?,
-        ))
+    pub fn reef(&self, side: usize) -> FieldRef {
+        FieldRef::file(&self.args.data_dir.join("andros_reef_lum_50.csv"), (side, side))
     }
 }
 
@@ -271,27 +356,24 @@ impl Ctx<'_> {
 pub fn run(args: &ExperimentArgs) -> Result<Vec<PathBuf>> {
     let ctx = Ctx {
         args,
-        marlas: Controller::from_name("marlas", args.policy.as_deref())?,
-        independent: Controller::from_name("independent", args.independent_policy.as_deref())?,
+        marlas: Controller::of(ControllerKind::Marlas, args.policy.as_deref())?,
+        independent: Controller::of(ControllerKind::Independent, args.independent_policy.as_deref())?,
     };
-    let names: Vec<&str> = match args.name.as_str() {
-        "all" => NAMES.to_vec(),
-        n if NAMES.contains(&n) => vec![n],
-        other => bail!("unknown experiment '{other}': use {} or all", NAMES.join(", ")),
-    };
+    let names = args.name.names();
+    let all = args.name == Experiment::All;
     if !args.fields.is_empty() && !names.contains(&"compare") {
-        bail!("--field applies to the compare experiment (and `marlas evaluate`), not to {}", args.name);
+        bail!("--field applies to the compare experiment (and `marlas evaluate`), not to {}", names[0]);
     }
     let mut done = Vec::new();
     for name in &names {
-        let dir = if args.name == "all" { args.out.join(name) } else { args.out.clone() };
+        let dir = if all { args.out.join(name) } else { args.out.clone() };
         std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
         let started = std::time::Instant::now();
         run_one(&ctx, name, &dir)?;
         eprintln!("{name}: done in {:.1} s, outputs in {}", started.elapsed().as_secs_f64(), dir.display());
         done.push(dir);
     }
-    if args.name == "all" {
+    if all {
         report::write_report(&args.out, &names)?;
     }
     Ok(done)

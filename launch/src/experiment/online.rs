@@ -6,11 +6,12 @@
 use std::path::Path;
 
 use anyhow::Result;
+use marlas_agent::ControllerKind;
 use marlas_coordinator::plan::{FailurePlan, PriorSchedule};
-use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::config::ModelConfig;
 
 use super::report::{self, COLLECTED, FRACTION, REWARD};
-use super::{Ctx, Method, Setting, Source, run_all};
+use super::{Ctx, FieldRef, Method, Setting, run_all};
 
 pub const EVERY: u32 = 100;
 pub const RESOLUTION: usize = 6;
@@ -22,23 +23,18 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
     Ok(plans
         .into_iter()
         .enumerate()
-        .map(|(i, (label, every))| Setting {
-            label,
-            x: i as f64,
-            source: Source::Moving { side: 30, components: marlas_shared::field::TRAINING_COMPONENTS },
-            cfg: cfg.clone(),
-            start: StartRule::Corner,
-            plan: FailurePlan {
+        .map(|(i, (label, every))| {
+            let plan = FailurePlan {
                 priors: Some(PriorSchedule { every, at: Vec::new(), resolution: Some(RESOLUTION) }),
                 ..FailurePlan::default()
-            },
-            trials: ctx.trials(),
+            };
+            Setting::new(label, i as f64, FieldRef::moving(30), cfg.clone(), "corner", plan).trials(ctx.trials())
         })
         .collect())
 }
 
 pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
-    Ok(vec![ctx.brain("marlas", "marlas", None)?, ctx.brain("greedy", "greedy", None)?])
+    Ok(vec![ctx.brain("marlas", ControllerKind::Marlas, None)?, ctx.brain("greedy", ControllerKind::Greedy, None)?])
 }
 
 pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
@@ -59,7 +55,7 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
         "Moving mixture of Gaussians 30x30 (field seed = trial seed), N = 5 from the upper-left cell, d_cr = 10, \
          H = {}; priors area-averaged to {RESOLUTION}x{RESOLUTION}. `collected` is undiscounted (the refreshes \
          come late, where discounting leaves little). {} trials.",
-        settings[0].cfg.horizon,
+        settings[0].cfg().horizon,
         ctx.trials()
     );
     report::write_table(

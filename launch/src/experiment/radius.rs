@@ -5,39 +5,37 @@
 use std::path::Path;
 
 use anyhow::Result;
+use marlas_agent::ControllerKind;
 use marlas_coordinator::plan::FailurePlan;
 use marlas_shared::Grid;
-use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::config::ModelConfig;
 
 use super::report::{self, COMM, FRACTION, OVERLAP, REWARD};
-use super::{Ctx, Method, Setting, Source, run_all};
+use super::{Ctx, Method, Setting, run_all};
 
 pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
-    Ok(vec![ctx.brain("marlas", "marlas", None)?, ctx.brain("independent", "independent", None)?])
+    Ok(vec![
+        ctx.brain("marlas", ControllerKind::Marlas, None)?,
+        ctx.brain("independent", ControllerKind::Independent, None)?,
+    ])
 }
 
 pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
     let d_max = Grid::new(30, 30).max_distance();
     let percents: Vec<u32> = if ctx.args.quick { vec![0, 50, 100] } else { (0..=10).map(|k| 10 * k).collect() };
-    let reef = ctx.reef(30)?;
+    let reef = ctx.reef(30);
     Ok(percents
         .into_iter()
         .map(|p| {
             let r = f64::from(p) / 100.0 * d_max;
-            Setting {
-                label: format!("{p}%"),
-                x: f64::from(p),
-                source: Source::Fixed(reef.clone()),
-                cfg: ModelConfig {
-                    horizon: ctx.horizon(200),
-                    comm_radius: r,
-                    sense_radius: r,
-                    ..ModelConfig::default()
-                },
-                start: StartRule::Corner,
-                plan: FailurePlan::default(),
-                trials: ctx.trials(),
-            }
+            let cfg = ModelConfig {
+                horizon: ctx.horizon(200),
+                comm_radius: r,
+                sense_radius: Some(r),
+                ..ModelConfig::default()
+            };
+            Setting::new(format!("{p}%"), f64::from(p), reef.clone(), cfg, "corner", FailurePlan::default())
+                .trials(ctx.trials())
         })
         .collect())
 }
@@ -48,7 +46,7 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     let note = format!(
         "Reef 30x30, N = 5 from the upper-left cell, H = {}, d_cr (= sensing radius) as % of D_max = {:.1} \
          cells; {} trials per setting and method.",
-        settings[0].cfg.horizon,
+        settings[0].cfg().horizon,
         Grid::new(30, 30).max_distance(),
         ctx.trials()
     );

@@ -6,21 +6,27 @@
 use std::path::Path;
 
 use anyhow::Result;
+use marlas_agent::ControllerKind;
 use marlas_coordinator::plan::{FailureKind, FailurePlan, RobotFailure};
 use marlas_shared::Grid;
-use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::config::ModelConfig;
 
 use super::report::{self, COLLECTED, FRACTION, REWARD, SURVIVOR, SURVIVOR_COVERAGE};
-use super::{Ctx, Method, Setting, Source, run_all};
+use super::{Ctx, Method, Setting, run_all};
 
 pub const FAIL_AT: u32 = 20;
 
 pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
     let r = 0.2 * Grid::new(30, 30).max_distance();
-    let cfg =
-        ModelConfig { agents: 3, horizon: ctx.horizon(200), comm_radius: r, sense_radius: r, ..ModelConfig::default() };
+    let cfg = ModelConfig {
+        agents: 3,
+        horizon: ctx.horizon(200),
+        comm_radius: r,
+        sense_radius: Some(r),
+        ..ModelConfig::default()
+    };
     let fail = |robot| RobotFailure { robot, tick: FAIL_AT, kind: FailureKind::Stop };
-    let reef = ctx.reef(30)?;
+    let reef = ctx.reef(30);
     let plans = [
         ("no failure", FailurePlan::default()),
         ("robots 1+2 fail", FailurePlan { robot_failure: vec![fail(1), fail(2)], ..FailurePlan::default() }),
@@ -28,23 +34,17 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
     Ok(plans
         .into_iter()
         .enumerate()
-        .map(|(i, (label, plan))| Setting {
-            label: label.to_string(),
-            x: i as f64,
-            source: Source::Fixed(reef.clone()),
-            cfg: cfg.clone(),
-            start: StartRule::Corner,
-            plan,
-            trials: ctx.trials(),
+        .map(|(i, (label, plan))| {
+            Setting::new(label, i as f64, reef.clone(), cfg.clone(), "corner", plan).trials(ctx.trials())
         })
         .collect())
 }
 
 pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
     Ok(vec![
-        ctx.brain("marlas", "marlas", None)?,
-        ctx.brain("darp", "darp", None)?,
-        ctx.brain("maxima", "maxima", None)?,
+        ctx.brain("marlas", ControllerKind::Marlas, None)?,
+        ctx.brain("darp", ControllerKind::Darp, None)?,
+        ctx.brain("maxima", ControllerKind::Maxima, None)?,
     ])
 }
 
@@ -74,7 +74,7 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     let note = format!(
         "N = 3 on reef 30x30 from the upper-left cell, d_cr = 20% of D_max, H = {}; robots 1 and 2 stop at t = {FAIL_AT}. \
          Robot 0 coverage = its collected data / the sum of the H best cell values. {} trials.",
-        settings[0].cfg.horizon,
+        settings[0].cfg().horizon,
         ctx.trials()
     );
     report::write_table(

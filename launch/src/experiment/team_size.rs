@@ -9,23 +9,24 @@
 use std::path::Path;
 
 use anyhow::Result;
+use marlas_agent::ControllerKind;
 use marlas_coordinator::plan::FailurePlan;
-use marlas_shared::config::{ModelConfig, StartRule};
+use marlas_shared::config::ModelConfig;
 
 use super::report::{self, COVERAGE, FRACTION, REWARD, STD};
-use super::{Ctx, Method, Setting, Source, run_all};
+use super::{Ctx, Method, Setting, run_all};
 
 /// (N, map side): side = round(18 sqrt(N)), the paper's 26 for 2, 40 for 5 and 80 for 20.
 pub const SIZES: [(usize, usize); 5] = [(2, 26), (5, 40), (10, 57), (15, 69), (20, 80)];
 
 pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
     Ok(vec![
-        ctx.brain("marlas", "marlas", None)?,
-        ctx.brain("independent", "independent", None)?,
-        ctx.brain("lookahead", "lookahead", None)?,
-        ctx.brain("greedy", "greedy", None)?,
-        ctx.brain("darp", "darp", None)?,
-        ctx.brain("maxima", "maxima", None)?,
+        ctx.brain("marlas", ControllerKind::Marlas, None)?,
+        ctx.brain("independent", ControllerKind::Independent, None)?,
+        ctx.brain("lookahead", ControllerKind::Lookahead, None)?,
+        ctx.brain("greedy", ControllerKind::Greedy, None)?,
+        ctx.brain("darp", ControllerKind::Darp, None)?,
+        ctx.brain("maxima", ControllerKind::Maxima, None)?,
     ])
 }
 
@@ -34,16 +35,16 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
     sizes
         .iter()
         .map(|&(n, side)| {
-            let trials = ctx.trials();
-            Ok(Setting {
-                label: format!("N={n} {side}x{side}"),
-                x: n as f64,
-                source: Source::Fixed(ctx.reef(side)?),
-                cfg: ModelConfig { agents: n, horizon: ctx.horizon(200), ..ModelConfig::default() },
-                start: StartRule::Corner,
-                plan: FailurePlan::default(),
-                trials,
-            })
+            let cfg = ModelConfig { agents: n, horizon: ctx.horizon(200), ..ModelConfig::default() };
+            Ok(Setting::new(
+                format!("N={n} {side}x{side}"),
+                n as f64,
+                ctx.reef(side),
+                cfg,
+                "corner",
+                FailurePlan::default(),
+            )
+            .trials(ctx.trials()))
         })
         .collect()
 }
@@ -54,7 +55,7 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     let note = format!(
         "Reef field scaled with sqrt(N), robots from the upper-left cell, d_cr = 10, H = {}; {} trials per \
          setting and method. Coverage = collected / sum of the N*H best cell values.",
-        settings[0].cfg.horizon,
+        settings[0].cfg().horizon,
         ctx.trials(),
     );
     report::write_table(

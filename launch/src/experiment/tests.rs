@@ -5,7 +5,7 @@ use super::*;
 
 fn args(name: &str, out: &Path) -> ExperimentArgs {
     ExperimentArgs {
-        name: name.to_string(),
+        name: <Experiment as clap::ValueEnum>::from_str(name, false).unwrap(),
         trials: 2,
         out: out.to_path_buf(),
         quick: true,

@@ -188,7 +188,7 @@ impl TrainArgs {
             agents: self.agents,
             horizon: self.horizon,
             comm_radius: self.radius,
-            sense_radius: self.radius,
+            sense_radius: Some(self.radius),
             history_len: self.history,
             revisit_penalty: self.revisit_penalty,
             // Rollouts and validation measure the network alone; the guard is a deployment rule.

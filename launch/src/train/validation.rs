@@ -47,7 +47,7 @@ pub fn validate_seeds(controller: &Controller, cfg: &ModelConfig, v: Validation,
 fn score(controller: &Controller, f: &Field, c: &ModelConfig, rule: &StartRule, seed: u64, v: Validation) -> f64 {
     // Built-in settings: valid by construction, so a failure here is a bug, not input.
     let r =
-        crate::evaluate::trial(controller, f, c, rule, seed).expect("a valid validation setting").0.discounted_reward;
+        crate::episode::deploy(controller, f, c, rule, seed).expect("a valid validation setting").0.discounted_reward;
     if v == Validation::Extended { r * 5.0 / c.agents as f64 } else { r }
 }
 
