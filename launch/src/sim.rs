@@ -154,7 +154,8 @@ mod tests {
             Cli::parse_from(all).sim
         };
         let e = |v: &[&str]| format!("{:#}", run(&args(v)).unwrap_err());
-        assert!(e(&["--controller", "nope"]).contains("unknown controller 'nope'"));
+        let unknown = Cli::try_parse_from(["x", "--controller", "nope"]).err().expect("refused").to_string();
+        assert!(unknown.contains("invalid value 'nope'") && unknown.contains("marlas-blind"), "{unknown}");
         assert!(e(&["--policy", "/no/policy.bin"]).contains("/no/policy.bin"));
         let bad = out.with_extension("csv");
         std::fs::write(&bad, "1,2\n3\n").unwrap();

@@ -174,6 +174,74 @@ async fn peer_links_up(
     Ok(())
 }
 
+/// What the loop publishes with: the act and (opt-in) belief publishers, one history publisher
+/// per teammate (declared on first use) and the robot's liveliness token.
+struct Outlets<'a> {
+    session: &'a zenoh::Session,
+    run: &'a str,
+    id: RobotId,
+    peer: bool,
+    act: zenoh::pubsub::Publisher<'static>,
+    beliefs: Option<zenoh::pubsub::Publisher<'static>>,
+    teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>>,
+    token: Option<zenoh::liveliness::LivelinessToken>,
+}
+
+impl Outlets<'_> {
+    /// Carries out one output of the core; `Some` ends the run.
+    async fn carry(
+        &mut self,
+        o: Out,
+        core: &AgentCore,
+        startup: tokio::time::Instant,
+    ) -> Result<Option<Outcome>, DriveError> {
+        let (run, id) = (self.run, self.id);
+        match o {
+            Out::Ready => {
+                if self.peer {
+                    let n = core.team_size().unwrap_or(0);
+                    peer_links_up(self.session, run, id, n, &mut self.teammates, startup).await?;
+                }
+                self.act.put(encode(&AgentMsg::Ready { robot: id, build: marlas_shared::build_id() })).await?
+            }
+            Out::Act { tick, action } => {
+                self.act.put(encode(&AgentMsg::Act { robot: id, tick, action })).await?;
+                if let (Some(p), Some(frame)) = (&self.beliefs, core.belief_frame(tick)) {
+                    p.put(encode(&frame)).await?;
+                }
+            }
+            Out::History { to, bytes } => {
+                for j in to {
+                    let p = match self.teammates.entry(j) {
+                        std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                        std::collections::btree_map::Entry::Vacant(e) => e.insert(
+                            self.session
+                                .declare_publisher(net::history(run, j, id))
+                                .congestion_control(CongestionControl::Block)
+                                .await?,
+                        ),
+                    };
+                    p.put(bytes.clone()).await?;
+                }
+            }
+            Out::Stop(reason) => {
+                if reason != StopReason::Failed {
+                    send_stats(self.session, run, id, core.stats()).await?;
+                }
+                // A failed robot falls silent at once: its token goes before anything else.
+                if let Some(t) = self.token.take() {
+                    t.undeclare().await?;
+                }
+                return Ok(Some(Outcome::Stopped(reason)));
+            }
+            Out::Fatal(reason) => {
+                return Err(DriveError::Agent(AgentError::Fatal { id, run: run.to_string(), reason }));
+            }
+        }
+        Ok(None)
+    }
+}
+
 async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) -> Result<Outcome, DriveError> {
     let (id, run) = (args.id, args.run.as_str());
     let (tx, mut rx) = mpsc::unbounded_channel();
@@ -196,15 +264,21 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
         let _ = alive_tx.send(Event::Alive(key, put));
     })
     .await?;
-    let act = session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?;
-    let token = session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?;
-    let beliefs = match args.debug_beliefs {
-        true => {
-            Some(session.declare_publisher(net::belief(run, id)).congestion_control(CongestionControl::Drop).await?)
-        }
-        false => None,
+    let mut outlets = Outlets {
+        session,
+        run,
+        id,
+        peer: args.net.mode == Some(Mode::Peer),
+        act: session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?,
+        beliefs: match args.debug_beliefs {
+            true => {
+                Some(session.declare_publisher(net::belief(run, id)).congestion_control(CongestionControl::Drop).await?)
+            }
+            false => None,
+        },
+        teammates: BTreeMap::new(),
+        token: Some(session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?),
     };
-    let mut teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>> = BTreeMap::new();
     let mut core = AgentCore::new(id, args.policy.clone(), Duration::from_millis(args.history_wait_ms))
         .with_coordinator_grace(Duration::from_millis(args.coordinator_grace_ms))
         .with_max_memory(args.max_memory.unwrap_or_else(marlas_shared::limits::default_max_memory));
@@ -212,7 +286,6 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
     let mut sigterm = signal(tokio::signal::unix::SignalKind::terminate())?;
     let mut sigint = signal(tokio::signal::unix::SignalKind::interrupt())?;
     let mut out = Vec::new();
-    let fatal = |reason: String| DriveError::Agent(AgentError::Fatal { id, run: run.to_string(), reason });
     loop {
         let deadline = core.deadline().map(tokio::time::Instant::from_std);
         let coordinator = core.coordinator_deadline().map(tokio::time::Instant::from_std);
@@ -235,53 +308,15 @@ async fn drive(session: &zenoh::Session, args: &AgentArgs, startup: Duration) ->
                 core.on_coordinator_timeout(Instant::now(), &mut out);
             }
             _ = tokio::time::sleep_until(startup_deadline), if !core.has_setup() => {
-                return Err(DriveError::Agent(AgentError::StartupTimeout {
-                    id,
-                    run: run.to_string(),
-                    secs: startup.as_secs(),
-                }));
+                let secs = startup.as_secs();
+                return Err(DriveError::Agent(AgentError::StartupTimeout { id, run: run.to_string(), secs }));
             }
             _ = sigterm.recv() => return Ok(Outcome::Signal("SIGTERM")),
             _ = sigint.recv() => return Ok(Outcome::Signal("SIGINT")),
         }
         for o in out.drain(..) {
-            match o {
-                Out::Ready => {
-                    if args.net.mode == Some(Mode::Peer) {
-                        let n = core.team_size().unwrap_or(0);
-                        peer_links_up(session, run, id, n, &mut teammates, startup_deadline).await?;
-                    }
-                    act.put(encode(&AgentMsg::Ready { robot: id, build: marlas_shared::build_id() })).await?
-                }
-                Out::Act { tick, action } => {
-                    act.put(encode(&AgentMsg::Act { robot: id, tick, action })).await?;
-                    if let (Some(p), Some(frame)) = (&beliefs, core.belief_frame(tick)) {
-                        p.put(encode(&frame)).await?;
-                    }
-                }
-                Out::History { to, bytes } => {
-                    for j in to {
-                        let p = match teammates.entry(j) {
-                            std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
-                            std::collections::btree_map::Entry::Vacant(e) => e.insert(
-                                session
-                                    .declare_publisher(net::history(run, j, id))
-                                    .congestion_control(CongestionControl::Block)
-                                    .await?,
-                            ),
-                        };
-                        p.put(bytes.clone()).await?;
-                    }
-                }
-                Out::Stop(reason) => {
-                    if reason != StopReason::Failed {
-                        send_stats(session, run, id, core.stats()).await?;
-                    }
-                    // A failed robot falls silent at once: its token goes before anything else.
-                    token.undeclare().await?;
-                    return Ok(Outcome::Stopped(reason));
-                }
-                Out::Fatal(reason) => return Err(fatal(reason)),
+            if let Some(done) = outlets.carry(o, &core, startup_deadline).await? {
+                return Ok(done);
             }
         }
     }

@@ -76,15 +76,23 @@ fn quick_robot_failure_writes_every_file() {
 
 #[test]
 fn unknown_names_are_refused_clearly() {
-    let out = tmp("bad");
-    let e = run(&args("nope", &out)).unwrap_err().to_string();
-    assert!(e.contains("unknown experiment 'nope'"), "{e}");
+    use clap::Parser;
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: ExperimentArgs,
+    }
+    let e = Cli::try_parse_from(["marlas-experiment", "nope"]).err().expect("refused").to_string();
+    assert!(e.contains("invalid value 'nope'") && e.contains("team-size") && e.contains("all"), "{e}");
+    let ok = Cli::try_parse_from(["marlas-experiment", "comm-failure"]).expect("parses").args;
+    assert_eq!(ok.name.names(), ["comm-failure"]);
+    assert_eq!(Experiment::All.names(), NAMES);
 }
 
-/// `--distributed` turns every setting of every experiment (full and quick) into `marlas run`
-/// flags that resolve to exactly the in-process trial; `run_args` refuses any it cannot express.
+/// `--distributed` runs every trial of every experiment (full and quick) as `marlas run` with
+/// exactly the trial's run (the same `RunArgs` the in-process trial resolves), which resolves.
 #[test]
-fn every_setting_resolves_to_marlas_run_flags() {
+fn every_trial_runs_as_processes_with_the_same_run() {
     let out = tmp("flags");
     for quick in [true, false] {
         let mut a = args("all", &out);
@@ -102,7 +110,10 @@ fn every_setting_resolves_to_marlas_run_flags() {
                     for seed in [0, 3] {
                         let r = distributed::run_args(&ctx, s, m, seed, &out)
                             .unwrap_or_else(|e| panic!("{name} / {} / {}: {e:#}", s.label, m.label()));
+                        assert_eq!(r.run, s.trial_run(m, seed), "{name} / {}", s.label);
                         assert_eq!(r.run.seed, seed);
+                        marlas_coordinator::scenario::Scenario::from_args(&r.run)
+                            .unwrap_or_else(|e| panic!("{name} / {}: {e}", s.label));
                         let policy = r.robots.policy.as_ref().map(|p| p.display().to_string());
                         let want = (m.label() == "marlas" || m.label() == "marlas-l2")
                             .then(|| "/custom/marlas.bin".to_string());
