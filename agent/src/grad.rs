@@ -1,6 +1,6 @@
-//! The policy network's backward pass, by hand on ndarray: the gradient of the REINFORCE loss
-//! L = -sum_k w_k log pi(a_k | x_k) over a batch, checked against finite differences in the
-//! tests. Used by `marlas train`; robots only ever run the forward pass.
+//! The policy network's backward pass, by hand on ndarray: the gradients of the REINFORCE loss
+//! L = -sum_k w_k log pi(a_k | x_k), of the imitation (cross-entropy) loss and of PPO's clipped
+//! objective over a batch, checked against finite differences in the tests. Used by `marlas train`; robots only ever run the forward pass.
 
 use ndarray::{Array1, Array2, ArrayView2, Axis};
 
@@ -54,6 +54,23 @@ pub fn policy_gradient(net: &Mlp, x: ArrayView2<f32>, actions: &[usize], weights
         loss -= weights[k] * row[actions[k]].max(1e-30).ln();
         row[actions[k]] -= 1.0;
         row.mapv_inplace(|v| v * weights[k]);
+    }
+    (loss, backward(net, &inputs, delta))
+}
+
+/// Loss value and gradient of the imitation (cross-entropy) loss
+/// L = -scale * sum_k log softmax(f(x_k))[labels[k]]: the teacher's move `labels[k]` as the
+/// target of state `x_k` (`marlas train --algo dagger`; scale = 1 / batch size for a mean).
+pub fn imitation_gradient(net: &Mlp, x: ArrayView2<f32>, labels: &[usize], scale: f32) -> (f32, Grads) {
+    let (inputs, a) = forward(net, x);
+    // dL/dz = scale * (softmax - onehot).
+    let mut loss = 0.0f32;
+    let mut delta = a;
+    for (k, mut row) in delta.axis_iter_mut(Axis(0)).enumerate() {
+        softmax_row(row.view_mut());
+        loss -= scale * row[labels[k]].max(1e-30).ln();
+        row[labels[k]] -= 1.0;
+        row.mapv_inplace(|v| v * scale);
     }
     (loss, backward(net, &inputs, delta))
 }
@@ -347,6 +364,61 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn imitation_backward_matches_finite_differences() {
+        let mut rng = stream(8, Stream::Init);
+        let net = Mlp::init(&[6, 5, 4, 8], &mut rng);
+        let x = Array2::from_shape_fn((11, 6), |_| rng.random_range(-1.0f32..1.0));
+        let labels: Vec<usize> = (0..11).map(|k| (k * 7 + 1) % 8).collect();
+        let scale = 1.0 / 11.0;
+        // The cross-entropy, from the forward pass alone, in f64.
+        let ce = |net: &Mlp| -> f64 {
+            x.outer_iter()
+                .enumerate()
+                .map(|(k, row)| -f64::from(net.probabilities(row.as_slice().unwrap())[labels[k]]).ln())
+                .sum::<f64>()
+                * f64::from(scale)
+        };
+        let (l, g) = imitation_gradient(&net, x.view(), &labels, scale);
+        assert!((f64::from(l) - ce(&net)).abs() < 1e-4, "loss {l} vs {}", ce(&net));
+        let h = 1e-2f32;
+        let mut checked = 0;
+        for li in 0..net.layers.len() {
+            for idx in [(0usize, 0usize), (1, 2), (3, 3), (4, 1)] {
+                if idx.0 >= net.layers[li].w.nrows() || idx.1 >= net.layers[li].w.ncols() {
+                    continue;
+                }
+                let mut plus = net.clone();
+                plus.layers[li].w[idx] += h;
+                let mut minus = net.clone();
+                minus.layers[li].w[idx] -= h;
+                let numeric = (ce(&plus) - ce(&minus)) / (2.0 * f64::from(h));
+                let analytic = f64::from(g.layers[li].w[idx]);
+                assert!(
+                    (numeric - analytic).abs() < 1e-3 + 1e-2 * numeric.abs(),
+                    "layer {li} w{idx:?}: numeric {numeric} analytic {analytic}"
+                );
+                checked += 1;
+            }
+            let mut plus = net.clone();
+            plus.layers[li].b[2] += h;
+            let mut minus = net.clone();
+            minus.layers[li].b[2] -= h;
+            let numeric = (ce(&plus) - ce(&minus)) / (2.0 * f64::from(h));
+            assert!((numeric - f64::from(g.layers[li].b[2])).abs() < 1e-3 + 1e-2 * numeric.abs(), "layer {li} b2");
+        }
+        assert!(checked >= 9);
+        // Gradient descent on it fits the labels.
+        let mut fit = net.clone();
+        let mut adam = Adam::new(&fit, 0.02);
+        for _ in 0..300 {
+            let (_, g) = imitation_gradient(&fit, x.view(), &labels, scale);
+            adam.step(&mut fit, &g);
+        }
+        let (after, _) = imitation_gradient(&fit, x.view(), &labels, scale);
+        assert!(after < 0.1 * l, "loss {l} -> {after}");
     }
 
     #[test]

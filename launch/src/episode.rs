@@ -15,6 +15,9 @@ pub trait Observer {
     fn tick(&mut self, _world: &World, _rec: &TickRecord) {}
     /// Called for each robot decision (training records them).
     fn decision(&mut self, _robot: RobotId, _brain: &Brain, _d: &Decision) {}
+    /// Called after every robot decided and before the world steps; may replace actions
+    /// (training's DAgger executes the teacher's move with probability beta).
+    fn steer(&mut self, _world: &World, _actions: &mut [Option<marlas_shared::Action>]) {}
 }
 
 impl Observer for () {}
@@ -72,6 +75,7 @@ pub fn run(
                 actions[i] = Some(d.action);
             }
         }
+        obs.steer(world, &mut actions);
         let rec = world.step(&actions);
         obs.tick(world, &rec);
     }

@@ -35,18 +35,8 @@ pub fn run(world: &mut World, gamma: f64, depth: usize, obs: &mut impl Observer)
     while !world.done() {
         // Applies the plan's failures and counts links, as for every other method.
         let _ = world.messages();
-        let field = world.field().data().to_vec();
-        let mut claimed = consumed.clone();
-        let mut actions = vec![None; n];
-        for (i, action) in actions.iter_mut().enumerate() {
-            if !world.is_active(i as u16) {
-                continue;
-            }
-            let own = world.positions()[i];
-            let (a, path) = plan(grid, &field, &claimed, own, gamma, depth);
-            path.iter().for_each(|&k| claimed[k] = true);
-            *action = Some(a);
-        }
+        let active: Vec<bool> = (0..n).map(|i| world.is_active(i as u16)).collect();
+        let actions = team_moves(grid, world.field().data(), &consumed, world.positions(), &active, gamma, depth);
         let rec = world.step(&actions);
         for i in 0..n {
             if world.is_active(i as u16) {
@@ -57,8 +47,33 @@ pub fn run(world: &mut World, gamma: f64, depth: usize, obs: &mut impl Observer)
     }
 }
 
+/// The oracle's move for every robot in one joint state: robots plan in id order, each on the
+/// true `field` with the `consumed` cells and the cells claimed by earlier robots' plans worth
+/// nothing; None for an inactive robot. This is also the teacher of `marlas train --algo dagger`.
+pub fn team_moves(
+    grid: Grid,
+    field: &[f64],
+    consumed: &[bool],
+    positions: &[Cell],
+    active: &[bool],
+    gamma: f64,
+    depth: usize,
+) -> Vec<Option<Action>> {
+    let mut claimed = consumed.to_vec();
+    let mut actions = vec![None; positions.len()];
+    for (i, action) in actions.iter_mut().enumerate() {
+        if !active[i] {
+            continue;
+        }
+        let (a, path) = plan(grid, field, &claimed, positions[i], gamma, depth);
+        path.iter().for_each(|&k| claimed[k] = true);
+        *action = Some(a);
+    }
+    actions
+}
+
 /// One robot's move and the cells its plan claims.
-fn plan(grid: Grid, field: &[f64], claimed: &[bool], own: Cell, gamma: f64, depth: usize) -> (Action, Vec<usize>) {
+pub fn plan(grid: Grid, field: &[f64], claimed: &[bool], own: Cell, gamma: f64, depth: usize) -> (Action, Vec<usize>) {
     let mut best = (0.0, Action::N, Vec::new());
     let mut stack = Vec::with_capacity(depth);
     for a in Action::ALL {

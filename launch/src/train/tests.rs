@@ -29,6 +29,12 @@ fn tiny(out: &std::path::Path) -> TrainArgs {
         clip: 0.2,
         entropy: 0.01,
         gae_lambda: 0.95,
+        beta: 1.0,
+        beta_decay: 0.5,
+        dagger_steps: 5,
+        dagger_batch: 64,
+        dagger_buffer: 2000,
+        init: None,
         eval_every: 2,
         checkpoint_every: 1,
         resume: None,
@@ -180,4 +186,34 @@ fn mixed_credit_lies_between_individual_and_team() {
     let g = epoch_gradient(&net, &[r.clone(), r], 0.9, CreditRule::Mixed(0.25));
     assert!(g.norm() == 0.0);
     assert_eq!(mixed_reward(1.0, 0.5, 0.25), 0.875);
+}
+
+#[test]
+fn dagger_trains_the_same_on_one_or_two_threads_and_fine_tunes_from_init() {
+    let (a, b, c) = (tmp("d1"), tmp("d2"), tmp("d3"));
+    let args = TrainArgs { algo: Algo::Dagger, ..tiny(&a) };
+    let one = pool(1).install(|| run(&args)).unwrap();
+    let two = pool(2).install(|| run(&TrainArgs { out: b.clone(), ..args.clone() })).unwrap();
+    assert_eq!(one.net, two.net);
+    let init = Mlp::init(&Mlp::shape(), &mut stream(9, Stream::Init));
+    assert_ne!(Mlp::from_bytes(&one.net, "t").unwrap(), init, "imitation moved the weights");
+    // Its data set is not checkpointed, so it does not resume.
+    let resumed = TrainArgs { resume: Some(a.join("latest.ckpt")), out: c.clone(), ..args.clone() };
+    assert!(format!("{:#}", run(&resumed).unwrap_err()).contains("--resume is not supported"));
+    // REINFORCE fine-tuning from the imitation policy starts from its weights.
+    let tune = TrainArgs { init: Some(a.join("final.bin")), epochs: 1, out: c.clone(), ..tiny(&c) };
+    let tuned = run(&tune).unwrap();
+    let start = Mlp::load(&a.join("final.bin")).unwrap();
+    let after = Mlp::from_bytes(&tuned.net, "t").unwrap();
+    assert_ne!(after, start);
+    let moved: f32 =
+        after.layers[0].w.iter().zip(start.layers[0].w.iter()).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+    assert!(moved < 0.01, "one Adam step of lr 3e-3 from the init weights, moved {moved}");
+    let wrong = TrainArgs { features: FeatureSet::Intent, ..tune.clone() };
+    assert!(format!("{:#}", run(&wrong).unwrap_err()).contains("inputs"));
+    let bad = TrainArgs { beta: 1.5, ..tune };
+    assert!(format!("{:#}", run(&bad).unwrap_err()).contains("--beta"));
+    for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }

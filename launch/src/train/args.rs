@@ -1,0 +1,344 @@
+//! `marlas train`'s flags, what they mean for the run (the model configuration, the checkpoint
+//! fingerprint, the credit rule), and their checks before any work.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use marlas_shared::config::ModelConfig;
+use marlas_shared::field::{self, Field};
+
+use super::dagger::DaggerParams;
+use super::ppo;
+
+/// Which reward each robot's return is built from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Credit {
+    /// The team average of the robots' rewards (the paper's centralised reward).
+    Team,
+    /// Each robot's own reward.
+    Individual,
+    /// (1 - s) * own reward + s * team average, s = `--team-share`.
+    Mixed,
+}
+
+/// What each epoch trains on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Curriculum {
+    /// The `--agents` robots from random starts on a `--field`-sized map every epoch.
+    Fixed,
+    /// Every epoch draws a team size in [2, --max-agents], a square map side in
+    /// [--min-side, --max-side], a start rule (random, corner, row) and a field family (mixture
+    /// of 1-12 Gaussians, or a Gray-Scott pattern of seed >= 1, never the test fields' seed 0).
+    Varied,
+}
+
+/// The policy's input layout (`marlas_agent::features`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FeatureSet {
+    /// The 49 inputs: belief-map regions, teammate-belief regions, scale.
+    Basic,
+    /// The 73 inputs: basic plus the regions' counts of teammates predicted along their headings.
+    Intent,
+}
+
+/// The policy update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Algo {
+    /// The paper's REINFORCE with the per-robot, per-tick mean baseline: one step per epoch.
+    Reinforce,
+    /// PPO's clipped surrogate with GAE on that baseline and an entropy bonus (`ppo.rs`).
+    Ppo,
+    /// DAgger: imitation of the centralised oracle on the student's own states (`dagger.rs`).
+    Dagger,
+}
+
+/// Which validation settings pick the shipped checkpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Validation {
+    /// N = 5 on three 30x30 validation mixtures, row and corner starts, seeds 0-3.
+    Basic,
+    /// Basic plus random starts, and N = 10 from the corner on two 45x45 validation mixtures.
+    Extended,
+}
+
+/// Which field each epoch trains on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FieldMode {
+    /// The one training map (the paper's setting).
+    Fixed,
+    /// A fresh random mixture of Gaussians every epoch.
+    Random,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct TrainArgs {
+    /// Epochs to train
+    #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..))]
+    pub epochs: u32,
+    /// Adam learning rate
+    #[arg(long, default_value_t = 3e-3)]
+    pub lr: f32,
+    /// Seed for initial weights and every rollout
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Training field: mog (the 30x30 training map) or a .csv/.npy/.png file
+    #[arg(long, default_value = "mog")]
+    pub field: String,
+    /// Fixed field, or a fresh random mixture of Gaussians every epoch
+    #[arg(long, value_enum, default_value_t = FieldMode::Random)]
+    pub field_mode: FieldMode,
+    /// Team size N (1 trains the single-robot policy of the independent baseline)
+    #[arg(long, default_value_t = 5)]
+    pub agents: usize,
+    /// Rollouts per epoch M
+    #[arg(long, default_value_t = 40)]
+    pub rollouts: u32,
+    /// Horizon H
+    #[arg(long, default_value_t = 200)]
+    pub horizon: u32,
+    /// Communication and sensing radius d_cr
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
+    pub radius: f64,
+    /// History length l
+    #[arg(long, default_value_t = 50)]
+    pub history: usize,
+    /// Revisit penalty in the training reward
+    #[arg(long, default_value_t = -0.1, allow_hyphen_values = true)]
+    pub revisit_penalty: f64,
+    /// Reward each robot's return is built from
+    #[arg(long, value_enum, default_value_t = Credit::Individual)]
+    pub credit: Credit,
+    /// Share of the team average in the mixed credit
+    #[arg(long, default_value_t = 0.5)]
+    pub team_share: f64,
+    /// Training distribution
+    #[arg(long, value_enum, default_value_t = Curriculum::Fixed)]
+    pub curriculum: Curriculum,
+    /// Largest team of the varied curriculum
+    #[arg(long, default_value_t = 10)]
+    pub max_agents: usize,
+    /// Smallest map side of the varied curriculum
+    #[arg(long, default_value_t = 20)]
+    pub min_side: usize,
+    /// Largest map side of the varied curriculum
+    #[arg(long, default_value_t = 40)]
+    pub max_side: usize,
+    /// Validation settings that pick the shipped checkpoint
+    #[arg(long, value_enum, default_value_t = Validation::Basic)]
+    pub validation: Validation,
+    /// Input layout of the policy
+    #[arg(long, value_enum, default_value_t = FeatureSet::Basic)]
+    pub features: FeatureSet,
+    /// Policy update: the paper's REINFORCE, or PPO (clipped ratio, GAE, entropy bonus)
+    #[arg(long, value_enum, default_value_t = Algo::Reinforce)]
+    pub algo: Algo,
+    /// PPO: passes over each epoch's steps
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub ppo_passes: u32,
+    /// PPO: shuffled minibatches per pass (one Adam step each)
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=256))]
+    pub ppo_minibatches: u32,
+    /// PPO: clip range epsilon of the probability ratio
+    #[arg(long, default_value_t = 0.2)]
+    pub clip: f32,
+    /// PPO: entropy bonus coefficient
+    #[arg(long, default_value_t = 0.01)]
+    pub entropy: f32,
+    /// PPO: GAE lambda (1 = REINFORCE's return minus baseline)
+    #[arg(long, default_value_t = 0.95)]
+    pub gae_lambda: f64,
+    /// DAgger: probability of executing the teacher's move in epoch 0
+    #[arg(long, default_value_t = 1.0)]
+    pub beta: f64,
+    /// DAgger: beta of epoch e is beta * beta_decay^e
+    #[arg(long, default_value_t = 0.5)]
+    pub beta_decay: f64,
+    /// DAgger: Adam steps on the aggregated data set per epoch
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub dagger_steps: u32,
+    /// DAgger: rows per minibatch
+    #[arg(long, default_value_t = 1024)]
+    pub dagger_batch: usize,
+    /// DAgger: largest aggregated data set in rows (a uniform reservoir sample of all labels)
+    #[arg(long, default_value_t = 200_000)]
+    pub dagger_buffer: usize,
+    /// Start from these weights instead of a random network (fine-tuning, e.g. after DAgger)
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+    /// Evaluate on the validation fields every this many epochs (the best is shipped)
+    #[arg(long, default_value_t = 5)]
+    pub eval_every: u32,
+    /// Write a checkpoint every this many epochs
+    #[arg(long, default_value_t = 10)]
+    pub checkpoint_every: u32,
+    /// Resume from a checkpoint
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Output folder
+    #[arg(long, default_value = "out/train")]
+    pub out: PathBuf,
+    /// Log lines instead of a progress bar
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl TrainArgs {
+    pub(super) fn config(&self) -> ModelConfig {
+        ModelConfig {
+            agents: self.agents,
+            horizon: self.horizon,
+            comm_radius: self.radius,
+            sense_radius: self.radius,
+            history_len: self.history,
+            revisit_penalty: self.revisit_penalty,
+            // Rollouts and validation measure the network alone; the guard is a deployment rule.
+            stall_guard: 0,
+            ..ModelConfig::default()
+        }
+    }
+
+    pub(super) fn fingerprint(&self) -> String {
+        let mut f = self.basic_fingerprint();
+        if self.credit == Credit::Mixed {
+            f.push_str(&format!(" team-share={}", self.team_share));
+        }
+        if self.curriculum == Curriculum::Varied {
+            f.push_str(&format!(" varied agents<={} side={}..={}", self.max_agents, self.min_side, self.max_side));
+        }
+        if self.validation == Validation::Extended {
+            f.push_str(" validation=extended");
+        }
+        if self.features == FeatureSet::Intent {
+            f.push_str(" features=intent");
+        }
+        if self.algo == Algo::Ppo {
+            let p = self.ppo();
+            f.push_str(&format!(
+                " ppo passes={} minibatches={} clip={} entropy={} lambda={}",
+                p.passes, p.minibatches, p.clip, p.entropy, p.lambda
+            ));
+        }
+        if self.algo == Algo::Dagger {
+            let p = self.dagger();
+            f.push_str(&format!(
+                " dagger beta={} decay={} steps={} batch={} buffer={}",
+                p.beta, p.decay, p.steps, p.batch, p.buffer
+            ));
+        }
+        if let Some(init) = &self.init {
+            f.push_str(&format!(" init={}", init.display()));
+        }
+        f
+    }
+
+    pub(super) fn dagger(&self) -> DaggerParams {
+        DaggerParams {
+            beta: self.beta,
+            decay: self.beta_decay,
+            steps: self.dagger_steps,
+            batch: self.dagger_batch,
+            buffer: self.dagger_buffer,
+        }
+    }
+
+    fn basic_fingerprint(&self) -> String {
+        format!(
+            "lr={} seed={} field={} mode={:?} agents={} rollouts={} horizon={} radius={} history={} revisit={} credit={:?}",
+            self.lr,
+            self.seed,
+            self.field,
+            self.field_mode,
+            self.agents,
+            self.rollouts,
+            self.horizon,
+            self.radius,
+            self.history,
+            self.revisit_penalty,
+            self.credit
+        )
+    }
+
+    pub(super) fn ppo(&self) -> ppo::PpoParams {
+        ppo::PpoParams {
+            passes: self.ppo_passes,
+            minibatches: self.ppo_minibatches,
+            clip: self.clip,
+            entropy: self.entropy,
+            lambda: self.gae_lambda,
+        }
+    }
+
+    pub(super) fn base_field(&self) -> Result<Field> {
+        if self.field == "mog" {
+            return Ok(field::training_field());
+        }
+        let s = field::TRAINING_SIZE;
+        Ok(field::load_resampled(std::path::Path::new(&self.field), s, s)?)
+    }
+}
+
+/// The reward each return is built from, with its parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CreditRule {
+    Individual,
+    Team,
+    /// The share of the team average.
+    Mixed(f64),
+}
+
+impl TrainArgs {
+    pub(super) fn credit_rule(&self) -> CreditRule {
+        match self.credit {
+            Credit::Individual => CreditRule::Individual,
+            Credit::Team => CreditRule::Team,
+            Credit::Mixed => CreditRule::Mixed(self.team_share),
+        }
+    }
+}
+
+/// Refuses settings that cannot train, before any work.
+pub(super) fn check_args(args: &TrainArgs) -> Result<()> {
+    if args.rollouts < 2 {
+        bail!("--rollouts must be at least 2 (the baseline is a mean over rollouts)");
+    }
+    if args.epochs == 0 {
+        bail!("--epochs must be at least 1 (0 would write an untrained policy)");
+    }
+    if !(0.0..=1.0).contains(&args.team_share) {
+        bail!("--team-share must be between 0 and 1, got {}", args.team_share);
+    }
+    if args.curriculum == Curriculum::Varied {
+        if args.min_side < 10 || args.min_side > args.max_side || args.max_side > 120 {
+            bail!("--min-side and --max-side must satisfy 10 <= min <= max <= 120");
+        }
+        if args.max_agents < 2 || args.max_agents > 40 {
+            bail!("--max-agents must be between 2 and 40");
+        }
+    }
+    if !(args.clip.is_finite() && args.clip > 0.0 && args.clip < 1.0) {
+        bail!("--clip must be in (0, 1), got {}", args.clip);
+    }
+    if !(args.entropy.is_finite() && args.entropy >= 0.0) {
+        bail!("--entropy must be a number >= 0, got {}", args.entropy);
+    }
+    if !(0.0..=1.0).contains(&args.gae_lambda) {
+        bail!("--gae-lambda must be between 0 and 1, got {}", args.gae_lambda);
+    }
+    if !(0.0..=1.0).contains(&args.beta) || !(0.0..=1.0).contains(&args.beta_decay) {
+        bail!("--beta and --beta-decay must be between 0 and 1, got {} and {}", args.beta, args.beta_decay);
+    }
+    if !(1..=65_536).contains(&args.dagger_batch) {
+        bail!("--dagger-batch must be between 1 and 65536, got {}", args.dagger_batch);
+    }
+    if !(1..=5_000_000).contains(&args.dagger_buffer) {
+        bail!("--dagger-buffer must be between 1 and 5000000 rows, got {}", args.dagger_buffer);
+    }
+    if args.algo == Algo::Dagger && args.resume.is_some() {
+        bail!("--resume is not supported with --algo dagger (the aggregated data set is not checkpointed)");
+    }
+    if !(args.lr.is_finite() && args.lr > 0.0) {
+        bail!("--lr must be a positive number, got {}", args.lr);
+    }
+    Ok(())
+}
