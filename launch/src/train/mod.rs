@@ -266,7 +266,7 @@ fn train_epoch(
 /// Scores the network on the validation fields every `--eval-every` epochs and at the end,
 /// keeping the best.
 fn validate_epoch(args: &TrainArgs, cfg: &ModelConfig, st: &mut State, epoch: u32) -> Option<f64> {
-    if (epoch + 1) % args.eval_every.max(1) != 0 && epoch + 1 != args.epochs {
+    if !(epoch + 1).is_multiple_of(args.eval_every.max(1)) && epoch + 1 != args.epochs {
         return None;
     }
     let v = validate_with(&Controller::Marlas(Arc::new(st.net.clone())), cfg, args.validation);
