@@ -2,6 +2,7 @@
 //! `evaluate`, `experiment` (with the centralised oracle baseline and the statistics behind its
 //! confidence intervals) and `run`, which launches the coordinator and agent processes.
 
+pub mod chart;
 pub mod episode;
 pub mod evaluate;
 pub mod experiment;

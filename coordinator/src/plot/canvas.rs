@@ -60,18 +60,6 @@ impl Canvas {
         }
     }
 
-    /// Mixes `c` into one pixel with weight `alpha` (used for translucent confidence bands, so
-    /// overlapping bands of different series stay distinguishable).
-    pub fn blend(&mut self, x: i32, y: i32, c: [u8; 3], alpha: f64) {
-        let a = alpha.clamp(0.0, 1.0);
-        if let Some(i) = self.index(x, y) {
-            for (dst, &src) in self.data[i..i + 3].iter_mut().zip(&c) {
-                let old = f64::from(*dst);
-                *dst = (old + (f64::from(src) - old) * a).round() as u8;
-            }
-        }
-    }
-
     /// The colour at (x, y); black outside the canvas (meant for tests, so it never panics).
     pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
         let (Ok(x), Ok(y)) = (i32::try_from(x), i32::try_from(y)) else {
@@ -193,17 +181,6 @@ impl Canvas {
         let k = scale.clamp(1, 64) as i32;
         Self::glyph_pixels(s, |gx, gy| {
             let (px, py) = (x.saturating_add(gx * k), y.saturating_add(gy * k));
-            self.fill_rect(px, py, px.saturating_add(k), py.saturating_add(k), c);
-        });
-    }
-
-    /// Draws `s` rotated a quarter turn anticlockwise (reading bottom to top), for y-axis
-    /// titles; (x, y) is the top-left of its `7*scale` wide, `text_width` tall box.
-    pub fn text_up(&mut self, x: i32, y: i32, s: &str, scale: u32, c: [u8; 3]) {
-        let k = scale.clamp(1, 64) as i32;
-        let w = Self::text_width(s, scale);
-        Self::glyph_pixels(s, |gx, gy| {
-            let (px, py) = (x.saturating_add(gy * k), y.saturating_add(w - (gx + 1) * k));
             self.fill_rect(px, py, px.saturating_add(k), py.saturating_add(k), c);
         });
     }

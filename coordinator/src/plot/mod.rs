@@ -1,21 +1,20 @@
-//! Dependency-free plotting for run pictures and experiment charts, written as PNG.
+//! Dependency-free drawing of the run picture (`run.png`) and its animation (`run.gif`).
 //!
 //! Text uses an embedded bitmap font, so rendering needs no font files and works the same in
-//! FROM-scratch containers and CI.
+//! FROM-scratch containers and CI. The experiment and training charts are drawn with plotters
+//! in `marlas` (`launch/src/chart/`); ARCHITECTURE.md says why the run picture stays here.
 
 mod animation;
-mod axes;
 mod canvas;
-mod chart;
 mod color;
 mod font;
+mod label;
 mod run;
 #[cfg(test)]
 mod tests;
 
 pub use animation::render_gif;
-pub use axes::compact;
 pub use canvas::Canvas;
-pub use chart::{Bars, CHART_H, CHART_W, Series, bar_chart, line_chart};
 pub use color::{colormap, palette};
+pub use label::compact;
 pub use run::render_run;

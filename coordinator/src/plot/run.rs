@@ -6,9 +6,9 @@ use std::path::Path;
 use marlas_shared::Cell;
 use marlas_shared::field::Field;
 
-use super::axes::compact;
 use super::canvas::Canvas;
 use super::color::{colormap, palette};
+use super::label::compact;
 
 const MARGIN: i32 = 16;
 const TEXT_SCALE: u32 = 2;

@@ -1,12 +1,11 @@
-//! Tests for the plotting module: font, primitives, run pictures and charts, checked on the
-//! decoded PNG files rather than only the in-memory canvas.
+//! Tests for the plotting module: font, primitives and run pictures, checked on the decoded PNG
+//! files rather than only the in-memory canvas.
 
 use std::path::{Path, PathBuf};
 
 use marlas_shared::Cell;
 use marlas_shared::field::Field;
 
-use super::axes::nice_ticks;
 use super::run::{RunLayout, heat};
 use super::*;
 
@@ -155,84 +154,6 @@ fn render_run_survives_odd_input() {
     assert!(contains(&img, colormap(0.0)), "all-zero field is the bottom colour");
 }
 
-fn series(name: &str, x: &[f64], y: &[f64], band: Option<(Vec<f64>, Vec<f64>)>) -> Series {
-    Series { name: name.into(), x: x.to_vec(), y: y.to_vec(), band }
-}
-
-#[test]
-fn line_chart_writes_png_with_series_colours() {
-    let dir = scratch("line");
-    let x: Vec<f64> = (0..20).map(f64::from).collect();
-    let y: Vec<f64> = x.iter().map(|v| v * v).collect();
-    let band = (y.iter().map(|v| v - 10.0).collect(), y.iter().map(|v| v + 10.0).collect());
-    let mut y2: Vec<f64> = x.iter().map(|v| 300.0 - v * 5.0).collect();
-    y2[7] = f64::NAN;
-    let s = vec![series("MARLAS", &x, &y, Some(band)), series("random walk", &x, &y2, None)];
-    let path = dir.join("line.png");
-    line_chart("Error vs time", "time step", "RMSE", &s, &path).unwrap();
-    let img = decode(&path);
-    assert_eq!((img.0, img.1), (CHART_W, CHART_H));
-    assert!(contains(&img, palette(0)) && contains(&img, palette(1)));
-    // The band is a lighter shade of the first series' colour somewhere in the image.
-    let light = img.2.chunks_exact(3).any(|p| p[0] > palette(0)[0] && p[1] > palette(0)[1] && p[1] < 255 && p[0] < 255);
-    assert!(light);
-}
-
-#[test]
-fn line_chart_survives_odd_input() {
-    let dir = scratch("odd-line");
-    let nan = f64::NAN;
-    let cases: Vec<Vec<Series>> = vec![
-        vec![],
-        vec![series("all nan", &[nan, nan], &[nan, nan], None)],
-        vec![series("flat", &[1.0, 1.0, 1.0], &[5.0, 5.0, 5.0], Some((vec![5.0], vec![])))],
-        vec![series("ragged", &[0.0, 1.0, 2.0], &[1.0], Some((vec![0.0, 1.0, nan], vec![2.0, 3.0, 4.0])))],
-        vec![series("huge", &[-1e308, 1e308], &[f64::MAX, -f64::MAX], None)],
-        vec![series("tiny", &[0.0, 1e-9], &[2.5e-4, 2.6e-4], None)],
-    ];
-    for (i, s) in cases.iter().enumerate() {
-        let path = dir.join(format!("l{i}.png"));
-        line_chart("", "", "", s, &path).unwrap();
-        assert_eq!(decode(&path).0, CHART_W);
-    }
-}
-
-#[test]
-fn bar_chart_writes_png_and_survives_odd_input() {
-    let dir = scratch("bars");
-    let bars = Bars {
-        groups: vec!["cshape".into(), "mog".into(), "reaction-diffusion".into()],
-        methods: vec!["MARLAS".into(), "lawnmower".into()],
-        mean: vec![vec![1.0, 2.0, 3.0], vec![1.5, f64::NAN, 2.0]],
-        lower: vec![vec![0.8, 1.7, 2.5], vec![1.2, 1.0, 1.8]],
-        upper: vec![vec![1.2, 2.3, 3.5], vec![1.8, 3.0, 2.2]],
-    };
-    let path = dir.join("bars.png");
-    bar_chart("Final error", "RMSE", &bars, &path).unwrap();
-    let img = decode(&path);
-    assert_eq!((img.0, img.1), (CHART_W, CHART_H));
-    assert!(contains(&img, palette(0)) && contains(&img, palette(1)));
-
-    let ragged = Bars {
-        groups: vec!["a".into()],
-        methods: vec!["m".into(), "n".into()],
-        mean: vec![vec![-2.0]],
-        ..Bars::default()
-    };
-    let zeros = Bars {
-        groups: vec!["z".into()],
-        methods: vec!["m".into()],
-        mean: vec![vec![0.0]],
-        lower: vec![vec![0.0]],
-        upper: vec![vec![0.0]],
-    };
-    for (i, b) in [Bars::default(), ragged, zeros].iter().enumerate() {
-        let path = dir.join(format!("b{i}.png"));
-        bar_chart("odd", "", b, &path).unwrap();
-        assert_eq!(decode(&path).1, CHART_H);
-    }
-}
-
 #[test]
 fn save_png_leaves_no_tmp_file_and_replaces_old_file() {
     let dir = scratch("save");
@@ -265,23 +186,6 @@ fn numbers_are_formatted_compactly() {
     for (v, want) in cases {
         assert_eq!(compact(v), want, "{v}");
     }
-}
-
-#[test]
-fn ticks_are_few_and_round() {
-    for (lo, hi) in
-        [(0.0, 1.0), (-3.7, 12.2), (1e-5, 3e-5), (1000.0, 1000.5), (0.0, 97.0), (0.07, 1.16), (0.0, 1.01), (3.0, 3.9)]
-    {
-        let t = nice_ticks(lo, hi);
-        assert!((4..=7).contains(&t.len()), "{lo}..{hi}: {t:?}");
-        assert!(t.iter().all(|v| (lo..=hi).contains(v)));
-    }
-    let t = nice_ticks(0.0, 1.0);
-    let want = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0];
-    assert_eq!(t.len(), want.len(), "{t:?}");
-    assert!(t.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12), "{t:?}");
-    assert_eq!(nice_ticks(0.0, 490.0).len(), 5);
-    assert_eq!(nice_ticks(2.0, 2.0), vec![2.0]);
 }
 
 #[test]

@@ -57,14 +57,14 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     let overlap = report::curve_series(&groups, |c| &c.overlap_pct);
     report::write_curves(dir, &[("discounted_reward", &reward), ("overlap_percentage", &overlap)])?;
     let x = format!("tick (failures at t = {FAIL_AT})");
-    marlas_coordinator::plot::line_chart(
+    crate::chart::line_chart(
         "Discounted reward over time",
         &x,
         "discounted reward",
         &reward,
         &dir.join("comm_failure_reward.png"),
     )?;
-    marlas_coordinator::plot::line_chart(
+    crate::chart::line_chart(
         "Average overlap percentage over time",
         &x,
         "overlap %",

@@ -48,7 +48,7 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     let groups = report::curves_by_method(&out, methods, settings);
     let collected = report::curve_series(&groups, |c| &c.collected);
     report::write_curves(dir, &[("collected", &collected)])?;
-    marlas_coordinator::plot::line_chart(
+    crate::chart::line_chart(
         "Collected reward on a changing field",
         "tick",
         "collected",

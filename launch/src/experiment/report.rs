@@ -1,12 +1,12 @@
 //! Experiment outputs: `results.csv` (one row per trial), `table.md` (mean and 95% CI per setting
-//! and method), bar and line charts drawn with `marlas_coordinator::plot`, per-tick curves, and
+//! and method), bar and line charts drawn with `crate::chart`, per-tick curves, and
 //! the `REPORT.md` that gathers every experiment's table and plots.
 
 use std::path::Path;
 
+use crate::chart::{Bars, Series, bar_chart, line_chart};
 use anyhow::{Context, Result};
 use marlas_coordinator::output::write_atomic;
-use marlas_coordinator::plot::{Bars, Series, bar_chart, line_chart};
 
 use super::{Curves, Method, Row, Setting};
 use crate::stats::mean_ci;

@@ -57,14 +57,8 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     let survivor = report::curve_series(&groups, |c| &c.robot0);
     report::write_curves(dir, &[("team_collected", &team), ("robot0_collected", &survivor)])?;
     let x = format!("tick (failures at t = {FAIL_AT})");
-    marlas_coordinator::plot::line_chart(
-        "Team's collected reward",
-        &x,
-        "collected",
-        &team,
-        &dir.join("robot_failure_team.png"),
-    )?;
-    marlas_coordinator::plot::line_chart(
+    crate::chart::line_chart("Team's collected reward", &x, "collected", &team, &dir.join("robot_failure_team.png"))?;
+    crate::chart::line_chart(
         "Robot 0's collected reward",
         &x,
         "collected",

@@ -81,15 +81,10 @@ pub fn write_curve(dir: &std::path::Path, curve: &[CurveRow]) -> Result<()> {
     let hi: Vec<f64> = curve.iter().map(|r| r.mean_return + r.std_return).collect();
     let val: Vec<f64> = curve.iter().map(|r| r.validation.map_or(f64::NAN, |v| v / 5.0)).collect();
     let series = vec![
-        marlas_coordinator::plot::Series {
-            name: "return per robot, 1 sd".into(),
-            x: x.clone(),
-            y: mean,
-            band: Some((lo, hi)),
-        },
-        marlas_coordinator::plot::Series { name: "validation (team / 5)".into(), x, y: val, band: None },
+        crate::chart::Series { name: "return per robot, 1 sd".into(), x: x.clone(), y: mean, band: Some((lo, hi)) },
+        crate::chart::Series { name: "validation (team / 5)".into(), x, y: val, band: None },
     ];
     let png = dir.join("learning_curve.png");
-    marlas_coordinator::plot::line_chart("MARLAS training", "epoch", "discounted return", &series, &png)
+    crate::chart::line_chart("MARLAS training", "epoch", "discounted return", &series, &png)
         .with_context(|| format!("cannot write {}", png.display()))
 }
