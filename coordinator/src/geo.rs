@@ -20,6 +20,7 @@ use marlas_shared::Cell;
 use marlas_shared::geo::GeoRef;
 use serde_json::{Value, json};
 
+use crate::csv_rows::Fixed;
 use crate::output::write_atomic;
 use crate::world::{Status, World};
 
@@ -95,16 +96,26 @@ pub fn geojson(world: &World, geo: &GeoRef) -> String {
 
 /// `robot,seq,x,y,tick`: x and y are longitude and latitude for a geographic field, easting and
 /// northing in the field's CRS otherwise.
-pub fn waypoints_csv(world: &World, geo: &GeoRef) -> String {
+pub fn waypoint_rows(world: &World, geo: &GeoRef) -> Vec<WaypointRow> {
     let d = decimals(geo) as usize;
-    let mut s = String::from("robot,seq,x,y,tick\n");
-    for (i, traj) in world.trajectories().iter().enumerate() {
+    let mut rows = Vec::new();
+    for (robot, traj) in world.trajectories().iter().enumerate() {
         for (seq, (tick, c)) in waypoints(traj).into_iter().enumerate() {
             let (x, y) = geo.centre(c);
-            s.push_str(&format!("{i},{seq},{x:.d$},{y:.d$},{tick}\n"));
+            rows.push(WaypointRow { robot, seq, x: Fixed(x, d), y: Fixed(y, d), tick });
         }
     }
-    s
+    rows
+}
+
+/// One line of `waypoints.csv`.
+#[derive(Debug, Default, serde::Serialize)]
+pub struct WaypointRow {
+    pub robot: usize,
+    pub seq: usize,
+    pub x: Fixed,
+    pub y: Fixed,
+    pub tick: usize,
 }
 
 /// Writes both files into `dir` when the run has a georeference; nothing otherwise.
@@ -113,7 +124,7 @@ pub fn write(dir: &Path, world: &World, geo: Option<&GeoRef>) -> Result<()> {
         return Ok(());
     };
     write_atomic(&dir.join("trajectories.geojson"), geojson(world, geo).as_bytes())?;
-    write_atomic(&dir.join("waypoints.csv"), waypoints_csv(world, geo).as_bytes())
+    crate::csv_rows::write(&dir.join("waypoints.csv"), waypoint_rows(world, geo))
 }
 
 #[cfg(test)]

@@ -2,8 +2,9 @@
 //! rewards and collisions, noisy sensing, communication range, failure injection and metrics.
 //! The world is a deterministic state machine ([`world::World`]); [`runtime`] is the
 //! `marlas-coordinator` process around it (a Zenoh router, lockstep ticks, unplanned failures),
-//! and [`output`], [`extras`] and [`plot`] write a run's folder.
+//! and [`output`], [`extras`] and [`plot`] write a run's folder ([`csv_rows`]: every CSV file).
 
+pub mod csv_rows;
 pub mod extras;
 pub mod geo;
 pub mod metrics;

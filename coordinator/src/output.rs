@@ -202,17 +202,23 @@ pub fn summary_json(summary: &Summary) -> String {
     s
 }
 
-pub fn trajectories_csv(trajectories: &[Vec<Cell>]) -> String {
-    let mut s = String::from("tick,robot,row,col\n");
+/// One line of `trajectories.csv`: where robot `robot` is at tick `tick`.
+#[derive(Debug, Default, serde::Serialize)]
+pub struct TrajectoryRow {
+    pub tick: usize,
+    pub robot: usize,
+    pub row: u16,
+    pub col: u16,
+}
+
+/// The rows of `trajectories.csv`, tick by tick and robot by robot.
+pub fn trajectory_rows(trajectories: &[Vec<Cell>]) -> impl Iterator<Item = TrajectoryRow> + '_ {
     let ticks = trajectories.iter().map(Vec::len).max().unwrap_or(0);
-    for t in 0..ticks {
-        for (i, traj) in trajectories.iter().enumerate() {
-            if let Some(c) = traj.get(t) {
-                s.push_str(&format!("{t},{i},{},{}\n", c.row, c.col));
-            }
-        }
-    }
-    s
+    (0..ticks).flat_map(move |tick| {
+        trajectories.iter().enumerate().filter_map(move |(robot, traj)| {
+            traj.get(tick).map(|c| TrajectoryRow { tick, robot, row: c.row, col: c.col })
+        })
+    })
 }
 
 /// Writes the final files of a run.
@@ -225,7 +231,7 @@ pub fn write_final(
 ) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
     write_atomic(&dir.join("summary.json"), summary_json(summary).as_bytes())?;
-    write_atomic(&dir.join("trajectories.csv"), trajectories_csv(trajectories).as_bytes())?;
+    crate::csv_rows::write(&dir.join("trajectories.csv"), trajectory_rows(trajectories))?;
     let png = dir.join("run.png");
     crate::plot::render_run(field, trajectories, title, &png)
         .with_context(|| format!("cannot write {}", png.display()))?;

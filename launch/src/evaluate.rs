@@ -10,12 +10,14 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use marlas_agent::{Controller, Selection};
+use marlas_coordinator::csv_rows::{self, Shown};
 use marlas_coordinator::plan::FailurePlan;
 use marlas_coordinator::world::{TickRecord, Truth, World};
 use marlas_shared::config::{ActRule, ModelConfig, StartRule};
 use marlas_shared::field::{self, Field};
 use marlas_shared::rng::{Stream, stream};
 use rayon::prelude::*;
+use serde::Serialize;
 
 use crate::episode::{self, Observer};
 use crate::stats::mean_ci;
@@ -158,6 +160,41 @@ pub struct Trial {
     pub stalled_robots: usize,
 }
 
+/// One line of `results.csv`: one trial.
+#[derive(Default, Serialize)]
+struct TrialRow<'a> {
+    method: &'a str,
+    field: &'a str,
+    start: &'a str,
+    seed: u64,
+    discounted_reward: Shown<f64>,
+    pairwise_overlap: Shown<f64>,
+    coverage: Shown<f64>,
+    stalled_robots: usize,
+}
+
+impl<'a> From<&'a Trial> for TrialRow<'a> {
+    fn from(t: &'a Trial) -> Self {
+        Self {
+            method: &t.method,
+            field: &t.field,
+            start: &t.start,
+            seed: t.seed,
+            discounted_reward: Shown(t.discounted_reward),
+            pairwise_overlap: Shown(t.pairwise_overlap),
+            coverage: Shown(t.coverage),
+            stalled_robots: t.stalled_robots,
+        }
+    }
+}
+
+/// One line of `validation.csv`.
+#[derive(Default, Serialize)]
+struct SeedScore {
+    seed: usize,
+    score: Shown<f64>,
+}
+
 /// Runs one deployment episode of `controller` (argmax, or `cfg.act` in the first ticks).
 pub fn trial(
     controller: &Controller,
@@ -246,14 +283,7 @@ pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
         })
         .collect::<Result<_>>()?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    let mut csv = String::from("method,field,start,seed,discounted_reward,pairwise_overlap,coverage,stalled_robots\n");
-    for t in &trials {
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{}\n",
-            t.method, t.field, t.start, t.seed, t.discounted_reward, t.pairwise_overlap, t.coverage, t.stalled_robots
-        ));
-    }
-    marlas_coordinator::output::write_atomic(&args.out.join("results.csv"), csv.as_bytes())?;
+    csv_rows::write(&args.out.join("results.csv"), trials.iter().map(TrialRow::from))?;
     let starts: Vec<&str> = rules.iter().map(|(n, _)| *n).collect();
     let mut table = table(&trials, &args.methods, &fields, &starts);
     table.push_str(&ratios(&trials, &args.methods, &fields, &starts));
@@ -273,11 +303,8 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     let (mean, ci) = mean_ci(&per_seed);
     println!("over {} seeds: {mean:.4} ± {ci:.4} (95% CI)", args.trials);
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    let mut csv = String::from("seed,score\n");
-    for (seed, x) in per_seed.iter().enumerate() {
-        csv.push_str(&format!("{seed},{x}\n"));
-    }
-    marlas_coordinator::output::write_atomic(&args.out.join("validation.csv"), csv.as_bytes())?;
+    let rows = per_seed.iter().enumerate().map(|(seed, &score)| SeedScore { seed, score: Shown(score) });
+    csv_rows::write(&args.out.join("validation.csv"), rows)?;
     Ok(())
 }
 

@@ -17,6 +17,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
+use marlas_coordinator::csv_rows::Shown;
 use marlas_coordinator::plan::FailurePlan;
 use marlas_coordinator::scenario::Scenario;
 use marlas_coordinator::world::Truth;
@@ -162,6 +163,19 @@ pub(super) fn run_args(ctx: &Ctx, s: &Setting, method: &Method, seed: u64, dir: 
 
 /// Runs the first `ctx.args.distributed_trials` seeds of every brain method and setting through
 /// `marlas run` and compares each with the in-process trial.
+/// One line of `distributed.csv`: a trial in-process and over Zenoh.
+#[derive(Default, serde::Serialize)]
+struct Agreement {
+    setting: String,
+    method: String,
+    seed: u64,
+    in_process_reward: Shown<f64>,
+    distributed_reward: Shown<f64>,
+    in_process_overlap: Shown<f64>,
+    distributed_overlap: Shown<f64>,
+    agree: bool,
+}
+
 pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
     let mut jobs: Vec<(&Setting, &Method, u64)> = Vec::new();
     for s in settings {
@@ -181,9 +195,7 @@ pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Se
             .progress_chars("=> "),
     );
     bar.set_prefix(format!("{name} (dist)"));
-    let mut csv = String::from(
-        "setting,method,seed,in_process_reward,distributed_reward,in_process_overlap,distributed_overlap,agree\n",
-    );
+    let mut csv: Vec<Agreement> = Vec::new();
     let mut agree = 0;
     for ((s, m, seed), args) in jobs.iter().zip(&prepared) {
         let remote = bar.suspend(|| crate::run::run(args)).with_context(|| {
@@ -203,20 +215,21 @@ pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Se
             && per_robot
             && l.failed_robots == remote.failed_robots;
         agree += usize::from(same);
-        csv.push_str(&format!(
-            "{},{},{seed},{},{},{},{},{same}\n",
-            s.label,
-            m.label(),
-            l.discounted_reward,
-            remote.discounted_reward,
-            l.pairwise_overlap,
-            remote.pairwise_overlap
-        ));
+        csv.push(Agreement {
+            setting: s.label.clone(),
+            method: m.label().to_string(),
+            seed: *seed,
+            in_process_reward: Shown(l.discounted_reward),
+            distributed_reward: Shown(remote.discounted_reward),
+            in_process_overlap: Shown(l.pairwise_overlap),
+            distributed_overlap: Shown(remote.pairwise_overlap),
+            agree: same,
+        });
         bar.inc(1);
     }
     bar.finish_and_clear();
     let total = jobs.len();
-    marlas_coordinator::output::write_atomic(&dir.join("distributed.csv"), csv.as_bytes())?;
+    marlas_coordinator::csv_rows::write(&dir.join("distributed.csv"), csv)?;
     let md = format!(
         "# {name} --distributed\n\n{agree} of {total} trials run through `marlas run` (a coordinator and N agent \
          processes over Zenoh) agree with the same trials in-process: discounted reward, per-robot discounted \

@@ -6,7 +6,9 @@ use std::path::Path;
 
 use crate::chart::{Bars, Series, bar_chart, line_chart};
 use anyhow::{Context, Result};
+use marlas_coordinator::csv_rows::{self, Shown};
 use marlas_coordinator::output::write_atomic;
+use serde::Serialize;
 
 use super::{Curves, Method, Row, Setting};
 use crate::stats::mean_ci;
@@ -44,36 +46,53 @@ fn values(rows: &[Row], setting: &str, method: &str, m: Metric) -> Vec<f64> {
     rows.iter().filter(|r| r.setting == setting && r.method == method).map(m.get).collect()
 }
 
+/// One line of `results.csv`: one trial.
+#[derive(Default, Serialize)]
+struct ResultRow<'a> {
+    experiment: &'a str,
+    setting: &'a str,
+    x: Shown<f64>,
+    method: &'a str,
+    seed: u64,
+    discounted_reward: Shown<f64>,
+    bound: Shown<f64>,
+    fraction_of_bound: Shown<f64>,
+    discounted_reward_std: Shown<f64>,
+    pairwise_overlap: Shown<f64>,
+    overlap_percentage: Shown<f64>,
+    coverage: Shown<f64>,
+    comm_volume: Shown<f64>,
+    collected: Shown<f64>,
+    robot0_collected: Shown<f64>,
+    robot0_coverage: Shown<f64>,
+    failed_robots: usize,
+}
+
 /// Writes `results.csv`.
 pub fn write_rows(dir: &Path, experiment: &str, rows: &[Row]) -> Result<()> {
-    let mut s = String::from(
-        "experiment,setting,x,method,seed,discounted_reward,bound,fraction_of_bound,discounted_reward_std,\
-         pairwise_overlap,overlap_percentage,coverage,comm_volume,collected,robot0_collected,robot0_coverage,\
-         failed_robots\n",
-    );
-    for r in rows {
+    let lines = rows.iter().map(|r| {
         let m = &r.summary;
-        s.push_str(&format!(
-            "{experiment},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            r.setting,
-            r.x,
-            r.method,
-            r.seed,
-            m.discounted_reward,
-            r.bound,
-            r.fraction(),
-            m.discounted_reward_std,
-            m.pairwise_overlap,
-            m.overlap_percentage,
-            m.coverage,
-            m.comm_volume,
-            m.collected,
-            r.robot0_collected,
-            r.robot0_coverage,
-            m.failed_robots.len()
-        ));
-    }
-    write_atomic(&dir.join("results.csv"), s.as_bytes())
+        ResultRow {
+            experiment,
+            setting: &r.setting,
+            x: Shown(r.x),
+            method: &r.method,
+            seed: r.seed,
+            discounted_reward: Shown(m.discounted_reward),
+            bound: Shown(r.bound),
+            fraction_of_bound: Shown(r.fraction()),
+            discounted_reward_std: Shown(m.discounted_reward_std),
+            pairwise_overlap: Shown(m.pairwise_overlap),
+            overlap_percentage: Shown(m.overlap_percentage),
+            coverage: Shown(m.coverage),
+            comm_volume: Shown(m.comm_volume),
+            collected: Shown(m.collected),
+            robot0_collected: Shown(r.robot0_collected),
+            robot0_coverage: Shown(r.robot0_coverage),
+            failed_robots: m.failed_robots.len(),
+        }
+    });
+    csv_rows::write(&dir.join("results.csv"), lines)
 }
 
 /// The markdown table: one line per setting and method, `mean ± CI` for each metric.
@@ -204,19 +223,31 @@ pub fn curve_series(groups: &[(String, Vec<&Curves>)], get: fn(&Curves) -> &Vec<
         .collect()
 }
 
-/// Writes `curves.csv`: the mean and CI half-width of every series at every tick.
+/// One line of `curves.csv`: a series' mean and 95% CI bounds at one tick.
+#[derive(Default, Serialize)]
+struct CurvePoint<'a> {
+    curve: &'a str,
+    series: &'a str,
+    tick: Shown<f64>,
+    mean: Shown<f64>,
+    lower: Shown<f64>,
+    upper: Shown<f64>,
+}
+
+/// Writes `curves.csv`: the mean and CI bounds of every series at every tick.
 pub fn write_curves(dir: &Path, columns: &[(&str, &[Series])]) -> Result<()> {
-    let mut s = String::from("curve,series,tick,mean,lower,upper\n");
+    let mut lines = Vec::new();
     for (curve, series) in columns {
         for se in series.iter() {
             let (lo, up) = se.band.clone().unwrap_or_default();
             for k in 0..se.x.len() {
                 let (l, u) = (lo.get(k).copied().unwrap_or(f64::NAN), up.get(k).copied().unwrap_or(f64::NAN));
-                s.push_str(&format!("{curve},{},{},{},{l},{u}\n", se.name, se.x[k], se.y[k]));
+                let (tick, mean) = (Shown(se.x[k]), Shown(se.y.get(k).copied().unwrap_or(f64::NAN)));
+                lines.push(CurvePoint { curve, series: &se.name, tick, mean, lower: Shown(l), upper: Shown(u) });
             }
         }
     }
-    write_atomic(&dir.join("curves.csv"), s.as_bytes())
+    csv_rows::write(&dir.join("curves.csv"), lines)
 }
 
 /// `REPORT.md` in `out`: every experiment's table and plots, with links relative to `out`.

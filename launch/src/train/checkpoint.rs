@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
+use marlas_coordinator::csv_rows::{Fixed, Shown};
 use serde::{Deserialize, Serialize};
 
 pub const CHECKPOINT_FORMAT: u16 = 1;
@@ -57,24 +58,37 @@ impl Checkpoint {
     }
 }
 
+/// One line of `learning_curve.csv` (a [`CurveRow`] as text; the checkpoint keeps the numbers).
+#[derive(Default, Serialize)]
+struct CurveLine {
+    epoch: u32,
+    mean_return: Shown<f64>,
+    std_return: Shown<f64>,
+    min_return: Shown<f64>,
+    max_return: Shown<f64>,
+    mean_discounted_data: Shown<f64>,
+    validation: Option<Shown<f64>>,
+    seconds: Fixed,
+}
+
+impl From<&CurveRow> for CurveLine {
+    fn from(r: &CurveRow) -> Self {
+        Self {
+            epoch: r.epoch,
+            mean_return: Shown(r.mean_return),
+            std_return: Shown(r.std_return),
+            min_return: Shown(r.min_return),
+            max_return: Shown(r.max_return),
+            mean_discounted_data: Shown(r.mean_discounted_data),
+            validation: r.validation.map(Shown),
+            seconds: Fixed(r.seconds, 3),
+        }
+    }
+}
+
 /// Writes `learning_curve.csv` and `learning_curve.png` to `dir`.
 pub fn write_curve(dir: &std::path::Path, curve: &[CurveRow]) -> Result<()> {
-    let mut csv =
-        String::from("epoch,mean_return,std_return,min_return,max_return,mean_discounted_data,validation,seconds\n");
-    for r in curve {
-        csv.push_str(&format!(
-            "{},{},{},{},{},{},{},{:.3}\n",
-            r.epoch,
-            r.mean_return,
-            r.std_return,
-            r.min_return,
-            r.max_return,
-            r.mean_discounted_data,
-            r.validation.map_or(String::new(), |v| v.to_string()),
-            r.seconds
-        ));
-    }
-    marlas_coordinator::output::write_atomic(&dir.join("learning_curve.csv"), csv.as_bytes())?;
+    marlas_coordinator::csv_rows::write(&dir.join("learning_curve.csv"), curve.iter().map(CurveLine::from))?;
     let x: Vec<f64> = curve.iter().map(|r| f64::from(r.epoch)).collect();
     let mean: Vec<f64> = curve.iter().map(|r| r.mean_return).collect();
     let lo: Vec<f64> = curve.iter().map(|r| r.mean_return - r.std_return).collect();
