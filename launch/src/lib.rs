@@ -7,6 +7,7 @@ pub mod episode;
 pub mod evaluate;
 pub mod experiment;
 pub mod oracle;
+pub mod progress;
 pub mod routers;
 pub mod run;
 pub mod sim;

@@ -320,10 +320,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         fleet.agents.push(Some(child));
     }
 
-    let bar = indicatif::ProgressBar::new(u64::from(scenario.config.horizon));
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} ticks {msg}").expect("a valid template"),
-    );
+    let bar = crate::progress::bar(u64::from(scenario.config.horizon), "", "ticks");
     let mut killed = vec![false; n];
     let mut watch = Watch { horizon: scenario.config.horizon, ticks_done: 0, world_gone: None, strict: args.strict };
     let mut poll = tokio::time::interval(Duration::from_millis(25));

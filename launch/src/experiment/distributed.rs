@@ -188,13 +188,7 @@ pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Se
     // Resolve every job's flags before any process starts.
     let prepared: Vec<RunCmdArgs> =
         jobs.iter().map(|(s, m, seed)| run_args(ctx, s, m, *seed, dir)).collect::<Result<_>>()?;
-    let bar = indicatif::ProgressBar::new(jobs.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} runs over Zenoh, {elapsed}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(format!("{name} (dist)"));
+    let bar = crate::progress::bar(jobs.len() as u64, &format!("{name} (dist)"), "runs over Zenoh");
     let mut csv: Vec<Agreement> = Vec::new();
     let mut agree = 0;
     for ((s, m, seed), args) in jobs.iter().zip(&prepared) {

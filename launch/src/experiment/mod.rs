@@ -217,13 +217,7 @@ pub fn run_all(
         .iter()
         .flat_map(|s| methods.iter().flat_map(move |m| (0..s.trials).map(move |seed| (m, s, seed))))
         .collect();
-    let bar = indicatif::ProgressBar::new(jobs.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} trials, {elapsed} (~{eta} left)")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(name.to_string());
+    let bar = crate::progress::bar(jobs.len() as u64, name, "trials");
     let out: Result<Vec<_>> = jobs
         .par_iter()
         .map(|(m, s, seed)| {

@@ -15,7 +15,6 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 use marlas_agent::Controller;
 use marlas_agent::grad::{Adam, Grads, policy_gradient};
 use marlas_agent::policy::Mlp;
@@ -462,11 +461,8 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
         start_epoch = ck.epochs_done;
     }
 
-    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(u64::from(args.epochs)) };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} epochs  {msg}  [{elapsed_precise}, {eta} left]")
-            .expect("valid template"),
-    );
+    let epochs = u64::from(args.epochs);
+    let bar = if args.quiet { crate::progress::hidden() } else { crate::progress::bar(epochs, "", "epochs") };
     bar.set_position(u64::from(start_epoch));
     let started = Instant::now();
     let checkpoint =
