@@ -2,10 +2,12 @@
 //! `evaluate`, `experiment` (with the centralised oracle baseline and the statistics behind its
 //! confidence intervals) and `run`, which launches the coordinator and agent processes.
 
+pub mod chart;
 pub mod episode;
 pub mod evaluate;
 pub mod experiment;
 pub mod oracle;
+pub mod progress;
 pub mod routers;
 pub mod run;
 pub mod sim;

@@ -14,6 +14,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use marlas_agent::ControllerKind;
+use marlas_coordinator::csv_rows::Shown;
 
 use super::{Ctx, Method, Setting, trial};
 use crate::run::RunCmdArgs;
@@ -46,6 +47,19 @@ pub(super) fn run_args(ctx: &Ctx, s: &Setting, method: &Method, seed: u64, dir: 
     Ok(cmd)
 }
 
+/// One line of `distributed.csv`: a trial in-process and over Zenoh.
+#[derive(Default, serde::Serialize)]
+struct Agreement {
+    setting: String,
+    method: String,
+    seed: u64,
+    in_process_reward: Shown<f64>,
+    distributed_reward: Shown<f64>,
+    in_process_overlap: Shown<f64>,
+    distributed_overlap: Shown<f64>,
+    agree: bool,
+}
+
 /// Runs the first `ctx.args.distributed_trials` seeds of every brain method and setting through
 /// `marlas run` and compares each with the in-process trial.
 pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Setting]) -> Result<()> {
@@ -58,16 +72,8 @@ pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Se
     // Every job's arguments before any process starts.
     let prepared: Vec<RunCmdArgs> =
         jobs.iter().map(|(s, m, seed)| run_args(ctx, s, m, *seed, dir)).collect::<Result<_>>()?;
-    let bar = indicatif::ProgressBar::new(jobs.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix:>14} [{bar:40}] {pos}/{len} runs over Zenoh, {elapsed}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(format!("{name} (dist)"));
-    let mut csv = String::from(
-        "setting,method,seed,in_process_reward,distributed_reward,in_process_overlap,distributed_overlap,agree\n",
-    );
+    let bar = crate::progress::bar(jobs.len() as u64, &format!("{name} (dist)"), "runs over Zenoh");
+    let mut csv: Vec<Agreement> = Vec::new();
     let mut agree = 0;
     for ((s, m, seed), args) in jobs.iter().zip(&prepared) {
         let remote = bar.suspend(|| crate::run::run(args)).with_context(|| {
@@ -87,20 +93,21 @@ pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Se
             && per_robot
             && l.failed_robots == remote.failed_robots;
         agree += usize::from(same);
-        csv.push_str(&format!(
-            "{},{},{seed},{},{},{},{},{same}\n",
-            s.label,
-            m.label(),
-            l.discounted_reward,
-            remote.discounted_reward,
-            l.pairwise_overlap,
-            remote.pairwise_overlap
-        ));
+        csv.push(Agreement {
+            setting: s.label.clone(),
+            method: m.label().to_string(),
+            seed: *seed,
+            in_process_reward: Shown(l.discounted_reward),
+            distributed_reward: Shown(remote.discounted_reward),
+            in_process_overlap: Shown(l.pairwise_overlap),
+            distributed_overlap: Shown(remote.pairwise_overlap),
+            agree: same,
+        });
         bar.inc(1);
     }
     bar.finish_and_clear();
     let total = jobs.len();
-    marlas_coordinator::output::write_atomic(&dir.join("distributed.csv"), csv.as_bytes())?;
+    marlas_coordinator::csv_rows::write(&dir.join("distributed.csv"), csv)?;
     let md = format!(
         "# {name} --distributed\n\n{agree} of {total} trials run through `marlas run` (a coordinator and N agent \
          processes over Zenoh) agree with the same trials in-process: discounted reward, per-robot discounted \

@@ -16,7 +16,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use marlas_agent::Controller;
 use marlas_agent::grad::{Adam, Grads, policy_gradient};
 use marlas_agent::policy::Mlp;
@@ -293,11 +293,8 @@ fn curve_row(epoch: u32, out: &Outcome, validation: Option<f64>, seconds: f64) -
 }
 
 fn progress_bar(args: &TrainArgs, start_epoch: u32) -> ProgressBar {
-    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(u64::from(args.epochs)) };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} epochs  {msg}  [{elapsed_precise}, {eta} left]")
-            .expect("valid template"),
-    );
+    let epochs = u64::from(args.epochs);
+    let bar = if args.quiet { crate::progress::hidden() } else { crate::progress::bar(epochs, "", "epochs") };
     bar.set_position(u64::from(start_epoch));
     bar
 }
