@@ -287,11 +287,12 @@ impl Brain {
             .iter()
             .map(|t| {
                 let (rows, cols) = t.support();
-                let p = t.belief();
+                // Callable mid-tick, while a normalisation is pending.
+                let (p, scale) = t.belief_unsettled();
                 let mut best = (Cell::new(rows.start as u16, cols.start as u16), 0.0f32);
                 for r in rows {
                     for c in cols.clone() {
-                        if let Some(&v) = p.get(r * w + c).filter(|&&v| v > best.1) {
+                        if let Some(v) = p.get(r * w + c).map(|&v| v * scale).filter(|&v| v > best.1) {
                             best = (Cell::new(r as u16, c as u16), v);
                         }
                     }
@@ -384,11 +385,10 @@ impl Brain {
         }
         let grid = self.grid;
         let slot = self.map.open_tick(tick);
-        for mate in &self.teammates {
+        for mate in &mut self.teammates {
             mate.contribute(grid, tick, slot);
         }
-        self.map.close_tick(tick);
-        self.map.recompute();
+        self.map.close_and_recompute(tick);
         self.split = false;
         let mut chosen = self.choose(tick);
         // The stall guard (learned policies only) overrides a policy looping on consumed cells.

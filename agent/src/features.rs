@@ -123,40 +123,81 @@ fn regions(grid: Grid, own: Cell) -> [Rect; REGIONS] {
     out
 }
 
-/// A summed-area table over one map, reused between steps.
+/// The summed-area table of two maps at once, kept only at the corners the regions use.
+///
+/// The regions' edges fall on at most 8 row and 8 column boundaries, so of the (h+1)(w+1) table
+/// only 8x8 entries per map are ever read. Each entry is computed exactly as the full table
+/// would compute it (the same f64 additions in the same order: a running sum along each row, and
+/// the rows' prefixes added top to bottom), so the features are bit for bit those of a full
+/// table (test `corner_sums_equal_the_full_summed_area_table`), but nothing of the grid's size is
+/// written, and the two maps' running sums are independent chains the CPU overlaps.
 #[derive(Debug, Clone, Default)]
-pub struct Integral {
-    w1: usize,
-    sat: Vec<f64>,
+pub struct Corners {
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    /// Per map, `sat[i * cols.len() + j]` = the table at (rows[i], cols[j]).
+    sat: [Vec<f64>; 2],
 }
 
-impl Integral {
-    pub fn build(&mut self, grid: Grid, values: &[f32]) {
-        let w1 = grid.w + 1;
-        self.w1 = w1;
-        self.sat.clear();
-        self.sat.resize((grid.h + 1) * w1, 0.0);
-        for r in 0..grid.h {
-            let mut row = 0.0f64;
-            for c in 0..grid.w {
-                row += f64::from(values[r * grid.w + c]);
-                self.sat[(r + 1) * w1 + c + 1] = self.sat[r * w1 + c + 1] + row;
+impl Corners {
+    /// The boundaries of `rects`, then both maps' table entries at them.
+    fn build(&mut self, grid: Grid, rects: &[Rect], maps: [&[f32]; 2]) {
+        self.rows.clear();
+        self.cols.clear();
+        for q in rects {
+            self.rows.extend([q.r0, q.r1]);
+            self.cols.extend([q.c0, q.c1]);
+        }
+        for v in [&mut self.rows, &mut self.cols] {
+            v.sort_unstable();
+            v.dedup();
+        }
+        let (nr, nc, w) = (self.rows.len(), self.cols.len(), grid.w);
+        let last_col = self.cols.last().copied().unwrap_or(0);
+        let last_row = self.rows.last().copied().unwrap_or(0);
+        for s in &mut self.sat {
+            s.clear();
+            s.resize(nr * nc, 0.0);
+        }
+        let [a, b] = maps;
+        let mut acc = [vec![0.0f64; nc], vec![0.0f64; nc]];
+        let mut i = usize::from(self.rows.first() == Some(&0));
+        for r in 0..last_row {
+            let (ra, rb) = (&a[r * w..r * w + last_col], &b[r * w..r * w + last_col]);
+            let (mut sa, mut sb, mut from) = (0.0f64, 0.0f64, 0usize);
+            for (j, &c) in self.cols.iter().enumerate() {
+                for (&x, &y) in ra[from..c].iter().zip(&rb[from..c]) {
+                    sa += f64::from(x);
+                    sb += f64::from(y);
+                }
+                from = c;
+                acc[0][j] += sa;
+                acc[1][j] += sb;
+            }
+            if self.rows.get(i) == Some(&(r + 1)) {
+                self.sat[0][i * nc..(i + 1) * nc].copy_from_slice(&acc[0]);
+                self.sat[1][i * nc..(i + 1) * nc].copy_from_slice(&acc[1]);
+                i += 1;
             }
         }
     }
 
-    fn sum(&self, q: &Rect) -> f64 {
-        let w1 = self.w1;
-        self.sat[q.r1 * w1 + q.c1] - self.sat[q.r0 * w1 + q.c1] - self.sat[q.r1 * w1 + q.c0]
-            + self.sat[q.r0 * w1 + q.c0]
+    fn at(&self, map: usize, r: usize, c: usize) -> f64 {
+        let i = self.rows.iter().position(|&x| x == r).expect("a boundary");
+        let j = self.cols.iter().position(|&x| x == c).expect("a boundary");
+        self.sat[map][i * self.cols.len() + j]
+    }
+
+    /// The sum of map `map` (0 or 1) over `q`, as the full table gives it.
+    fn sum(&self, map: usize, q: &Rect) -> f64 {
+        self.at(map, q.r1, q.c1) - self.at(map, q.r0, q.c1) - self.at(map, q.r1, q.c0) + self.at(map, q.r0, q.c0)
     }
 }
 
 /// Scratch for feature extraction.
 #[derive(Debug, Clone, Default)]
 pub struct FeatureScratch {
-    reward: Integral,
-    team: Integral,
+    corners: Corners,
 }
 
 /// Fills `out` with the 49 features for a robot at `own`.
@@ -168,14 +209,15 @@ pub fn extract(
     scratch: &mut FeatureScratch,
     out: &mut [f32; FEATURES],
 ) {
-    scratch.reward.build(grid, fhat);
-    scratch.team.build(grid, team);
+    let rects = regions(grid, own);
+    scratch.corners.build(grid, &rects, [fhat, team]);
+    let sums = &scratch.corners;
     let mut scale = 0.0f64;
     let mut raw = [0.0f64; REGIONS];
-    for (i, q) in regions(grid, own).iter().enumerate() {
-        raw[i] = scratch.reward.sum(q) / q.divisor;
+    for (i, q) in rects.iter().enumerate() {
+        raw[i] = sums.sum(0, q) / q.divisor;
         scale = scale.max(raw[i]);
-        out[REGIONS + i] = scratch.team.sum(q) as f32;
+        out[REGIONS + i] = sums.sum(1, q) as f32;
     }
     // Values below 1e-9 of the field's scale are rounding residue of consumed cells.
     let inv = if scale > 1e-9 { 1.0 / scale } else { 0.0 };
@@ -243,6 +285,58 @@ mod tests {
         assert_eq!(out[16], 0.0);
         // SE far region: rows 5..10, cols 5..10, mean 1.
         assert_eq!(out[19], 1.0);
+    }
+}
+
+#[cfg(test)]
+mod corner_tests {
+    use super::*;
+
+    /// The full summed-area table the features were first computed with.
+    fn full_table(grid: Grid, values: &[f32]) -> Vec<f64> {
+        let w1 = grid.w + 1;
+        let mut sat = vec![0.0f64; (grid.h + 1) * w1];
+        for r in 0..grid.h {
+            let mut row = 0.0f64;
+            for c in 0..grid.w {
+                row += f64::from(values[r * grid.w + c]);
+                sat[(r + 1) * w1 + c + 1] = sat[r * w1 + c + 1] + row;
+            }
+        }
+        sat
+    }
+
+    #[test]
+    fn corner_sums_equal_the_full_summed_area_table() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut scratch = FeatureScratch::default();
+        for (h, w) in [(1, 1), (3, 7), (12, 12), (30, 19), (80, 80)] {
+            let g = Grid::new(h, w);
+            // Values over many magnitudes, so the f64 sums round.
+            let map: Vec<f32> =
+                (0..h * w).map(|_| (next() % 1000) as f32 * 10f32.powi(-((next() % 30) as i32))).collect();
+            let team: Vec<f32> = (0..h * w).map(|_| (next() % 7) as f32 / 3.0).collect();
+            let (sa, sb) = (full_table(g, &map), full_table(g, &team));
+            for _ in 0..20 {
+                let own = Cell::new((next() % h as u64) as u16, (next() % w as u64) as u16);
+                let rects = regions(g, own);
+                scratch.corners.build(g, &rects, [&map, &team]);
+                for q in &rects {
+                    let w1 = w + 1;
+                    let full = |s: &[f64]| {
+                        s[q.r1 * w1 + q.c1] - s[q.r0 * w1 + q.c1] - s[q.r1 * w1 + q.c0] + s[q.r0 * w1 + q.c0]
+                    };
+                    assert_eq!(scratch.corners.sum(0, q).to_bits(), full(&sa).to_bits(), "{h}x{w} at {own}");
+                    assert_eq!(scratch.corners.sum(1, q).to_bits(), full(&sb).to_bits(), "{h}x{w} at {own}");
+                }
+            }
+        }
     }
 }
 

@@ -48,6 +48,8 @@ impl SensorModel {
 pub struct Scratch {
     rows: Vec<f32>,
     saved: Vec<(usize, f32)>,
+    /// Per row of the new support, the disk's columns on it (empty when it misses the row).
+    spans: Vec<Range<usize>>,
     /// The belief a replay runs on (`crate::teammates`), kept to reuse its grid.
     pub(crate) replay: Belief,
 }
@@ -93,6 +95,9 @@ pub struct Belief {
     p: Vec<f32>,
     w: usize,
     support: Window,
+    /// A normalisation factor not yet applied to the support ([`Belief::step_deferred`]): the
+    /// belief is `p * pending` until [`Belief::settle`] or [`Belief::settle_into`] applies it.
+    pending: Option<f32>,
 }
 
 impl PartialEq for Belief {
@@ -127,12 +132,20 @@ impl Belief {
         if s.r0 >= s.r1 {
             s = Window::default();
         }
-        Self { p, w: grid.w, support: s }
+        Self { p, w: grid.w, support: s, pending: None }
     }
 
     /// The probabilities, one per cell, row-major over the whole grid.
     pub fn p(&self) -> &[f32] {
+        debug_assert!(self.pending.is_none(), "reading an unnormalised belief");
         &self.p
+    }
+
+    /// The stored values and the factor they are still to be multiplied by (1 once settled):
+    /// a reader between a deferred step and its settling computes `value * factor`, which is the
+    /// settled value bit for bit.
+    pub fn unsettled(&self) -> (&[f32], f32) {
+        (&self.p, self.pending.unwrap_or(1.0))
     }
 
     /// Rows and columns (clipped to the grid) outside which the belief is exactly 0.
@@ -155,6 +168,7 @@ impl Belief {
             self.clear_support();
         }
         self.support = Window::cell(grid, cell);
+        self.pending = None;
         self.p[grid.index(cell)] = 1.0;
     }
 
@@ -165,8 +179,9 @@ impl Belief {
         }
     }
 
-    /// Copies the support into `into` (reusing its allocation).
+    /// Copies the support into `into` (reusing its allocation); the belief must be settled.
     pub fn save(&self, into: &mut Snapshot) {
+        debug_assert!(self.pending.is_none(), "saving an unnormalised belief");
         let (s, w) = (self.support, self.w);
         into.support = s;
         into.values.clear();
@@ -189,10 +204,12 @@ impl Belief {
             self.p[r * w + s.c0..r * w + s.c1].copy_from_slice(&from.values[i * width..(i + 1) * width]);
         }
         self.support = s;
+        self.pending = None;
     }
 
     /// Calls `f(first index, values)` for each row of the support.
     pub fn for_each_row(&self, mut f: impl FnMut(usize, &[f32])) {
+        debug_assert!(self.pending.is_none(), "reading an unnormalised belief");
         let (s, w) = (self.support, self.w);
         for r in s.r0..s.r1 {
             let k = r * w + s.c0;
@@ -220,11 +237,64 @@ impl Belief {
         detected: &[Cell],
         scratch: &mut Scratch,
     ) {
-        if predict {
-            self.predict(grid, scratch);
+        self.step_deferred(grid, sensor, predict, own, detected, scratch);
+        self.settle();
+    }
+
+    /// [`Belief::step`] with the last pass, scaling by 1/sum, left pending: whoever reads the
+    /// belief next applies it in its own pass ([`Belief::settle_into`] adds the belief to the
+    /// belief map's slot while scaling it). The values, once settled, are those of `step` bit
+    /// for bit: the same operations in the same order, fewer sweeps over memory.
+    pub fn step_deferred(
+        &mut self,
+        grid: Grid,
+        sensor: &SensorModel,
+        predict: bool,
+        own: Cell,
+        detected: &[Cell],
+        scratch: &mut Scratch,
+    ) {
+        self.settle();
+        let total = if predict && grid.cells() > 1 && self.support.cells() > 0 {
+            self.predict_and_sense(grid, sensor, own, detected, scratch)
+        } else {
+            self.sense(grid, sensor, own, detected, scratch);
+            self.sum()
+        };
+        self.set_total(grid, total);
+    }
+
+    /// Applies a pending normalisation.
+    pub fn settle(&mut self) {
+        if let Some(inv) = self.pending.take() {
+            let (s, w) = (self.support, self.w);
+            for r in s.r0..s.r1 {
+                self.p[r * w + s.c0..r * w + s.c1].iter_mut().for_each(|v| *v *= inv);
+            }
         }
-        self.sense(grid, sensor, own, detected, scratch);
-        self.normalise(grid);
+    }
+
+    /// Settles the belief and adds it to `slot` (a full-grid map) in one pass over the support.
+    pub fn settle_into(&mut self, slot: &mut [f32]) {
+        self.settle_rows(|k, row| {
+            for (o, &v) in slot[k..k + row.len()].iter_mut().zip(row) {
+                *o += v;
+            }
+        });
+    }
+
+    /// Settles the belief row by row, calling `f(first index, values)` on each settled row of
+    /// the support while it is still in cache ([`Belief::for_each_row`] after [`Belief::settle`]).
+    pub fn settle_rows(&mut self, mut f: impl FnMut(usize, &[f32])) {
+        let inv = self.pending.take();
+        let (s, w) = (self.support, self.w);
+        for r in s.r0..s.r1 {
+            let row = &mut self.p[r * w + s.c0..r * w + s.c1];
+            if let Some(inv) = inv {
+                row.iter_mut().for_each(|v| *v *= inv);
+            }
+            f(r * w + s.c0, row);
+        }
     }
 
     /// Random-walk prediction: one unobserved move to a uniformly random 8-connected neighbour.
@@ -319,6 +389,74 @@ impl Belief {
         self.support = out;
     }
 
+    /// The prediction and then the sensor update, in one sweep down the rows of the new support,
+    /// returning the sum of the result as [`Belief::sum`] computes it. Each cell gets exactly
+    /// the operations of `predict`, then `sense`, then `sum`, in the same order, so the result
+    /// is bit for bit theirs (test `fused_step_equals_the_separate_passes_bit_for_bit`); the
+    /// column pass runs one row ahead in a 3-row buffer, so the sweep stays in cache.
+    fn predict_and_sense(
+        &mut self,
+        grid: Grid,
+        sensor: &SensorModel,
+        own: Cell,
+        detected: &[Cell],
+        scratch: &mut Scratch,
+    ) -> f32 {
+        let (h, w) = (grid.h, grid.w);
+        let out = self.support.grown(grid, 1);
+        let read = out.grown(grid, 1);
+        let (a, b) = (out.c0, out.c1);
+        let (hit, miss) = sensor.ratios();
+        let Scratch { rows, saved, spans, .. } = scratch;
+        rows.resize(3 * w, 0.0);
+        spans.clear();
+        spans.resize(out.r1 - out.r0, 0..0);
+        sensor.disk.for_each_span(grid, own, |r, from, to| {
+            if (out.r0..out.r1).contains(&r) {
+                spans[r - out.r0] = from.max(a)..(to + 1).min(b).max(from.max(a));
+            }
+        });
+        // Detections in the disk, in the order `sense` applies them (saved value, then hit).
+        saved.clear();
+        for &cell in detected {
+            if grid.contains(i64::from(cell.row), i64::from(cell.col)) && sensor.disk.covers(own, cell) {
+                saved.push((grid.index(cell), 0.0));
+            }
+        }
+        let eighth = 1.0f32 / 8.0;
+        let mut acc = [0.0f32; 8];
+        let p = &mut self.p;
+        for r in read.r0..(out.r0 + 1).min(read.r1) {
+            column_pass(&p[r * w..(r + 1) * w], &mut rows[(r % 3) * w..(r % 3 + 1) * w], out);
+        }
+        for r in out.r0..out.r1 {
+            if r + 1 < read.r1 {
+                let next = r + 1;
+                column_pass(&p[next * w..(next + 1) * w], &mut rows[(next % 3) * w..(next % 3 + 1) * w], out);
+            }
+            let (up, down) = (r.saturating_sub(1), (r + 1).min(h - 1));
+            let mid = &rows[(r % 3) * w + a..(r % 3) * w + b];
+            let above = &rows[(up % 3) * w + a..(up % 3) * w + b];
+            let below = &rows[(down % 3) * w + a..(down % 3) * w + b];
+            let dst = &mut p[r * w + a..r * w + b];
+            for (((d, &m), &u), &l) in dst.iter_mut().zip(mid).zip(above).zip(below) {
+                *d = (m + u + l - *d) * eighth;
+            }
+            let in_row = (r * w + a)..(r * w + b);
+            for (k, v) in saved.iter_mut().filter(|(k, _)| in_row.contains(k)) {
+                *v = p[*k];
+            }
+            let span = spans[r - out.r0].clone();
+            p[r * w + span.start..r * w + span.end].iter_mut().for_each(|v| *v *= miss);
+            for &(k, v) in saved.iter().filter(|(k, _)| in_row.contains(k)) {
+                p[k] = v * hit;
+            }
+            add_lanes(&mut acc, lane_offset(out, w, r), &p[r * w + a..r * w + b]);
+        }
+        self.support = out;
+        combine(&acc)
+    }
+
     /// Multiplies the cells of the disk around `own` by their likelihood ratios (unnormalised).
     fn sense(&mut self, grid: Grid, sensor: &SensorModel, own: Cell, detected: &[Cell], scratch: &mut Scratch) {
         let (hit, miss) = sensor.ratios();
@@ -341,43 +479,79 @@ impl Belief {
     /// Scales the support to sum to 1; all mass ruled out (possible only with fn = 0) falls back
     /// to uniform ignorance over the grid.
     fn normalise(&mut self, grid: Grid) {
+        self.settle();
         let total = self.sum();
+        self.set_total(grid, total);
+        self.settle();
+    }
+
+    /// Leaves the scaling by 1/`total` pending, or falls back to uniform ignorance.
+    fn set_total(&mut self, grid: Grid, total: f32) {
         if total > 0.0 && total.is_finite() {
-            let inv = 1.0 / total;
-            let (s, w) = (self.support, self.w);
-            for r in s.r0..s.r1 {
-                self.p[r * w + s.c0..r * w + s.c1].iter_mut().for_each(|v| *v *= inv);
-            }
+            self.pending = Some(1.0 / total);
         } else {
             self.p.fill(1.0 / grid.cells() as f32);
             self.support = Window::full(grid);
+            self.pending = None;
         }
     }
 
-    /// The sum over the support, in 8 fixed lanes (vectorises; the same on every machine).
+    /// The sum over the support, in 8 fixed lanes (vectorises; the same on every machine): in
+    /// a support as wide as the grid, cell k of the support's rows goes to lane k % 8, else
+    /// cell c of each row to lane (c - c0) % 8; each lane adds its cells in row-major order.
     fn sum(&self) -> f32 {
         let mut acc = [0.0f32; 8];
-        let mut add = |xs: &[f32]| {
-            let mut chunks = xs.chunks_exact(8);
-            for ch in &mut chunks {
-                for (a, &v) in acc.iter_mut().zip(ch) {
-                    *a += v;
-                }
-            }
-            for (a, &v) in acc.iter_mut().zip(chunks.remainder()) {
-                *a += v;
-            }
-        };
         let (s, w) = (self.support, self.w);
-        if s.c0 == 0 && s.c1 == w {
-            add(&self.p[s.r0 * w..s.r1 * w]);
-        } else {
-            for r in s.r0..s.r1 {
-                add(&self.p[r * w + s.c0..r * w + s.c1]);
-            }
+        for r in s.r0..s.r1 {
+            add_lanes(&mut acc, lane_offset(s, w, r), &self.p[r * w + s.c0..r * w + s.c1]);
         }
-        ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
+        combine(&acc)
     }
+}
+
+/// The lane of the first cell of row `r` of support `s` in [`Belief::sum`].
+fn lane_offset(s: Window, w: usize, r: usize) -> usize {
+    if s.c0 == 0 && s.c1 == w { ((r - s.r0) * w) % 8 } else { 0 }
+}
+
+/// Adds `xs` to the lanes, the first value to lane `first`, the next to the next lane, cyclically.
+fn add_lanes(acc: &mut [f32; 8], first: usize, xs: &[f32]) {
+    let head = ((8 - first) % 8).min(xs.len());
+    for (a, &v) in acc[first..].iter_mut().zip(&xs[..head]) {
+        *a += v;
+    }
+    let mut chunks = xs[head..].chunks_exact(8);
+    for ch in &mut chunks {
+        for (a, &v) in acc.iter_mut().zip(ch) {
+            *a += v;
+        }
+    }
+    for (a, &v) in acc.iter_mut().zip(chunks.remainder()) {
+        *a += v;
+    }
+}
+
+/// One row's column pass of the prediction on the output columns of `out`: each source sends
+/// 1 to c-1, c and c+1, clamped (sources outside the support are 0).
+fn column_pass(src: &[f32], dst: &mut [f32], out: Window) {
+    let w = src.len();
+    if w == 1 {
+        dst[0] = 3.0 * src[0];
+        return;
+    }
+    if out.c0 == 0 {
+        dst[0] = 2.0 * src[0] + src[1];
+    }
+    for c in out.c0.max(1)..out.c1.min(w - 1) {
+        dst[c] = src[c - 1] + src[c] + src[c + 1];
+    }
+    if out.c1 == w {
+        dst[w - 1] = src[w - 2] + 2.0 * src[w - 1];
+    }
+}
+
+fn combine(acc: &[f32; 8]) -> f32 {
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
 }
 
 #[cfg(test)]

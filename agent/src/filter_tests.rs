@@ -206,3 +206,52 @@ fn the_walk_never_enters_a_wall() {
     y.action_update_walls(&Walls::none(Grid::new(4, 5)), &mut s);
     assert!(x.p().iter().zip(y.p()).all(|(a, b)| (a - b).abs() < 1e-6));
 }
+
+/// The step before the passes were fused: prediction, sensing and normalisation one after another.
+fn separate_step(b: &mut Belief, g: Grid, sensor: &SensorModel, own: Cell, detected: &[Cell], s: &mut Scratch) {
+    b.predict(g, s);
+    b.sense(g, sensor, own, detected, s);
+    b.normalise(g);
+}
+
+#[test]
+fn fused_step_equals_the_separate_passes_bit_for_bit() {
+    for (i, &(h, w, radius)) in
+        [(1, 1, 2.0), (1, 9, 2.0), (8, 1, 3.0), (2, 2, 1.0), (7, 4, 1.5), (33, 17, 10.0), (40, 40, 6.0)]
+            .iter()
+            .enumerate()
+    {
+        let g = Grid::new(h, w);
+        let sensor = SensorModel {
+            disk: Disk::new(radius, g),
+            false_positive: 0.001,
+            false_negative: 0.05,
+            walls: Walls::none(g),
+        };
+        let mut rng = stream(i as u64, Stream::Robot(3));
+        let cell =
+            |rng: &mut marlas_shared::rng::Rng| Cell::new(rng.random_range(0..h) as u16, rng.random_range(0..w) as u16);
+        let mut own = cell(&mut rng);
+        let start = cell(&mut rng);
+        let (mut fused, mut separate) = (Belief::point(g, start), Belief::point(g, start));
+        let (mut s1, mut s2) = (Scratch::default(), Scratch::default());
+        for t in 0..150 {
+            own = g.step(own, marlas_shared::Action::ALL[rng.random_range(0..8)]);
+            // Detections inside and outside the disk, duplicates included.
+            let detected: Vec<Cell> = (0..rng.random_range(0..3)).map(|_| cell(&mut rng)).chain([own]).collect();
+            fused.step_deferred(g, &sensor, true, own, &detected, &mut s1);
+            let mut slot = vec![0.0f32; g.cells()];
+            fused.settle_into(&mut slot);
+            separate_step(&mut separate, g, &sensor, own, &detected, &mut s2);
+            let bits = |p: &[f32]| p.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(fused.p()), bits(separate.p()), "{h}x{w} tick {t}");
+            assert_eq!(bits(&slot), bits(separate.p()), "{h}x{w} tick {t}: the slot holds the belief");
+            assert_eq!(fused.support(), separate.support());
+            if rng.random::<f64>() < 0.05 {
+                let c = cell(&mut rng);
+                fused.collapse(g, c);
+                separate.collapse(g, c);
+            }
+        }
+    }
+}

@@ -67,16 +67,18 @@ impl BeliefMap {
     /// returns the slot to fill with the summed teammate beliefs (zeroed).
     pub fn open_tick(&mut self, tick: u32) -> &mut [f32] {
         let slot = tick as usize % self.ring.len();
+        let s = &mut self.ring[slot];
         if self.ring_tick[slot].is_some() {
-            let old = &self.ring[slot];
-            for ((c, w), &s) in self.committed.iter_mut().zip(self.window.iter_mut()).zip(old) {
-                *c *= (1.0 - s).max(0.0);
-                *w -= s;
+            // One pass: fold the old step in and clear its slot.
+            for ((c, w), s) in self.committed.iter_mut().zip(self.window.iter_mut()).zip(s.iter_mut()) {
+                *c *= (1.0 - *s).max(0.0);
+                *w -= *s;
+                *s = 0.0;
             }
+        } else {
+            s.fill(0.0);
         }
         self.ring_tick[slot] = Some(tick);
-        let s = &mut self.ring[slot];
-        s.fill(0.0);
         s
     }
 
@@ -88,8 +90,19 @@ impl BeliefMap {
         }
     }
 
+    /// [`BeliefMap::close_tick`] then [`BeliefMap::recompute`], in one pass (the same values).
+    pub fn close_and_recompute(&mut self, tick: u32) {
+        let slot = tick as usize % self.ring.len();
+        let cells = self.fhat.iter_mut().zip(&self.committed).zip(self.window.iter_mut()).zip(&self.ring[slot]);
+        for (((f, &c), w), &s) in cells {
+            *w += s;
+            *f = c * (1.0 - *w).max(0.0);
+        }
+    }
+
     /// A history proved that a teammate whose belief at `tick` was `old` stood at `cell`.
-    pub fn correct(&mut self, tick: u32, old: Option<&Belief>, cell: Cell) {
+    /// `old` may have its normalisation pending: it is settled here, in the same pass.
+    pub fn correct(&mut self, tick: u32, old: Option<&mut Belief>, cell: Cell) {
         let slot = tick as usize % self.ring.len();
         if self.ring_tick[slot] != Some(tick) {
             return;
@@ -98,7 +111,7 @@ impl BeliefMap {
         if let Some(old) = old {
             // Only the belief's support can be non-zero.
             let window = &mut self.window;
-            old.for_each_row(|k, row| {
+            old.settle_rows(|k, row| {
                 let n = row.len();
                 for ((v, w), &o) in s[k..k + n].iter_mut().zip(&mut window[k..k + n]).zip(row) {
                     *v -= o;
@@ -163,10 +176,26 @@ mod tests {
         let old = [0.25, 0.5, 0.25];
         m.open_tick(0).copy_from_slice(&old);
         m.close_tick(0);
-        m.correct(0, Some(&Belief::from_probabilities(Grid::new(1, 3), old.to_vec())), Cell::new(0, 2));
+        m.correct(0, Some(&mut Belief::from_probabilities(Grid::new(1, 3), old.to_vec())), Cell::new(0, 2));
         m.recompute();
         assert_eq!(m.fhat(), &[1.0, 1.0, 0.0]);
         assert_eq!(m.team_at(0).unwrap(), &[0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn the_fused_pass_equals_close_then_recompute() {
+        let prior = Field::new(3, 4, (0..12).map(|k| 0.1 * k as f64).collect()).unwrap();
+        let (mut a, mut b) = (BeliefMap::new(&prior, 3), BeliefMap::new(&prior, 3));
+        for t in 0..8u32 {
+            let fill: Vec<f32> = (0..12).map(|k| ((k * 7 + t as usize * 3) % 5) as f32 * 0.13).collect();
+            a.open_tick(t).copy_from_slice(&fill);
+            b.open_tick(t).copy_from_slice(&fill);
+            a.close_tick(t);
+            a.recompute();
+            b.close_and_recompute(t);
+            assert_eq!(a.fhat(), b.fhat(), "tick {t}");
+            assert_eq!(a.window, b.window, "tick {t}");
+        }
     }
 
     #[test]

@@ -75,9 +75,17 @@ impl Teammate {
         self
     }
 
-    /// The live belief: one probability per cell, row-major over the whole grid.
+    /// The live belief: one probability per cell, row-major over the whole grid. Settled from
+    /// `contribute` (in `Brain::decide`) to the next `observe`; mid-tick readers use
+    /// [`Teammate::belief_unsettled`].
     pub fn belief(&self) -> &[f32] {
         self.belief.p()
+    }
+
+    /// The live belief at any point of a tick: values and the factor still to apply to them
+    /// (between `observe` and `contribute` the normalisation is pending; see [`Belief::unsettled`]).
+    pub fn belief_unsettled(&self) -> (&[f32], f32) {
+        self.belief.unsettled()
     }
 
     /// Rows and columns (clipped to the grid) outside which [`Teammate::belief`] is exactly 0.
@@ -89,10 +97,13 @@ impl Teammate {
     pub fn observe(&mut self, grid: Grid, sensor: &SensorModel, reading: Reading, scratch: &mut Scratch) {
         let tick = reading.tick;
         self.estimating = reading.estimation;
-        apply(&mut self.belief, grid, sensor, &reading, scratch);
+        // The live belief's normalisation is applied by `contribute`, in the pass that adds it
+        // to the belief map (bit for bit as if applied now).
+        apply(&mut self.belief, grid, sensor, &reading, scratch, true);
         self.readings.push_back(reading);
         let since = tick.saturating_sub(self.anchor_tick);
         if since > 0 && since.is_multiple_of(self.checkpoint_every) {
+            self.belief.settle();
             let mut snap = Snapshot::default();
             self.belief.save(&mut snap);
             self.checkpoints.push_back((tick, snap));
@@ -115,12 +126,17 @@ impl Teammate {
         }
     }
 
-    /// Adds this teammate's contribution for `tick` to the belief map's open slot.
-    pub fn contribute(&self, grid: Grid, tick: u32, slot: &mut [f32]) {
+    /// Adds this teammate's contribution for `tick` to the belief map's open slot (and settles
+    /// the live belief: [`Teammate::belief`] is normalised from here until the next `observe`).
+    pub fn contribute(&mut self, grid: Grid, tick: u32, slot: &mut [f32]) {
         if self.anchor_tick == tick {
+            // Known exactly (tick 0, or fixed this tick): the filter still ran at tick 0.
+            self.belief.settle();
             slot[grid.index(self.anchor_cell)] += 1.0;
         } else if self.estimating {
-            self.belief.add_to(slot);
+            self.belief.settle_into(slot);
+        } else {
+            self.belief.settle();
         }
     }
 
@@ -188,12 +204,14 @@ impl Teammate {
             if r.tick >= now {
                 break;
             }
-            apply(&mut replay, grid, sensor, r, scratch);
+            // The normalisation is applied in `correct`'s pass (or by the next step).
+            apply(&mut replay, grid, sensor, r, scratch, true);
             if corrects(map, self.window, first_tick, now, r.tick) {
                 let cell = positions[(r.tick - first_tick) as usize];
-                map.correct(r.tick, r.estimation.then_some(&replay), cell);
+                map.correct(r.tick, r.estimation.then_some(&mut replay), cell);
             }
         }
+        replay.settle();
         scratch.replay = replay;
     }
 }
@@ -204,7 +222,9 @@ fn corrects(map: &BeliefMap, window: u32, first_tick: u32, now: u32, t: u32) -> 
     t < now && t >= first_tick && t + window >= now && map.in_window(t)
 }
 
-fn apply(b: &mut Belief, grid: Grid, sensor: &SensorModel, r: &Reading, scratch: &mut Scratch) {
+/// One reading's filter step; with `defer` the normalisation is left pending
+/// ([`Belief::step_deferred`]).
+fn apply(b: &mut Belief, grid: Grid, sensor: &SensorModel, r: &Reading, scratch: &mut Scratch, defer: bool) {
     if !r.estimation {
         return;
     }
@@ -213,6 +233,8 @@ fn apply(b: &mut Belief, grid: Grid, sensor: &SensorModel, r: &Reading, scratch:
             b.action_update_walls(&sensor.walls, scratch);
         }
         b.sensor_update(grid, sensor, r.own, &r.detected, scratch);
+    } else if defer {
+        b.step_deferred(grid, sensor, r.tick > 0, r.own, &r.detected, scratch);
     } else {
         b.step(grid, sensor, r.tick > 0, r.own, &r.detected, scratch);
     }

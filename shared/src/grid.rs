@@ -183,6 +183,19 @@ impl Disk {
         }
     }
 
+    /// Calls `f(row, first column, last column)` for every in-grid row of the disk centred at
+    /// `centre`, top to bottom: the same cells as [`Disk::for_each`], one span per row.
+    pub fn for_each_span(&self, grid: Grid, centre: Cell, mut f: impl FnMut(usize, usize, usize)) {
+        let (r0, c0) = (i64::from(centre.row), i64::from(centre.col));
+        let (h, w) = (grid.h as i64, grid.w as i64);
+        for &(dr, half) in &self.rows {
+            let r = r0 + dr;
+            if r >= 0 && r < h {
+                f(r as usize, (c0 - half).max(0) as usize, (c0 + half).min(w - 1) as usize);
+            }
+        }
+    }
+
     /// Whether `cell` lies in the disk centred at `centre` (rows are sorted by row offset).
     pub fn covers(&self, centre: Cell, cell: Cell) -> bool {
         let dr = i64::from(cell.row) - i64::from(centre.row);
@@ -245,6 +258,21 @@ mod tests {
         let mut n = 0;
         Disk::new(2.0, g).for_each(g, Cell::new(0, 0), |_| n += 1);
         assert_eq!(n, 6);
+    }
+
+    #[test]
+    fn spans_cover_the_cells_of_for_each() {
+        let g = Grid::new(9, 13);
+        for radius in [0.0, 1.5, 3.0, 20.0] {
+            let d = Disk::new(radius, g);
+            for centre in [Cell::new(0, 0), Cell::new(4, 6), Cell::new(8, 12), Cell::new(1, 11)] {
+                let mut cells = Vec::new();
+                d.for_each(g, centre, |k| cells.push(k));
+                let mut spans = Vec::new();
+                d.for_each_span(g, centre, |r, from, to| spans.extend((from..=to).map(|c| r * g.w + c)));
+                assert_eq!(spans, cells, "radius {radius} at {centre}");
+            }
+        }
     }
 
     /// The cells of the unclipped (2r+1)^2 construction, for comparison.
