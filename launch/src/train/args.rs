@@ -88,24 +88,14 @@ pub struct TrainArgs {
     /// Fixed field, or a fresh random mixture of Gaussians every epoch
     #[arg(long, value_enum, default_value_t = FieldMode::Random)]
     pub field_mode: FieldMode,
-    /// Team size N (1 trains the single-robot policy of the independent baseline)
-    #[arg(long, default_value_t = 5)]
-    pub agents: usize,
     /// Rollouts per epoch M
     #[arg(long, default_value_t = 40)]
     pub rollouts: u32,
-    /// Horizon H
-    #[arg(long, default_value_t = 200)]
-    pub horizon: u32,
-    /// Communication and sensing radius d_cr
-    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
-    pub radius: f64,
-    /// History length l
-    #[arg(long, default_value_t = 50)]
-    pub history: usize,
-    /// Revisit penalty in the training reward
-    #[arg(long, default_value_t = -0.1, allow_hyphen_values = true)]
-    pub revisit_penalty: f64,
+    /// The model numbers of every rollout and validation (`--agents 1` trains the single-robot
+    /// policy of the independent baseline); the same flags as `marlas sim`. Rollouts sample and
+    /// run without the stall guard (a deployment rule); validation deploys with `--act`.
+    #[command(flatten)]
+    pub model: ModelConfig,
     /// Reward each robot's return is built from
     #[arg(long, value_enum, default_value_t = Credit::Individual)]
     pub credit: Credit,
@@ -185,17 +175,8 @@ pub struct TrainArgs {
 
 impl TrainArgs {
     pub(super) fn config(&self) -> ModelConfig {
-        ModelConfig {
-            agents: self.agents,
-            horizon: self.horizon,
-            comm_radius: self.radius,
-            sense_radius: Some(self.radius),
-            history_len: self.history,
-            revisit_penalty: self.revisit_penalty,
-            // Rollouts and validation measure the network alone; the guard is a deployment rule.
-            stall_guard: 0,
-            ..ModelConfig::default()
-        }
+        // Rollouts and validation measure the network alone; the guard is a deployment rule.
+        ModelConfig { stall_guard: 0, ..self.model.clone() }.resolved()
     }
 
     pub(super) fn fingerprint(&self) -> String {
@@ -244,18 +225,15 @@ impl TrainArgs {
 
     fn basic_fingerprint(&self) -> String {
         format!(
-            "lr={} seed={} field={} mode={:?} agents={} rollouts={} horizon={} radius={} history={} revisit={} credit={:?}",
+            "lr={} seed={} field={} mode={:?} rollouts={} credit={:?} model={}",
             self.lr,
             self.seed,
             self.field,
             self.field_mode,
-            self.agents,
             self.rollouts,
-            self.horizon,
-            self.radius,
-            self.history,
-            self.revisit_penalty,
-            self.credit
+            self.credit,
+            // Every model number, whatever is added to ModelConfig later.
+            serde_json::to_string(&self.config()).unwrap_or_default()
         )
     }
 

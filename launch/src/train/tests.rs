@@ -9,12 +9,8 @@ fn tiny(out: &std::path::Path) -> TrainArgs {
         seed: 9,
         field: "mog".into(),
         field_mode: FieldMode::Random,
-        agents: 2,
         rollouts: 4,
-        horizon: 15,
-        radius: 10.0,
-        history: 5,
-        revisit_penalty: -0.1,
+        model: ModelConfig { agents: 2, horizon: 15, history_len: 5, ..ModelConfig::default() },
         credit: Credit::Individual,
         team_share: 0.5,
         curriculum: Curriculum::Fixed,
@@ -113,10 +109,10 @@ fn bad_settings_and_checkpoints_are_refused() {
     let d = tmp("bad");
     let e = |a: TrainArgs| format!("{:#}", run(&a).unwrap_err());
     let mut a = tiny(&d);
-    a.agents = 2000;
+    a.model.agents = 2000;
     assert!(e(a).contains("do not fit"));
     let mut a = tiny(&d);
-    a.radius = -1.0;
+    a.model.comm_radius = -1.0;
     assert!(format!("{:#}", run(&a).unwrap_err()).contains("comm_radius"));
     let mut a = tiny(&d);
     a.field = "/no/such/field.npy".into();
