@@ -205,11 +205,8 @@ impl Brain {
         let cfg_guard = cfg.stall_guard;
         // The independent baseline exchanges full histories (capped at what the compact encoding
         // carries); its belief map never holds filtered beliefs, so its window stays l long.
-        let history_len = if independent {
-            cfg.history_len.max((cfg.horizon as usize + 1).min(usize::from(u16::MAX)))
-        } else {
-            cfg.history_len
-        };
+        let full = (cfg.horizon as usize + 1).min(usize::from(u16::MAX));
+        let history_len = if independent { cfg.history_len.max(full) } else { cfg.history_len };
         Ok(Self {
             id,
             grid,

@@ -9,7 +9,7 @@
 use std::io::BufRead;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
@@ -23,6 +23,11 @@ use marlas_coordinator::scenario::{RunArgs, Scenario};
 use marlas_coordinator::spec::RunSpec;
 use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
 use marlas_shared::{RobotId, auth};
+
+pub use self::fleet::{Fleet, process_alive};
+use self::fleet::{Watch, describe, kill_frozen, reap_agents};
+
+mod fleet;
 
 #[derive(Debug, Clone, Args)]
 pub struct RunCmdArgs {
@@ -72,40 +77,6 @@ pub struct RunCmdArgs {
     pub debug_beliefs: bool,
     #[command(flatten)]
     pub gif: marlas_coordinator::extras::GifArgs,
-}
-
-/// The child processes of a run; whatever is still running when this is dropped is killed and
-/// reaped, so no exit path (error, `?`, panic unwinding) leaves an orphan.
-pub struct Fleet {
-    coordinator: Option<Child>,
-    /// Keeps the coordinator's standard input open; dropping it tells the coordinator to abort.
-    coordinator_stdin: Option<std::process::ChildStdin>,
-    agents: Vec<Option<Child>>,
-}
-
-impl Fleet {
-    /// Closes the coordinator's standard input (it then tells the robots `Stop(Aborted)`, writes
-    /// `runtime.json` and exits), gives everyone `grace` to leave, then kills and reaps the rest.
-    fn stop_all(&mut self, grace: Duration) {
-        self.coordinator_stdin = None;
-        let until = Instant::now() + grace;
-        let running = |c: &mut Option<Child>| c.as_mut().is_some_and(|c| matches!(c.try_wait(), Ok(None)));
-        while Instant::now() < until && (running(&mut self.coordinator) || self.agents.iter_mut().any(running)) {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        for c in self.agents.iter_mut().chain(std::iter::once(&mut self.coordinator)) {
-            if let Some(mut child) = c.take() {
-                let _ = child.kill();
-                let _ = child.wait();
-            }
-        }
-    }
-}
-
-impl Drop for Fleet {
-    fn drop(&mut self) {
-        self.stop_all(Duration::ZERO);
-    }
 }
 
 /// Runs the episode as separate processes and returns the coordinator's summary.
@@ -171,17 +142,13 @@ enum Line {
     World(bool),
 }
 
-/// How long the coordinator's token may be gone, mid-run, while its process still runs, before
-/// the launcher reports the coordinator as frozen or unreachable.
-const COORDINATOR_GRACE: Duration = Duration::from_secs(1);
-
 async fn launch(args: &RunCmdArgs) -> Result<Summary> {
     let spec = RunSpec::resolve(&args.run, args.robots.controller, args.robots.policy.as_deref())?;
     let scenario = Scenario::from_args(&spec.run)?;
     crate::sim::ControllerArgs { controller: spec.controller, policy: spec.policy.clone() }.build()?;
     marlas_coordinator::output::check_free(&args.out)?;
     let n = scenario.config.agents;
-    let mut kills: Vec<(RobotId, u32)> =
+    let kills: Vec<(RobotId, u32)> =
         scenario.plan.robot_failure.iter().filter(|f| f.kind == FailureKind::Kill).map(|f| (f.robot, f.tick)).collect();
     let (coordinator_bin, agent_bin) = (binary("marlas-coordinator")?, binary("marlas-agent")?);
     let port = match args.port {
@@ -194,12 +161,7 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         None => format!("run-{}-{port}-{}", std::process::id(), auth::random_hex(4)?),
     };
     net::check_run_name(&name)?;
-    if args.routers == 0 || args.routers > crate::routers::MAX_ROUTERS {
-        bail!("--routers {} is not between 1 and {}", args.routers, crate::routers::MAX_ROUTERS);
-    }
-    if args.routers > 1 && args.agent_mode != Mode::Client {
-        bail!("--routers {} needs --agent-mode client (peers link to each other, not to a tree)", args.routers);
-    }
+    check_topology(args)?;
     let router_bin = if args.routers > 1 { Some(binary("marlas-router")?) } else { None };
     let tree = crate::routers::Tree::new(endpoint.clone(), args.routers, free_port)?;
     let creds = match args.insecure {
@@ -211,26 +173,79 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
 
     // The coordinator gets the run as a spec file (removed once it has started), not as flags.
     let spec_file = SpecFile::write(&spec, &name)?;
-    let mut cmd = Command::new(&coordinator_bin);
+    let (tx, mut rx) = mpsc::unbounded_channel();
+    let coordinator = Coordinator { bin: &coordinator_bin, spec: &spec_file.0, name: &name, endpoint: &endpoint };
+    let mut fleet = start_coordinator(args, &coordinator, &tree, creds.as_ref(), &tx)?;
+    let mut tail = Vec::new();
+    wait_listening(&mut fleet, &mut rx, &mut tail, (&mut sigint, &mut sigterm)).await?;
+
+    drop(spec_file);
+    // Only now: the coordinator holds the output folder's lock, so a second run on the same folder
+    // (refused) cannot replace this run's watch credentials.
+    tell_watchers(&args.out, &name, &endpoint, creds.as_ref())?;
+    let watcher = Watcher::open(&endpoint, &name, creds.as_ref(), &tx).await?;
+
+    let mut routers = match &router_bin {
+        Some(bin) => crate::routers::Routers::start(bin, &tree, &name, n, creds.as_ref(), args.lease_ms)?,
+        None => crate::routers::Routers::none(),
+    };
+    start_agents(args, spec.policy.as_deref(), &agent_bin, &name, &tree, creds.as_ref(), &mut fleet)?;
+    let mut watch = Watch { horizon: scenario.config.horizon, ticks_done: 0, world_gone: None, strict: args.strict };
+    let started = Instant::now();
+    let signals = (&mut sigint, &mut sigterm);
+    let (result, killed) = supervise(&mut fleet, &mut routers, &mut rx, signals, kills, &mut watch, &mut tail).await;
+    watcher.close().await;
+    if let Err(e) = result {
+        fleet.stop_all(Duration::from_secs(1));
+        return Err(e);
+    }
+    reap_remaining(&mut fleet, &killed, &watch).await;
+    fleet.stop_all(Duration::ZERO);
+    routers.stop_all();
+    tracing::info!(seconds = started.elapsed().as_secs_f64(), "run done");
+    let path = args.out.join("summary.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("cannot parse {}", path.display()))
+}
+
+/// The coordinator process of a run: its binary, the spec file it reads, the run's name and the
+/// endpoint it listens on.
+struct Coordinator<'a> {
+    bin: &'a Path,
+    spec: &'a Path,
+    name: &'a str,
+    endpoint: &'a str,
+}
+
+/// Starts the coordinator (the run as a spec file, not as flags); its standard output goes to
+/// `tx` line by line.
+fn start_coordinator(
+    args: &RunCmdArgs,
+    c: &Coordinator,
+    tree: &crate::routers::Tree,
+    creds: Option<&auth::Credentials>,
+    tx: &mpsc::UnboundedSender<Line>,
+) -> Result<Fleet> {
+    let mut cmd = Command::new(c.bin);
     cmd.arg("--spec")
-        .arg(&spec_file.0)
-        .args(["--run", &name])
+        .arg(c.spec)
+        .args(["--run", c.name])
         .arg("--out")
         .arg(&args.out)
         .args(["--deadline-ms", &args.deadline_ms.to_string()])
         .args(args.gif.flags())
-        .args(["--listen", &endpoint, "--exit-on-stdin-eof"])
+        .args(["--listen", c.endpoint, "--exit-on-stdin-eof"])
         .args(args.strict.then_some("--strict"))
         .args(if args.routers > 1 { vec!["--zid", tree.zids[0].as_str()] } else { vec![] })
         .args(["--lease-ms", &args.lease_ms.to_string()])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped());
-    pass_credentials(&mut cmd, creds.as_ref());
-    let mut child = cmd.spawn().with_context(|| format!("cannot start {}", coordinator_bin.display()))?;
+    pass_credentials(&mut cmd, creds);
+    let mut child = cmd.spawn().with_context(|| format!("cannot start {}", c.bin.display()))?;
     let stdin = child.stdin.take();
-    let stdout = child.stdout.take().expect("stdout is piped");
-    let mut fleet = Fleet { coordinator: Some(child), coordinator_stdin: stdin, agents: Vec::with_capacity(n) };
-    let (tx, mut rx) = mpsc::unbounded_channel();
+    let stdout = child.stdout.take().context("the coordinator's standard output")?;
+    let fleet =
+        Fleet { coordinator: Some(child), coordinator_stdin: stdin, agents: Vec::with_capacity(args.run.model.agents) };
     let lines = tx.clone();
     std::thread::spawn(move || {
         for line in std::io::BufReader::new(stdout).lines().map_while(Result::ok) {
@@ -239,7 +254,27 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
             }
         }
     });
-    let mut tail = Vec::new();
+    Ok(fleet)
+}
+
+/// `--routers` and `--agent-mode` that can work together.
+fn check_topology(args: &RunCmdArgs) -> Result<()> {
+    if args.routers == 0 || args.routers > crate::routers::MAX_ROUTERS {
+        bail!("--routers {} is not between 1 and {}", args.routers, crate::routers::MAX_ROUTERS);
+    }
+    if args.routers > 1 && args.agent_mode != Mode::Client {
+        bail!("--routers {} needs --agent-mode client (peers link to each other, not to a tree)", args.routers);
+    }
+    Ok(())
+}
+
+/// Waits (at most 20 s) for the coordinator to print that it listens; keeps its other lines.
+async fn wait_listening(
+    fleet: &mut Fleet,
+    rx: &mut mpsc::UnboundedReceiver<Line>,
+    tail: &mut Vec<String>,
+    signals: (&mut tokio::signal::unix::Signal, &mut tokio::signal::unix::Signal),
+) -> Result<()> {
     let listening = tokio::time::Instant::now() + Duration::from_secs(20);
     loop {
         tokio::select! {
@@ -250,54 +285,94 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
                 None => bail!("the coordinator exited before listening"),
             },
             _ = tokio::time::sleep_until(listening) => bail!("the coordinator did not start listening within 20 s"),
-            _ = sigint.recv() => bail!("interrupted"),
-            _ = sigterm.recv() => bail!("terminated"),
+            _ = signals.0.recv() => bail!("interrupted"),
+            _ = signals.1.recv() => bail!("terminated"),
         }
         if let Some(st) = fleet.coordinator.as_mut().and_then(|c| c.try_wait().ok().flatten()) {
             bail!("the coordinator exited ({st}) before listening");
         }
     }
+    Ok(())
+}
 
-    drop(spec_file);
-    // Only now: the coordinator holds the output folder's lock, so a second run on the same folder
-    // (refused) cannot replace this run's watch credentials.
-    tell_watchers(&args.out, &name, &endpoint, creds.as_ref())?;
-    let mut watcher =
-        ConnectArgs { connect: vec![endpoint.clone()], ..ConnectArgs::default() }.zenoh_config(Defaults {
-            mode: Mode::Client,
-            endpoint: net::DEFAULT_ENDPOINT,
-            connect_timeout: Duration::from_secs(10),
-        })?;
-    if let Some(c) = &creds {
-        c.apply_user(&mut watcher, auth::LAUNCHER)?;
+/// The launcher's own session: the run's metrics and the coordinator's liveliness token,
+/// forwarded as [`Line`]s.
+struct Watcher {
+    session: zenoh::Session,
+    subscribers: (zenoh::pubsub::Subscriber<()>, zenoh::pubsub::Subscriber<()>),
+}
+
+impl Watcher {
+    async fn open(
+        endpoint: &str,
+        name: &str,
+        creds: Option<&auth::Credentials>,
+        tx: &mpsc::UnboundedSender<Line>,
+    ) -> Result<Self> {
+        let mut watcher =
+            ConnectArgs { connect: vec![endpoint.to_string()], ..ConnectArgs::default() }.zenoh_config(Defaults {
+                mode: Mode::Client,
+                endpoint: net::DEFAULT_ENDPOINT,
+                connect_timeout: Duration::from_secs(10),
+            })?;
+        if let Some(c) = creds {
+            c.apply_user(&mut watcher, auth::LAUNCHER)?;
+        }
+        let session = zenoh::open(watcher).await.map_err(|e| anyhow::anyhow!("cannot watch the run: {e}"))?;
+        let metrics_tx = tx.clone();
+        let sub = session
+            .declare_subscriber(net::metrics(name))
+            .callback(move |s| {
+                let _ = metrics_tx.send(Line::Metrics(s.payload().to_bytes().into_owned()));
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot watch the run: {e}"))?;
+        let world_tx = tx.clone();
+        let world_sub = session
+            .liveliness()
+            .declare_subscriber(net::alive(name, Member::World))
+            .history(true)
+            .callback(move |s| {
+                let _ = world_tx.send(Line::World(s.kind() == zenoh::sample::SampleKind::Put));
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot watch the coordinator: {e}"))?;
+        Ok(Self { session, subscribers: (sub, world_sub) })
     }
-    let session = zenoh::open(watcher).await.map_err(|e| anyhow::anyhow!("cannot watch the run: {e}"))?;
-    let metrics_tx = tx.clone();
-    let sub = session
-        .declare_subscriber(net::metrics(&name))
-        .callback(move |s| {
-            let _ = metrics_tx.send(Line::Metrics(s.payload().to_bytes().into_owned()));
-        })
-        .await
-        .map_err(|e| anyhow::anyhow!("cannot watch the run: {e}"))?;
-    let world_tx = tx.clone();
-    let world_sub = session
-        .liveliness()
-        .declare_subscriber(net::alive(&name, Member::World))
-        .history(true)
-        .callback(move |s| {
-            let _ = world_tx.send(Line::World(s.kind() == zenoh::sample::SampleKind::Put));
-        })
-        .await
-        .map_err(|e| anyhow::anyhow!("cannot watch the coordinator: {e}"))?;
 
-    let mut routers = match &router_bin {
-        Some(bin) => crate::routers::Routers::start(bin, &tree, &name, n, creds.as_ref(), args.lease_ms)?,
-        None => crate::routers::Routers::none(),
-    };
+    async fn close(self) {
+        drop(self.subscribers);
+        net::close_bounded(self.session, Duration::from_millis(500)).await;
+    }
+}
+
+/// After a run that ended well: the coordinator has told every robot to stop and seen them
+/// leave; reap them. A robot still frozen (SIGSTOP) will not leave: it goes at once.
+async fn reap_remaining(fleet: &mut Fleet, killed: &[bool], watch: &Watch) {
+    let mut poll = tokio::time::interval(Duration::from_millis(25));
+    let until = Instant::now() + Duration::from_secs(3);
+    let done = Watch { strict: false, ..*watch };
+    while fleet.agents.iter().any(Option::is_some) && Instant::now() < until {
+        reap_agents(fleet, killed, &done);
+        kill_frozen(fleet);
+        poll.tick().await;
+    }
+}
+
+/// Starts robot i of the run for every i, each with its own credentials.
+fn start_agents(
+    args: &RunCmdArgs,
+    policy: Option<&Path>,
+    agent_bin: &Path,
+    name: &str,
+    tree: &crate::routers::Tree,
+    creds: Option<&auth::Credentials>,
+    fleet: &mut Fleet,
+) -> Result<()> {
+    let n = args.run.model.agents;
     for i in 0..n {
-        let mut a = Command::new(&agent_bin);
-        a.args(["--id", &i.to_string(), "--run", &name, "--connect", tree.endpoint_of(i)])
+        let mut a = Command::new(agent_bin);
+        a.args(["--id", &i.to_string(), "--run", name, "--connect", tree.endpoint_of(i)])
             .args(["--lease-ms", &args.lease_ms.to_string()])
             .args(["--history-wait-ms", &args.history_wait_ms.to_string()])
             .stdin(Stdio::null())
@@ -305,13 +380,13 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         if args.agent_mode != Mode::Client {
             a.args(["--mode", agent_mode_name(args.agent_mode)]);
         }
-        if let Some(p) = &spec.policy {
+        if let Some(p) = policy {
             a.arg("--policy").arg(p);
         }
         if args.debug_beliefs {
             a.arg("--debug-beliefs");
         }
-        let own = match &creds {
+        let own = match creds {
             Some(c) => Some(agent_credentials(c, i, n, args.agent_mode)?),
             None => None,
         };
@@ -320,11 +395,24 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
         fleet.agents.push(Some(child));
     }
 
-    let bar = crate::progress::bar(u64::from(scenario.config.horizon), "", "ticks");
-    let mut killed = vec![false; n];
-    let mut watch = Watch { horizon: scenario.config.horizon, ticks_done: 0, world_gone: None, strict: args.strict };
+    Ok(())
+}
+
+/// Follows the run until the coordinator exits: progress from the metrics key, the plan's kills
+/// (SIGKILL of the robot's process at its tick), routers, the coordinator's health and robots
+/// that exit. Returns how it ended and which robots the plan killed.
+async fn supervise(
+    fleet: &mut Fleet,
+    routers: &mut crate::routers::Routers,
+    rx: &mut mpsc::UnboundedReceiver<Line>,
+    signals: (&mut tokio::signal::unix::Signal, &mut tokio::signal::unix::Signal),
+    mut kills: Vec<(RobotId, u32)>,
+    watch: &mut Watch,
+    tail: &mut Vec<String>,
+) -> (Result<()>, Vec<bool>) {
+    let bar = crate::progress::bar(u64::from(watch.horizon), "", "ticks");
+    let mut killed = vec![false; fleet.agents.len()];
     let mut poll = tokio::time::interval(Duration::from_millis(25));
-    let started = Instant::now();
     let result: Result<()> = loop {
         tokio::select! {
             l = rx.recv() => match l {
@@ -363,39 +451,19 @@ async fn launch(args: &RunCmdArgs) -> Result<Summary> {
                     };
                 }
                 routers.reap(watch.ticks_done);
-                if let Some(e) = watch.coordinator_lost(&fleet) {
+                if let Some(e) = watch.coordinator_lost(fleet) {
                     break Err(e);
                 }
-                if let Some(e) = reap_agents(&mut fleet, &killed, &watch) {
+                if let Some(e) = reap_agents(fleet, &killed, watch) {
                     break Err(e);
                 }
             }
-            _ = sigint.recv() => break Err(anyhow::anyhow!("interrupted")),
-            _ = sigterm.recv() => break Err(anyhow::anyhow!("terminated")),
+            _ = signals.0.recv() => break Err(anyhow::anyhow!("interrupted")),
+            _ = signals.1.recv() => break Err(anyhow::anyhow!("terminated")),
         }
     };
     bar.finish_and_clear();
-    drop((sub, world_sub));
-    net::close_bounded(session, Duration::from_millis(500)).await;
-    if let Err(e) = result {
-        fleet.stop_all(Duration::from_secs(1));
-        return Err(e);
-    }
-    // The coordinator has told every robot to stop and seen them leave; reap them. A robot
-    // still frozen (SIGSTOP) will not leave: it goes at once.
-    let until = Instant::now() + Duration::from_secs(3);
-    let done = Watch { strict: false, ..watch };
-    while fleet.agents.iter().any(Option::is_some) && Instant::now() < until {
-        reap_agents(&mut fleet, &killed, &done);
-        kill_frozen(&mut fleet);
-        poll.tick().await;
-    }
-    fleet.stop_all(Duration::ZERO);
-    routers.stop_all();
-    tracing::info!(seconds = started.elapsed().as_secs_f64(), "run done");
-    let path = args.out.join("summary.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("cannot parse {}", path.display()))
+    (result, killed)
 }
 
 /// Writes the read-only `watch` user's line to `<out>/watch.credentials` (mode 0600; one of an
@@ -467,120 +535,12 @@ fn agent_credentials(c: &auth::Credentials, i: usize, n: usize, mode: Mode) -> R
     Ok(c.only(&users.iter().map(String::as_str).collect::<Vec<_>>())?)
 }
 
-/// What the launcher knows of the run's progress and of the coordinator, to tell a robot's
-/// failure from the coordinator's.
-#[derive(Debug, Clone, Copy)]
-struct Watch {
-    horizon: u32,
-    ticks_done: u32,
-    /// Since when the coordinator's liveliness token is gone.
-    world_gone: Option<Instant>,
-    strict: bool,
-}
-
-impl Watch {
-    fn world(&mut self, alive: bool) {
-        self.world_gone = if alive { None } else { self.world_gone.or(Some(Instant::now())) };
-    }
-
-    /// The coordinator's token vanished before the last tick and, `COORDINATOR_GRACE` later, its
-    /// process still runs: it is frozen (SIGSTOP) or unreachable, and the run cannot go on.
-    fn coordinator_lost(&self, fleet: &Fleet) -> Option<anyhow::Error> {
-        let gone = self.world_gone?;
-        if self.ticks_done >= self.horizon || gone.elapsed() < COORDINATOR_GRACE {
-            return None;
-        }
-        let pid = fleet.coordinator.as_ref()?.id();
-        Some(anyhow::anyhow!(
-            "the coordinator (pid {pid}) stopped responding at tick {}: its liveliness token vanished {:.1} s ago \
-             and the process is {}",
-            self.ticks_done,
-            gone.elapsed().as_secs_f64(),
-            process_state(pid)
-        ))
-    }
-}
-
-/// Reaps robots that exited. A robot that failed on its own (not killed by the plan) is marked
-/// failed by the world, which noticed its token vanish, and the run goes on; with `--strict` it
-/// is an error, blamed on the coordinator if the coordinator's token is gone too (robots give up
-/// when the coordinator disappears).
-fn reap_agents(fleet: &mut Fleet, killed: &[bool], watch: &Watch) -> Option<anyhow::Error> {
-    for (i, slot) in fleet.agents.iter_mut().enumerate() {
-        let Some(st) = slot.as_mut().and_then(|c| c.try_wait().ok().flatten()) else {
-            continue;
-        };
-        *slot = None;
-        if st.success() || killed[i] {
-            continue;
-        }
-        if !watch.strict {
-            eprintln!(
-                "marlas run: robot {i} exited outside the plan ({}) near tick {}; the world marks it failed",
-                describe(st),
-                watch.ticks_done
-            );
-            continue;
-        }
-        if watch.world_gone.is_some() {
-            return Some(anyhow::anyhow!(
-                "the coordinator disappeared near tick {} (robot {i} then gave up: {})",
-                watch.ticks_done,
-                describe(st)
-            ));
-        }
-        return Some(anyhow::anyhow!("robot {i} failed ({}) and --strict is set", describe(st)));
-    }
-    None
-}
-
-/// Kills (and reaps) the robots whose process is stopped (SIGSTOP): they cannot leave.
-fn kill_frozen(fleet: &mut Fleet) {
-    for slot in &mut fleet.agents {
-        if slot.as_ref().is_some_and(|c| process_state(c.id()).starts_with("stopped"))
-            && let Some(mut c) = slot.take()
-        {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-/// A process's state from `/proc/<pid>/stat`, in words.
-fn process_state(pid: u32) -> String {
-    let stat = std::fs::read_to_string(Path::new("/proc").join(pid.to_string()).join("stat")).unwrap_or_default();
-    let state = stat.rsplit_once(')').and_then(|(_, rest)| rest.trim_start().chars().next());
-    match state {
-        Some('T') => "stopped (SIGSTOP or a debugger)".into(),
-        Some('t') => "stopped by a debugger".into(),
-        Some('Z') | None => "gone".into(),
-        Some('D') => "waiting on the disk".into(),
-        Some(c) => format!("running (state {c}) but unreachable"),
-    }
-}
-
-fn describe(st: ExitStatus) -> String {
-    use std::os::unix::process::ExitStatusExt;
-    match (st.code(), st.signal()) {
-        (Some(c), _) => format!("exit code {c}"),
-        (None, Some(s)) => format!("signal {s}"),
-        _ => st.to_string(),
-    }
-}
-
 fn agent_mode_name(m: Mode) -> &'static str {
     match m {
         Mode::Client => "client",
         Mode::Peer => "peer",
         Mode::Router => "router",
     }
-}
-
-/// Whether `path` names a process that is still running (for tests and diagnostics).
-pub fn process_alive(pid: u32) -> bool {
-    let stat = std::fs::read_to_string(Path::new("/proc").join(pid.to_string()).join("stat"));
-    // A zombie ("Z") has exited; it only waits for its parent to reap it.
-    stat.is_ok_and(|s| s.rsplit_once(')').is_some_and(|(_, rest)| !rest.trim_start().starts_with('Z')))
 }
 
 #[cfg(test)]
