@@ -197,13 +197,22 @@ impl Scenario {
     /// Resolves the flags, refusing bad values and settings over the memory or output limit
     /// before the field is built or loaded.
     pub fn from_args(a: &RunArgs) -> Result<Self, ScenarioError> {
+        Self::from_args_with(a, truth_of)
+    }
+
+    /// [`Self::from_args`] with the true field from `truth` (given the flags and the grid), for
+    /// callers that resolve many runs on one field (the experiments build it once per setting).
+    pub fn from_args_with(
+        a: &RunArgs,
+        truth: impl FnOnce(&RunArgs, Grid) -> Result<(Truth, Option<GeoRef>), ScenarioError>,
+    ) -> Result<Self, ScenarioError> {
         let (h, w) = a.size;
         let config = a.model.clone().resolved();
         let grid = Grid::new(h, w);
         config.validate(grid)?;
         limits::run_estimate(&config, grid).check(a.memory_limit())?;
         limits::output_estimate(&config).check(a.output_limit())?;
-        let (truth, geo) = truth_of(a, grid)?;
+        let (truth, geo) = truth(a, grid)?;
         let rule = match a.start.as_str() {
             "random" => StartRule::Random,
             "corner" => StartRule::Corner,
@@ -260,7 +269,7 @@ impl Scenario {
 
 /// The ground truth named by `--field` (a generator, `tvmog` or a file) and its georeference (the
 /// file's own, or `--cell-size`/`--origin`). Files are refused over `--max-memory` before decoding.
-fn truth_of(a: &RunArgs, grid: Grid) -> Result<(Truth, Option<GeoRef>), ScenarioError> {
+pub fn truth_of(a: &RunArgs, grid: Grid) -> Result<(Truth, Option<GeoRef>), ScenarioError> {
     let (h, w) = (grid.h, grid.w);
     let mut geo = None;
     let truth = match a.field.as_str() {

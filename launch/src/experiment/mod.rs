@@ -22,9 +22,11 @@ use clap::Args;
 use marlas_agent::{Controller, ControllerKind, Selection};
 use marlas_coordinator::metrics;
 use marlas_coordinator::plan::FailurePlan;
-use marlas_coordinator::scenario::{RunArgs, Scenario};
-use marlas_coordinator::world::{TickRecord, World};
+use marlas_coordinator::scenario::{self, RunArgs, Scenario, ScenarioError};
+use marlas_coordinator::world::{TickRecord, Truth, World};
+use marlas_shared::Grid;
 use marlas_shared::config::ModelConfig;
+use marlas_shared::geo::GeoRef;
 use rayon::prelude::*;
 
 use crate::episode::{self, Observer};
@@ -160,6 +162,8 @@ pub struct Setting {
     pub field_per_trial: bool,
     /// Trials of this setting.
     pub trials: u64,
+    /// The true field, built once for all trials (unless it changes with the trial's seed).
+    truth: std::sync::OnceLock<(Truth, Option<GeoRef>)>,
 }
 
 impl Setting {
@@ -180,7 +184,7 @@ impl Setting {
         run.model = cfg;
         run.start = start.to_string();
         run.plan = (plan != FailurePlan::default()).then_some(plan);
-        Self { label: label.into(), x, run, field_per_trial: field.per_trial, trials: 1 }
+        Self { label: label.into(), x, run, field_per_trial: field.per_trial, trials: 1, truth: Default::default() }
     }
 
     /// With `trials` trials.
@@ -192,6 +196,19 @@ impl Setting {
     /// The model numbers of the setting.
     pub fn cfg(&self) -> &ModelConfig {
         &self.run.model
+    }
+
+    /// The trial's true field (`Scenario::from_args_with`): the setting's, built on first use,
+    /// or the trial's own when the field seed follows the trial.
+    fn truth(&self, a: &RunArgs, grid: Grid) -> Result<(Truth, Option<GeoRef>), ScenarioError> {
+        if self.field_per_trial {
+            return scenario::truth_of(a, grid);
+        }
+        if let Some(t) = self.truth.get() {
+            return Ok(t.clone());
+        }
+        let t = scenario::truth_of(a, grid)?;
+        Ok(self.truth.get_or_init(|| t).clone())
     }
 
     /// The run of one trial of `method`: the setting with the trial's seed and the method's
@@ -265,7 +282,7 @@ impl Observer for Recorder {
 
 /// Runs one trial of `method` in `setting` with `seed`.
 pub fn trial(method: &Method, setting: &Setting, seed: u64, want_curves: bool) -> Result<(Row, Option<Curves>)> {
-    let sc = Scenario::from_args(&setting.trial_run(method, seed))
+    let sc = Scenario::from_args_with(&setting.trial_run(method, seed), |a, grid| setting.truth(a, grid))
         .with_context(|| format!("setting {} of {}", setting.label, method.label()))?;
     let mut world = sc.world();
     let mut rec = Recorder { curves: want_curves.then(Curves::default), robot0: 0.0, stalls: StallWatch::new(&world) };
