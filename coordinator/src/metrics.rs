@@ -88,6 +88,10 @@ pub struct Summary {
     pub controller: String,
     pub field: String,
     pub config: marlas_shared::config::ModelConfig,
+    /// The resolved run spec (the same as `spec.toml`): `marlas sim --spec summary.json` re-runs
+    /// the result. `World::summary` leaves it to the command that knows the spec.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spec: Option<crate::spec::RunSpec>,
 }
 
 #[cfg(test)]

@@ -16,9 +16,9 @@
 //! Keys left out take the flags' defaults; an unknown key is refused by name. On the command
 //! line `--spec FILE` comes first and every flag typed after it overrides the file's value
 //! (`marlas sim --spec a.toml --seed 4`). The resolved spec, with a plan file's contents inlined
-//! as `[plan]`, is written as `spec.toml` into every run's output folder, so
-//! `marlas sim --spec out/x/spec.toml` re-runs that result exactly; `marlas run` hands the
-//! coordinator a spec file instead of rebuilding its flags.
+//! as `[plan]`, is written as `spec.toml` into every run's output folder and embedded in its
+//! `summary.json`, so `marlas sim --spec out/x/spec.toml` (or `.../summary.json`) re-runs that
+//! result exactly; `marlas run` hands the coordinator a spec file instead of rebuilding its flags.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -105,6 +105,10 @@ impl RunSpec {
             plan.validate(spec.run.model.agents, spec.run.model.horizon, &file.display().to_string())?;
             spec.run.plan = Some(plan);
         }
+        if spec.run.plan.as_ref().is_some_and(|p| *p == FailurePlan::default()) {
+            // A plan that injects nothing is no plan: the same run, the same spec.
+            spec.run.plan = None;
+        }
         Ok(spec)
     }
 
@@ -141,10 +145,43 @@ fn to_table(s: &RunSpec) -> Result<toml::Table, SpecError> {
     toml::Table::try_from(s).map_err(|e| SpecError::Write(e.to_string()))
 }
 
+/// A spec file's keys: TOML, or JSON (a `summary.json`, whose `spec` object is the run's spec).
 fn read_table(path: &Path) -> Result<toml::Table, SpecError> {
     let at = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|error| SpecError::Io { path: at.clone(), error })?;
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+        return json_table(&text).map_err(|message| SpecError::Parse { path: at, message });
+    }
     text.parse::<toml::Table>().map_err(|e| SpecError::Parse { path: at, message: e.to_string() })
+}
+
+/// The spec in a JSON text: its `spec` object if it has one (a summary), else the whole object.
+/// JSON's nulls are keys left out, as in TOML.
+fn json_table(text: &str) -> Result<toml::Table, String> {
+    fn drop_nulls(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                m.retain(|_, v| !v.is_null());
+                m.values_mut().for_each(drop_nulls);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(drop_nulls),
+            _ => {}
+        }
+    }
+    let mut value: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+    let summary = value.get("discounted_reward").is_some();
+    let mut spec = match value.get_mut("spec") {
+        Some(s) => s.take(),
+        None if summary => {
+            return Err("this summary.json holds no spec (written before summaries embedded theirs; use the spec.toml beside it)".into());
+        }
+        None => value,
+    };
+    drop_nulls(&mut spec);
+    match toml::Value::try_from(spec).map_err(|e| e.to_string())? {
+        toml::Value::Table(t) => Ok(t),
+        other => Err(format!("a run spec is an object, not {}", other.type_str())),
+    }
 }
 
 /// Deserializes, refusing keys that no field took (flattened structs cannot deny them).

@@ -118,3 +118,36 @@ fn bad_specs_name_the_file_and_the_problem() {
     let missing = resolve(&["--spec", "/no/such/spec.toml"]).unwrap_err().to_string();
     assert!(missing.contains("/no/such/spec.toml"), "{missing}");
 }
+
+#[test]
+fn a_summary_json_is_a_spec_and_bad_json_is_named() {
+    let d = dir("json");
+    let spec = resolve(&["--agents", "4", "--seed", "9", "--comm-fail-at", "7"]).unwrap();
+    let summary = serde_json::json!({ "discounted_reward": 1.0, "spec": spec });
+    let file = d.join("summary.json");
+    std::fs::write(&file, serde_json::to_string_pretty(&summary).unwrap()).unwrap();
+    assert_eq!(resolve(&["--spec", &file.display().to_string()]).unwrap(), spec);
+    let e = |text: &str| {
+        let file = d.join("bad.json");
+        std::fs::write(&file, text).unwrap();
+        resolve(&["--spec", &file.display().to_string()]).unwrap_err().to_string()
+    };
+    let old = e(r#"{"discounted_reward": 1.0, "seed": 3}"#);
+    assert!(old.contains("bad.json") && old.contains("holds no spec"), "{old}");
+    let array = e("[1, 2]");
+    assert!(array.contains("bad.json") && array.contains("an object"), "{array}");
+    let garbled = e("{\"agents\": ");
+    assert!(garbled.contains("bad.json") && garbled.contains("EOF"), "{garbled}");
+    let typo = e(r#"{"agnets": 3}"#);
+    assert!(typo.contains("unknown key(s) agnets"), "{typo}");
+}
+
+#[test]
+fn a_plan_that_injects_nothing_is_no_plan() {
+    let d = dir("empty-plan");
+    let plan = d.join("plan.toml");
+    std::fs::write(&plan, "# no failures\n").unwrap();
+    let with = resolve(&["--failures", &plan.display().to_string()]).unwrap();
+    assert_eq!(with, resolve(&[]).unwrap());
+    assert!(with.run.plan.is_none() && with.run.failures.is_none());
+}

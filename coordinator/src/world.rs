@@ -388,6 +388,7 @@ impl World {
             controller: controller.to_string(),
             field: field_name.to_string(),
             config: self.cfg.clone(),
+            spec: None,
         }
     }
 }

@@ -61,7 +61,7 @@ pub fn run(args: &SimArgs) -> Result<Summary> {
     let scenario = Scenario::from_args(&spec.run)?;
     let controller = ControllerArgs { controller: spec.controller, policy: spec.policy.clone() }.build()?;
     let dir = OutputDir::open(&args.out)?;
-    match episode_into(&scenario, &controller, &args.gif, dir.path()).and_then(|summary| {
+    match episode_into(&scenario, &controller, &spec, &args.gif, dir.path()).and_then(|summary| {
         spec.write(&dir.path().join("spec.toml"))?;
         Ok(summary)
     }) {
@@ -76,6 +76,7 @@ pub fn run(args: &SimArgs) -> Result<Summary> {
 fn episode_into(
     scenario: &Scenario,
     controller: &Controller,
+    spec: &RunSpec,
     gif: &marlas_coordinator::extras::GifArgs,
     out: &std::path::Path,
 ) -> Result<Summary> {
@@ -86,7 +87,8 @@ fn episode_into(
     if let Some(e) = log.1 {
         return Err(e);
     }
-    let summary = world.summary(controller.name(), &scenario.field_name);
+    let mut summary = world.summary(controller.name(), &scenario.field_name);
+    summary.spec = Some(spec.clone());
     let title = format!(
         "{} on {} - N={} seed {}",
         controller.name(),

@@ -45,4 +45,12 @@ fn a_runs_spec_toml_re_runs_it_exactly() {
     let spec_c = std::fs::read_to_string(c.join("spec.toml")).unwrap();
     assert!(spec_c.contains("seed = 6") && spec_c.contains("agents = 3"), "{spec_c}");
     assert_ne!(std::fs::read(a.join("trajectories.csv")).unwrap(), std::fs::read(c.join("trajectories.csv")).unwrap());
+    // summary.json embeds the same resolved spec, and re-runs the result on its own.
+    let embedded = &json(&a.join("summary.json"))["spec"];
+    assert_eq!(embedded["controller"], "lookahead");
+    assert_eq!(embedded["seed"], 5);
+    assert_eq!(embedded["plan"]["robot_failure"].as_array().map(Vec::len), Some(2), "{embedded}");
+    let d = dir.join("d");
+    sim(&["--spec", &a.join("summary.json").display().to_string()], &d);
+    assert_same_files(&a, &d, FILES);
 }

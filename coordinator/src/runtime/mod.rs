@@ -125,7 +125,8 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     };
     let outcome = result.and_then(|()| {
         let world = core.world();
-        let summary = world.summary(controller, &scenario.field_name);
+        let mut summary = world.summary(controller, &scenario.field_name);
+        summary.spec = Some(spec.clone());
         let title = format!("{controller} on {} - N={} seed {}", scenario.field_name, n, scenario.seed);
         spec.write(&dir.path().join("spec.toml"))?;
         output::write_final(dir.path(), &summary, world.field(), world.trajectories(), &title)?;

@@ -7,12 +7,14 @@ use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use marlas_shared::config::ModelConfig;
 use marlas_shared::field::{self, Field};
+use serde::Serialize;
 
 use super::dagger::DaggerParams;
 use super::ppo;
 
 /// Which reward each robot's return is built from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Credit {
     /// The team average of the robots' rewards (the paper's centralised reward).
     Team,
@@ -23,7 +25,8 @@ pub enum Credit {
 }
 
 /// What each epoch trains on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Curriculum {
     /// The `--agents` robots from random starts on a `--field`-sized map every epoch.
     Fixed,
@@ -34,7 +37,8 @@ pub enum Curriculum {
 }
 
 /// The policy's input layout (`marlas_agent::features`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum FeatureSet {
     /// The 49 inputs: belief-map regions, teammate-belief regions, scale.
     Basic,
@@ -43,7 +47,8 @@ pub enum FeatureSet {
 }
 
 /// The policy update.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Algo {
     /// The paper's REINFORCE with the per-robot, per-tick mean baseline: one step per epoch.
     Reinforce,
@@ -54,7 +59,8 @@ pub enum Algo {
 }
 
 /// Which validation settings pick the shipped checkpoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Validation {
     /// N = 5 on three 30x30 validation mixtures, row and corner starts, seeds 0-3.
     Basic,
@@ -63,7 +69,8 @@ pub enum Validation {
 }
 
 /// Which field each epoch trains on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum FieldMode {
     /// The one training map (the paper's setting).
     Fixed,
@@ -71,10 +78,13 @@ pub enum FieldMode {
     Random,
 }
 
-#[derive(Debug, Clone, Args)]
+/// Serialised (less the fields marked `skip`, which do not change what an epoch computes), it is
+/// the checkpoint fingerprint: a flag added here is in it without further code.
+#[derive(Debug, Clone, Args, Serialize)]
 pub struct TrainArgs {
-    /// Epochs to train
+    /// Epochs to train (a resumed run may extend them)
     #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..))]
+    #[serde(skip)]
     pub epochs: u32,
     /// Adam learning rate
     #[arg(long, default_value_t = 3e-3)]
@@ -95,6 +105,7 @@ pub struct TrainArgs {
     /// policy of the independent baseline); the same flags as `marlas sim`. Rollouts sample and
     /// run without the stall guard (a deployment rule); validation deploys with `--act`.
     #[command(flatten)]
+    #[serde(skip)] // in the fingerprint as `config()`, the numbers rollouts run with
     pub model: ModelConfig,
     /// Reward each robot's return is built from
     #[arg(long, value_enum, default_value_t = Credit::Individual)]
@@ -161,15 +172,19 @@ pub struct TrainArgs {
     pub eval_every: u32,
     /// Write a checkpoint every this many epochs
     #[arg(long, default_value_t = 10)]
+    #[serde(skip)]
     pub checkpoint_every: u32,
     /// Resume from a checkpoint
     #[arg(long)]
+    #[serde(skip)]
     pub resume: Option<PathBuf>,
     /// Output folder
     #[arg(long, default_value = "out/train")]
+    #[serde(skip)]
     pub out: PathBuf,
     /// Log lines instead of a progress bar
     #[arg(long)]
+    #[serde(skip)]
     pub quiet: bool,
 }
 
@@ -179,38 +194,17 @@ impl TrainArgs {
         ModelConfig { stall_guard: 0, ..self.model.clone() }.resolved()
     }
 
+    /// What a checkpoint must have been trained with to be resumed: every flag that changes an
+    /// epoch (not `--epochs`, `--out`, `--resume`, `--checkpoint-every`, `--quiet`) and every
+    /// model number the rollouts use, as one JSON object.
     pub(super) fn fingerprint(&self) -> String {
-        let mut f = self.basic_fingerprint();
-        if self.credit == Credit::Mixed {
-            f.push_str(&format!(" team-share={}", self.team_share));
+        #[derive(Serialize)]
+        struct Fingerprint<'a> {
+            #[serde(flatten)]
+            args: &'a TrainArgs,
+            model: ModelConfig,
         }
-        if self.curriculum == Curriculum::Varied {
-            f.push_str(&format!(" varied agents<={} side={}..={}", self.max_agents, self.min_side, self.max_side));
-        }
-        if self.validation == Validation::Extended {
-            f.push_str(" validation=extended");
-        }
-        if self.features == FeatureSet::Intent {
-            f.push_str(" features=intent");
-        }
-        if self.algo == Algo::Ppo {
-            let p = self.ppo();
-            f.push_str(&format!(
-                " ppo passes={} minibatches={} clip={} entropy={} lambda={}",
-                p.passes, p.minibatches, p.clip, p.entropy, p.lambda
-            ));
-        }
-        if self.algo == Algo::Dagger {
-            let p = self.dagger();
-            f.push_str(&format!(
-                " dagger beta={} decay={} steps={} batch={} buffer={}",
-                p.beta, p.decay, p.steps, p.batch, p.buffer
-            ));
-        }
-        if let Some(init) = &self.init {
-            f.push_str(&format!(" init={}", init.display()));
-        }
-        f
+        serde_json::to_string(&Fingerprint { args: self, model: self.config() }).expect("train flags serialise")
     }
 
     pub(super) fn dagger(&self) -> DaggerParams {
@@ -221,20 +215,6 @@ impl TrainArgs {
             batch: self.dagger_batch,
             buffer: self.dagger_buffer,
         }
-    }
-
-    fn basic_fingerprint(&self) -> String {
-        format!(
-            "lr={} seed={} field={} mode={:?} rollouts={} credit={:?} model={}",
-            self.lr,
-            self.seed,
-            self.field,
-            self.field_mode,
-            self.rollouts,
-            self.credit,
-            // Every model number, whatever is added to ModelConfig later.
-            serde_json::to_string(&self.config()).unwrap_or_default()
-        )
     }
 
     pub(super) fn ppo(&self) -> ppo::PpoParams {

@@ -22,6 +22,38 @@ pub struct CurveRow {
     pub seconds: f64,
 }
 
+/// The settings two fingerprints (JSON objects, `TrainArgs::fingerprint`) disagree on, as
+/// `key: checkpoint value -> value now`, nested model numbers as `model.key`.
+pub fn differences(checkpoint: &str, now: &str) -> String {
+    use serde_json::{Map, Value};
+    fn flat(prefix: &str, v: &Value, out: &mut Map<String, Value>) {
+        match v {
+            Value::Object(m) => m.iter().for_each(|(k, v)| flat(&format!("{prefix}{k}."), v, out)),
+            _ => {
+                out.insert(prefix.trim_end_matches('.').to_string(), v.clone());
+            }
+        }
+    }
+    let parse = |s: &str| {
+        let mut m = Map::new();
+        serde_json::from_str::<Value>(s).ok().filter(Value::is_object).map(|v| {
+            flat("", &v, &mut m);
+            m
+        })
+    };
+    let (Some(old), Some(new)) = (parse(checkpoint), parse(now)) else {
+        return format!("the checkpoint's settings are from an earlier marlas train ({checkpoint})");
+    };
+    let missing = Value::String("(absent)".into());
+    let keys: std::collections::BTreeSet<&String> = old.keys().chain(new.keys()).collect();
+    let diffs: Vec<String> = keys
+        .into_iter()
+        .filter(|k| old.get(*k) != new.get(*k))
+        .map(|k| format!("{k}: {} -> {}", old.get(k).unwrap_or(&missing), new.get(k).unwrap_or(&missing)))
+        .collect();
+    diffs.join("; ")
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Checkpoint {
     pub format: u16,

@@ -198,12 +198,12 @@ fn initial_state(args: &TrainArgs) -> Result<State> {
     };
     let Some(p) = &args.resume else { return Ok(st) };
     let ck = Checkpoint::load(p)?;
-    if ck.fingerprint != args.fingerprint() {
+    let now = args.fingerprint();
+    if ck.fingerprint != now {
         bail!(
-            "checkpoint {} was made with other settings:\n  checkpoint: {}\n  now:        {}",
+            "checkpoint {} was made with other settings: {}",
             p.display(),
-            ck.fingerprint,
-            args.fingerprint()
+            checkpoint::differences(&ck.fingerprint, &now)
         );
     }
     st.net = Mlp::from_bytes(&ck.net, "checkpoint")?;

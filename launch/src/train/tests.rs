@@ -84,7 +84,8 @@ fn ppo_gives_the_same_weights_on_one_or_two_threads_and_resumes_exactly() {
     let mut wrong = TrainArgs { out: c.clone(), ..args.clone() };
     wrong.algo = Algo::Reinforce;
     wrong.resume = Some(c.join("checkpoint-0001.ckpt"));
-    assert!(format!("{:#}", run(&wrong).unwrap_err()).contains("other settings"));
+    let refusal = format!("{:#}", run(&wrong).unwrap_err());
+    assert!(refusal.contains("other settings") && refusal.contains(r#"algo: "ppo" -> "reinforce""#), "{refusal}");
     for d in [a, b, c] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -212,4 +213,32 @@ fn dagger_trains_the_same_on_one_or_two_threads_and_fine_tunes_from_init() {
     for d in [a, b, c] {
         let _ = std::fs::remove_dir_all(d);
     }
+}
+
+#[test]
+fn the_fingerprint_holds_every_flag_that_changes_an_epoch_and_no_other() {
+    let base = tiny(&tmp("fp"));
+    let f = base.fingerprint();
+    let changed = |a: TrainArgs| a.fingerprint() != f;
+    // Flags that change what an epoch computes, model numbers included.
+    assert!(changed(TrainArgs { team_share: 0.25, ..base.clone() }));
+    assert!(changed(TrainArgs { dagger_steps: 7, ..base.clone() }));
+    assert!(changed(TrainArgs { eval_every: 3, ..base.clone() }));
+    let mut radius = base.clone();
+    radius.model.comm_radius += 1.0;
+    assert!(changed(radius));
+    // Flags that do not: a resumed run may extend its epochs, or write elsewhere.
+    assert!(!changed(TrainArgs { epochs: base.epochs + 5, out: "elsewhere".into(), quiet: true, ..base.clone() }));
+    let mut resumed = base.clone();
+    resumed.resume = Some("x.ckpt".into());
+    resumed.checkpoint_every = 1;
+    assert!(!changed(resumed));
+    // The refusal names what differs.
+    let other = TrainArgs { lr: 0.5, ..base.clone() }.fingerprint();
+    let d = super::checkpoint::differences(&f, &other);
+    assert!(d.starts_with("lr: ") && d.ends_with(" -> 0.5") && !d.contains(';'), "{d}");
+    let mut radius = base.clone();
+    radius.model.comm_radius = 9.5;
+    assert!(super::checkpoint::differences(&f, &radius.fingerprint()).contains("model.comm_radius: "));
+    assert!(super::checkpoint::differences("lr=0.003 seed=1", &f).contains("earlier marlas train"));
 }
