@@ -80,20 +80,23 @@ fn learned_policy_beats_a_random_walk() {
     assert!(total[0] > 1.5 * total[1], "marlas {} vs random {}", total[0], total[1]);
 }
 
-/// The shipped network alone loops on consumed cells in this episode (two robots, found by
-/// `marlas evaluate --methods marlas-noguard`); the stall guard takes both out, and changes
-/// nothing in an episode where no robot loops.
+/// The shipped network alone loops on consumed cells in this episode (one robot on the reef
+/// field from the row start, seed 8, found by `marlas evaluate --act argmax --methods
+/// marlas-noguard,marlas --starts row`; the network shipped since issue 10 never loops on the
+/// training map in seeds 0-39); the stall guard takes it out, and changes nothing in an episode
+/// where no robot loops.
 #[test]
 fn the_stall_guard_ends_the_shipped_networks_loops() {
     use marlas_shared::config::ActRule;
     let marlas = Controller::from_name("marlas", None).unwrap();
-    let field = marlas_shared::field::training_field();
+    let reef = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/andros_reef_lum_50.csv");
+    let field = field::load_resampled(std::path::Path::new(reef), 30, 30).unwrap();
     // Under the paper's argmax rule (the split rule, default since, changes this episode).
     let on = ModelConfig { act: ActRule::Argmax, ..ModelConfig::default() };
     let off = ModelConfig { stall_guard: 0, ..on.clone() };
     let (_, stalled_off) = deploy(&marlas, &field, &off, &StartRule::Row, 8).unwrap();
     let (_, stalled_on) = deploy(&marlas, &field, &on, &StartRule::Row, 8).unwrap();
-    assert_eq!((stalled_off, stalled_on), (2, 0));
+    assert_eq!((stalled_off, stalled_on), (1, 0));
     // Seed 0 has no loop: the guard never acts, so the episode is the same.
     let (a, sa) = deploy(&marlas, &field, &off, &StartRule::Row, 0).unwrap();
     let (b, sb) = deploy(&marlas, &field, &on, &StartRule::Row, 0).unwrap();
