@@ -291,8 +291,8 @@ impl Brain {
             .collect()
     }
 
-    /// Starts a tick: advances every teammate filter and returns the history to send to the
-    /// teammates in `obs.links` (None when there are none).
+    /// Starts a tick: records every teammate filter's reading (the filters advance in `decide`)
+    /// and returns the history to send to the teammates in `obs.links` (None when there are none).
     pub fn observe(&mut self, obs: &Observation) -> Option<HistoryMsg> {
         self.tick = Some(obs.tick);
         self.own = obs.own;
@@ -318,7 +318,7 @@ impl Brain {
                 detected: cells.to_vec(),
                 estimation: obs.estimation && self.estimate_teammates,
             };
-            mate.observe(self.grid, &self.sensor, reading, &mut self.scratch);
+            mate.observe(reading);
         }
         self.guard.entered(obs.own, self.map.fhat()[self.grid.index(obs.own)]);
         self.map.mark_visited(obs.own);
@@ -372,10 +372,10 @@ impl Brain {
                 self.teammates[k].fix(self.grid, &self.sensor, &mut self.map, tick, &positions, &mut self.scratch);
             }
         }
-        let grid = self.grid;
+        let (grid, sensor, scratch) = (self.grid, &self.sensor, &mut self.scratch);
         let slot = self.map.open_tick(tick);
         for mate in &mut self.teammates {
-            mate.contribute(grid, tick, slot);
+            mate.contribute(grid, sensor, tick, slot, scratch);
         }
         self.map.close_and_recompute(tick);
         self.split = false;

@@ -49,6 +49,8 @@ pub struct Teammate {
     /// Whether the current tick's contribution should be the live belief (false when estimation
     /// is off this tick).
     estimating: bool,
+    /// The newest reading is not yet applied to the live belief (`observe` to `contribute`).
+    unstepped: bool,
 }
 
 impl Teammate {
@@ -66,6 +68,7 @@ impl Teammate {
             window,
             checkpoint_every: window.div_ceil(2),
             estimating: true,
+            unstepped: false,
         }
     }
 
@@ -75,15 +78,15 @@ impl Teammate {
         self
     }
 
-    /// The live belief: one probability per cell, row-major over the whole grid. Settled from
-    /// `contribute` (in `Brain::decide`) to the next `observe`; mid-tick readers use
-    /// [`Teammate::belief_unsettled`].
+    /// The live belief: one probability per cell, row-major over the whole grid, as of the last
+    /// `contribute` (in `Brain::decide`); mid-tick readers use [`Teammate::belief_unsettled`].
     pub fn belief(&self) -> &[f32] {
         self.belief.p()
     }
 
-    /// The live belief at any point of a tick: values and the factor still to apply to them
-    /// (between `observe` and `contribute` the normalisation is pending; see [`Belief::unsettled`]).
+    /// The live belief at any point of a tick: values and the factor still to apply to them (1
+    /// once settled; see [`Belief::unsettled`]). Between `observe` and `contribute` it is the
+    /// previous tick's belief.
     pub fn belief_unsettled(&self) -> (&[f32], f32) {
         self.belief.unsettled()
     }
@@ -93,22 +96,14 @@ impl Teammate {
         self.belief.support()
     }
 
-    /// Advances the live belief to `tick` with this tick's readings.
-    pub fn observe(&mut self, grid: Grid, sensor: &SensorModel, reading: Reading, scratch: &mut Scratch) {
-        let tick = reading.tick;
+    /// Records this tick's reading. The live belief advances in [`Teammate::contribute`], after
+    /// the tick's histories: a teammate fixed this tick never needs the step (a fix replays only
+    /// earlier readings and then collapses the belief), and the step's second pass (the scaling,
+    /// added to the belief map) follows its first while the belief is still in cache.
+    pub fn observe(&mut self, reading: Reading) {
         self.estimating = reading.estimation;
-        // The live belief's normalisation is applied by `contribute`, in the pass that adds it
-        // to the belief map (bit for bit as if applied now).
-        apply(&mut self.belief, grid, sensor, &reading, scratch, true);
+        self.unstepped = true;
         self.readings.push_back(reading);
-        let since = tick.saturating_sub(self.anchor_tick);
-        if since > 0 && since.is_multiple_of(self.checkpoint_every) {
-            self.belief.settle();
-            let mut snap = Snapshot::default();
-            self.belief.save(&mut snap);
-            self.checkpoints.push_back((tick, snap));
-        }
-        self.forget(tick);
     }
 
     /// Drops what no replay can need: a replay at tick `now` or later corrects only ticks at or
@@ -126,9 +121,13 @@ impl Teammate {
         }
     }
 
-    /// Adds this teammate's contribution for `tick` to the belief map's open slot (and settles
-    /// the live belief: [`Teammate::belief`] is normalised from here until the next `observe`).
-    pub fn contribute(&mut self, grid: Grid, tick: u32, slot: &mut [f32]) {
+    /// Advances the live belief with this tick's reading (unless a fix this tick replaced it) and
+    /// adds its contribution for `tick` to the belief map's open slot. [`Teammate::belief`] is
+    /// settled from here until the next `observe`.
+    pub fn contribute(&mut self, grid: Grid, sensor: &SensorModel, tick: u32, slot: &mut [f32], scratch: &mut Scratch) {
+        if std::mem::take(&mut self.unstepped) {
+            self.step(grid, sensor, tick, scratch);
+        }
         if self.anchor_tick == tick {
             // Known exactly (tick 0, or fixed this tick): the filter still ran at tick 0.
             self.belief.settle();
@@ -138,6 +137,27 @@ impl Teammate {
         } else {
             self.belief.settle();
         }
+        self.checkpoint(tick);
+    }
+
+    /// The live filter step with the newest reading (of `tick`); its normalisation is left
+    /// pending for `contribute`'s pass.
+    fn step(&mut self, grid: Grid, sensor: &SensorModel, tick: u32, scratch: &mut Scratch) {
+        if let Some(r) = self.readings.back().filter(|r| r.tick == tick) {
+            apply(&mut self.belief, grid, sensor, r, scratch, true);
+        }
+    }
+
+    /// Saves the (settled) live belief every `checkpoint_every` ticks since the anchor, then
+    /// drops what no replay can need.
+    fn checkpoint(&mut self, tick: u32) {
+        let since = tick.saturating_sub(self.anchor_tick);
+        if since > 0 && since.is_multiple_of(self.checkpoint_every) {
+            let mut snap = Snapshot::default();
+            self.belief.save(&mut snap);
+            self.checkpoints.push_back((tick, snap));
+        }
+        self.forget(tick);
     }
 
     /// A history says the teammate stood at `positions[k]` at tick `first_tick + k`, ending at the
@@ -171,6 +191,7 @@ impl Teammate {
         self.anchor_cell = last;
         self.readings.clear();
         self.checkpoints.clear();
+        self.unstepped = false;
     }
 
     /// Recomputes the beliefs of ticks `need..now` from the newest checkpoint before `need` (or
@@ -261,21 +282,21 @@ mod tests {
         let mut mate = Teammate::new(1, g, Cell::new(4, 4), 10);
         let me = Cell::new(0, 0);
         // Tick 0: the teammate is at its start, known exactly.
-        mate.observe(g, &sensor, Reading { tick: 0, own: me, detected: vec![], estimation: true }, &mut s);
-        mate.contribute(g, 0, map.open_tick(0));
+        mate.observe(Reading { tick: 0, own: me, detected: vec![], estimation: true });
+        mate.contribute(g, &sensor, 0, map.open_tick(0), &mut s);
         map.close_tick(0);
         // Ticks 1..=3: out of sight, the belief spreads.
         for t in 1..=3 {
-            mate.observe(g, &sensor, Reading { tick: t, own: me, detected: vec![], estimation: true }, &mut s);
-            mate.contribute(g, t, map.open_tick(t));
+            mate.observe(Reading { tick: t, own: me, detected: vec![], estimation: true });
+            mate.contribute(g, &sensor, t, map.open_tick(t), &mut s);
             map.close_tick(t);
         }
         assert!(mate.belief()[g.index(Cell::new(4, 4))] < 0.5);
         // Tick 4: the history arrives: (4,4) (4,5) (4,6) (4,7) (4,8).
-        mate.observe(g, &sensor, Reading { tick: 4, own: me, detected: vec![], estimation: true }, &mut s);
+        mate.observe(Reading { tick: 4, own: me, detected: vec![], estimation: true });
         let path: Vec<Cell> = (4..=8).map(|c| Cell::new(4, c)).collect();
         mate.fix(g, &sensor, &mut map, 4, &path, &mut s);
-        mate.contribute(g, 4, map.open_tick(4));
+        mate.contribute(g, &sensor, 4, map.open_tick(4), &mut s);
         map.close_tick(4);
         map.recompute();
         // Every cell of the path is consumed in the belief; other cells are untouched.
@@ -311,13 +332,13 @@ mod tests {
             let me = Cell::new(5, (t % 30) as u16);
             let detected = if t % 17 == 3 { vec![Cell::new(6, (t % 30) as u16)] } else { vec![] };
             let reading = Reading { tick: t, own: me, detected, estimation: t % 23 != 7 };
-            mate.observe(g, &sensor, reading, &mut s);
+            mate.observe(reading);
             kept = kept.max(mate.readings.len() + mate.checkpoints.len());
             if t == 120 {
                 let path: Vec<Cell> = (0..l as u16).map(|k| Cell::new(20, k)).collect();
                 mate.fix(g, &sensor, &mut map, t, &path, &mut s);
             }
-            mate.contribute(g, t, map.open_tick(t));
+            mate.contribute(g, &sensor, t, map.open_tick(t), &mut s);
             map.close_tick(t);
             map.recompute();
         }
