@@ -26,7 +26,7 @@ use crate::filter::SensorModel;
 use crate::filter::{Disk, Scratch};
 use crate::map::BeliefMap;
 use crate::policy::Mlp;
-use crate::teammates::{Reading, Teammate};
+use crate::teammates::{Reading, Teammate, checkpoint_interval};
 
 /// How a robot picks its action before collision avoidance.
 #[derive(Debug, Clone)]
@@ -176,9 +176,10 @@ impl Brain {
         if let Some(&c) = setup.starts.iter().find(|&&c| !walls.passable(c)) {
             return Err(SetupError::StartOnWall(c));
         }
+        let every = checkpoint_interval(cfg.history_len, cfg.agents.saturating_sub(1), grid.cells());
         let teammates = (0..cfg.agents as RobotId)
             .filter(|&j| j != id)
-            .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len))
+            .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len).with_checkpoint_every(every))
             .collect();
         let sensor = SensorModel {
             disk: Disk::new(cfg.sense_radius(), grid),

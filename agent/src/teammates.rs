@@ -10,9 +10,12 @@
 //! Replays are bounded: every `checkpoint_every` ticks since the anchor the live belief is saved
 //! (on its support only), and a replay starts from the newest checkpoint before the first tick it
 //! must correct, so it covers at most l + `checkpoint_every` ticks however long the teammate was
-//! out of contact, instead of every tick since the anchor. Checkpoints and readings that no
-//! future replay can need (older than the belief map's window) are dropped, so memory is bounded
-//! too. A history that corrects no tick still in the window replays nothing.
+//! out of contact, instead of every tick since the anchor; at a tick with a checkpoint it takes
+//! the saved belief instead of recomputing it. Checkpoints and readings that no future replay can
+//! need (older than the belief map's window) are dropped, so memory is bounded too: at most
+//! l / `checkpoint_every` + 1 checkpoints per teammate, whose interval [`checkpoint_interval`]
+//! picks from a memory budget. A history that corrects no tick still in the window replays
+//! nothing.
 
 use std::collections::VecDeque;
 use std::ops::Range;
@@ -21,6 +24,20 @@ use marlas_shared::{Cell, Grid, RobotId};
 
 use crate::filter::{Belief, Scratch, SensorModel, Snapshot};
 use crate::map::BeliefMap;
+
+/// Memory a robot may spend on checkpoints, all teammates together (at least 3 per teammate are
+/// kept whatever the budget): shorter intervals make replays shorter, not results different.
+pub const CHECKPOINT_BUDGET_BYTES: usize = 4 << 20;
+
+/// The checkpoint interval for `teammates` filters on a grid of `cells` cells with a window of
+/// `window` ticks: the shortest (at least 1 tick, at most `window / 2`) whose checkpoints, l /
+/// interval + 1 full-grid beliefs per teammate, fit [`CHECKPOINT_BUDGET_BYTES`].
+pub fn checkpoint_interval(window: usize, teammates: usize, cells: usize) -> u32 {
+    let window = window.max(1);
+    let per_set = (teammates * cells * std::mem::size_of::<f32>()).max(1);
+    let sets = (CHECKPOINT_BUDGET_BYTES / per_set).max(3);
+    window.div_ceil(sets - 1).clamp(1, window.div_ceil(2)) as u32
+}
 
 /// One tick's sensor input about a teammate, kept until the next exact fix.
 #[derive(Debug, Clone)]
@@ -43,6 +60,8 @@ pub struct Teammate {
     readings: VecDeque<Reading>,
     /// The live belief after the reading of the given tick, oldest first.
     checkpoints: VecDeque<(u32, Snapshot)>,
+    /// Dropped checkpoints, kept to reuse their storage.
+    spare: Vec<Snapshot>,
     /// Ticks in the belief map's window (l).
     window: u32,
     checkpoint_every: u32,
@@ -65,6 +84,7 @@ impl Teammate {
             anchor_cell: start,
             readings: VecDeque::new(),
             checkpoints: VecDeque::new(),
+            spare: Vec::new(),
             window,
             checkpoint_every: window.div_ceil(2),
             estimating: true,
@@ -112,7 +132,7 @@ impl Teammate {
     fn forget(&mut self, now: u32) {
         let oldest_needed = now.saturating_sub(self.window);
         while self.checkpoints.len() >= 2 && self.checkpoints[1].0 < oldest_needed {
-            self.checkpoints.pop_front();
+            self.spare.extend(self.checkpoints.pop_front().map(|(_, s)| s));
         }
         if let Some(&(c, _)) = self.checkpoints.front().filter(|(c, _)| *c < oldest_needed) {
             while self.readings.front().is_some_and(|r| r.tick <= c) {
@@ -153,7 +173,7 @@ impl Teammate {
     fn checkpoint(&mut self, tick: u32) {
         let since = tick.saturating_sub(self.anchor_tick);
         if since > 0 && since.is_multiple_of(self.checkpoint_every) {
-            let mut snap = Snapshot::default();
+            let mut snap = self.spare.pop().unwrap_or_default();
             self.belief.save(&mut snap);
             self.checkpoints.push_back((tick, snap));
         }
@@ -190,7 +210,7 @@ impl Teammate {
         self.anchor_tick = now;
         self.anchor_cell = last;
         self.readings.clear();
-        self.checkpoints.clear();
+        self.spare.extend(self.checkpoints.drain(..).map(|(_, s)| s));
         self.unstepped = false;
     }
 
@@ -209,8 +229,10 @@ impl Teammate {
     ) {
         let first_tick = now + 1 - positions.len() as u32;
         let mut replay = std::mem::take(&mut scratch.replay);
-        let from = match self.checkpoints.iter().rev().find(|(c, _)| *c < need) {
-            Some((c, snap)) => {
+        let start = self.checkpoints.iter().rposition(|(c, _)| *c < need);
+        let from = match start {
+            Some(i) => {
+                let (c, snap) = &self.checkpoints[i];
                 replay.restore(grid, snap);
                 self.readings.partition_point(|r| r.tick <= *c)
             }
@@ -221,12 +243,19 @@ impl Teammate {
                 0
             }
         };
+        // The checkpoints after the start, met in tick order.
+        let mut saved = self.checkpoints.range(start.map_or(0, |i| i + 1)..).peekable();
         for r in self.readings.range(from..) {
             if r.tick >= now {
                 break;
             }
-            // The normalisation is applied in `correct`'s pass (or by the next step).
-            apply(&mut replay, grid, sensor, r, scratch, true);
+            while saved.next_if(|(c, _)| *c < r.tick).is_some() {}
+            match saved.next_if(|(c, _)| *c == r.tick) {
+                // The live belief after this very reading: what the step would give, bit for bit.
+                Some((_, snap)) => replay.restore(grid, snap),
+                // The normalisation is applied in `correct`'s pass (or by the next step).
+                None => apply(&mut replay, grid, sensor, r, scratch, true),
+            }
             if corrects(map, self.window, first_tick, now, r.tick) {
                 let cell = positions[(r.tick - first_tick) as usize];
                 map.correct(r.tick, r.estimation.then_some(&mut replay), cell);
@@ -354,6 +383,25 @@ mod tests {
             assert_eq!(f, fhat, "checkpoints every {every}: belief map differs");
             assert_eq!(s, slots, "checkpoints every {every}: a corrected slot differs");
             assert!(kept < 40 && kept_all > 120, "memory: {kept} entries with checkpoints, {kept_all} without");
+        }
+    }
+
+    #[test]
+    fn the_checkpoint_interval_follows_the_memory_budget() {
+        // 30x30, N = 5: checkpoints are cheap, every tick.
+        assert_eq!(checkpoint_interval(50, 4, 900), 1);
+        // 80x80, N = 20: 19 full-grid beliefs are 486 KB, so 8 sets fit 4 MiB: every 8 ticks.
+        assert_eq!(checkpoint_interval(50, 19, 6400), 8);
+        // 80x80, N = 40: 4 sets, every 17 ticks.
+        assert_eq!(checkpoint_interval(50, 39, 6400), 17);
+        // 180x180, N = 100: 3 sets whatever the budget, every l / 2 ticks.
+        assert_eq!(checkpoint_interval(50, 99, 32_400), 25);
+        assert_eq!(checkpoint_interval(1, 0, 1), 1);
+        for (window, mates, cells) in [(50, 19, 6400), (50, 39, 6400), (7, 3, 100), (255, 99, 32_400)] {
+            let every = checkpoint_interval(window, mates, cells) as usize;
+            let kept = window.div_ceil(every) + 1;
+            let bytes = kept * mates * cells * 4;
+            assert!(bytes <= CHECKPOINT_BUDGET_BYTES || every == window.div_ceil(2), "{window} {mates} {cells}");
         }
     }
 }

@@ -94,7 +94,13 @@ fn bench(h: usize, agents: usize, history: usize, episodes: u64, repeat: usize) 
 
 fn main() {
     let repeat = std::env::var("BENCH_REPEAT").ok().and_then(|v| v.parse().ok()).unwrap_or(3usize).max(1);
-    // Criterion-style filters are not needed: two fixed settings from the issue.
-    bench(30, 5, 50, 20, repeat);
-    bench(80, 20, 50, 3, repeat);
+    // Criterion-style filters are not needed: two fixed settings from the issue (`BENCH_ONLY=30`
+    // or `BENCH_ONLY=80` runs one of them).
+    let only = std::env::var("BENCH_ONLY").unwrap_or_default();
+    if only.is_empty() || only == "30" {
+        bench(30, 5, 50, 20, repeat);
+    }
+    if only.is_empty() || only == "80" {
+        bench(80, 20, 50, 3, repeat);
+    }
 }
