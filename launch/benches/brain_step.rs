@@ -5,7 +5,9 @@
 //! Each robot's step is timed `BENCH_REPEAT` times (default 3) on fresh copies of its brain as it
 //! was before the tick, and the fastest copy counts: on a busy machine a step that the scheduler
 //! interrupts would otherwise show up as a slow step, and p99 would measure the machine's load.
-//! `BENCH_REPEAT=1` times each step once. The episodes themselves run once, untimed.
+//! `BENCH_REPEAT=1` times each step once; `BENCH_ONLY=30` or `BENCH_ONLY=80` runs one setting. The
+//! episodes themselves run once, untimed. The copy made just before each timed step also evicts
+//! from cache whatever else a brain holds (checkpoints), so memory held costs here.
 
 use std::time::Instant;
 
