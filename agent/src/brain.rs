@@ -26,7 +26,7 @@ use crate::filter::SensorModel;
 use crate::filter::{Disk, Scratch};
 use crate::map::BeliefMap;
 use crate::policy::Mlp;
-use crate::teammates::{Reading, Teammate};
+use crate::teammates::{Reading, Teammate, checkpoint_interval};
 
 /// How a robot picks its action before collision avoidance.
 #[derive(Debug, Clone)]
@@ -176,9 +176,10 @@ impl Brain {
         if let Some(&c) = setup.starts.iter().find(|&&c| !walls.passable(c)) {
             return Err(SetupError::StartOnWall(c));
         }
+        let every = checkpoint_interval(cfg.history_len, cfg.agents.saturating_sub(1), grid.cells());
         let teammates = (0..cfg.agents as RobotId)
             .filter(|&j| j != id)
-            .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len))
+            .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len).with_checkpoint_every(every))
             .collect();
         let sensor = SensorModel {
             disk: Disk::new(cfg.sense_radius(), grid),
@@ -291,8 +292,8 @@ impl Brain {
             .collect()
     }
 
-    /// Starts a tick: advances every teammate filter and returns the history to send to the
-    /// teammates in `obs.links` (None when there are none).
+    /// Starts a tick: records every teammate filter's reading (the filters advance in `decide`)
+    /// and returns the history to send to the teammates in `obs.links` (None when there are none).
     pub fn observe(&mut self, obs: &Observation) -> Option<HistoryMsg> {
         self.tick = Some(obs.tick);
         self.own = obs.own;
@@ -318,7 +319,7 @@ impl Brain {
                 detected: cells.to_vec(),
                 estimation: obs.estimation && self.estimate_teammates,
             };
-            mate.observe(self.grid, &self.sensor, reading, &mut self.scratch);
+            mate.observe(reading);
         }
         self.guard.entered(obs.own, self.map.fhat()[self.grid.index(obs.own)]);
         self.map.mark_visited(obs.own);
@@ -372,10 +373,10 @@ impl Brain {
                 self.teammates[k].fix(self.grid, &self.sensor, &mut self.map, tick, &positions, &mut self.scratch);
             }
         }
-        let grid = self.grid;
+        let (grid, sensor, scratch) = (self.grid, &self.sensor, &mut self.scratch);
         let slot = self.map.open_tick(tick);
         for mate in &mut self.teammates {
-            mate.contribute(grid, tick, slot);
+            mate.contribute(grid, sensor, tick, slot, scratch);
         }
         self.map.close_and_recompute(tick);
         self.split = false;

@@ -10,9 +10,12 @@
 //! Replays are bounded: every `checkpoint_every` ticks since the anchor the live belief is saved
 //! (on its support only), and a replay starts from the newest checkpoint before the first tick it
 //! must correct, so it covers at most l + `checkpoint_every` ticks however long the teammate was
-//! out of contact, instead of every tick since the anchor. Checkpoints and readings that no
-//! future replay can need (older than the belief map's window) are dropped, so memory is bounded
-//! too. A history that corrects no tick still in the window replays nothing.
+//! out of contact, instead of every tick since the anchor; at a tick with a checkpoint it takes
+//! the saved belief instead of recomputing it. Checkpoints and readings that no future replay can
+//! need (older than the belief map's window) are dropped, so memory is bounded too: at most
+//! l / `checkpoint_every` + 1 checkpoints per teammate, whose interval [`checkpoint_interval`]
+//! picks from a memory budget. A history that corrects no tick still in the window replays
+//! nothing.
 
 use std::collections::VecDeque;
 use std::ops::Range;
@@ -21,6 +24,20 @@ use marlas_shared::{Cell, Grid, RobotId};
 
 use crate::filter::{Belief, Scratch, SensorModel, Snapshot};
 use crate::map::BeliefMap;
+
+/// Memory a robot may spend on checkpoints, all teammates together (at least 3 per teammate are
+/// kept whatever the budget): shorter intervals make replays shorter, not results different.
+pub const CHECKPOINT_BUDGET_BYTES: usize = 4 << 20;
+
+/// The checkpoint interval for `teammates` filters on a grid of `cells` cells with a window of
+/// `window` ticks: the shortest (at least 1 tick, at most `window / 2`) whose checkpoints, l /
+/// interval + 1 full-grid beliefs per teammate, fit [`CHECKPOINT_BUDGET_BYTES`].
+pub fn checkpoint_interval(window: usize, teammates: usize, cells: usize) -> u32 {
+    let window = window.max(1);
+    let per_set = (teammates * cells * std::mem::size_of::<f32>()).max(1);
+    let sets = (CHECKPOINT_BUDGET_BYTES / per_set).max(3);
+    window.div_ceil(sets - 1).clamp(1, window.div_ceil(2)) as u32
+}
 
 /// One tick's sensor input about a teammate, kept until the next exact fix.
 #[derive(Debug, Clone)]
@@ -43,12 +60,16 @@ pub struct Teammate {
     readings: VecDeque<Reading>,
     /// The live belief after the reading of the given tick, oldest first.
     checkpoints: VecDeque<(u32, Snapshot)>,
+    /// Dropped checkpoints, kept to reuse their storage.
+    spare: Vec<Snapshot>,
     /// Ticks in the belief map's window (l).
     window: u32,
     checkpoint_every: u32,
     /// Whether the current tick's contribution should be the live belief (false when estimation
     /// is off this tick).
     estimating: bool,
+    /// The newest reading is not yet applied to the live belief (`observe` to `contribute`).
+    unstepped: bool,
 }
 
 impl Teammate {
@@ -63,9 +84,11 @@ impl Teammate {
             anchor_cell: start,
             readings: VecDeque::new(),
             checkpoints: VecDeque::new(),
+            spare: Vec::new(),
             window,
             checkpoint_every: window.div_ceil(2),
             estimating: true,
+            unstepped: false,
         }
     }
 
@@ -75,15 +98,15 @@ impl Teammate {
         self
     }
 
-    /// The live belief: one probability per cell, row-major over the whole grid. Settled from
-    /// `contribute` (in `Brain::decide`) to the next `observe`; mid-tick readers use
-    /// [`Teammate::belief_unsettled`].
+    /// The live belief: one probability per cell, row-major over the whole grid, as of the last
+    /// `contribute` (in `Brain::decide`); mid-tick readers use [`Teammate::belief_unsettled`].
     pub fn belief(&self) -> &[f32] {
         self.belief.p()
     }
 
-    /// The live belief at any point of a tick: values and the factor still to apply to them
-    /// (between `observe` and `contribute` the normalisation is pending; see [`Belief::unsettled`]).
+    /// The live belief at any point of a tick: values and the factor still to apply to them (1
+    /// once settled; see [`Belief::unsettled`]). Between `observe` and `contribute` it is the
+    /// previous tick's belief.
     pub fn belief_unsettled(&self) -> (&[f32], f32) {
         self.belief.unsettled()
     }
@@ -93,22 +116,14 @@ impl Teammate {
         self.belief.support()
     }
 
-    /// Advances the live belief to `tick` with this tick's readings.
-    pub fn observe(&mut self, grid: Grid, sensor: &SensorModel, reading: Reading, scratch: &mut Scratch) {
-        let tick = reading.tick;
+    /// Records this tick's reading. The live belief advances in [`Teammate::contribute`], after
+    /// the tick's histories: a teammate fixed this tick never needs the step (a fix replays only
+    /// earlier readings and then collapses the belief), and the step's second pass (the scaling,
+    /// added to the belief map) follows its first while the belief is still in cache.
+    pub fn observe(&mut self, reading: Reading) {
         self.estimating = reading.estimation;
-        // The live belief's normalisation is applied by `contribute`, in the pass that adds it
-        // to the belief map (bit for bit as if applied now).
-        apply(&mut self.belief, grid, sensor, &reading, scratch, true);
+        self.unstepped = true;
         self.readings.push_back(reading);
-        let since = tick.saturating_sub(self.anchor_tick);
-        if since > 0 && since.is_multiple_of(self.checkpoint_every) {
-            self.belief.settle();
-            let mut snap = Snapshot::default();
-            self.belief.save(&mut snap);
-            self.checkpoints.push_back((tick, snap));
-        }
-        self.forget(tick);
     }
 
     /// Drops what no replay can need: a replay at tick `now` or later corrects only ticks at or
@@ -117,7 +132,7 @@ impl Teammate {
     fn forget(&mut self, now: u32) {
         let oldest_needed = now.saturating_sub(self.window);
         while self.checkpoints.len() >= 2 && self.checkpoints[1].0 < oldest_needed {
-            self.checkpoints.pop_front();
+            self.spare.extend(self.checkpoints.pop_front().map(|(_, s)| s));
         }
         if let Some(&(c, _)) = self.checkpoints.front().filter(|(c, _)| *c < oldest_needed) {
             while self.readings.front().is_some_and(|r| r.tick <= c) {
@@ -126,9 +141,13 @@ impl Teammate {
         }
     }
 
-    /// Adds this teammate's contribution for `tick` to the belief map's open slot (and settles
-    /// the live belief: [`Teammate::belief`] is normalised from here until the next `observe`).
-    pub fn contribute(&mut self, grid: Grid, tick: u32, slot: &mut [f32]) {
+    /// Advances the live belief with this tick's reading (unless a fix this tick replaced it) and
+    /// adds its contribution for `tick` to the belief map's open slot. [`Teammate::belief`] is
+    /// settled from here until the next `observe`.
+    pub fn contribute(&mut self, grid: Grid, sensor: &SensorModel, tick: u32, slot: &mut [f32], scratch: &mut Scratch) {
+        if std::mem::take(&mut self.unstepped) {
+            self.step(grid, sensor, tick, scratch);
+        }
         if self.anchor_tick == tick {
             // Known exactly (tick 0, or fixed this tick): the filter still ran at tick 0.
             self.belief.settle();
@@ -138,6 +157,27 @@ impl Teammate {
         } else {
             self.belief.settle();
         }
+        self.checkpoint(tick);
+    }
+
+    /// The live filter step with the newest reading (of `tick`); its normalisation is left
+    /// pending for `contribute`'s pass.
+    fn step(&mut self, grid: Grid, sensor: &SensorModel, tick: u32, scratch: &mut Scratch) {
+        if let Some(r) = self.readings.back().filter(|r| r.tick == tick) {
+            apply(&mut self.belief, grid, sensor, r, scratch, true);
+        }
+    }
+
+    /// Saves the (settled) live belief every `checkpoint_every` ticks since the anchor, then
+    /// drops what no replay can need.
+    fn checkpoint(&mut self, tick: u32) {
+        let since = tick.saturating_sub(self.anchor_tick);
+        if since > 0 && since.is_multiple_of(self.checkpoint_every) {
+            let mut snap = self.spare.pop().unwrap_or_default();
+            self.belief.save(&mut snap);
+            self.checkpoints.push_back((tick, snap));
+        }
+        self.forget(tick);
     }
 
     /// A history says the teammate stood at `positions[k]` at tick `first_tick + k`, ending at the
@@ -170,7 +210,8 @@ impl Teammate {
         self.anchor_tick = now;
         self.anchor_cell = last;
         self.readings.clear();
-        self.checkpoints.clear();
+        self.spare.extend(self.checkpoints.drain(..).map(|(_, s)| s));
+        self.unstepped = false;
     }
 
     /// Recomputes the beliefs of ticks `need..now` from the newest checkpoint before `need` (or
@@ -188,8 +229,10 @@ impl Teammate {
     ) {
         let first_tick = now + 1 - positions.len() as u32;
         let mut replay = std::mem::take(&mut scratch.replay);
-        let from = match self.checkpoints.iter().rev().find(|(c, _)| *c < need) {
-            Some((c, snap)) => {
+        let start = self.checkpoints.iter().rposition(|(c, _)| *c < need);
+        let from = match start {
+            Some(i) => {
+                let (c, snap) = &self.checkpoints[i];
                 replay.restore(grid, snap);
                 self.readings.partition_point(|r| r.tick <= *c)
             }
@@ -200,12 +243,19 @@ impl Teammate {
                 0
             }
         };
+        // The checkpoints after the start, met in tick order.
+        let mut saved = self.checkpoints.range(start.map_or(0, |i| i + 1)..).peekable();
         for r in self.readings.range(from..) {
             if r.tick >= now {
                 break;
             }
-            // The normalisation is applied in `correct`'s pass (or by the next step).
-            apply(&mut replay, grid, sensor, r, scratch, true);
+            while saved.next_if(|(c, _)| *c < r.tick).is_some() {}
+            match saved.next_if(|(c, _)| *c == r.tick) {
+                // The live belief after this very reading: what the step would give, bit for bit.
+                Some((_, snap)) => replay.restore(grid, snap),
+                // The normalisation is applied in `correct`'s pass (or by the next step).
+                None => apply(&mut replay, grid, sensor, r, scratch, true),
+            }
             if corrects(map, self.window, first_tick, now, r.tick) {
                 let cell = positions[(r.tick - first_tick) as usize];
                 map.correct(r.tick, r.estimation.then_some(&mut replay), cell);
@@ -261,21 +311,21 @@ mod tests {
         let mut mate = Teammate::new(1, g, Cell::new(4, 4), 10);
         let me = Cell::new(0, 0);
         // Tick 0: the teammate is at its start, known exactly.
-        mate.observe(g, &sensor, Reading { tick: 0, own: me, detected: vec![], estimation: true }, &mut s);
-        mate.contribute(g, 0, map.open_tick(0));
+        mate.observe(Reading { tick: 0, own: me, detected: vec![], estimation: true });
+        mate.contribute(g, &sensor, 0, map.open_tick(0), &mut s);
         map.close_tick(0);
         // Ticks 1..=3: out of sight, the belief spreads.
         for t in 1..=3 {
-            mate.observe(g, &sensor, Reading { tick: t, own: me, detected: vec![], estimation: true }, &mut s);
-            mate.contribute(g, t, map.open_tick(t));
+            mate.observe(Reading { tick: t, own: me, detected: vec![], estimation: true });
+            mate.contribute(g, &sensor, t, map.open_tick(t), &mut s);
             map.close_tick(t);
         }
         assert!(mate.belief()[g.index(Cell::new(4, 4))] < 0.5);
         // Tick 4: the history arrives: (4,4) (4,5) (4,6) (4,7) (4,8).
-        mate.observe(g, &sensor, Reading { tick: 4, own: me, detected: vec![], estimation: true }, &mut s);
+        mate.observe(Reading { tick: 4, own: me, detected: vec![], estimation: true });
         let path: Vec<Cell> = (4..=8).map(|c| Cell::new(4, c)).collect();
         mate.fix(g, &sensor, &mut map, 4, &path, &mut s);
-        mate.contribute(g, 4, map.open_tick(4));
+        mate.contribute(g, &sensor, 4, map.open_tick(4), &mut s);
         map.close_tick(4);
         map.recompute();
         // Every cell of the path is consumed in the belief; other cells are untouched.
@@ -311,13 +361,13 @@ mod tests {
             let me = Cell::new(5, (t % 30) as u16);
             let detected = if t % 17 == 3 { vec![Cell::new(6, (t % 30) as u16)] } else { vec![] };
             let reading = Reading { tick: t, own: me, detected, estimation: t % 23 != 7 };
-            mate.observe(g, &sensor, reading, &mut s);
+            mate.observe(reading);
             kept = kept.max(mate.readings.len() + mate.checkpoints.len());
             if t == 120 {
                 let path: Vec<Cell> = (0..l as u16).map(|k| Cell::new(20, k)).collect();
                 mate.fix(g, &sensor, &mut map, t, &path, &mut s);
             }
-            mate.contribute(g, t, map.open_tick(t));
+            mate.contribute(g, &sensor, t, map.open_tick(t), &mut s);
             map.close_tick(t);
             map.recompute();
         }
@@ -333,6 +383,25 @@ mod tests {
             assert_eq!(f, fhat, "checkpoints every {every}: belief map differs");
             assert_eq!(s, slots, "checkpoints every {every}: a corrected slot differs");
             assert!(kept < 40 && kept_all > 120, "memory: {kept} entries with checkpoints, {kept_all} without");
+        }
+    }
+
+    #[test]
+    fn the_checkpoint_interval_follows_the_memory_budget() {
+        // 30x30, N = 5: checkpoints are cheap, every tick.
+        assert_eq!(checkpoint_interval(50, 4, 900), 1);
+        // 80x80, N = 20: 19 full-grid beliefs are 486 KB, so 8 sets fit 4 MiB: every 8 ticks.
+        assert_eq!(checkpoint_interval(50, 19, 6400), 8);
+        // 80x80, N = 40: 4 sets, every 17 ticks.
+        assert_eq!(checkpoint_interval(50, 39, 6400), 17);
+        // 180x180, N = 100: 3 sets whatever the budget, every l / 2 ticks.
+        assert_eq!(checkpoint_interval(50, 99, 32_400), 25);
+        assert_eq!(checkpoint_interval(1, 0, 1), 1);
+        for (window, mates, cells) in [(50, 19, 6400), (50, 39, 6400), (7, 3, 100), (255, 99, 32_400)] {
+            let every = checkpoint_interval(window, mates, cells) as usize;
+            let kept = window.div_ceil(every) + 1;
+            let bytes = kept * mates * cells * 4;
+            assert!(bytes <= CHECKPOINT_BUDGET_BYTES || every == window.div_ceil(2), "{window} {mates} {cells}");
         }
     }
 }

@@ -5,7 +5,9 @@
 //! Each robot's step is timed `BENCH_REPEAT` times (default 3) on fresh copies of its brain as it
 //! was before the tick, and the fastest copy counts: on a busy machine a step that the scheduler
 //! interrupts would otherwise show up as a slow step, and p99 would measure the machine's load.
-//! `BENCH_REPEAT=1` times each step once. The episodes themselves run once, untimed.
+//! `BENCH_REPEAT=1` times each step once; `BENCH_ONLY=30` or `BENCH_ONLY=80` runs one setting. The
+//! episodes themselves run once, untimed. The copy made just before each timed step also evicts
+//! from cache whatever else a brain holds (checkpoints), so memory held costs here.
 
 use std::time::Instant;
 
@@ -94,7 +96,13 @@ fn bench(h: usize, agents: usize, history: usize, episodes: u64, repeat: usize) 
 
 fn main() {
     let repeat = std::env::var("BENCH_REPEAT").ok().and_then(|v| v.parse().ok()).unwrap_or(3usize).max(1);
-    // Criterion-style filters are not needed: two fixed settings from the issue.
-    bench(30, 5, 50, 20, repeat);
-    bench(80, 20, 50, 3, repeat);
+    // Criterion-style filters are not needed: two fixed settings from the issue (`BENCH_ONLY=30`
+    // or `BENCH_ONLY=80` runs one of them).
+    let only = std::env::var("BENCH_ONLY").unwrap_or_default();
+    if only.is_empty() || only == "30" {
+        bench(30, 5, 50, 20, repeat);
+    }
+    if only.is_empty() || only == "80" {
+        bench(80, 20, 50, 3, repeat);
+    }
 }
