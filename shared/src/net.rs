@@ -293,6 +293,16 @@ impl ConnectArgs {
         if mode == Mode::Peer && listen.is_empty() {
             listen.push(PEER_LISTEN.into());
         }
+        if mode == Mode::Peer {
+            // Two peers that learn of each other by gossip both dial by default ("always"); the
+            // crossing handshakes can each be refused (`close (reason INVALID)` on the OpenSyn) and
+            // leave the pair unlinked until the startup deadline (seen in 2 of 4 runs of
+            // tests/it/equivalence.rs on an idle machine). Only the peer with the greater id dials.
+            set(
+                "scouting/gossip/autoconnect_strategy",
+                r#"{ peer: { to_router: "always", to_peer: "greater-zid" } }"#.into(),
+            )?;
+        }
         if !connect.is_empty() {
             set("connect/endpoints", json_list(&connect))?;
         }
@@ -494,6 +504,11 @@ mod tests {
         assert_eq!(r.get_json("scouting/delay").unwrap(), "0");
         let p = ConnectArgs { mode: Some(Mode::Peer), ..ConnectArgs::default() }.zenoh_config(d).unwrap();
         assert_eq!(p.get_json("listen/endpoints").unwrap(), r#"["tcp/127.0.0.1:0"]"#, "peers listen on loopback");
+        let strategy = p.get_json("scouting/gossip/autoconnect_strategy").unwrap();
+        assert!(
+            strategy.contains("greater-zid") && strategy.contains("always"),
+            "one peer of a pair dials: {strategy}"
+        );
         let z = ConnectArgs { zid: Some("a1b2c3".into()), ..ConnectArgs::default() }.zenoh_config(d).unwrap();
         assert_eq!(z.get_json("id").unwrap(), r#""a1b2c3""#);
         for bad in ["", "0", "xyz", "A1", &"1".repeat(33)] {
