@@ -23,32 +23,44 @@ use crate::experiment::{self, FieldRef, Method, Setting};
 use crate::stats::mean_ci;
 
 /// A method `marlas evaluate` compares: a controller, or the shipped network without its guard.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+/// Its names on the command line are the controllers' own, plus `marlas-noguard`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EvalMethod {
-    Marlas,
-    /// The MARLAS policy with the stall guard off (the network alone)
+    /// A controller as deployed.
+    Controller(ControllerKind),
+    /// The MARLAS policy with the stall guard off (the network alone).
     MarlasNoguard,
-    MarlasBlind,
-    Independent,
-    Darp,
-    Maxima,
-    Lookahead,
-    Greedy,
-    Random,
+}
+
+/// Every method, in the order `--help` lists them: the controllers, `marlas-noguard` after `marlas`.
+static METHODS: std::sync::LazyLock<Vec<EvalMethod>> = std::sync::LazyLock::new(|| {
+    let mut all: Vec<EvalMethod> = ControllerKind::ALL.into_iter().map(EvalMethod::Controller).collect();
+    all.insert(1, EvalMethod::MarlasNoguard);
+    all
+});
+
+impl ValueEnum for EvalMethod {
+    fn value_variants<'a>() -> &'a [Self] {
+        &METHODS
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        match self {
+            EvalMethod::Controller(k) => k.to_possible_value(),
+            EvalMethod::MarlasNoguard => Some(
+                clap::builder::PossibleValue::new("marlas-noguard")
+                    .help("The MARLAS policy with the stall guard off (the network alone)"),
+            ),
+        }
+    }
 }
 
 impl EvalMethod {
     /// The controller the method runs.
     pub fn kind(self) -> ControllerKind {
         match self {
-            EvalMethod::Marlas | EvalMethod::MarlasNoguard => ControllerKind::Marlas,
-            EvalMethod::MarlasBlind => ControllerKind::MarlasBlind,
-            EvalMethod::Independent => ControllerKind::Independent,
-            EvalMethod::Darp => ControllerKind::Darp,
-            EvalMethod::Maxima => ControllerKind::Maxima,
-            EvalMethod::Lookahead => ControllerKind::Lookahead,
-            EvalMethod::Greedy => ControllerKind::Greedy,
-            EvalMethod::Random => ControllerKind::Random,
+            EvalMethod::Controller(k) => k,
+            EvalMethod::MarlasNoguard => ControllerKind::Marlas,
         }
     }
 

@@ -16,8 +16,7 @@ use marlas_agent::features::MAX_FEATURES;
 use marlas_agent::grad::{Adam, Grads, imitation_gradient};
 use marlas_agent::policy::Mlp;
 use marlas_agent::{Brain, Controller, Decision, Selection};
-use marlas_coordinator::plan::FailurePlan;
-use marlas_coordinator::world::{TickRecord, Truth, World};
+use marlas_coordinator::world::{TickRecord, World};
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field::Field;
 use marlas_shared::rng::{Rng, Stream, stream};
@@ -239,12 +238,7 @@ pub fn rollout(
     epoch: u32,
     index: u32,
 ) -> DaggerRollout {
-    let mut rng = stream(seed, Stream::Rollout { epoch, index });
-    let world_seed: u64 = rng.random();
-    let starts = rule
-        .cells(field.grid(), cfg.agents, &mut stream(world_seed, Stream::Starts))
-        .expect("training settings were validated");
-    let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, world_seed, FailurePlan::default());
+    let (mut world, rng) = super::rollout::rollout_world(field, cfg, rule, seed, epoch, index);
     let mut teacher = Teacher::new(&world, cfg.gamma, oracle::DEPTH, beta, rng);
     episode::run(&mut world, &Controller::Marlas(net.clone()), Selection::Argmax, false, &mut teacher)
         .expect("training settings were validated");

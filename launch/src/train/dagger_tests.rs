@@ -1,6 +1,8 @@
 //! DAgger: the teacher's labels are the oracle's moves, beta = 1 drives the world exactly as the
 //! oracle does, the reservoir stays bounded, and imitation lowers the loss.
 
+use marlas_coordinator::plan::FailurePlan;
+use marlas_coordinator::world::Truth;
 use marlas_shared::field;
 
 use super::*;

@@ -11,7 +11,7 @@ use marlas_coordinator::world::{TickRecord, Truth, World};
 use marlas_shared::RobotId;
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field::Field;
-use marlas_shared::rng::{Stream, stream};
+use marlas_shared::rng::{Rng, Stream, stream};
 use rand::Rng as _;
 
 use crate::episode::{self, Observer};
@@ -58,6 +58,25 @@ impl Observer for Recorder {
     }
 }
 
+/// The world of rollout `index` of `epoch` on `field` (starts by `rule`, all drawn from the run
+/// seed), and the rollout's stream after the world's seed was taken from it.
+pub fn rollout_world(
+    field: &Field,
+    cfg: &ModelConfig,
+    rule: &StartRule,
+    seed: u64,
+    epoch: u32,
+    index: u32,
+) -> (World, Rng) {
+    let mut rng = stream(seed, Stream::Rollout { epoch, index });
+    let world_seed: u64 = rng.random();
+    let starts = rule
+        .cells(field.grid(), cfg.agents, &mut stream(world_seed, Stream::Starts))
+        .expect("training settings were validated");
+    let world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, world_seed, FailurePlan::default());
+    (world, rng)
+}
+
 /// Runs rollout `index` of `epoch` on `field`, from starts by `rule` drawn from the run seed.
 pub fn rollout(
     net: &Arc<Mlp>,
@@ -68,12 +87,7 @@ pub fn rollout(
     epoch: u32,
     index: u32,
 ) -> Rollout {
-    let mut rng = stream(seed, Stream::Rollout { epoch, index });
-    let world_seed: u64 = rng.random();
-    let starts = rule
-        .cells(field.grid(), cfg.agents, &mut stream(world_seed, Stream::Starts))
-        .expect("training settings were validated");
-    let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, world_seed, FailurePlan::default());
+    let (mut world, _) = rollout_world(field, cfg, rule, seed, epoch, index);
     let n = cfg.agents;
     let mut rec = Recorder { steps: vec![Vec::new(); n], rewards: vec![Vec::new(); n] };
     episode::run(&mut world, &Controller::Marlas(net.clone()), Selection::Sample, false, &mut rec)
