@@ -1,10 +1,16 @@
 //! Potential-field collision avoidance (paper section 3, after Khatib 1986). Within d_o of the
-//! nearest sensed teammate the policy's action is replaced by the 8-way action best aligned with
-//! the repulsive force; when a teammate is sensed in the robot's own cell the action is random.
-//! Moves into a wall (a nodata cell) are never chosen: both the aligned and the random action
-//! are taken among the moves `Walls::allows`.
+//! nearest teammate the policy's action is replaced by the 8-way action best aligned with the
+//! repulsive force; when a teammate is in the robot's own cell the action is random. Moves into a
+//! wall (a nodata cell) are never chosen: both the aligned and the random action are taken among
+//! the moves `Walls::allows`.
+//!
+//! Where the teammates are ([`Sightings::targets`], `ModelConfig::avoid_on`, `docs/MODEL.md`,
+//! "Collision avoidance"): by default a teammate heard from this tick is at the cell its history
+//! ends on, and any other where the sensor detected it on this tick and, within one move, on the
+//! previous one; `detections` takes every raw detection, false positives included.
 
-use marlas_shared::{Action, Cell, Walls};
+use marlas_shared::config::AvoidOn;
+use marlas_shared::{Action, Cell, RobotId, Walls};
 use rand::Rng as _;
 
 /// What avoidance decided.
@@ -14,6 +20,54 @@ pub enum Avoidance {
     Inactive,
     /// Replace the action.
     Replace(Action),
+}
+
+/// The sensor's detections of the current and the previous tick, each with the teammate whose
+/// reading it is.
+#[derive(Debug, Clone, Default)]
+pub struct Sightings {
+    now: Vec<(RobotId, Cell)>,
+    before: Vec<(RobotId, Cell)>,
+}
+
+impl Sightings {
+    /// Starts a tick: the current detections become the previous ones.
+    pub fn next_tick(&mut self) {
+        std::mem::swap(&mut self.now, &mut self.before);
+        self.now.clear();
+    }
+
+    /// This tick's detections of teammate `id`.
+    pub fn add(&mut self, id: RobotId, cells: &[Cell]) {
+        self.now.extend(cells.iter().map(|&c| (id, c)));
+    }
+
+    /// The cells avoidance steers away from under `rule`. `mates` gives every teammate with the
+    /// cell its history of this tick ends on, if one arrived.
+    pub fn targets(&self, rule: AvoidOn, mates: impl Iterator<Item = (RobotId, Option<Cell>)>) -> Vec<Cell> {
+        match rule {
+            AvoidOn::Detections => self.now.iter().map(|&(_, c)| c).collect(),
+            AvoidOn::Known => {
+                let mut cells = Vec::new();
+                for (id, heard) in mates {
+                    match heard {
+                        Some(cell) => cells.push(cell),
+                        None => cells.extend(self.confirmed(id)),
+                    }
+                }
+                cells
+            }
+        }
+    }
+
+    /// This tick's detections of `id` that the previous tick backs: the same teammate detected
+    /// within one move (a 2-of-2 track confirmation, so one false positive steers nobody).
+    fn confirmed(&self, id: RobotId) -> impl Iterator<Item = Cell> + '_ {
+        let backed = move |cell: Cell| {
+            self.before.iter().any(|&(j, c)| j == id && c.row.abs_diff(cell.row) <= 1 && c.col.abs_diff(cell.col) <= 1)
+        };
+        self.now.iter().filter(move |&&(j, c)| j == id && backed(c)).map(|&(_, c)| c)
+    }
 }
 
 /// A uniformly random move among those allowed from `own` (one draw; with no wall in reach it is

@@ -20,7 +20,7 @@ use rand::Rng as _;
 use thiserror::Error;
 
 pub use crate::act::{argmax, mask_walls, sample};
-use crate::avoid::{Avoidance, avoid, random_allowed};
+use crate::avoid::{Avoidance, Sightings, avoid, random_allowed};
 use crate::features::{FEATURES, FeatureScratch, INTENT_FEATURES, MAX_FEATURES, extract};
 use crate::filter::SensorModel;
 use crate::filter::{Disk, Scratch};
@@ -142,7 +142,8 @@ pub struct Brain {
     rng: Rng,
     tick: Option<u32>,
     own: Cell,
-    sensed: Vec<Cell>,
+    /// This tick's and the previous tick's detections, for collision avoidance.
+    sensed: Sightings,
     links: Vec<RobotId>,
     inbox: Vec<(RobotId, Vec<Cell>)>,
     scratch: Scratch,
@@ -225,7 +226,7 @@ impl Brain {
             teammates,
             tick: None,
             own,
-            sensed: Vec::new(),
+            sensed: Sightings::default(),
             links: Vec::new(),
             inbox: Vec::new(),
             scratch: Scratch::default(),
@@ -302,7 +303,7 @@ impl Brain {
         if let Some(prior) = obs.new_prior.as_ref().filter(|p| p.grid() == self.grid) {
             self.map.set_prior(prior);
         }
-        self.sensed.clear();
+        self.sensed.next_tick();
         let mut det = obs.detections.iter().peekable();
         for mate in &mut self.teammates {
             while det.peek().is_some_and(|d| d.robot < mate.id) {
@@ -312,7 +313,7 @@ impl Brain {
                 Some(d) if d.robot == mate.id => &d.cells,
                 _ => &[],
             };
-            self.sensed.extend_from_slice(cells);
+            self.sensed.add(mate.id, cells);
             let reading = Reading {
                 tick: obs.tick,
                 own: obs.own,
@@ -389,7 +390,10 @@ impl Brain {
         let avoidance = if self.split {
             Avoidance::Inactive
         } else {
-            avoid(self.own, &self.sensed, self.cfg.avoid_radius, &self.walls, &mut self.rng)
+            let heard = |k: usize| self.heard[k].filter(|h| h.tick == tick).map(|h| h.cell);
+            let ids = self.teammates.iter().map(|m| m.id);
+            let near = self.sensed.targets(self.cfg.avoid_on, ids.enumerate().map(|(k, id)| (id, heard(k))));
+            avoid(self.own, &near, self.cfg.avoid_radius, &self.walls, &mut self.rng)
         };
         let mut d = match avoidance {
             Avoidance::Inactive => Decision { action: chosen, from_policy: guarded.is_none() },

@@ -2,7 +2,7 @@
 //! histories change what it believes.
 
 use marlas_shared::Cell;
-use marlas_shared::config::ModelConfig;
+use marlas_shared::config::{AvoidOn, ModelConfig};
 use marlas_shared::field::Field;
 use marlas_shared::protocol::CompactHistory;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
@@ -70,16 +70,60 @@ fn a_history_consumes_the_teammates_path_in_the_belief_map() {
     assert!(before > 0.5, "before the history the cell looked unvisited: {before}");
 }
 
+fn detected(tick: u32, own: Cell, links: Vec<u16>, robot: u16, cell: Cell) -> Observation {
+    Observation { detections: vec![Detection { robot, cells: vec![cell] }], ..obs(tick, own, links) }
+}
+
 #[test]
-fn detections_steer_collision_avoidance() {
-    let s = setup(2);
+fn under_the_detections_rule_one_detection_steers_collision_avoidance() {
+    let mut s = setup(2);
+    s.config.avoid_on = AvoidOn::Detections;
     let mut b = Brain::new(0, &s, Controller::Greedy, Selection::Argmax).unwrap();
-    let mut o = obs(0, Cell::new(5, 5), vec![]);
-    o.detections = vec![Detection { robot: 1, cells: vec![Cell::new(5, 6)] }];
-    b.observe(&o);
+    b.observe(&detected(0, Cell::new(5, 5), vec![], 1, Cell::new(5, 6)));
     let d = b.decide();
     assert!(!d.from_policy);
     assert_eq!(d.action, Action::W);
+}
+
+#[test]
+fn by_default_a_detection_steers_only_when_the_previous_tick_backs_it() {
+    let s = setup(3);
+    assert_eq!(s.config.avoid_on, AvoidOn::Known);
+    let mut b = Brain::new(0, &s, Controller::Greedy, Selection::Argmax).unwrap();
+    // Tick 0: a lone detection east (a false positive as far as the robot can tell): no effect.
+    b.observe(&detected(0, Cell::new(5, 5), vec![], 1, Cell::new(5, 6)));
+    assert!(b.decide().from_policy, "one unconfirmed detection must not steer");
+    // Tick 1: robot 2 detected next to where robot 1 was: another teammate, still unconfirmed.
+    b.observe(&detected(1, Cell::new(5, 5), vec![], 2, Cell::new(5, 6)));
+    assert!(b.decide().from_policy, "a detection of another teammate does not confirm");
+    // Tick 2: robot 2 again, one move from its last detection: confirmed, the robot turns away.
+    b.observe(&detected(2, Cell::new(5, 5), vec![], 2, Cell::new(6, 6)));
+    let d = b.decide();
+    assert!(!d.from_policy);
+    assert_eq!(d.action, Action::NW);
+}
+
+#[test]
+fn a_teammate_heard_from_is_avoided_where_its_history_ends_not_where_it_is_detected() {
+    // Robot 1 (start (0, 2)) stays put and says so; the sensor twice puts it two cells south.
+    let run = |rule| {
+        let mut s = setup(2);
+        s.config.avoid_on = rule;
+        let mut b = Brain::new(0, &s, Controller::Greedy, Selection::Argmax).unwrap();
+        let h = |tick, cells: &[Cell]| HistoryMsg { sender: 1, tick, history: CompactHistory::encode(cells) };
+        let me = Cell::new(1, 2);
+        b.observe(&detected(0, me, vec![1], 1, Cell::new(2, 2)));
+        b.receive(&h(0, &[Cell::new(0, 2)])).unwrap();
+        b.decide();
+        b.observe(&detected(1, me, vec![1], 1, Cell::new(2, 2)));
+        b.receive(&h(1, &[Cell::new(0, 2), Cell::new(0, 2)])).unwrap();
+        b.decide()
+    };
+    let known = run(AvoidOn::Known);
+    assert!(!known.from_policy);
+    assert_eq!(known.action, Action::S, "away from the teammate's true cell (0, 2), north");
+    let raw = run(AvoidOn::Detections);
+    assert_eq!(raw.action, Action::N, "the detections rule flees the detection at (2, 2), south");
 }
 
 #[test]
@@ -109,8 +153,8 @@ fn controller_names() {
 
 /// Three robots on one cell at tick 0, each told by the others' histories: with `split` they take
 /// three distinct moves (ranked by the policy, lowest id its best) although each senses the
-/// others in its cell (avoidance would move them at random); with argmax, and no detections so
-/// that avoidance stays out, all three take the same move.
+/// others in its cell (avoidance would move them at random); with argmax, and avoidance on
+/// detections with none given, so that it stays out, all three take the same move.
 #[test]
 fn the_split_rule_sends_robots_on_a_shared_cell_different_ways() {
     let here = Cell::new(5, 5);
@@ -118,7 +162,12 @@ fn the_split_rule_sends_robots_on_a_shared_cell_different_ways() {
         let values: Vec<f64> = (0..100).map(|k| ((k * 37) % 11) as f64 / 10.0).collect();
         let s = Setup {
             run_seed: 1,
-            config: ModelConfig { agents: 3, act, ..ModelConfig::default() },
+            config: ModelConfig {
+                agents: 3,
+                act,
+                avoid_on: if act == ActRule::Split { AvoidOn::Known } else { AvoidOn::Detections },
+                ..ModelConfig::default()
+            },
             prior: Field::new(10, 10, values).unwrap(),
             starts: vec![here; 3],
             controller: "marlas".into(),

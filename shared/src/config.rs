@@ -42,6 +42,13 @@ pub struct ModelConfig {
     /// Collision-avoidance range d_o in cells
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_radius))]
     pub avoid_radius: f64,
+    /// Where collision avoidance takes the teammates to be: known (a teammate whose history of
+    /// this tick arrived is where that history ends; any other where the sensor detected it on
+    /// this tick and, within one move, on the previous one) or detections (every raw sensor
+    /// detection, false positives included: the rule before; docs/MODEL.md, "Collision avoidance")
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_on))]
+    #[serde(default = "AvoidOn::before")]
+    pub avoid_on: AvoidOn,
     /// Collision penalty beta_col (per other robot in the same cell)
     #[cfg_attr(feature = "net", arg(long, allow_hyphen_values = true, default_value_t = ModelConfig::default().beta_col))]
     pub beta_col: f64,
@@ -70,6 +77,47 @@ pub struct ModelConfig {
     /// The first ticks to which --act sample or split applies (argmax afterwards)
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().act_ticks))]
     pub act_ticks: u32,
+}
+
+/// Where collision avoidance takes the teammates it steers away from (`docs/MODEL.md`,
+/// "Collision avoidance").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AvoidOn {
+    /// A teammate whose history of this tick arrived is at the cell that history ends on (its
+    /// true cell); one not heard from this tick is where the sensor detected it on this tick
+    /// and, within one move, on the previous tick (a 2-of-2 track confirmation).
+    Known,
+    /// This tick's sensor detections of every teammate, false positives included.
+    Detections,
+}
+
+impl AvoidOn {
+    /// The rule of runs whose spec predates the choice.
+    fn before() -> Self {
+        AvoidOn::Detections
+    }
+}
+
+impl std::str::FromStr for AvoidOn {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "known" => Ok(AvoidOn::Known),
+            "detections" => Ok(AvoidOn::Detections),
+            other => Err(format!("unknown avoidance source '{other}': use known or detections")),
+        }
+    }
+}
+
+impl std::fmt::Display for AvoidOn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            AvoidOn::Known => "known",
+            AvoidOn::Detections => "detections",
+        })
+    }
 }
 
 /// How a deployed learned policy picks its move from its probabilities.
@@ -121,6 +169,7 @@ impl Default for ModelConfig {
             false_positive: 0.001,
             false_negative: 0.05,
             avoid_radius: 2.0,
+            avoid_on: AvoidOn::Known,
             beta_col: -2.0,
             gamma: 0.9,
             revisit_penalty: -0.1,
