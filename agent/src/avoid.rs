@@ -4,6 +4,10 @@
 //! wall (a nodata cell) are never chosen: both the aligned and the random action are taken among
 //! the moves `Walls::allows`.
 //!
+//! By default (`ModelConfig::avoid_replace`) the controller's move stands when it already points
+//! away from the teammates within d_o; `always` replaces it whenever avoidance is active (the
+//! paper's wording).
+//!
 //! Where the teammates are ([`Sightings::targets`], `ModelConfig::avoid_on`, `docs/MODEL.md`,
 //! "Collision avoidance"): by default a teammate heard from this tick is at the cell its history
 //! ends on, and any other where the sensor detected it on this tick and, within one move, on the
@@ -84,11 +88,14 @@ pub fn random_allowed(walls: &Walls, own: Cell, rng: &mut marlas_shared::rng::Rn
     moves[rng.random_range(0..moves.len())]
 }
 
-/// `sensed` are the cells where teammates were detected this tick.
+/// `sensed` are the teammates' cells ([`Sightings::targets`]). `keep` is the controller's move
+/// when it may stand (`AvoidReplace::UnlessAway`): it does if it points away from the teammates
+/// within d_o (a positive component along the repulsive force) and none shares the robot's cell.
 pub fn avoid(
     own: Cell,
     sensed: &[Cell],
     avoid_radius: f64,
+    keep: Option<Action>,
     walls: &Walls,
     rng: &mut marlas_shared::rng::Rng,
 ) -> Avoidance {
@@ -110,6 +117,12 @@ pub fn avoid(
     if fr.abs() < 1e-12 && fc.abs() < 1e-12 {
         // Forces cancel (teammates on opposite sides): any move is as good; pick at random.
         return Avoidance::Replace(random_allowed(walls, own, rng));
+    }
+    if let Some(a) = keep {
+        let (dr, dc) = a.delta();
+        if fr * dr as f64 + fc * dc as f64 > 1e-12 {
+            return Avoidance::Inactive;
+        }
     }
     let mut best = (Action::N, f64::NEG_INFINITY);
     let ok = walls.allowed(own);
@@ -138,11 +151,31 @@ mod tests {
         let mut rng = stream(1, Stream::Robot(0));
         let own = Cell::new(5, 5);
         let w = Walls::none(marlas_shared::Grid::new(10, 10));
-        assert_eq!(avoid(own, &[Cell::new(5, 6)], 2.0, &w, &mut rng), Avoidance::Replace(Action::W));
-        assert_eq!(avoid(own, &[Cell::new(6, 6)], 2.0, &w, &mut rng), Avoidance::Replace(Action::NW));
-        assert_eq!(avoid(own, &[Cell::new(5, 9)], 2.0, &w, &mut rng), Avoidance::Inactive);
+        assert_eq!(avoid(own, &[Cell::new(5, 6)], 2.0, None, &w, &mut rng), Avoidance::Replace(Action::W));
+        assert_eq!(avoid(own, &[Cell::new(6, 6)], 2.0, None, &w, &mut rng), Avoidance::Replace(Action::NW));
+        assert_eq!(avoid(own, &[Cell::new(5, 9)], 2.0, None, &w, &mut rng), Avoidance::Inactive);
         // Two teammates: the nearer one dominates.
-        assert_eq!(avoid(own, &[Cell::new(4, 5), Cell::new(7, 5)], 2.0, &w, &mut rng), Avoidance::Replace(Action::S));
+        assert_eq!(
+            avoid(own, &[Cell::new(4, 5), Cell::new(7, 5)], 2.0, None, &w, &mut rng),
+            Avoidance::Replace(Action::S)
+        );
+    }
+
+    #[test]
+    fn a_move_that_already_points_away_stands() {
+        let mut rng = stream(1, Stream::Robot(0));
+        let own = Cell::new(5, 5);
+        let w = Walls::none(marlas_shared::Grid::new(10, 10));
+        let east = [Cell::new(5, 6)];
+        // Away from a teammate east: W, NW and SW stand; N (across) and E (towards) are replaced.
+        for a in [Action::W, Action::NW, Action::SW] {
+            assert_eq!(avoid(own, &east, 2.0, Some(a), &w, &mut rng), Avoidance::Inactive, "{a:?}");
+        }
+        for a in [Action::N, Action::E, Action::NE] {
+            assert_eq!(avoid(own, &east, 2.0, Some(a), &w, &mut rng), Avoidance::Replace(Action::W), "{a:?}");
+        }
+        // A teammate in the robot's own cell is a collision: the random escape, whatever the move.
+        assert!(matches!(avoid(own, &[own], 2.0, Some(Action::W), &w, &mut rng), Avoidance::Replace(_)));
     }
 
     #[test]
@@ -151,7 +184,7 @@ mod tests {
         let mut seen = std::collections::BTreeSet::new();
         let w = Walls::none(marlas_shared::Grid::new(10, 10));
         for _ in 0..64 {
-            if let Avoidance::Replace(a) = avoid(Cell::new(5, 5), &[Cell::new(5, 5)], 2.0, &w, &mut rng) {
+            if let Avoidance::Replace(a) = avoid(Cell::new(5, 5), &[Cell::new(5, 5)], 2.0, None, &w, &mut rng) {
                 seen.insert(a);
             }
         }
@@ -168,7 +201,7 @@ mod tests {
         let own = Cell::new(5, 5);
         for _ in 0..32 {
             for sensed in [[Cell::new(5, 6)], [Cell::new(5, 5)]] {
-                match avoid(own, &sensed, 2.0, &w, &mut rng) {
+                match avoid(own, &sensed, 2.0, None, &w, &mut rng) {
                     Avoidance::Replace(a) => assert!(w.allows(own, a), "{a:?} reaches a wall"),
                     Avoidance::Inactive => panic!("a teammate in range must trigger avoidance"),
                 }

@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 
-use marlas_shared::config::{ActRule, ModelConfig};
+use marlas_shared::config::{ActRule, AvoidReplace, ModelConfig};
 pub use marlas_shared::controller::ControllerKind;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup};
@@ -393,7 +393,8 @@ impl Brain {
             let heard = |k: usize| self.heard[k].filter(|h| h.tick == tick).map(|h| h.cell);
             let ids = self.teammates.iter().map(|m| m.id);
             let near = self.sensed.targets(self.cfg.avoid_on, ids.enumerate().map(|(k, id)| (id, heard(k))));
-            avoid(self.own, &near, self.cfg.avoid_radius, &self.walls, &mut self.rng)
+            let keep = (self.cfg.avoid_replace == AvoidReplace::UnlessAway).then_some(chosen);
+            avoid(self.own, &near, self.cfg.avoid_radius, keep, &self.walls, &mut self.rng)
         };
         let mut d = match avoidance {
             Avoidance::Inactive => Decision { action: chosen, from_policy: guarded.is_none() },

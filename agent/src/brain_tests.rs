@@ -2,7 +2,7 @@
 //! histories change what it believes.
 
 use marlas_shared::Cell;
-use marlas_shared::config::{AvoidOn, ModelConfig};
+use marlas_shared::config::{AvoidOn, AvoidReplace, ModelConfig};
 use marlas_shared::field::Field;
 use marlas_shared::protocol::CompactHistory;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
@@ -78,6 +78,7 @@ fn detected(tick: u32, own: Cell, links: Vec<u16>, robot: u16, cell: Cell) -> Ob
 fn under_the_detections_rule_one_detection_steers_collision_avoidance() {
     let mut s = setup(2);
     s.config.avoid_on = AvoidOn::Detections;
+    s.config.avoid_replace = AvoidReplace::Always;
     let mut b = Brain::new(0, &s, Controller::Greedy, Selection::Argmax).unwrap();
     b.observe(&detected(0, Cell::new(5, 5), vec![], 1, Cell::new(5, 6)));
     let d = b.decide();

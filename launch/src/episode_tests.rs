@@ -82,18 +82,23 @@ fn learned_policy_beats_a_random_walk() {
 
 /// The shipped network alone loops on consumed cells in this episode (one robot on the reef
 /// field from the row start, seed 8, found by `marlas evaluate --act argmax --avoid-on
-/// detections --methods marlas-noguard,marlas --starts row`; the network shipped since issue 10 never loops on the
+/// detections --avoid-replace always --methods marlas-noguard,marlas --starts row`; the network shipped since issue 10 never loops on the
 /// training map in seeds 0-39); the stall guard takes it out, and changes nothing in an episode
 /// where no robot loops.
 #[test]
 fn the_stall_guard_ends_the_shipped_networks_loops() {
-    use marlas_shared::config::{ActRule, AvoidOn};
+    use marlas_shared::config::{ActRule, AvoidOn, AvoidReplace};
     let marlas = Controller::from_name("marlas", None).unwrap();
     let reef = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/andros_reef_lum_50.csv");
     let field = field::load_resampled(std::path::Path::new(reef), 30, 30).unwrap();
-    // Under the paper's argmax rule and avoidance on raw detections (the split rule and the
-    // confirmed-detection avoidance, defaults since, change this episode).
-    let on = ModelConfig { act: ActRule::Argmax, avoid_on: AvoidOn::Detections, ..ModelConfig::default() };
+    // Under the paper's argmax rule and its avoidance (raw detections, always replacing): the
+    // split rule and the avoidance rules that are defaults since change this episode.
+    let on = ModelConfig {
+        act: ActRule::Argmax,
+        avoid_on: AvoidOn::Detections,
+        avoid_replace: AvoidReplace::Always,
+        ..ModelConfig::default()
+    };
     let off = ModelConfig { stall_guard: 0, ..on.clone() };
     let (_, stalled_off) = deploy(&marlas, &field, &off, &StartRule::Row, 8).unwrap();
     let (_, stalled_on) = deploy(&marlas, &field, &on, &StartRule::Row, 8).unwrap();

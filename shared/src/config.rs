@@ -49,6 +49,12 @@ pub struct ModelConfig {
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_on))]
     #[serde(default = "AvoidOn::before")]
     pub avoid_on: AvoidOn,
+    /// When avoidance replaces the controller's move: unless-away (not when the move already
+    /// points away from the teammates within d_o) or always (the paper's wording, the rule
+    /// before; docs/MODEL.md, "Collision avoidance")
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_replace))]
+    #[serde(default = "AvoidReplace::before")]
+    pub avoid_replace: AvoidReplace,
     /// Collision penalty beta_col (per other robot in the same cell)
     #[cfg_attr(feature = "net", arg(long, allow_hyphen_values = true, default_value_t = ModelConfig::default().beta_col))]
     pub beta_col: f64,
@@ -120,6 +126,47 @@ impl std::fmt::Display for AvoidOn {
     }
 }
 
+/// When collision avoidance replaces the controller's move (`docs/MODEL.md`, "Collision
+/// avoidance").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AvoidReplace {
+    /// Unless the move points away from the teammates within d_o (a positive component along
+    /// the repulsive force) and none shares the cell.
+    UnlessAway,
+    /// Whenever a teammate is within d_o (the paper: "their actions generated from learned
+    /// policy are replaced with a repulsive force").
+    Always,
+}
+
+impl AvoidReplace {
+    /// The rule of runs whose spec predates the choice.
+    fn before() -> Self {
+        AvoidReplace::Always
+    }
+}
+
+impl std::str::FromStr for AvoidReplace {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "unless-away" => Ok(AvoidReplace::UnlessAway),
+            "always" => Ok(AvoidReplace::Always),
+            other => Err(format!("unknown avoidance replacement rule '{other}': use unless-away or always")),
+        }
+    }
+}
+
+impl std::fmt::Display for AvoidReplace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            AvoidReplace::UnlessAway => "unless-away",
+            AvoidReplace::Always => "always",
+        })
+    }
+}
+
 /// How a deployed learned policy picks its move from its probabilities.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -170,6 +217,7 @@ impl Default for ModelConfig {
             false_negative: 0.05,
             avoid_radius: 2.0,
             avoid_on: AvoidOn::Known,
+            avoid_replace: AvoidReplace::UnlessAway,
             beta_col: -2.0,
             gamma: 0.9,
             revisit_penalty: -0.1,

@@ -28,6 +28,8 @@ fn net(seed: u64) -> Arc<Mlp> {
 struct Check {
     teacher: Teacher,
     checked: usize,
+    /// Labels whose move leaves the grid (no deployed robot can take it: not a sample).
+    off_grid: usize,
 }
 
 impl Observer for Check {
@@ -45,6 +47,8 @@ impl Observer for Check {
             path.iter().for_each(|&k| claimed[k] = true);
             assert_eq!(*label, Some(a), "robot {i} at tick {}", world.tick());
             self.checked += 1;
+            let ((dr, dc), own) = (a.delta(), world.positions()[i]);
+            self.off_grid += usize::from(!grid.contains(i64::from(own.row) + dr, i64::from(own.col) + dc));
         }
         self.teacher.steer(world, actions);
     }
@@ -62,13 +66,14 @@ fn labels_are_the_oracles_moves_for_each_robot_in_each_state() {
     let mut world = World::new(Truth::Static(f), cfg.clone(), starts, 1, FailurePlan::default());
     // beta = 0.5: the states are a mix of the student's and the teacher's doing.
     let teacher = Teacher::new(&world, cfg.gamma, oracle::DEPTH, 0.5, stream(2, Stream::Init));
-    let mut check = Check { teacher, checked: 0 };
+    let mut check = Check { teacher, checked: 0, off_grid: 0 };
     episode::run(&mut world, &Controller::Marlas(net(1)), Selection::Argmax, false, &mut check).unwrap();
     assert_eq!(check.checked, 3 * 30);
     let t = &check.teacher;
     assert!(t.teacher_moves > 20 && t.teacher_moves < 70, "about half the moves: {}", t.teacher_moves);
     // Every decision is labelled (minus moves off the grid), with the student's input.
-    assert!(t.samples.len() > 80 && t.samples.len() <= 90, "{}", t.samples.len());
+    assert_eq!(t.samples.len(), 3 * 30 - check.off_grid);
+    assert!(check.off_grid < 30, "{} of 90 labels leave the grid", check.off_grid);
     assert!(t.samples.iter().all(|s| s.features[..marlas_agent::features::FEATURES].iter().any(|&v| v != 0.0)));
     assert!(t.samples.iter().all(|s| usize::from(s.label) < 8 && usize::from(s.student) < 8));
 }
