@@ -196,7 +196,7 @@ mod tests {
         assert_eq!(act_payload("r", &key, &act(1, 9), 3, &mut c), None);
         assert_eq!(act_payload("r", &key, &[0xff, 0xff], 3, &mut c), None);
         let mut v = act(1, 2);
-        v[0] = 5;
+        v[0] = marlas_shared::protocol::PROTOCOL_VERSION as u8 + 1;
         assert_eq!(act_payload("r", &key, &v, 3, &mut c), None);
         let k9 = net::act("r", 9);
         assert_eq!(act_payload("r", &k9, &act(9, 2), 3, &mut c), None);
