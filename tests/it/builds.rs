@@ -32,6 +32,21 @@ fn every_binary_names_the_same_build() {
     assert_eq!(ids[0], marlas_shared::BUILD_ID);
 }
 
+/// Runs a program this test has just written. Another test's thread may fork while the copy's
+/// file is still open for writing, and the child holds it open until it execs: exec then fails
+/// with "Text file busy" (ETXTBSY) for a moment. Retried, at most 100 times 20 ms apart.
+fn output_of_fresh_executable(cmd: &mut Command) -> std::process::Output {
+    for _ in 0..100 {
+        match cmd.output() {
+            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy => {
+                std::thread::sleep(std::time::Duration::from_millis(20))
+            }
+            other => return other.unwrap(),
+        }
+    }
+    panic!("{cmd:?} stayed busy (ETXTBSY) for 2 s");
+}
+
 #[test]
 fn marlas_run_refuses_a_stale_agent_before_starting_anything() {
     use std::os::unix::fs::PermissionsExt;
@@ -46,12 +61,12 @@ fn marlas_run_refuses_a_stale_agent_before_starting_anything() {
     };
     script("marlas-coordinator", &version("marlas-coordinator"));
     script("marlas-agent", "marlas-agent 0.1.0 (build 0123456789abcdef)");
-    let out = Command::new(bins.join("marlas"))
-        .args(["run", "--agents", "2", "--horizon", "5"])
-        .arg("--out")
-        .arg(dir.join("run"))
-        .output()
-        .unwrap();
+    let out = output_of_fresh_executable(
+        Command::new(bins.join("marlas"))
+            .args(["run", "--agents", "2", "--horizon", "5"])
+            .arg("--out")
+            .arg(dir.join("run")),
+    );
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("marlas-agent is another build") && err.contains("0123456789abcdef"), "{err}");
