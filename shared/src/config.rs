@@ -105,27 +105,6 @@ impl AvoidOn {
     }
 }
 
-impl std::str::FromStr for AvoidOn {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "known" => Ok(AvoidOn::Known),
-            "detections" => Ok(AvoidOn::Detections),
-            other => Err(format!("unknown avoidance source '{other}': use known or detections")),
-        }
-    }
-}
-
-impl std::fmt::Display for AvoidOn {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            AvoidOn::Known => "known",
-            AvoidOn::Detections => "detections",
-        })
-    }
-}
-
 /// When collision avoidance replaces the controller's move (`docs/MODEL.md`, "Collision
 /// avoidance").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -146,27 +125,6 @@ impl AvoidReplace {
     }
 }
 
-impl std::str::FromStr for AvoidReplace {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "unless-away" => Ok(AvoidReplace::UnlessAway),
-            "always" => Ok(AvoidReplace::Always),
-            other => Err(format!("unknown avoidance replacement rule '{other}': use unless-away or always")),
-        }
-    }
-}
-
-impl std::fmt::Display for AvoidReplace {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            AvoidReplace::UnlessAway => "unless-away",
-            AvoidReplace::Always => "always",
-        })
-    }
-}
-
 /// How a deployed learned policy picks its move from its probabilities.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -182,28 +140,43 @@ pub enum ActRule {
     Split,
 }
 
-impl std::str::FromStr for ActRule {
-    type Err = String;
+/// `FromStr` and `Display` of a setting's enum from one table of its values' names (the flag
+/// and spec spelling, the same as the serde name); a refusal names the setting and the values.
+macro_rules! named_values {
+    ($ty:ident, $what:literal, $($variant:ident => $name:literal),+ $(,)?) => {
+        impl std::str::FromStr for $ty {
+            type Err = String;
 
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "argmax" => Ok(ActRule::Argmax),
-            "sample" => Ok(ActRule::Sample),
-            "split" => Ok(ActRule::Split),
-            other => Err(format!("unknown deployment rule '{other}': use argmax, sample or split")),
+            fn from_str(s: &str) -> Result<Self, Self::Err> {
+                match s {
+                    $($name => Ok($ty::$variant),)+
+                    other => Err(format!("unknown {} '{other}': use {}", $what, one_of(&[$($name),+]))),
+                }
+            }
         }
+
+        impl std::fmt::Display for $ty {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(match self {
+                    $($ty::$variant => $name,)+
+                })
+            }
+        }
+    };
+}
+
+/// "a, b or c".
+fn one_of(names: &[&str]) -> String {
+    match names.split_last() {
+        Some((last, [])) => last.to_string(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
     }
 }
 
-impl std::fmt::Display for ActRule {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            ActRule::Argmax => "argmax",
-            ActRule::Sample => "sample",
-            ActRule::Split => "split",
-        })
-    }
-}
+named_values!(AvoidOn, "avoidance source", Known => "known", Detections => "detections");
+named_values!(AvoidReplace, "avoidance replacement rule", UnlessAway => "unless-away", Always => "always");
+named_values!(ActRule, "deployment rule", Argmax => "argmax", Sample => "sample", Split => "split");
 
 impl Default for ModelConfig {
     fn default() -> Self {
@@ -387,6 +360,26 @@ impl StartRule {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn setting_values_print_as_they_parse_and_a_stranger_is_named() {
+        for a in [ActRule::Argmax, ActRule::Sample, ActRule::Split] {
+            assert_eq!(a.to_string().parse::<ActRule>(), Ok(a));
+        }
+        for a in [AvoidOn::Known, AvoidOn::Detections] {
+            assert_eq!(a.to_string().parse::<AvoidOn>(), Ok(a));
+        }
+        for a in [AvoidReplace::UnlessAway, AvoidReplace::Always] {
+            assert_eq!(a.to_string().parse::<AvoidReplace>(), Ok(a));
+            // The flag's spelling is the spec's (serde) spelling.
+            assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
+        }
+        assert_eq!(
+            "greedy".parse::<ActRule>(),
+            Err("unknown deployment rule 'greedy': use argmax, sample or split".into())
+        );
+        assert_eq!("x".parse::<AvoidOn>(), Err("unknown avoidance source 'x': use known or detections".into()));
+    }
 
     #[test]
     fn defaults_are_valid_and_bad_values_refused() {
