@@ -22,6 +22,9 @@ pub enum Credit {
     Individual,
     /// (1 - s) * own reward + s * team average, s = `--team-share`.
     Mixed,
+    /// Own reward minus what a teammate would have collected from the same cells without this
+    /// robot (a difference reward, `train/credit.rs`).
+    Difference,
 }
 
 /// What each epoch trains on.
@@ -66,6 +69,9 @@ pub enum Validation {
     Basic,
     /// Basic plus random starts, and N = 10 from the corner on two 45x45 validation mixtures.
     Extended,
+    /// Extended plus N = 15 on 69x69 and N = 20 on 80x80 from the corner (one validation
+    /// mixture each): the team-size experiment's largest teams, on fields that are not its reef.
+    Large,
 }
 
 /// Which field each epoch trains on.
@@ -243,6 +249,7 @@ pub enum CreditRule {
     Team,
     /// The share of the team average.
     Mixed(f64),
+    Difference,
 }
 
 impl TrainArgs {
@@ -251,6 +258,7 @@ impl TrainArgs {
             Credit::Individual => CreditRule::Individual,
             Credit::Team => CreditRule::Team,
             Credit::Mixed => CreditRule::Mixed(self.team_share),
+            Credit::Difference => CreditRule::Difference,
         }
     }
 }

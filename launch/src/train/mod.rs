@@ -7,6 +7,7 @@
 
 mod args;
 pub mod checkpoint;
+mod credit;
 pub mod dagger;
 pub mod ppo;
 pub mod rollout;
@@ -76,8 +77,9 @@ pub fn mixed_reward(own: f64, team_mean: f64, share: f64) -> f64 {
     (1.0 - share) * own + share * team_mean
 }
 
-/// Each robot's per-tick reward in `r` under the credit rule.
-pub fn credited(r: &Rollout, credit: CreditRule) -> Vec<Vec<f64>> {
+/// Each robot's per-tick reward in `r` under the credit rule (`gamma` discounts the difference
+/// rule's counterfactual visits).
+pub fn credited(r: &Rollout, credit: CreditRule, gamma: f64) -> Vec<Vec<f64>> {
     let n = r.rewards.len();
     let h = r.rewards[0].len();
     let mean: Vec<f64> = (0..h).map(|t| r.rewards.iter().map(|rw| rw[t]).sum::<f64>() / n as f64).collect();
@@ -89,6 +91,7 @@ pub fn credited(r: &Rollout, credit: CreditRule) -> Vec<Vec<f64>> {
             .iter()
             .map(|rw| rw.iter().zip(&mean).map(|(o, m)| mixed_reward(*o, *m, share)).collect())
             .collect(),
+        CreditRule::Difference => credit::difference(&r.rewards, &r.data, &r.cells, gamma),
     }
 }
 
@@ -98,7 +101,7 @@ pub fn epoch_gradient(net: &Mlp, rollouts: &[Rollout], gamma: f64, credit: Credi
     let m = rollouts.len();
     // G[m][i][t]
     let g: Vec<Vec<Vec<f64>>> =
-        rollouts.iter().map(|r| credited(r, credit).iter().map(|rw| returns(rw, gamma)).collect()).collect();
+        rollouts.iter().map(|r| credited(r, credit, gamma).iter().map(|rw| returns(rw, gamma)).collect()).collect();
     let h = g[0][0].len();
     let baseline: Vec<Vec<f64>> =
         (0..n).map(|i| (0..h).map(|t| g.iter().map(|gm| gm[i][t]).sum::<f64>() / m as f64).collect()).collect();

@@ -52,7 +52,7 @@ struct Steps {
 }
 
 fn steps(width: usize, rollouts: &[Rollout], gamma: f64, credit: CreditRule, lambda: f64) -> Steps {
-    let rewards: Vec<Vec<Vec<f64>>> = rollouts.iter().map(|r| super::credited(r, credit)).collect();
+    let rewards: Vec<Vec<Vec<f64>>> = rollouts.iter().map(|r| super::credited(r, credit, gamma)).collect();
     let n = rewards[0].len();
     let m = rollouts.len();
     let g: Vec<Vec<Vec<f64>>> = rewards.iter().map(|rs| rs.iter().map(|rw| returns(rw, gamma)).collect()).collect();

@@ -32,6 +32,10 @@ pub struct Rollout {
     pub steps: Vec<Vec<Step>>,
     /// rewards[i][t]: robot i's training reward for its move at tick t.
     pub rewards: Vec<Vec<f64>>,
+    /// data[i][t]: the data robot i collected at tick t (the metric's share).
+    pub data: Vec<Vec<f64>>,
+    /// cells[i][t]: the cell (row-major index) robot i stood on after tick t's move.
+    pub cells: Vec<Vec<u32>>,
     /// Team discounted data reward (the evaluation metric), for the learning curve.
     pub discounted_data: f64,
 }
@@ -39,12 +43,17 @@ pub struct Rollout {
 struct Recorder {
     steps: Vec<Vec<Step>>,
     rewards: Vec<Vec<f64>>,
+    data: Vec<Vec<f64>>,
+    cells: Vec<Vec<u32>>,
 }
 
 impl Observer for Recorder {
-    fn tick(&mut self, _w: &World, rec: &TickRecord) {
+    fn tick(&mut self, w: &World, rec: &TickRecord) {
         for (i, r) in rec.reward.iter().enumerate() {
             self.rewards[i].push(*r);
+            self.data[i].push(rec.data[i]);
+            let k = w.field().grid().index(w.positions()[i]);
+            self.cells[i].push(u32::try_from(k).expect("grids have fewer than 2^32 cells"));
         }
     }
 
@@ -89,11 +98,22 @@ pub fn rollout(
 ) -> Rollout {
     let (mut world, _) = rollout_world(field, cfg, rule, seed, epoch, index);
     let n = cfg.agents;
-    let mut rec = Recorder { steps: vec![Vec::new(); n], rewards: vec![Vec::new(); n] };
+    let mut rec = Recorder {
+        steps: vec![Vec::new(); n],
+        rewards: vec![Vec::new(); n],
+        data: vec![Vec::new(); n],
+        cells: vec![Vec::new(); n],
+    };
     episode::run(&mut world, &Controller::Marlas(net.clone()), Selection::Sample, false, &mut rec)
         .expect("training settings were validated");
     let summary = world.summary("marlas", "training");
-    Rollout { steps: rec.steps, rewards: rec.rewards, discounted_data: summary.discounted_reward }
+    Rollout {
+        steps: rec.steps,
+        rewards: rec.rewards,
+        data: rec.data,
+        cells: rec.cells,
+        discounted_data: summary.discounted_reward,
+    }
 }
 
 /// Discounted returns G_t = r_t + gamma G_{t+1}.

@@ -177,7 +177,13 @@ fn the_varied_curriculum_trains_and_resumes_like_the_fixed_one() {
 #[test]
 fn mixed_credit_lies_between_individual_and_team() {
     // Two robots, one tick: robot 0 earns 1, robot 1 nothing.
-    let r = rollout::Rollout { steps: vec![vec![], vec![]], rewards: vec![vec![1.0], vec![0.0]], discounted_data: 1.0 };
+    let r = rollout::Rollout {
+        steps: vec![vec![], vec![]],
+        rewards: vec![vec![1.0], vec![0.0]],
+        data: vec![vec![1.0], vec![0.0]],
+        cells: vec![vec![0], vec![1]],
+        discounted_data: 1.0,
+    };
     let net = Mlp::init(&Mlp::shape(), &mut stream(1, Stream::Init));
     // No steps: the gradient is zero whatever the credit; the returns are what differs.
     let g = epoch_gradient(&net, &[r.clone(), r], 0.9, CreditRule::Mixed(0.25));
@@ -241,4 +247,24 @@ fn the_fingerprint_holds_every_flag_that_changes_an_epoch_and_no_other() {
     radius.model.comm_radius = 9.5;
     assert!(super::checkpoint::differences(&f, &radius.fingerprint()).contains("model.comm_radius: "));
     assert!(super::checkpoint::differences("lr=0.003 seed=1", &f).contains("earlier marlas train"));
+}
+
+#[test]
+fn difference_credit_only_takes_away_and_is_individual_credit_for_a_lone_robot() {
+    let net = Arc::new(Mlp::init(&Mlp::shape(), &mut stream(4, Stream::Init)));
+    let field = field::mixture_of_gaussians(12, 12, 4, 3);
+    let cfg = |agents| ModelConfig { agents, horizon: 40, history_len: 5, ..ModelConfig::default() };
+    // Five robots from one corner on a small map: they cross each other's cells.
+    let team = rollout::rollout(&net, &field, &cfg(5), &StartRule::Corner, 2, 0, 0);
+    let (own, diff) = (credited(&team, CreditRule::Individual, 0.9), credited(&team, CreditRule::Difference, 0.9));
+    let mut lowered = 0;
+    for (o, d) in own.iter().flatten().zip(diff.iter().flatten()) {
+        assert!(d <= o, "the counterfactual only subtracts: {d} > {o}");
+        lowered += usize::from(d < o);
+    }
+    assert!(lowered > 0, "some cell a robot took was reached by a teammate later");
+    // Its cells are the world's: each robot's first cell neighbours the corner.
+    assert!(team.cells.iter().all(|c| c.len() == 40 && c[0] < 14));
+    let alone = rollout::rollout(&net, &field, &cfg(1), &StartRule::Corner, 2, 0, 0);
+    assert_eq!(credited(&alone, CreditRule::Difference, 0.9), alone.rewards);
 }

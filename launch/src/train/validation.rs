@@ -22,7 +22,8 @@ pub fn validate(controller: &Controller, cfg: &ModelConfig) -> f64 {
 
 /// The validation score for a choice of validation settings. Extended adds random starts (N = 5)
 /// and N = 10 robots from the corner on two 45x45 mixtures (seeds 1004 and 1005), each setting's
-/// team reward divided by its team size so both sizes weigh alike.
+/// team reward divided by its team size so both sizes weigh alike. Large adds N = 15 on a 69x69
+/// mixture (seed 1006) and N = 20 on an 80x80 mixture (seed 1007), from the corner, scaled alike.
 pub fn validate_with(controller: &Controller, cfg: &ModelConfig, v: Validation) -> f64 {
     let cases = cases(cfg, v, 4);
     let scores: Vec<f64> = cases.par_iter().map(|(f, c, rule, s)| score(controller, f, c, rule, *s, v)).collect();
@@ -48,7 +49,7 @@ fn score(controller: &Controller, f: &Field, c: &ModelConfig, rule: &StartRule, 
     // Built-in settings: valid by construction, so a failure here is a bug, not input.
     let r =
         crate::episode::deploy(controller, f, c, rule, seed).expect("a valid validation setting").0.discounted_reward;
-    if v == Validation::Extended { r * 5.0 / c.agents as f64 } else { r }
+    if v == Validation::Basic { r } else { r * 5.0 / c.agents as f64 }
 }
 
 /// The validation episodes (field, configuration, start rule, seed) of `v` for seeds 0..seeds.
@@ -57,19 +58,42 @@ fn cases(cfg: &ModelConfig, v: Validation, seeds: u64) -> Vec<(Field, ModelConfi
     let mut cases: Vec<(Field, ModelConfig, StartRule, u64)> = Vec::new();
     let rules: &[StartRule] = match v {
         Validation::Basic => &[StartRule::Row, StartRule::Corner],
-        Validation::Extended => &[StartRule::Row, StartRule::Corner, StartRule::Random],
+        Validation::Extended | Validation::Large => &[StartRule::Row, StartRule::Corner, StartRule::Random],
     };
     for f in &fields {
         for r in rules {
             cases.extend((0..seeds).map(|s| (f.clone(), cfg.clone(), r.clone(), s)));
         }
     }
-    if v == Validation::Extended {
-        let big = ModelConfig { agents: 10, ..cfg.clone() };
-        for seed in [1004u64, 1005] {
-            let f = field::mixture_of_gaussians(45, 45, field::TRAINING_COMPONENTS, seed);
-            cases.extend((0..seeds).map(|s| (f.clone(), big.clone(), StartRule::Corner, s)));
-        }
+    let mut corner = |agents: usize, side: usize, seed: u64| {
+        let c = ModelConfig { agents, ..cfg.clone() };
+        let f = field::mixture_of_gaussians(side, side, field::TRAINING_COMPONENTS, seed);
+        cases.extend((0..seeds).map(|s| (f.clone(), c.clone(), StartRule::Corner, s)));
+    };
+    if v != Validation::Basic {
+        corner(10, 45, 1004);
+        corner(10, 45, 1005);
+    }
+    if v == Validation::Large {
+        corner(15, 69, 1006);
+        corner(20, 80, 1007);
     }
     cases
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_validation_set_adds_its_own_settings() {
+        let cfg = ModelConfig::default();
+        let sizes = |v| cases(&cfg, v, 2).iter().map(|(f, c, _, _)| (c.agents, f.grid().h)).collect::<Vec<_>>();
+        let (basic, extended, large) =
+            (sizes(Validation::Basic), sizes(Validation::Extended), sizes(Validation::Large));
+        assert_eq!(basic.len(), 3 * 2 * 2);
+        assert_eq!(extended.len(), 3 * 3 * 2 + 2 * 2);
+        assert_eq!(&large[..extended.len()], &extended[..], "large is extended plus its own");
+        assert_eq!(&large[extended.len()..], &[(15, 69), (15, 69), (20, 80), (20, 80)]);
+    }
 }
