@@ -109,6 +109,10 @@ pub struct EvalArgs {
     /// its mean and 95% CI over --trials seeds (per-seed scores in validation.csv)
     #[arg(long, value_enum)]
     pub validation: Option<crate::train::Validation>,
+    /// The method `--validation` scores (`marlas-blind` or `independent` show, on validation
+    /// fields, what the teammate channel is worth)
+    #[arg(long, value_enum, default_value = "marlas")]
+    pub validation_method: EvalMethod,
     /// Output folder for results.csv and table.md
     #[arg(long, default_value = "out/evaluate")]
     pub out: PathBuf,
@@ -209,16 +213,20 @@ fn methods(args: &EvalArgs) -> Result<Vec<Method>> {
     args.methods
         .iter()
         .map(|&m| {
-            let policy = match m.kind() {
-                ControllerKind::Marlas | ControllerKind::MarlasBlind => args.policy.as_deref(),
-                ControllerKind::Independent => args.independent_policy.as_deref(),
-                _ => None,
-            };
-            let controller = Controller::of(m.kind(), policy)?;
+            let controller = Controller::of(m.kind(), policy_of(args, m.kind()))?;
             let stall_guard = (m == EvalMethod::MarlasNoguard).then_some(0);
             Ok(Method::Brain { label: m.label().to_string(), controller, history: None, stall_guard })
         })
         .collect()
+}
+
+/// The weights file a learned method of `args` runs (none: the shipped one).
+fn policy_of(args: &EvalArgs, kind: ControllerKind) -> Option<&Path> {
+    match kind {
+        ControllerKind::Marlas | ControllerKind::MarlasBlind => args.policy.as_deref(),
+        ControllerKind::Independent => args.independent_policy.as_deref(),
+        _ => None,
+    }
 }
 
 pub fn run(args: &EvalArgs) -> Result<Vec<Trial>> {
@@ -283,12 +291,15 @@ fn write(args: &EvalArgs, trials: &[Trial], fields: &[(String, FieldRef)]) -> Re
 }
 
 /// `--validation`: the training score (seeds 0-3) and the mean with its 95% CI over `--trials`
-/// seeds of the MARLAS policy with the network alone (stall guard off) and the deployment rule.
+/// seeds of `--validation-method` (the MARLAS policy by default) with the network alone (stall
+/// guard off) and the deployment rule.
 fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
-    let c = Controller::of(ControllerKind::Marlas, args.policy.as_deref())?;
+    let m = args.validation_method;
+    let c = Controller::of(m.kind(), policy_of(args, m.kind()))?;
     let cfg = ModelConfig { stall_guard: 0, ..args.model.clone() };
     cfg.validate(marlas_shared::Grid::new(30, 30)).context("impossible validation settings")?;
-    println!("validation ({v:?}, network alone, act {}): {:.4}", cfg.act, crate::train::validate_with(&c, &cfg, v));
+    let score = crate::train::validate_with(&c, &cfg, v);
+    println!("validation ({v:?}, {}, network alone, act {}): {score:.4}", m.label(), cfg.act);
     let per_seed = crate::train::validate_seeds(&c, &cfg, v, args.trials);
     let (mean, ci) = mean_ci(&per_seed);
     println!("over {} seeds: {mean:.4} ± {ci:.4} (95% CI)", args.trials);

@@ -15,4 +15,5 @@ mod security;
 mod spec;
 mod support;
 mod two_runs;
+mod validation;
 mod watch;
