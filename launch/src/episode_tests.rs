@@ -80,15 +80,17 @@ fn learned_policy_beats_a_random_walk() {
     assert!(total[0] > 1.5 * total[1], "marlas {} vs random {}", total[0], total[1]);
 }
 
-/// The shipped network alone loops on consumed cells in this episode (one robot on the reef
-/// field from the row start, seed 8, found by `marlas evaluate --act argmax --avoid-on
-/// detections --avoid-replace always --methods marlas-noguard,marlas --starts row`; the network shipped since issue 10 never loops on the
-/// training map in seeds 0-39); the stall guard takes it out, and changes nothing in an episode
-/// where no robot loops.
+/// Approach 6's network (`docs/candidates/dagger-ft-s3.bin`, shipped until approach 9 of
+/// docs/TRAINING.md) alone loops on consumed cells in this episode (one robot on the reef field
+/// from the row start, seed 8, found by `marlas evaluate --act argmax --avoid-on detections
+/// --avoid-replace always --methods marlas-noguard,marlas --starts row`); the stall guard takes it
+/// out, and changes nothing in an episode where no robot loops. The file is fixed, so the test
+/// does not move when another network ships.
 #[test]
-fn the_stall_guard_ends_the_shipped_networks_loops() {
+fn the_stall_guard_ends_a_networks_loops() {
     use marlas_shared::config::{ActRule, AvoidOn, AvoidReplace};
-    let marlas = Controller::from_name("marlas", None).unwrap();
+    let net = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/candidates/dagger-ft-s3.bin");
+    let marlas = Controller::from_name("marlas", Some(std::path::Path::new(net))).unwrap();
     let reef = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/andros_reef_lum_50.csv");
     let field = field::load_resampled(std::path::Path::new(reef), 30, 30).unwrap();
     // Under the paper's argmax rule and its avoidance (raw detections, always replacing): the
