@@ -69,7 +69,7 @@ fn main() -> Result<()> {
     for (k, c) in cuts.iter().enumerate() {
         let ((o, oh), (s, sh)) = (mean_ci(&overlap[k]), mean_ci(&share[k]));
         println!(
-            "ticks 0-{c:3}: pair-wise overlap {o:6.2} ± {oh:5.2}, share of the discounted reward {s:.3} ± {sh:.3}"
+            "first {c:3} ticks: pair-wise overlap {o:6.2} ± {oh:5.2}, share of the discounted reward {s:.3} ± {sh:.3}"
         );
     }
     Ok(())

@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use marlas_agent::{Controller, ControllerKind};
 use marlas_coordinator::csv_rows::{self, Shown};
@@ -104,14 +104,15 @@ pub struct EvalArgs {
     /// guard); the defaults are the paper's training setting
     #[command(flatten)]
     pub model: ModelConfig,
-    /// Print only the MARLAS policy's validation score (what selects checkpoints in training, on
-    /// seeds 0-3; validation fields only, never a test field) on these validation settings, and
-    /// its mean and 95% CI over --trials seeds (per-seed scores in validation.csv)
+    /// Print only the validation score of --validation-method (the MARLAS policy by default;
+    /// what selects checkpoints in training, on seeds 0-3; validation fields only, never a test
+    /// field) on these validation settings, and its mean and 95% CI over --trials seeds (per-seed
+    /// scores in validation.csv)
     #[arg(long, value_enum)]
     pub validation: Option<crate::train::Validation>,
     /// The method `--validation` scores (`marlas-blind` or `independent` show, on validation
     /// fields, what the teammate channel is worth)
-    #[arg(long, value_enum, default_value = "marlas")]
+    #[arg(long, value_enum, default_value = "marlas", requires = "validation")]
     pub validation_method: EvalMethod,
     /// Output folder for results.csv and table.md
     #[arg(long, default_value = "out/evaluate")]
@@ -295,6 +296,13 @@ fn write(args: &EvalArgs, trials: &[Trial], fields: &[(String, FieldRef)]) -> Re
 /// guard off) and the deployment rule.
 fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     let m = args.validation_method;
+    if !matches!(m.kind(), ControllerKind::Marlas | ControllerKind::MarlasBlind | ControllerKind::Independent) {
+        bail!(
+            "--validation-method {}: only the learned methods (marlas, marlas-blind, independent) have a \
+             validation score",
+            m.label()
+        );
+    }
     let c = Controller::of(m.kind(), policy_of(args, m.kind()))?;
     let cfg = ModelConfig { stall_guard: 0, ..args.model.clone() };
     cfg.validate(marlas_shared::Grid::new(30, 30)).context("impossible validation settings")?;

@@ -37,4 +37,12 @@ fn validation_scores_the_method_it_is_given() {
     assert!(!bad.status.success());
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains("nobody") && err.contains("--validation-method"), "{err}");
+    // A planner has no validation score, and the method means nothing without --validation.
+    let greedy =
+        bin("marlas").args(["evaluate", "--validation", "basic", "--validation-method", "greedy"]).output().unwrap();
+    let err = String::from_utf8_lossy(&greedy.stderr);
+    assert!(!greedy.status.success() && err.contains("only the learned methods"), "{err}");
+    let alone = bin("marlas").args(["evaluate", "--validation-method", "marlas-blind"]).output().unwrap();
+    let err = String::from_utf8_lossy(&alone.stderr);
+    assert!(!alone.status.success() && err.contains("--validation"), "{err}");
 }

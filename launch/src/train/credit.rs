@@ -15,9 +15,12 @@
 //! where no teammate is going (Wolpert and Tumer's difference rewards, with the common
 //! approximation that the others' paths stay as they were; `docs/TRAINING.md`, approach 9).
 
+use super::rollout::NOWHERE;
+
 /// Each robot's per-tick difference reward. `reward[i][t]` is robot i's training reward at
 /// tick t, `data[i][t]` the data it collected there and `cells[i][t]` the cell it stood on
-/// after that tick's move; `gamma` discounts the later visit back to tick t.
+/// after that tick's move ([`NOWHERE`] for a failed robot, which visits nothing); `gamma`
+/// discounts the later visit back to tick t.
 pub fn difference(reward: &[Vec<f64>], data: &[Vec<f64>], cells: &[Vec<u32>], gamma: f64) -> Vec<Vec<f64>> {
     let n = reward.len();
     // Every (cell, tick, robot), sorted: the visits of one cell are then in tick order.
@@ -25,6 +28,7 @@ pub fn difference(reward: &[Vec<f64>], data: &[Vec<f64>], cells: &[Vec<u32>], ga
         (0..n).flat_map(|i| cells[i].iter().enumerate().map(move |(t, &k)| (k, t, i))).collect();
     visits.sort_unstable();
     let mut out: Vec<Vec<f64>> = reward.to_vec();
+    visits.retain(|v| v.0 != NOWHERE);
     let mut start = 0;
     while start < visits.len() {
         let k = visits[start].0;
@@ -101,6 +105,19 @@ mod tests {
         let r = difference(&reward, &data, &cells, 0.9);
         assert_eq!(r[0], vec![0.0, 0.5, 0.0, -0.1]);
         assert_eq!(r[1], vec![0.0, 0.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn a_failed_robot_parked_on_the_cell_is_no_later_visitor() {
+        // Robot 1 failed on cell 7 before tick 0: it holds the cell but is nowhere for the credit,
+        // so robot 0, which takes cell 7 at tick 0, keeps its whole data.
+        let reward = vec![vec![2.0, 0.0], vec![0.0, 0.0]];
+        let data = vec![vec![2.0, 0.0], vec![0.0, 0.0]];
+        let cells = vec![vec![7, 8], vec![NOWHERE, NOWHERE]];
+        assert_eq!(difference(&reward, &data, &cells, 0.9), reward);
+        // Had it been active there at tick 1, robot 0's move would have saved it one tick.
+        let r = difference(&reward, &data, &[vec![7, 8], vec![6, 7]], 0.9);
+        assert!(close(r[0][0], 2.0 - 0.9 * 2.0), "{r:?}");
     }
 
     #[test]

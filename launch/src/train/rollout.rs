@@ -16,6 +16,9 @@ use rand::Rng as _;
 
 use crate::episode::{self, Observer};
 
+/// The cell of a robot that is no longer active (`Rollout::cells`).
+pub const NOWHERE: u32 = u32::MAX;
+
 /// What one robot did at one tick, when its policy chose the action.
 #[derive(Debug, Clone)]
 pub struct Step {
@@ -34,7 +37,8 @@ pub struct Rollout {
     pub rewards: Vec<Vec<f64>>,
     /// data[i][t]: the data robot i collected at tick t (the metric's share).
     pub data: Vec<Vec<f64>>,
-    /// cells[i][t]: the cell (row-major index) robot i stood on after tick t's move.
+    /// cells[i][t]: the cell (row-major index) robot i stood on after tick t's move, or
+    /// [`NOWHERE`] once it has failed.
     pub cells: Vec<Vec<u32>>,
     /// Team discounted data reward (the evaluation metric), for the learning curve.
     pub discounted_data: f64,
@@ -52,8 +56,10 @@ impl Observer for Recorder {
         for (i, r) in rec.reward.iter().enumerate() {
             self.rewards[i].push(*r);
             self.data[i].push(rec.data[i]);
+            // A failed robot holds its cell but collects nothing: it is nowhere for the credit.
             let k = w.field().grid().index(w.positions()[i]);
-            self.cells[i].push(u32::try_from(k).expect("grids have fewer than 2^32 cells"));
+            let cell = if w.is_active(i as RobotId) { u32::try_from(k).unwrap_or(NOWHERE) } else { NOWHERE };
+            self.cells[i].push(cell);
         }
     }
 

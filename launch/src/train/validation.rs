@@ -44,7 +44,8 @@ pub fn validate_seeds(controller: &Controller, cfg: &ModelConfig, v: Validation,
         .collect()
 }
 
-/// One validation episode's score: the team's discounted reward, divided by N/5 in `Extended`.
+/// One validation episode's score: the team's discounted reward, divided by N/5 in `Extended`
+/// and `Large`.
 fn score(controller: &Controller, f: &Field, c: &ModelConfig, rule: &StartRule, seed: u64, v: Validation) -> f64 {
     // Built-in settings: valid by construction, so a failure here is a bug, not input.
     let r =
