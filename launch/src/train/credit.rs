@@ -22,19 +22,18 @@ use super::rollout::NOWHERE;
 /// after that tick's move ([`NOWHERE`] for a failed robot, which visits nothing); `gamma`
 /// discounts the later visit back to tick t.
 pub fn difference(reward: &[Vec<f64>], data: &[Vec<f64>], cells: &[Vec<u32>], gamma: f64) -> Vec<Vec<f64>> {
-    let n = reward.len();
-    // Every (cell, tick, robot), sorted: the visits of one cell are then in tick order.
-    let mut visits: Vec<(u32, usize, usize)> =
-        (0..n).flat_map(|i| cells[i].iter().enumerate().map(move |(t, &k)| (k, t, i))).collect();
+    // Every (cell, tick, robot) of a robot still active, sorted: the visits of one cell are then
+    // together and in tick order.
+    let mut visits: Vec<(u32, usize, usize)> = cells
+        .iter()
+        .enumerate()
+        .flat_map(|(i, row)| row.iter().enumerate().map(move |(t, &k)| (k, t, i)))
+        .filter(|v| v.0 != NOWHERE)
+        .collect();
     visits.sort_unstable();
     let mut out: Vec<Vec<f64>> = reward.to_vec();
-    visits.retain(|v| v.0 != NOWHERE);
-    let mut start = 0;
-    while start < visits.len() {
-        let k = visits[start].0;
-        let end = start + visits[start..].iter().take_while(|v| v.0 == k).count();
-        credit_cell(&visits[start..end], data, gamma, &mut out);
-        start = end;
+    for cell in visits.chunk_by(|a, b| a.0 == b.0) {
+        credit_cell(cell, data, gamma, &mut out);
     }
     out
 }
@@ -47,8 +46,7 @@ fn credit_cell(visits: &[(u32, usize, usize)], data: &[Vec<f64>], gamma: f64, ou
         if d <= 0.0 {
             continue;
         }
-        let same_tick = visits.iter().filter(|v| v.1 == t && v.2 != i && data[v.2][t] > 0.0).count();
-        if same_tick > 0 {
+        if visits.iter().any(|v| v.1 == t && v.2 != i && data[v.2][t] > 0.0) {
             out[i][t] -= d;
             continue;
         }

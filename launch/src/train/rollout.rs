@@ -57,7 +57,7 @@ impl Observer for Recorder {
             self.rewards[i].push(*r);
             self.data[i].push(rec.data[i]);
             // A failed robot holds its cell but collects nothing: it is nowhere for the credit.
-            let k = w.field().grid().index(w.positions()[i]);
+            let k = w.grid().index(w.positions()[i]);
             let cell = if w.is_active(i as RobotId) { u32::try_from(k).unwrap_or(NOWHERE) } else { NOWHERE };
             self.cells[i].push(cell);
         }
