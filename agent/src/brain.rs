@@ -21,7 +21,7 @@ use thiserror::Error;
 
 pub use crate::act::{argmax, mask_walls, sample};
 use crate::avoid::{Avoidance, Sightings, avoid, random_allowed};
-use crate::features::{FEATURES, FeatureScratch, INTENT_FEATURES, MAX_FEATURES, extract};
+use crate::features::{CLAIMS_FEATURES, FEATURES, FeatureScratch, INTENT_FEATURES, MAX_FEATURES, SCALE, extract};
 use crate::filter::SensorModel;
 use crate::filter::{Disk, Scratch};
 use crate::map::BeliefMap;
@@ -477,6 +477,12 @@ impl Brain {
                         .filter_map(|h| crate::features::predicted(self.grid, h.cell, h.velocity, h.tick, tick))
                         .collect();
                     crate::features::intent(self.grid, self.own, &points, &mut self.features[FEATURES..]);
+                }
+                if self.feature_len == CLAIMS_FEATURES {
+                    let mates: Vec<Cell> = self.teammates.iter().filter(|_| !blind).map(Teammate::anchor).collect();
+                    let (fhat, scale) = (self.map.fhat(), self.features[SCALE]);
+                    let out = &mut self.features[FEATURES..CLAIMS_FEATURES];
+                    crate::features::claims(self.grid, fhat, self.own, &mates, scale, &mut self.feature_scratch, out);
                 }
                 let p = mask_walls(net.probabilities(&self.features[..self.feature_len]), self.walls.allowed(self.own));
                 let k = match self.selection {

@@ -198,3 +198,40 @@ fn the_split_rule_sends_robots_on_a_shared_cell_different_ways() {
     let argmax = decide_all(ActRule::Argmax);
     assert!(argmax.iter().all(|&a| a == argmax[0]), "{argmax:?}");
 }
+
+#[test]
+fn a_claims_network_sees_the_value_it_reaches_first_and_blind_sees_all_of_it() {
+    use crate::features::{CLAIMS_FEATURES, FEATURES, REGIONS};
+    let net = Arc::new(crate::policy::Mlp::init(
+        &crate::policy::Mlp::shape_for(CLAIMS_FEATURES),
+        &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init),
+    ));
+    let s = setup(2); // robot 0 at (0, 0), robot 1 at (0, 2), a flat 10x10 field
+    let run = |controller: Controller| {
+        let mut b = Brain::new(0, &s, controller, Selection::Argmax).unwrap();
+        b.observe(&obs(0, Cell::new(0, 0), vec![1]));
+        b.receive(&HistoryMsg { sender: 1, tick: 0, history: CompactHistory::encode(&[Cell::new(0, 2)]) }).unwrap();
+        b.decide();
+        assert_eq!(b.features().len(), CLAIMS_FEATURES);
+        (b.features()[FEATURES + REGIONS], b.belief_map().to_vec())
+    };
+    let (share, fhat) = run(Controller::Marlas(net.clone()));
+    // Robot 0 reaches (r, c) in max(r, c) moves, robot 1 in max(r, |c - 2|).
+    let (mut mine, mut total) = (0.0f64, 0.0f64);
+    for (k, &v) in fhat.iter().enumerate() {
+        let (r, c) = ((k / 10) as i32, (k % 10) as i32);
+        let (a, b) = (r.max(c), r.max((c - 2).abs()));
+        mine += f64::from(v)
+            * if a < b {
+                1.0
+            } else if a == b {
+                0.5
+            } else {
+                0.0
+            };
+        total += f64::from(v);
+    }
+    assert!(mine > 0.2 * total && mine < 0.35 * total, "robot 1 holds most of the field: {mine} of {total}");
+    assert!((f64::from(share) - mine / total).abs() < 1e-6, "share {share}, expected {}", mine / total);
+    assert_eq!(run(Controller::Blind(net)).0, 1.0, "blind: as if alone");
+}

@@ -19,6 +19,12 @@
 //! each teammate moved along the heading of the last history it sent (its mean step over the
 //! last [`HEADING_STEPS`] positions), counted while that history is at most [`INTENT_STALE`]
 //! ticks old. It tells a robot where its linked teammates are going, not only where they are.
+//!
+//! The claims layout (74 inputs) appends to the basic 49 the same 24 regions over the *claimed*
+//! belief map, F_hat where this robot reaches a cell before every teammate (counted half where it
+//! ties), and one more input: the claimed share of the whole map's value ([`claims`]). It tells a
+//! robot which of the value around it is its own to take, the partition a coordinated team
+//! would agree on, from what it already knows.
 
 use marlas_shared::{Action, Cell, Grid};
 
@@ -30,8 +36,10 @@ pub const SCALE: usize = 2 * REGIONS;
 pub const FEATURES: usize = 2 * REGIONS + 1;
 /// Length of the intent layout: the basic 49 plus 24 predicted-teammate counts.
 pub const INTENT_FEATURES: usize = FEATURES + REGIONS;
+/// Length of the claims layout: the basic 49, 24 claimed-value regions and the claimed share.
+pub const CLAIMS_FEATURES: usize = FEATURES + REGIONS + 1;
 /// The longest input any layout has.
-pub const MAX_FEATURES: usize = INTENT_FEATURES;
+pub const MAX_FEATURES: usize = CLAIMS_FEATURES;
 /// How far ahead the intent features place each teammate, in ticks.
 pub const INTENT_LOOK: u32 = 5;
 /// Positions of a history its heading is measured over.
@@ -135,13 +143,16 @@ fn regions(grid: Grid, own: Cell) -> [Rect; REGIONS] {
 pub struct Corners {
     rows: Vec<usize>,
     cols: Vec<usize>,
-    /// Per map, `sat[i * cols.len() + j]` = the table at (rows[i], cols[j]).
-    sat: [Vec<f64>; 2],
+    /// How many maps the last build summed.
+    maps: usize,
+    /// Map m's table at (rows[i], cols[j]) is `sat[(m * rows.len() + i) * cols.len() + j]`.
+    sat: Vec<f64>,
 }
 
 impl Corners {
-    /// The boundaries of `rects`, then both maps' table entries at them.
-    fn build(&mut self, grid: Grid, rects: &[Rect], maps: [&[f32]; 2]) {
+    /// The boundaries of `rects`, then every map's table entries at them. The maps' running sums
+    /// are independent chains in one sweep; each adds its cells in the full table's order.
+    fn build<const M: usize>(&mut self, grid: Grid, rects: &[Rect], maps: [&[f32]; M]) {
         self.rows.clear();
         self.cols.clear();
         for q in rects {
@@ -155,28 +166,33 @@ impl Corners {
         let (nr, nc, w) = (self.rows.len(), self.cols.len(), grid.w);
         let last_col = self.cols.last().copied().unwrap_or(0);
         let last_row = self.rows.last().copied().unwrap_or(0);
-        for s in &mut self.sat {
-            s.clear();
-            s.resize(nr * nc, 0.0);
-        }
-        let [a, b] = maps;
-        let mut acc = [vec![0.0f64; nc], vec![0.0f64; nc]];
+        self.maps = M;
+        self.sat.clear();
+        self.sat.resize(M * nr * nc, 0.0);
+        let mut acc = vec![0.0f64; M * nc];
         let mut i = usize::from(self.rows.first() == Some(&0));
         for r in 0..last_row {
-            let (ra, rb) = (&a[r * w..r * w + last_col], &b[r * w..r * w + last_col]);
-            let (mut sa, mut sb, mut from) = (0.0f64, 0.0f64, 0usize);
+            let rows: [&[f32]; M] = std::array::from_fn(|m| &maps[m][r * w..r * w + last_col]);
+            let (mut s, mut from) = ([0.0f64; M], 0usize);
             for (j, &c) in self.cols.iter().enumerate() {
-                for (&x, &y) in ra[from..c].iter().zip(&rb[from..c]) {
-                    sa += f64::from(x);
-                    sb += f64::from(y);
+                let seg: [&[f32]; M] = std::array::from_fn(|m| &rows[m][from..c]);
+                // The M maps in lockstep, each its own chain (an iterator per map cannot zip).
+                #[allow(clippy::needless_range_loop)]
+                for x in 0..c - from {
+                    for m in 0..M {
+                        s[m] += f64::from(seg[m][x]);
+                    }
                 }
                 from = c;
-                acc[0][j] += sa;
-                acc[1][j] += sb;
+                for m in 0..M {
+                    acc[m * nc + j] += s[m];
+                }
             }
             if self.rows.get(i) == Some(&(r + 1)) {
-                self.sat[0][i * nc..(i + 1) * nc].copy_from_slice(&acc[0]);
-                self.sat[1][i * nc..(i + 1) * nc].copy_from_slice(&acc[1]);
+                for m in 0..M {
+                    let at = (m * nr + i) * nc;
+                    self.sat[at..at + nc].copy_from_slice(&acc[m * nc..(m + 1) * nc]);
+                }
                 i += 1;
             }
         }
@@ -185,10 +201,11 @@ impl Corners {
     fn at(&self, map: usize, r: usize, c: usize) -> f64 {
         let i = self.rows.iter().position(|&x| x == r).expect("a boundary");
         let j = self.cols.iter().position(|&x| x == c).expect("a boundary");
-        self.sat[map][i * self.cols.len() + j]
+        debug_assert!(map < self.maps);
+        self.sat[(map * self.rows.len() + i) * self.cols.len() + j]
     }
 
-    /// The sum of map `map` (0 or 1) over `q`, as the full table gives it.
+    /// The sum of map `map` over `q`, as the full table gives it.
     fn sum(&self, map: usize, q: &Rect) -> f64 {
         self.at(map, q.r1, q.c1) - self.at(map, q.r0, q.c1) - self.at(map, q.r1, q.c0) + self.at(map, q.r0, q.c0)
     }
@@ -198,6 +215,10 @@ impl Corners {
 #[derive(Debug, Clone, Default)]
 pub struct FeatureScratch {
     corners: Corners,
+    /// Per cell, the fewest moves any teammate needs to reach it (claims layout).
+    nearest: Vec<u16>,
+    /// F_hat on the cells this robot claims (claims layout).
+    claimed: Vec<f32>,
 }
 
 /// Fills `out` with the 49 features for a robot at `own`.
@@ -225,6 +246,67 @@ pub fn extract(
         out[i] = (raw[i] * inv) as f32;
     }
     out[SCALE] = scale as f32;
+}
+
+/// Moves between two cells on the 8-connected grid (the Chebyshev distance).
+fn moves(a: Cell, b: Cell) -> u16 {
+    a.row.abs_diff(b.row).max(a.col.abs_diff(b.col))
+}
+
+/// Fills `out` (25 values) with the claims layout's inputs for a robot at `own`: the 24 regions'
+/// mean claimed value over `fhat`, divided by `scale` (the basic layout's scale input, so a claimed
+/// feature never exceeds its basic one), then the claimed share of the map's total value.
+///
+/// A cell is claimed when the robot needs fewer moves to reach it than every teammate (weight 1),
+/// as few as the nearest (weight 1/2), or none is known (1). A teammate stands where it was last
+/// known exactly (`Teammate::anchor`: this tick for a linked teammate, the end of its last history
+/// otherwise): the centre of its belief, which a random walk keeps there. O(N x cells).
+pub fn claims(
+    grid: Grid,
+    fhat: &[f32],
+    own: Cell,
+    teammates: &[Cell],
+    scale: f32,
+    scratch: &mut FeatureScratch,
+    out: &mut [f32],
+) {
+    let (h, w) = (grid.h, grid.w);
+    let FeatureScratch { corners, nearest, claimed } = scratch;
+    nearest.clear();
+    nearest.resize(h * w, u16::MAX);
+    for m in teammates {
+        for r in 0..h {
+            let dr = (r as u16).abs_diff(m.row);
+            let row = &mut nearest[r * w..(r + 1) * w];
+            for (c, n) in row.iter_mut().enumerate() {
+                *n = (*n).min(dr.max((c as u16).abs_diff(m.col)));
+            }
+        }
+    }
+    claimed.clear();
+    claimed.resize(h * w, 0.0);
+    let (mut total, mut mine) = (0.0f64, 0.0f64);
+    for r in 0..h {
+        for c in 0..w {
+            let k = r * w + c;
+            let me = moves(own, Cell::new(r as u16, c as u16));
+            let weight = match me.cmp(&nearest[k]) {
+                std::cmp::Ordering::Less => 1.0,
+                std::cmp::Ordering::Equal => 0.5,
+                std::cmp::Ordering::Greater => 0.0,
+            };
+            claimed[k] = fhat[k] * weight;
+            total += f64::from(fhat[k]);
+            mine += f64::from(claimed[k]);
+        }
+    }
+    let rects = regions(grid, own);
+    corners.build(grid, &rects, [&claimed[..]]);
+    let inv = if scale > 1e-9 { 1.0 / f64::from(scale) } else { 0.0 };
+    for (o, q) in out[..REGIONS].iter_mut().zip(&rects) {
+        *o = (corners.sum(0, q) / q.divisor * inv) as f32;
+    }
+    out[REGIONS] = if total > 1e-12 { (mine / total) as f32 } else { 0.0 };
 }
 
 #[cfg(test)]
@@ -379,5 +461,72 @@ mod scale_tests {
         extract(g, &m, &[0.0; 100], Cell::new(0, 0), &mut FeatureScratch::default(), &mut out);
         assert_eq!(out[19], 1.0, "SE far region is the best direction");
         assert!((out[SCALE] - 1e-3 / 25.0).abs() < 1e-7);
+    }
+}
+
+#[cfg(test)]
+mod claims_tests {
+    use super::*;
+
+    fn claims_of(grid: Grid, fhat: &[f32], own: Cell, mates: &[Cell]) -> ([f32; FEATURES], [f32; REGIONS + 1]) {
+        let team = vec![0.0f32; grid.cells()];
+        let mut scratch = FeatureScratch::default();
+        let mut basic = [0.0; FEATURES];
+        extract(grid, fhat, &team, own, &mut scratch, &mut basic);
+        let mut out = [9.0; REGIONS + 1];
+        claims(grid, fhat, own, mates, basic[SCALE], &mut scratch, &mut out);
+        (basic, out)
+    }
+
+    #[test]
+    fn a_row_is_split_at_the_midpoint_and_a_tie_counts_half() {
+        // 1x9 row of value 1; the robot at column 0, a teammate at column 6: columns 0-2 are
+        // nearer the robot, 3 is a tie, 4-8 nearer the teammate.
+        let g = Grid::new(1, 9);
+        let (basic, out) = claims_of(g, &[1.0; 9], Cell::new(0, 0), &[Cell::new(0, 6)]);
+        assert_eq!(basic[SCALE], 1.0);
+        assert_eq!(out[2], 1.0, "E neighbour (0, 1) is the robot's");
+        // E ring block: columns 2..=4 of row 0 (the rest is off the map), fixed divisor 9.
+        assert!((out[10] - 1.5 / 9.0).abs() < 1e-6, "{}", out[10]);
+        // E far region: columns 5..9, all nearer the teammate.
+        assert_eq!(out[18], 0.0);
+        assert!((out[REGIONS] - 3.5 / 9.0).abs() < 1e-6, "share {}", out[REGIONS]);
+        // Nothing claimed beyond what the basic layout sees.
+        assert!(out[..REGIONS].iter().zip(&basic[..REGIONS]).all(|(c, b)| c <= b));
+    }
+
+    #[test]
+    fn the_nearest_of_several_teammates_decides_and_value_weights_the_share() {
+        // 5x5, the robot in the centre; teammates at two corners take their corners.
+        let g = Grid::new(5, 5);
+        let mut fhat = vec![1.0f32; 25];
+        fhat[g.index(Cell::new(4, 4))] = 6.0; // a valuable cell next to no teammate
+        let (_, out) = claims_of(g, &fhat, Cell::new(2, 2), &[Cell::new(0, 0), Cell::new(0, 4)]);
+        // Weights worked by hand (moves to the robot against moves to the nearer teammate):
+        // row 0: only (0, 2) ties (2 against 2); row 1: (1, 1) and (1, 3) tie, (1, 2) is the
+        // robot's; row 2: the ends tie; rows 3 and 4 are the robot's.
+        let weights =
+            [[0.0, 0.0, 0.5, 0.0, 0.0], [0.0, 0.5, 1.0, 0.5, 0.0], [0.5, 1.0, 1.0, 1.0, 0.5], [1.0; 5], [1.0; 5]];
+        let claimed: f32 = (0..25).map(|k| weights[k / 5][k % 5] * fhat[k]).sum();
+        assert_eq!(claimed, 21.5);
+        assert!((out[REGIONS] - claimed / 30.0).abs() < 1e-6, "share {}", out[REGIONS]);
+        // S neighbour (3, 2) is claimed whole; the basic scale is the best region's mean.
+        let (basic, _) = claims_of(g, &fhat, Cell::new(2, 2), &[]);
+        assert_eq!(out[4], 1.0 / basic[SCALE]);
+        // N neighbour (1, 2) whole, NW neighbour (1, 1) half.
+        assert_eq!(out[0], 1.0 / basic[SCALE]);
+        assert_eq!(out[7], 0.5 / basic[SCALE]);
+    }
+
+    #[test]
+    fn with_no_teammate_known_everything_is_claimed() {
+        let g = Grid::new(12, 12);
+        let fhat: Vec<f32> = (0..144).map(|k| (k % 7) as f32).collect();
+        let (basic, out) = claims_of(g, &fhat, Cell::new(5, 6), &[]);
+        assert_eq!(&out[..REGIONS], &basic[..REGIONS]);
+        assert_eq!(out[REGIONS], 1.0);
+        // All consumed: nothing to claim, no NaN.
+        let (_, out) = claims_of(g, &[0.0; 144], Cell::new(5, 6), &[Cell::new(0, 0)]);
+        assert!(out.iter().all(|&x| x == 0.0));
     }
 }

@@ -12,7 +12,7 @@ use ndarray::{Array1, Array2, ArrayView1};
 use rand::Rng as _;
 use thiserror::Error;
 
-use crate::features::{FEATURES, INTENT_FEATURES};
+use crate::features::{CLAIMS_FEATURES, FEATURES, INTENT_FEATURES};
 use marlas_shared::Action;
 
 pub const HIDDEN: usize = 128;
@@ -46,7 +46,7 @@ impl Mlp {
         Self::shape_for(FEATURES)
     }
 
-    /// The MARLAS layer sizes for an input layout of `inputs` features (49 basic, 73 intent).
+    /// The MARLAS layer sizes for an input layout of `inputs` features (49 basic, 73 intent, 74 claims).
     pub fn shape_for(inputs: usize) -> [usize; 4] {
         [inputs, HIDDEN, HIDDEN, Action::COUNT]
     }
@@ -73,7 +73,43 @@ impl Mlp {
     }
 
     /// The logits for one input: tanh after every layer but the last.
+    ///
+    /// Each layer runs as a sum of the weight matrix's rows scaled by the inputs (contiguous, so
+    /// it vectorises), output j adding `w[i][j] * x[i]` for i = 0, 1, ... in turn from 0: the
+    /// additions of ndarray's `x.dot(&w)` in the same order, so the logits are its bits (test
+    /// `logits_equal_ndarray_dot_bit_for_bit`), about ten times faster than its strided columns.
     pub fn logits(&self, x: ArrayView1<f32>) -> Array1<f32> {
+        let mut a: Vec<f32> = x.to_vec();
+        let last = self.layers.len() - 1;
+        for (i, l) in self.layers.iter().enumerate() {
+            let mut z = match l.w.as_slice() {
+                Some(w) if l.w.nrows() == a.len() => {
+                    let mut z = vec![0.0f32; l.w.ncols()];
+                    for (row, &xi) in w.chunks_exact(l.w.ncols().max(1)).zip(&a) {
+                        for (zj, &wij) in z.iter_mut().zip(row) {
+                            *zj += wij * xi;
+                        }
+                    }
+                    z
+                }
+                // Not in standard layout (or a shape mismatch ndarray reports): ndarray's product.
+                _ => ArrayView1::from(&a[..]).dot(&l.w).to_vec(),
+            };
+            for (zj, &bj) in z.iter_mut().zip(&l.b) {
+                *zj += bj;
+            }
+            if i < last {
+                z.iter_mut().for_each(|v| *v = v.tanh());
+            }
+            a = z;
+        }
+        Array1::from(a)
+    }
+
+    /// The logits exactly as ndarray computes them (`x.dot(&w) + &b`, tanh between layers): the
+    /// reference [`Mlp::logits`] is checked against.
+    #[cfg(test)]
+    pub(crate) fn logits_ndarray(&self, x: ArrayView1<f32>) -> Array1<f32> {
         let mut a = x.to_owned();
         let last = self.layers.len() - 1;
         for (i, l) in self.layers.iter().enumerate() {
@@ -140,12 +176,13 @@ impl Mlp {
             pos += 8;
         }
         let inputs = shapes.first().map_or(0, |s| s.0);
-        let expected = Self::shape_for(if inputs == INTENT_FEATURES { INTENT_FEATURES } else { FEATURES });
+        let layout = [INTENT_FEATURES, CLAIMS_FEATURES].into_iter().find(|&n| n == inputs).unwrap_or(FEATURES);
+        let expected = Self::shape_for(layout);
         let want: Vec<(usize, usize)> = expected.windows(2).map(|p| (p[0], p[1])).collect();
         if shapes != want {
             return Err(bad(format!(
-                "layer shapes {shapes:?}, expected {want:?} (input {FEATURES} or {INTENT_FEATURES} features, {} \
-                 actions)",
+                "layer shapes {shapes:?}, expected {want:?} (input {FEATURES}, {INTENT_FEATURES} or \
+                 {CLAIMS_FEATURES} features, {} actions)",
                 Action::COUNT
             )));
         }
@@ -199,6 +236,30 @@ pub fn softmax(logits: &[f32]) -> [f32; 8] {
 mod tests {
     use super::*;
     use marlas_shared::rng::{Stream, stream};
+
+    #[test]
+    fn logits_equal_ndarray_dot_bit_for_bit() {
+        let mut rng = stream(7, Stream::Init);
+        let mut nets = vec![shipped(), shipped_independent()];
+        for inputs in [FEATURES, INTENT_FEATURES, CLAIMS_FEATURES] {
+            nets.push(Mlp::init(&Mlp::shape_for(inputs), &mut rng));
+        }
+        for net in &nets {
+            for trial in 0..200 {
+                // Inputs over many magnitudes and signs, zeros and exact ties included.
+                let x: Vec<f32> = (0..net.input_size())
+                    .map(|k| match (trial + k) % 5 {
+                        0 => 0.0,
+                        1 => -0.0,
+                        _ => rng.random_range(-1.0f32..1.0) * 10f32.powi(rng.random_range(-6..3)),
+                    })
+                    .collect();
+                let (fast, slow) = (net.logits(ArrayView1::from(&x[..])), net.logits_ndarray(ArrayView1::from(&x[..])));
+                let bits = |a: &Array1<f32>| a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&fast), bits(&slow), "input width {} trial {trial}", net.input_size());
+            }
+        }
+    }
 
     #[test]
     fn round_trips_and_gives_a_distribution() {

@@ -120,6 +120,11 @@ impl Teammate {
     /// the tick's histories: a teammate fixed this tick never needs the step (a fix replays only
     /// earlier readings and then collapses the belief), and the step's second pass (the scaling,
     /// added to the belief map) follows its first while the belief is still in cache.
+    /// Where the teammate was last known exactly (its start, or the end of its last history).
+    pub fn anchor(&self) -> Cell {
+        self.anchor_cell
+    }
+
     pub fn observe(&mut self, reading: Reading) {
         self.estimating = reading.estimation;
         self.unstepped = true;

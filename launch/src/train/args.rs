@@ -47,6 +47,8 @@ pub enum FeatureSet {
     Basic,
     /// The 73 inputs: basic plus the regions' counts of teammates predicted along their headings.
     Intent,
+    /// The 74 inputs: basic plus the regions' value this robot reaches before every teammate.
+    Claims,
 }
 
 /// The policy update.

@@ -176,6 +176,7 @@ fn initial_state(args: &TrainArgs) -> Result<State> {
     let inputs = match args.features {
         FeatureSet::Basic => marlas_agent::features::FEATURES,
         FeatureSet::Intent => marlas_agent::features::INTENT_FEATURES,
+        FeatureSet::Claims => marlas_agent::features::CLAIMS_FEATURES,
     };
     let mut net = Mlp::init(&Mlp::shape_for(inputs), &mut stream(args.seed, Stream::Init));
     if let Some(p) = &args.init {
