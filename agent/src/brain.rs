@@ -33,8 +33,9 @@ use crate::teammates::{Reading, Teammate, checkpoint_interval};
 pub enum Controller {
     /// The learned MARLAS policy.
     Marlas(Arc<Mlp>),
-    /// The MARLAS network with its 24 teammate-belief inputs zeroed (estimation, histories and
-    /// the belief map unchanged): how much the policy uses the teammate channel.
+    /// The MARLAS network with its 24 teammate-belief inputs zeroed (and intent inputs zeroed,
+    /// claims inputs as if alone, for those layouts; estimation, histories and the belief map
+    /// unchanged): how much the policy uses the teammate channel.
     Blind(Arc<Mlp>),
     /// The paper's "independently trained" baseline: a policy trained as a single robot, run
     /// without teammate-position estimation; its belief map learns only from the full

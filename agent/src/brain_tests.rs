@@ -201,37 +201,60 @@ fn the_split_rule_sends_robots_on_a_shared_cell_different_ways() {
 
 #[test]
 fn a_claims_network_sees_the_value_it_reaches_first_and_blind_sees_all_of_it() {
-    use crate::features::{CLAIMS_FEATURES, FEATURES, REGIONS};
+    use crate::features::{CLAIMS_FEATURES, FEATURES, REGIONS, SCALE};
     let net = Arc::new(crate::policy::Mlp::init(
         &crate::policy::Mlp::shape_for(CLAIMS_FEATURES),
         &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init),
     ));
     let s = setup(2); // robot 0 at (0, 0), robot 1 at (0, 2), a flat 10x10 field
+    let grid = s.prior.grid();
+    // Three ticks out of range, then tick 3 in range with a history that ends at (3, 5): the
+    // teammate is placed there, not at its start.
     let run = |controller: Controller| {
         let mut b = Brain::new(0, &s, controller, Selection::Argmax).unwrap();
-        b.observe(&obs(0, Cell::new(0, 0), vec![1]));
-        b.receive(&HistoryMsg { sender: 1, tick: 0, history: CompactHistory::encode(&[Cell::new(0, 2)]) }).unwrap();
+        let mut me = Cell::new(0, 0);
+        for t in 0..3 {
+            b.observe(&obs(t, me, vec![]));
+            me = grid.step(me, b.decide().action);
+        }
+        b.observe(&obs(3, me, vec![1]));
+        let path = [Cell::new(0, 2), Cell::new(1, 3), Cell::new(2, 4), Cell::new(3, 5)];
+        b.receive(&HistoryMsg { sender: 1, tick: 3, history: CompactHistory::encode(&path) }).unwrap();
         b.decide();
         assert_eq!(b.features().len(), CLAIMS_FEATURES);
-        (b.features()[FEATURES + REGIONS], b.belief_map().to_vec())
+        (b.features().to_vec(), b.belief_map().to_vec(), me)
     };
-    let (share, fhat) = run(Controller::Marlas(net.clone()));
-    // Robot 0 reaches (r, c) in max(r, c) moves, robot 1 in max(r, |c - 2|).
+    let (x, fhat, me) = run(Controller::Marlas(net.clone()));
+    let moves = |a: Cell, b: Cell| i32::from(a.row.abs_diff(b.row).max(a.col.abs_diff(b.col)));
+    let weight = |c: Cell| match moves(me, c).cmp(&moves(Cell::new(3, 5), c)) {
+        std::cmp::Ordering::Less => 1.0,
+        std::cmp::Ordering::Equal => 0.5,
+        std::cmp::Ordering::Greater => 0.0,
+    };
     let (mut mine, mut total) = (0.0f64, 0.0f64);
     for (k, &v) in fhat.iter().enumerate() {
-        let (r, c) = ((k / 10) as i32, (k % 10) as i32);
-        let (a, b) = (r.max(c), r.max((c - 2).abs()));
-        mine += f64::from(v)
-            * if a < b {
-                1.0
-            } else if a == b {
-                0.5
-            } else {
-                0.0
-            };
+        mine += f64::from(v) * weight(grid.cell_of(k));
         total += f64::from(v);
     }
-    assert!(mine > 0.2 * total && mine < 0.35 * total, "robot 1 holds most of the field: {mine} of {total}");
-    assert!((f64::from(share) - mine / total).abs() < 1e-6, "share {share}, expected {}", mine / total);
-    assert_eq!(run(Controller::Blind(net)).0, 1.0, "blind: as if alone");
+    assert!(mine > 0.05 * total && mine < 0.95 * total, "both hold part of the field: {mine} of {total}");
+    let share = f64::from(x[FEATURES + REGIONS]);
+    assert!((share - mine / total).abs() < 1e-6, "share {share}, expected {}", mine / total);
+    // Each neighbour input is that cell's claimed value over the scale input (0 off the map).
+    for (i, a) in Action::ALL.iter().enumerate() {
+        let (dr, dc) = a.delta();
+        let (r, c) = (i64::from(me.row) + dr, i64::from(me.col) + dc);
+        let want = if grid.contains(r, c) {
+            let cell = Cell::new(r as u16, c as u16);
+            weight(cell) * f64::from(fhat[grid.index(cell)]) / f64::from(x[SCALE])
+        } else {
+            0.0
+        };
+        assert!(
+            (f64::from(x[FEATURES + i]) - want).abs() < 1e-6,
+            "neighbour {a:?}: {} against {want}",
+            x[FEATURES + i]
+        );
+    }
+    let (blind, _, _) = run(Controller::Blind(net));
+    assert_eq!(blind[FEATURES + REGIONS], 1.0, "blind: as if alone");
 }

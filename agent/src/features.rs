@@ -131,14 +131,15 @@ fn regions(grid: Grid, own: Cell) -> [Rect; REGIONS] {
     out
 }
 
-/// The summed-area table of two maps at once, kept only at the corners the regions use.
+/// The summed-area table of one or more maps at once, kept only at the corners the regions use.
 ///
 /// The regions' edges fall on at most 8 row and 8 column boundaries, so of the (h+1)(w+1) table
 /// only 8x8 entries per map are ever read. Each entry is computed exactly as the full table
 /// would compute it (the same f64 additions in the same order: a running sum along each row, and
 /// the rows' prefixes added top to bottom), so the features are bit for bit those of a full
 /// table (test `corner_sums_equal_the_full_summed_area_table`), but nothing of the grid's size is
-/// written, and the two maps' running sums are independent chains the CPU overlaps.
+/// written, and the maps' running sums are independent chains the CPU overlaps (two for the basic
+/// layout, one for the claims).
 #[derive(Debug, Clone, Default)]
 pub struct Corners {
     rows: Vec<usize>,
@@ -255,12 +256,14 @@ fn moves(a: Cell, b: Cell) -> u16 {
 
 /// Fills `out` (25 values) with the claims layout's inputs for a robot at `own`: the 24 regions'
 /// mean claimed value over `fhat`, divided by `scale` (the basic layout's scale input, so a claimed
-/// feature never exceeds its basic one), then the claimed share of the map's total value.
+/// feature is at most its basic one up to rounding: `scale` is the f32 input, the basic features
+/// divide by its f64 value), then the claimed share of the map's total value.
 ///
 /// A cell is claimed when the robot needs fewer moves to reach it than every teammate (weight 1),
 /// as few as the nearest (weight 1/2), or none is known (1). A teammate stands where it was last
 /// known exactly (`Teammate::anchor`: this tick for a linked teammate, the end of its last history
-/// otherwise): the centre of its belief, which a random walk keeps there. O(N x cells).
+/// otherwise), whatever the age of that news: the centre of its belief, which a random walk keeps
+/// there (a failed teammate keeps claiming around its last cell). Moves ignore walls. O(N x cells).
 pub fn claims(
     grid: Grid,
     fhat: &[f32],
@@ -417,6 +420,14 @@ mod corner_tests {
                     assert_eq!(scratch.corners.sum(0, q).to_bits(), full(&sa).to_bits(), "{h}x{w} at {own}");
                     assert_eq!(scratch.corners.sum(1, q).to_bits(), full(&sb).to_bits(), "{h}x{w} at {own}");
                 }
+                // One map alone (the claims layout's build) adds in the same order.
+                scratch.corners.build(g, &rects, [&team[..]]);
+                for q in &rects {
+                    let w1 = w + 1;
+                    let full =
+                        sb[q.r1 * w1 + q.c1] - sb[q.r0 * w1 + q.c1] - sb[q.r1 * w1 + q.c0] + sb[q.r0 * w1 + q.c0];
+                    assert_eq!(scratch.corners.sum(0, q).to_bits(), full.to_bits(), "one map, {h}x{w} at {own}");
+                }
             }
         }
     }
@@ -523,7 +534,8 @@ mod claims_tests {
         let g = Grid::new(12, 12);
         let fhat: Vec<f32> = (0..144).map(|k| (k % 7) as f32).collect();
         let (basic, out) = claims_of(g, &fhat, Cell::new(5, 6), &[]);
-        assert_eq!(&out[..REGIONS], &basic[..REGIONS]);
+        // Equal up to rounding (the claims divide by the f32 scale input).
+        assert!(out[..REGIONS].iter().zip(&basic[..REGIONS]).all(|(c, b)| (c - b).abs() <= 1e-6 * b.abs().max(1.0)));
         assert_eq!(out[REGIONS], 1.0);
         // All consumed: nothing to claim, no NaN.
         let (_, out) = claims_of(g, &[0.0; 144], Cell::new(5, 6), &[Cell::new(0, 0)]);

@@ -77,13 +77,16 @@ impl Mlp {
     /// Each layer runs as a sum of the weight matrix's rows scaled by the inputs (contiguous, so
     /// it vectorises), output j adding `w[i][j] * x[i]` for i = 0, 1, ... in turn from 0: the
     /// additions of ndarray's `x.dot(&w)` in the same order, so the logits are its bits (test
-    /// `logits_equal_ndarray_dot_bit_for_bit`), about ten times faster than its strided columns.
+    /// `logits_equal_ndarray_dot_bit_for_bit`), where ndarray walks the strided columns of `w`
+    /// (about three times slower, `docs/PERFORMANCE.md`, fifth pass). A one-column layer with 8 or
+    /// more inputs is left to ndarray: its column is contiguous, and ndarray then sums it in 8
+    /// lanes (`unrolled_dot`), another order.
     pub fn logits(&self, x: ArrayView1<f32>) -> Array1<f32> {
         let mut a: Vec<f32> = x.to_vec();
         let last = self.layers.len() - 1;
         for (i, l) in self.layers.iter().enumerate() {
             let mut z = match l.w.as_slice() {
-                Some(w) if l.w.nrows() == a.len() => {
+                Some(w) if l.w.nrows() == a.len() && (l.w.ncols() > 1 || a.len() < 8) => {
                     let mut z = vec![0.0f32; l.w.ncols()];
                     for (row, &xi) in w.chunks_exact(l.w.ncols().max(1)).zip(&a) {
                         for (zj, &wij) in z.iter_mut().zip(row) {
@@ -92,7 +95,8 @@ impl Mlp {
                     }
                     z
                 }
-                // Not in standard layout (or a shape mismatch ndarray reports): ndarray's product.
+                // Not in standard layout, one column of 8 or more rows (see above), or a shape
+                // mismatch ndarray reports: ndarray's product.
                 _ => ArrayView1::from(&a[..]).dot(&l.w).to_vec(),
             };
             for (zj, &bj) in z.iter_mut().zip(&l.b) {
@@ -146,7 +150,7 @@ impl Mlp {
     }
 
     /// Parses the file format; `origin` names the source in errors. The network must be the
-    /// MARLAS shape (49 -> 128 -> 128 -> 8).
+    /// MARLAS shape for one of the input layouts (49, 73 or 74 -> 128 -> 128 -> 8).
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, PolicyError> {
         let bad = |problem: String| PolicyError::Format { path: origin.to_string(), problem };
         let magic_len = bytes.len().min(MAGIC.len());
@@ -244,6 +248,11 @@ mod tests {
         for inputs in [FEATURES, INTENT_FEATURES, CLAIMS_FEATURES] {
             nets.push(Mlp::init(&Mlp::shape_for(inputs), &mut rng));
         }
+        // Shapes where ndarray changes strategy: one output column (contiguous, summed in 8
+        // lanes from 8 rows on), a single input, narrow layers.
+        for sizes in [&[16, 5, 1][..], &[7, 1], &[1, 3, 2], &[9, 1, 1], &[3, 2]] {
+            nets.push(Mlp::init(sizes, &mut rng));
+        }
         for net in &nets {
             for trial in 0..200 {
                 // Inputs over many magnitudes and signs, zeros and exact ties included.
@@ -263,6 +272,12 @@ mod tests {
 
     #[test]
     fn round_trips_and_gives_a_distribution() {
+        for inputs in [FEATURES, INTENT_FEATURES, CLAIMS_FEATURES] {
+            let net = Mlp::init(&Mlp::shape_for(inputs), &mut stream(1, Stream::Init));
+            assert_eq!(Mlp::from_bytes(&net.to_bytes(), "mem").unwrap(), net, "{inputs} inputs");
+        }
+        let wrong = Mlp::init(&Mlp::shape_for(CLAIMS_FEATURES + 1), &mut stream(1, Stream::Init));
+        assert!(Mlp::from_bytes(&wrong.to_bytes(), "mem").unwrap_err().to_string().contains("74 features"));
         let net = Mlp::init(&Mlp::shape(), &mut stream(1, Stream::Init));
         let back = Mlp::from_bytes(&net.to_bytes(), "mem").unwrap();
         assert_eq!(net, back);

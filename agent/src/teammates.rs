@@ -116,15 +116,15 @@ impl Teammate {
         self.belief.support()
     }
 
-    /// Records this tick's reading. The live belief advances in [`Teammate::contribute`], after
-    /// the tick's histories: a teammate fixed this tick never needs the step (a fix replays only
-    /// earlier readings and then collapses the belief), and the step's second pass (the scaling,
-    /// added to the belief map) follows its first while the belief is still in cache.
     /// Where the teammate was last known exactly (its start, or the end of its last history).
     pub fn anchor(&self) -> Cell {
         self.anchor_cell
     }
 
+    /// Records this tick's reading. The live belief advances in [`Teammate::contribute`], after
+    /// the tick's histories: a teammate fixed this tick never needs the step (a fix replays only
+    /// earlier readings and then collapses the belief), and the step's second pass (the scaling,
+    /// added to the belief map) follows its first while the belief is still in cache.
     pub fn observe(&mut self, reading: Reading) {
         self.estimating = reading.estimation;
         self.unstepped = true;
