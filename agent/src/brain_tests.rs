@@ -225,7 +225,7 @@ fn a_claims_network_sees_the_value_it_reaches_first_and_blind_sees_all_of_it() {
         (b.features().to_vec(), b.belief_map().to_vec(), me)
     };
     let (x, fhat, me) = run(Controller::Marlas(net.clone()));
-    let moves = |a: Cell, b: Cell| i32::from(a.row.abs_diff(b.row).max(a.col.abs_diff(b.col)));
+    let moves = crate::baselines::chebyshev;
     let weight = |c: Cell| match moves(me, c).cmp(&moves(Cell::new(3, 5), c)) {
         std::cmp::Ordering::Less => 1.0,
         std::cmp::Ordering::Equal => 0.5,

@@ -26,6 +26,7 @@
 //! robot which of the value around it is its own to take, the partition a coordinated team
 //! would agree on, from what it already knows.
 
+use crate::baselines::chebyshev;
 use marlas_shared::{Action, Cell, Grid};
 
 /// Regions per map.
@@ -144,8 +145,6 @@ fn regions(grid: Grid, own: Cell) -> [Rect; REGIONS] {
 pub struct Corners {
     rows: Vec<usize>,
     cols: Vec<usize>,
-    /// How many maps the last build summed.
-    maps: usize,
     /// Map m's table at (rows[i], cols[j]) is `sat[(m * rows.len() + i) * cols.len() + j]`.
     sat: Vec<f64>,
 }
@@ -167,7 +166,6 @@ impl Corners {
         let (nr, nc, w) = (self.rows.len(), self.cols.len(), grid.w);
         let last_col = self.cols.last().copied().unwrap_or(0);
         let last_row = self.rows.last().copied().unwrap_or(0);
-        self.maps = M;
         self.sat.clear();
         self.sat.resize(M * nr * nc, 0.0);
         let mut acc = vec![0.0f64; M * nc];
@@ -202,7 +200,6 @@ impl Corners {
     fn at(&self, map: usize, r: usize, c: usize) -> f64 {
         let i = self.rows.iter().position(|&x| x == r).expect("a boundary");
         let j = self.cols.iter().position(|&x| x == c).expect("a boundary");
-        debug_assert!(map < self.maps);
         self.sat[(map * self.rows.len() + i) * self.cols.len() + j]
     }
 
@@ -249,11 +246,6 @@ pub fn extract(
     out[SCALE] = scale as f32;
 }
 
-/// Moves between two cells on the 8-connected grid (the Chebyshev distance).
-fn moves(a: Cell, b: Cell) -> u16 {
-    a.row.abs_diff(b.row).max(a.col.abs_diff(b.col))
-}
-
 /// Fills `out` (25 values) with the claims layout's inputs for a robot at `own`: the 24 regions'
 /// mean claimed value over `fhat`, divided by `scale` (the basic layout's scale input, so a claimed
 /// feature is at most its basic one up to rounding: `scale` is the f32 input, the basic features
@@ -277,6 +269,7 @@ pub fn claims(
     let FeatureScratch { corners, nearest, claimed } = scratch;
     nearest.clear();
     nearest.resize(h * w, u16::MAX);
+    // `chebyshev` per teammate, written out on u16 rows so it vectorises.
     for m in teammates {
         for r in 0..h {
             let dr = (r as u16).abs_diff(m.row);
@@ -292,8 +285,8 @@ pub fn claims(
     for r in 0..h {
         for c in 0..w {
             let k = r * w + c;
-            let me = moves(own, Cell::new(r as u16, c as u16));
-            let weight = match me.cmp(&nearest[k]) {
+            let me = chebyshev(own, Cell::new(r as u16, c as u16));
+            let weight = match me.cmp(&u32::from(nearest[k])) {
                 std::cmp::Ordering::Less => 1.0,
                 std::cmp::Ordering::Equal => 0.5,
                 std::cmp::Ordering::Greater => 0.0,
