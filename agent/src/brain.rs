@@ -158,6 +158,10 @@ pub struct Brain {
     guard: crate::guard::StallGuard,
     /// This tick's move came from the `split` rule (collision avoidance keeps it).
     split: bool,
+    /// F_hat weighted by who reaches each cell first (`ModelConfig::territory` < 1).
+    territory_map: Vec<f32>,
+    /// Scratch of [`crate::features::claim`]: each cell's fewest moves from a teammate.
+    territory_nearest: Vec<u16>,
 }
 
 impl Brain {
@@ -238,6 +242,8 @@ impl Brain {
             guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
             baseline,
             split: false,
+            territory_map: Vec::new(),
+            territory_nearest: Vec::new(),
         })
     }
 
@@ -464,8 +470,25 @@ impl Brain {
             Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => {
                 let team = self.map.team_at(tick).expect("slot opened this tick");
                 let basic: &mut [f32; FEATURES] = (&mut self.features[..FEATURES]).try_into().expect("49 features");
-                extract(self.grid, self.map.fhat(), team, self.own, &mut self.feature_scratch, basic);
                 let blind = !self.estimate_teammates || matches!(self.controller, Controller::Blind(_));
+                // Territory (`docs/MODEL.md`): the belief map the inputs read, weighted by who reaches
+                // each cell first; a blind robot reads it as if alone, like its teammate inputs.
+                let fhat = if self.cfg.territory < 1.0 && !blind {
+                    let mates: Vec<Cell> = self.teammates.iter().map(Teammate::anchor).collect();
+                    crate::features::claim(
+                        self.grid,
+                        self.map.fhat(),
+                        self.own,
+                        &mates,
+                        self.cfg.territory as f32,
+                        &mut self.territory_nearest,
+                        &mut self.territory_map,
+                    );
+                    &self.territory_map[..]
+                } else {
+                    self.map.fhat()
+                };
+                extract(self.grid, fhat, team, self.own, &mut self.feature_scratch, basic);
                 if blind {
                     self.features[crate::features::REGIONS..2 * crate::features::REGIONS].fill(0.0);
                 }

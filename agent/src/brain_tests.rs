@@ -258,3 +258,64 @@ fn a_claims_network_sees_the_value_it_reaches_first_and_blind_sees_all_of_it() {
     let (blind, _, _) = run(Controller::Blind(net));
     assert_eq!(blind[FEATURES + REGIONS], 1.0, "blind: as if alone");
 }
+
+#[test]
+fn territory_weights_the_belief_inputs_by_who_reaches_a_cell_first_and_blind_reads_them_whole() {
+    use crate::features::{FEATURES, FeatureScratch, REGIONS, SCALE, extract};
+    let net = Arc::new(crate::policy::Mlp::init(
+        &crate::policy::Mlp::shape_for(FEATURES),
+        &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init),
+    ));
+    // As in the claims test: the teammate's history of tick 3 places it at (3, 5).
+    let run = |controller: Controller, territory: f64| {
+        let mut s = setup(2);
+        s.config.territory = territory;
+        let grid = s.prior.grid();
+        let mut b = Brain::new(0, &s, controller, Selection::Argmax).unwrap();
+        let mut me = Cell::new(0, 0);
+        for t in 0..3 {
+            b.observe(&obs(t, me, vec![]));
+            me = grid.step(me, b.decide().action);
+        }
+        b.observe(&obs(3, me, vec![1]));
+        let path = [Cell::new(0, 2), Cell::new(1, 3), Cell::new(2, 4), Cell::new(3, 5)];
+        b.receive(&HistoryMsg { sender: 1, tick: 3, history: CompactHistory::encode(&path) }).unwrap();
+        b.decide();
+        (b.features()[..FEATURES].to_vec(), b.belief_map().to_vec(), me)
+    };
+    let grid = setup(2).prior.grid();
+    // The belief-map inputs (and the scale) as `extract` gives them on a map weighted by hand.
+    let expected = |fhat: &[f32], me: Cell, yielded: f32| {
+        let moves = crate::baselines::chebyshev;
+        let weighted: Vec<f32> = (0..grid.cells())
+            .map(|k| {
+                let c = grid.cell_of(k);
+                let w = match moves(me, c).cmp(&moves(Cell::new(3, 5), c)) {
+                    std::cmp::Ordering::Less => 1.0,
+                    std::cmp::Ordering::Equal => (1.0 + yielded) / 2.0,
+                    std::cmp::Ordering::Greater => yielded,
+                };
+                fhat[k] * w
+            })
+            .collect();
+        let mut out = [0.0; FEATURES];
+        extract(grid, &weighted, &vec![0.0; grid.cells()], me, &mut FeatureScratch::default(), &mut out);
+        out
+    };
+    let belief_inputs = |x: &[f32]| {
+        let mut v = x[..REGIONS].to_vec();
+        v.push(x[SCALE]);
+        v
+    };
+    let (off, fhat, me) = run(Controller::Marlas(net.clone()), 1.0);
+    assert_eq!(belief_inputs(&off), belief_inputs(&expected(&fhat, me, 1.0)), "territory 1 is the plain map");
+    for yielded in [0.5f32, 0.0] {
+        // The teammate's start counts from tick 0, so the moves may differ from `off`'s.
+        let (on, fhat, me) = run(Controller::Marlas(net.clone()), f64::from(yielded));
+        assert_eq!(belief_inputs(&on), belief_inputs(&expected(&fhat, me, yielded)), "territory {yielded}");
+        let plain = expected(&fhat, me, 1.0)[SCALE];
+        assert!(on[SCALE] < plain, "the teammate's side counts less: scale {} against {plain}", on[SCALE]);
+    }
+    let (blind, fhat, me) = run(Controller::Blind(net), 0.0);
+    assert_eq!(belief_inputs(&blind), belief_inputs(&expected(&fhat, me, 1.0)), "blind reads the map as if alone");
+}

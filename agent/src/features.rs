@@ -246,6 +246,53 @@ pub fn extract(
     out[SCALE] = scale as f32;
 }
 
+/// Fills `out` with F_hat weighted by who reaches each cell first: 1 where this robot at `own`
+/// needs fewer moves than every teammate in `teammates` (or none is known), `yielded` where a
+/// teammate needs fewer, and halfway between the two on a tie. Returns the map's total value and
+/// the weighted total. Moves are Chebyshev (8-connected) and ignore walls. O(N x cells).
+pub fn claim(
+    grid: Grid,
+    fhat: &[f32],
+    own: Cell,
+    teammates: &[Cell],
+    yielded: f32,
+    nearest: &mut Vec<u16>,
+    out: &mut Vec<f32>,
+) -> (f64, f64) {
+    let (h, w) = (grid.h, grid.w);
+    nearest.clear();
+    nearest.resize(h * w, u16::MAX);
+    // `chebyshev` per teammate, written out on u16 rows so it vectorises.
+    for m in teammates {
+        for r in 0..h {
+            let dr = (r as u16).abs_diff(m.row);
+            let row = &mut nearest[r * w..(r + 1) * w];
+            for (c, n) in row.iter_mut().enumerate() {
+                *n = (*n).min(dr.max((c as u16).abs_diff(m.col)));
+            }
+        }
+    }
+    out.clear();
+    out.resize(h * w, 0.0);
+    let tie = 0.5 * (1.0 + yielded);
+    let (mut total, mut mine) = (0.0f64, 0.0f64);
+    for r in 0..h {
+        for c in 0..w {
+            let k = r * w + c;
+            let me = chebyshev(own, Cell::new(r as u16, c as u16));
+            let weight = match me.cmp(&u32::from(nearest[k])) {
+                std::cmp::Ordering::Less => 1.0,
+                std::cmp::Ordering::Equal => tie,
+                std::cmp::Ordering::Greater => yielded,
+            };
+            out[k] = fhat[k] * weight;
+            total += f64::from(fhat[k]);
+            mine += f64::from(out[k]);
+        }
+    }
+    (total, mine)
+}
+
 /// Fills `out` (25 values) with the claims layout's inputs for a robot at `own`: the 24 regions'
 /// mean claimed value over `fhat`, divided by `scale` (the basic layout's scale input, so a claimed
 /// feature is at most its basic one up to rounding: `scale` is the f32 input, the basic features
@@ -265,37 +312,8 @@ pub fn claims(
     scratch: &mut FeatureScratch,
     out: &mut [f32],
 ) {
-    let (h, w) = (grid.h, grid.w);
     let FeatureScratch { corners, nearest, claimed } = scratch;
-    nearest.clear();
-    nearest.resize(h * w, u16::MAX);
-    // `chebyshev` per teammate, written out on u16 rows so it vectorises.
-    for m in teammates {
-        for r in 0..h {
-            let dr = (r as u16).abs_diff(m.row);
-            let row = &mut nearest[r * w..(r + 1) * w];
-            for (c, n) in row.iter_mut().enumerate() {
-                *n = (*n).min(dr.max((c as u16).abs_diff(m.col)));
-            }
-        }
-    }
-    claimed.clear();
-    claimed.resize(h * w, 0.0);
-    let (mut total, mut mine) = (0.0f64, 0.0f64);
-    for r in 0..h {
-        for c in 0..w {
-            let k = r * w + c;
-            let me = chebyshev(own, Cell::new(r as u16, c as u16));
-            let weight = match me.cmp(&u32::from(nearest[k])) {
-                std::cmp::Ordering::Less => 1.0,
-                std::cmp::Ordering::Equal => 0.5,
-                std::cmp::Ordering::Greater => 0.0,
-            };
-            claimed[k] = fhat[k] * weight;
-            total += f64::from(fhat[k]);
-            mine += f64::from(claimed[k]);
-        }
-    }
+    let (total, mine) = claim(grid, fhat, own, teammates, 0.0, nearest, claimed);
     let rects = regions(grid, own);
     corners.build(grid, &rects, [&claimed[..]]);
     let inv = if scale > 1e-9 { 1.0 / f64::from(scale) } else { 0.0 };
@@ -480,6 +498,29 @@ mod claims_tests {
         let mut out = [9.0; REGIONS + 1];
         claims(grid, fhat, own, mates, basic[SCALE], &mut scratch, &mut out);
         (basic, out)
+    }
+
+    #[test]
+    fn claim_weights_own_cells_one_ties_halfway_and_yielded_cells_by_the_weight() {
+        // The row of the next test: columns 0-2 the robot's, 3 a tie, 4-8 the teammate's.
+        let g = Grid::new(1, 9);
+        let fhat: Vec<f32> = (1..=9).map(|v| v as f32).collect();
+        let (mut nearest, mut out) = (Vec::new(), Vec::new());
+        for yielded in [0.0f32, 0.25, 1.0] {
+            let (total, mine) = claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, &mut nearest, &mut out);
+            let tie = (1.0 + yielded) / 2.0;
+            let want: Vec<f32> = fhat
+                .iter()
+                .enumerate()
+                .map(|(c, &v)| v * [1.0, 1.0, 1.0, tie][..].get(c).copied().unwrap_or(yielded))
+                .collect();
+            assert_eq!(out, want, "yielded {yielded}");
+            assert_eq!(total, 45.0);
+            assert_eq!(mine, want.iter().map(|&v| f64::from(v)).sum::<f64>());
+        }
+        // Weight 1 or no teammate: the map itself.
+        claim(g, &fhat, Cell::new(0, 0), &[], 0.0, &mut nearest, &mut out);
+        assert_eq!(out, fhat);
     }
 
     #[test]

@@ -83,6 +83,19 @@ pub struct ModelConfig {
     /// The first ticks to which --act sample or split applies (argmax afterwards)
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().act_ticks))]
     pub act_ticks: u32,
+    /// Territory weight of the MARLAS policy, in [0, 1]: its belief-map inputs count value a
+    /// teammate reaches first (in moves from where that teammate was last known) at this weight,
+    /// and value it reaches as early as the nearest teammate halfway to 1; 1 = off, the paper's
+    /// inputs (docs/MODEL.md, "Territory"; training rollouts use it too; the shipped policy was
+    /// fine-tuned under the default)
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().territory))]
+    #[serde(default = "territory_before")]
+    pub territory: f64,
+}
+
+/// The territory weight of runs whose spec predates the choice: off.
+fn territory_before() -> f64 {
+    1.0
 }
 
 /// Where collision avoidance takes the teammates it steers away from (`docs/MODEL.md`,
@@ -198,6 +211,7 @@ impl Default for ModelConfig {
             lookahead_depth: 3,
             act: ActRule::Split,
             act_ticks: 20,
+            territory: 0.5,
         }
     }
 }
@@ -270,6 +284,7 @@ impl ModelConfig {
             "between 1 and 5 moves",
         )?;
         check(self.act_ticks <= 100_000, "act_ticks", self.act_ticks, "at most 100000 ticks")?;
+        check((0.0..=1.0).contains(&self.territory), "territory", self.territory, "in [0, 1] (1 = off)")?;
         Ok(())
     }
 }

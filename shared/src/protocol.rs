@@ -10,7 +10,7 @@ use crate::RobotId;
 use crate::grid::{Cell, Grid};
 
 /// Bumped whenever the encoding of any message changes (golden-byte tests pin it).
-pub const PROTOCOL_VERSION: u16 = 5;
+pub const PROTOCOL_VERSION: u16 = 6;
 
 /// What every payload on the wire is: the version, then the message.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -288,13 +288,13 @@ mod tests {
     fn golden_bytes() {
         // Pin the wire: changing these bytes is a protocol change (bump PROTOCOL_VERSION).
         let act = AgentMsg::Act { robot: 2, tick: 300, action: 5 };
-        assert_eq!(encode(&act), vec![5, 1, 2, 172, 2, 5]);
+        assert_eq!(encode(&act), vec![6, 1, 2, 172, 2, 5]);
         let hist = HistoryMsg {
             sender: 1,
             tick: 2,
             history: CompactHistory::encode(&[Cell::new(1, 1), Cell::new(0, 1), Cell::new(0, 2)]),
         };
-        assert_eq!(encode(&hist), vec![5, 1, 2, 1, 1, 2, 1, 16, 0]);
+        assert_eq!(encode(&hist), vec![6, 1, 2, 1, 1, 2, 1, 16, 0]);
     }
 
     #[test]
@@ -310,7 +310,7 @@ mod tests {
             estimation: true,
             new_prior: Some(prior),
         });
-        let mut want = vec![5, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
+        let mut want = vec![6, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
         want.extend_from_slice(&0.5f64.to_le_bytes());
         want.extend_from_slice(&0.0f64.to_le_bytes());
         want.extend_from_slice(&[2, 0, 1]);
@@ -327,6 +327,24 @@ mod tests {
             let setup = Setup {
                 run_seed: 1,
                 config: ModelConfig { avoid_on: on, avoid_replace: replace, ..ModelConfig::default() },
+                prior: crate::field::Field::new(2, 2, vec![1.0; 4]).unwrap(),
+                starts: vec![Cell::new(0, 0)],
+                controller: "marlas".into(),
+            };
+            let msg = WorldMsg::Setup(Box::new(setup));
+            assert_eq!(decode::<WorldMsg>(&encode(&msg)).unwrap(), msg);
+        }
+    }
+
+    #[test]
+    fn the_setup_carries_the_territory_weight() {
+        // Version 6: the Setup's config holds `territory`.
+        use super::coordinator_to_agent::{Setup, WorldMsg};
+        use crate::config::ModelConfig;
+        for territory in [1.0, 0.5, 0.0] {
+            let setup = Setup {
+                run_seed: 1,
+                config: ModelConfig { territory, ..ModelConfig::default() },
                 prior: crate::field::Field::new(2, 2, vec![1.0; 4]).unwrap(),
                 starts: vec![Cell::new(0, 0)],
                 controller: "marlas".into(),
