@@ -474,7 +474,10 @@ impl Brain {
                 // Territory (`docs/MODEL.md`): the belief map the inputs read, weighted by who reaches
                 // each cell first; a blind robot reads it as if alone, like its teammate inputs.
                 let fhat = if self.cfg.territory < 1.0 && !blind {
-                    let mates: Vec<Cell> = self.teammates.iter().map(Teammate::anchor).collect();
+                    // Where each teammate's last history ended, while that news is fresh.
+                    let stale = self.cfg.territory_stale;
+                    let fresh = |h: &&Heard| tick.saturating_sub(h.tick) <= stale;
+                    let mates: Vec<Cell> = self.heard.iter().flatten().filter(fresh).map(|h| h.cell).collect();
                     crate::features::claim(
                         self.grid,
                         self.map.fhat(),

@@ -259,63 +259,111 @@ fn a_claims_network_sees_the_value_it_reaches_first_and_blind_sees_all_of_it() {
     assert_eq!(blind[FEATURES + REGIONS], 1.0, "blind: as if alone");
 }
 
+/// The belief-map inputs and the scale as `extract` gives them on the map weighted by hand for a
+/// robot at `me` and, if any, one claiming teammate at `mate`.
+fn territory_inputs(fhat: &[f32], me: Cell, mate: Option<Cell>, yielded: f32) -> Vec<f32> {
+    use crate::features::{FEATURES, FeatureScratch, extract};
+    let grid = setup(2).prior.grid();
+    let moves = crate::baselines::chebyshev;
+    let weighted: Vec<f32> = (0..grid.cells())
+        .map(|k| {
+            let c = grid.cell_of(k);
+            let w = match mate.map(|m| moves(me, c).cmp(&moves(m, c))) {
+                None | Some(std::cmp::Ordering::Less) => 1.0,
+                Some(std::cmp::Ordering::Equal) => (1.0 + yielded) / 2.0,
+                Some(std::cmp::Ordering::Greater) => yielded,
+            };
+            fhat[k] * w
+        })
+        .collect();
+    let mut out = [0.0; FEATURES];
+    extract(grid, &weighted, &vec![0.0; grid.cells()], me, &mut FeatureScratch::default(), &mut out);
+    belief_inputs(&out)
+}
+
+fn belief_inputs(x: &[f32]) -> Vec<f32> {
+    let mut v = x[..crate::features::REGIONS].to_vec();
+    v.push(x[crate::features::SCALE]);
+    v
+}
+
+/// Robot 0 of `setup(2)` under `controller` with `config` changed by `tweak`: out of range for
+/// ticks 0-2, at tick 3 a history placing the teammate at (3, 5), out of range again until
+/// `last`. Per tick from 3 on: the inputs, the belief map and the robot's cell at the decision.
+fn territory_run(
+    controller: Controller,
+    tweak: impl Fn(&mut ModelConfig),
+    last: u32,
+) -> Vec<(Vec<f32>, Vec<f32>, Cell)> {
+    let mut s = setup(2);
+    tweak(&mut s.config);
+    let grid = s.prior.grid();
+    let mut b = Brain::new(0, &s, controller, Selection::Argmax).unwrap();
+    let mut me = Cell::new(0, 0);
+    let mut seen = Vec::new();
+    for t in 0..=last {
+        b.observe(&obs(t, me, if t == 3 { vec![1] } else { vec![] }));
+        if t == 3 {
+            let path = [Cell::new(0, 2), Cell::new(1, 3), Cell::new(2, 4), Cell::new(3, 5)];
+            b.receive(&HistoryMsg { sender: 1, tick: 3, history: CompactHistory::encode(&path) }).unwrap();
+        }
+        let action = b.decide().action;
+        if t >= 3 {
+            seen.push((b.features().to_vec(), b.belief_map().to_vec(), me));
+        }
+        me = grid.step(me, action);
+    }
+    seen
+}
+
+fn basic_net() -> Arc<crate::policy::Mlp> {
+    Arc::new(crate::policy::Mlp::init(
+        &crate::policy::Mlp::shape_for(crate::features::FEATURES),
+        &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init),
+    ))
+}
+
 #[test]
 fn territory_weights_the_belief_inputs_by_who_reaches_a_cell_first_and_blind_reads_them_whole() {
-    use crate::features::{FEATURES, FeatureScratch, REGIONS, SCALE, extract};
-    let net = Arc::new(crate::policy::Mlp::init(
-        &crate::policy::Mlp::shape_for(FEATURES),
-        &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init),
-    ));
-    // As in the claims test: the teammate's history of tick 3 places it at (3, 5).
-    let run = |controller: Controller, territory: f64| {
-        let mut s = setup(2);
-        s.config.territory = territory;
-        let grid = s.prior.grid();
-        let mut b = Brain::new(0, &s, controller, Selection::Argmax).unwrap();
-        let mut me = Cell::new(0, 0);
-        for t in 0..3 {
-            b.observe(&obs(t, me, vec![]));
-            me = grid.step(me, b.decide().action);
-        }
-        b.observe(&obs(3, me, vec![1]));
-        let path = [Cell::new(0, 2), Cell::new(1, 3), Cell::new(2, 4), Cell::new(3, 5)];
-        b.receive(&HistoryMsg { sender: 1, tick: 3, history: CompactHistory::encode(&path) }).unwrap();
-        b.decide();
-        (b.features()[..FEATURES].to_vec(), b.belief_map().to_vec(), me)
+    use crate::features::SCALE;
+    let net = basic_net();
+    let one = |controller: Controller, territory: f64| {
+        territory_run(controller, |c| c.territory = territory, 3).pop().expect("tick 3")
     };
-    let grid = setup(2).prior.grid();
-    // The belief-map inputs (and the scale) as `extract` gives them on a map weighted by hand.
-    let expected = |fhat: &[f32], me: Cell, yielded: f32| {
-        let moves = crate::baselines::chebyshev;
-        let weighted: Vec<f32> = (0..grid.cells())
-            .map(|k| {
-                let c = grid.cell_of(k);
-                let w = match moves(me, c).cmp(&moves(Cell::new(3, 5), c)) {
-                    std::cmp::Ordering::Less => 1.0,
-                    std::cmp::Ordering::Equal => (1.0 + yielded) / 2.0,
-                    std::cmp::Ordering::Greater => yielded,
-                };
-                fhat[k] * w
-            })
-            .collect();
-        let mut out = [0.0; FEATURES];
-        extract(grid, &weighted, &vec![0.0; grid.cells()], me, &mut FeatureScratch::default(), &mut out);
-        out
-    };
-    let belief_inputs = |x: &[f32]| {
-        let mut v = x[..REGIONS].to_vec();
-        v.push(x[SCALE]);
-        v
-    };
-    let (off, fhat, me) = run(Controller::Marlas(net.clone()), 1.0);
-    assert_eq!(belief_inputs(&off), belief_inputs(&expected(&fhat, me, 1.0)), "territory 1 is the plain map");
+    let mate = Some(Cell::new(3, 5));
+    let (off, fhat, me) = one(Controller::Marlas(net.clone()), 1.0);
+    assert_eq!(belief_inputs(&off), territory_inputs(&fhat, me, None, 1.0), "territory 1 is the plain map");
     for yielded in [0.5f32, 0.0] {
-        // The teammate's start counts from tick 0, so the moves may differ from `off`'s.
-        let (on, fhat, me) = run(Controller::Marlas(net.clone()), f64::from(yielded));
-        assert_eq!(belief_inputs(&on), belief_inputs(&expected(&fhat, me, yielded)), "territory {yielded}");
-        let plain = expected(&fhat, me, 1.0)[SCALE];
+        let (on, fhat, me) = one(Controller::Marlas(net.clone()), f64::from(yielded));
+        assert_eq!(belief_inputs(&on), territory_inputs(&fhat, me, mate, yielded), "territory {yielded}");
+        let plain = territory_inputs(&fhat, me, None, 1.0)[crate::features::REGIONS];
         assert!(on[SCALE] < plain, "the teammate's side counts less: scale {} against {plain}", on[SCALE]);
     }
-    let (blind, fhat, me) = run(Controller::Blind(net), 0.0);
-    assert_eq!(belief_inputs(&blind), belief_inputs(&expected(&fhat, me, 1.0)), "blind reads the map as if alone");
+    let (blind, fhat, me) = one(Controller::Blind(net), 0.0);
+    assert_eq!(belief_inputs(&blind), territory_inputs(&fhat, me, None, 1.0), "blind reads the map as if alone");
+}
+
+#[test]
+fn a_teammate_claims_only_while_its_last_history_is_fresh() {
+    // Heard at tick 3 with territory_stale = 2: it claims at ticks 3-5 and not from tick 6 on.
+    let seen = territory_run(
+        Controller::Marlas(basic_net()),
+        |c| {
+            c.territory = 0.0;
+            c.territory_stale = 2;
+        },
+        7,
+    );
+    for (k, (x, fhat, me)) in seen.iter().enumerate() {
+        let tick = 3 + k;
+        let mate = (tick <= 5).then_some(Cell::new(3, 5));
+        assert_eq!(belief_inputs(x), territory_inputs(fhat, *me, mate, 0.0), "tick {tick}");
+    }
+    // The claim changes the inputs at both ends, so the ticks tell a fresh teammate from a stale one.
+    for (x, fhat, me) in [&seen[2], &seen[3]] {
+        let (claimed, plain) =
+            (territory_inputs(fhat, *me, Some(Cell::new(3, 5)), 0.0), territory_inputs(fhat, *me, None, 0.0));
+        assert_ne!(claimed, plain, "robot at {me}");
+        assert!(belief_inputs(x) == claimed || belief_inputs(x) == plain);
+    }
 }

@@ -91,6 +91,16 @@ pub struct ModelConfig {
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().territory))]
     #[serde(default = "territory_before")]
     pub territory: f64,
+    /// Ticks a teammate's last history keeps its territory: a teammate not heard from for longer
+    /// (out of range, failed, or never heard) claims nothing (docs/MODEL.md, "Territory")
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().territory_stale))]
+    #[serde(default = "territory_stale_before")]
+    pub territory_stale: u32,
+}
+
+/// The staleness rule of runs whose spec predates it (their territory weight is 1, so unused).
+fn territory_stale_before() -> u32 {
+    ModelConfig::default().territory_stale
 }
 
 /// The territory weight of runs whose spec predates the choice: off.
@@ -212,6 +222,7 @@ impl Default for ModelConfig {
             act: ActRule::Split,
             act_ticks: 20,
             territory: 0.5,
+            territory_stale: 20,
         }
     }
 }
@@ -285,6 +296,7 @@ impl ModelConfig {
         )?;
         check(self.act_ticks <= 100_000, "act_ticks", self.act_ticks, "at most 100000 ticks")?;
         check((0.0..=1.0).contains(&self.territory), "territory", self.territory, "in [0, 1] (1 = off)")?;
+        check(self.territory_stale <= 100_000, "territory_stale", self.territory_stale, "at most 100000 ticks")?;
         Ok(())
     }
 }
