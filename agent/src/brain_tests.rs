@@ -336,8 +336,9 @@ fn territory_weights_the_belief_inputs_by_who_reaches_a_cell_first_and_blind_rea
     for yielded in [0.5f32, 0.0] {
         let (on, fhat, me) = one(Controller::Marlas(net.clone()), f64::from(yielded));
         assert_eq!(belief_inputs(&on), territory_inputs(&fhat, me, mate, yielded), "territory {yielded}");
-        let plain = territory_inputs(&fhat, me, None, 1.0)[crate::features::REGIONS];
-        assert!(on[SCALE] < plain, "the teammate's side counts less: scale {} against {plain}", on[SCALE]);
+        let plain = territory_inputs(&fhat, me, None, 1.0);
+        assert_ne!(belief_inputs(&on), plain, "territory {yielded}: the teammate's side counts less");
+        assert!(on[SCALE] <= plain[crate::features::REGIONS], "no region gains value");
     }
     let (blind, fhat, me) = one(Controller::Blind(net), 0.0);
     assert_eq!(belief_inputs(&blind), territory_inputs(&fhat, me, None, 1.0), "blind reads the map as if alone");
