@@ -83,7 +83,7 @@ fn learned_policy_beats_a_random_walk() {
 /// Approach 6's network (`docs/candidates/dagger-ft-s3.bin`, shipped until approach 9 of
 /// docs/TRAINING.md) alone loops on consumed cells in this episode (one robot on the reef field
 /// from the row start, seed 8, found by `marlas evaluate --act argmax --avoid-on detections
-/// --avoid-replace always --methods marlas-noguard,marlas --starts row`); the stall guard takes it
+/// --avoid-replace always --territory 1 --methods marlas-noguard,marlas --starts row`); the stall guard takes it
 /// out, and changes nothing in an episode where no robot loops. The file is fixed, so the test
 /// does not move when another network ships.
 #[test]
@@ -93,12 +93,14 @@ fn the_stall_guard_ends_a_networks_loops() {
     let marlas = Controller::from_name("marlas", Some(std::path::Path::new(net))).unwrap();
     let reef = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/andros_reef_lum_50.csv");
     let field = field::load_resampled(std::path::Path::new(reef), 30, 30).unwrap();
-    // Under the paper's argmax rule and its avoidance (raw detections, always replacing): the
-    // split rule and the avoidance rules that are defaults since change this episode.
+    // Under the paper's argmax rule, its avoidance (raw detections, always replacing) and its
+    // inputs (no territory): the split rule, the avoidance rules and the territory weight that
+    // are defaults since change this episode.
     let on = ModelConfig {
         act: ActRule::Argmax,
         avoid_on: AvoidOn::Detections,
         avoid_replace: AvoidReplace::Always,
+        territory: 1.0,
         ..ModelConfig::default()
     };
     let off = ModelConfig { stall_guard: 0, ..on.clone() };
