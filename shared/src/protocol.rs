@@ -359,7 +359,7 @@ mod tests {
         let mut bytes = encode(&AgentMsg::Ready { robot: 1, build: 7 });
         bytes[0] = 9;
         assert_eq!(decode::<AgentMsg>(&bytes), Err(DecodeError::Version { found: 9, expected: PROTOCOL_VERSION }));
-        assert!(matches!(decode::<AgentMsg>(&[5, 200, 200, 200]), Err(DecodeError::Malformed(_))));
+        assert!(matches!(decode::<AgentMsg>(&[PROTOCOL_VERSION as u8, 200, 200, 200]), Err(DecodeError::Malformed(_))));
         let mut ok = encode(&AgentMsg::Ready { robot: 1, build: 7 });
         ok.push(0);
         assert_eq!(decode::<AgentMsg>(&ok), Err(DecodeError::Trailing(1)));
