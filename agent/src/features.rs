@@ -26,7 +26,6 @@
 //! robot which of the value around it is its own to take, the partition a coordinated team
 //! would agree on, from what it already knows.
 
-use crate::baselines::chebyshev;
 use marlas_shared::{Action, Cell, Grid};
 
 /// Regions per map.
@@ -248,8 +247,8 @@ pub fn extract(
 
 /// Fills `out` with F_hat weighted by who reaches each cell first: 1 where this robot at `own`
 /// needs fewer moves than every teammate in `teammates` (or none is known), `yielded` where a
-/// teammate needs fewer, and halfway between the two on a tie. Returns the map's total value and
-/// the weighted total. Moves are Chebyshev (8-connected) and ignore walls. O(N x cells).
+/// teammate needs fewer, and halfway between the two on a tie. Moves are Chebyshev (8-connected)
+/// and ignore walls. O(N x cells), on u16 rows so that it vectorises.
 pub fn claim(
     grid: Grid,
     fhat: &[f32],
@@ -258,11 +257,11 @@ pub fn claim(
     yielded: f32,
     nearest: &mut Vec<u16>,
     out: &mut Vec<f32>,
-) -> (f64, f64) {
+) {
     let (h, w) = (grid.h, grid.w);
     nearest.clear();
     nearest.resize(h * w, u16::MAX);
-    // `chebyshev` per teammate, written out on u16 rows so it vectorises.
+    // `crate::baselines::chebyshev` per teammate and for the robot, written out on u16 rows.
     for m in teammates {
         for r in 0..h {
             let dr = (r as u16).abs_diff(m.row);
@@ -275,22 +274,22 @@ pub fn claim(
     out.clear();
     out.resize(h * w, 0.0);
     let tie = 0.5 * (1.0 + yielded);
-    let (mut total, mut mine) = (0.0f64, 0.0f64);
     for r in 0..h {
-        for c in 0..w {
-            let k = r * w + c;
-            let me = chebyshev(own, Cell::new(r as u16, c as u16));
-            let weight = match me.cmp(&u32::from(nearest[k])) {
-                std::cmp::Ordering::Less => 1.0,
-                std::cmp::Ordering::Equal => tie,
-                std::cmp::Ordering::Greater => yielded,
+        let dr = (r as u16).abs_diff(own.row);
+        let cells = r * w..(r + 1) * w;
+        let row = out[cells.clone()].iter_mut().zip(&fhat[cells.clone()]).zip(&nearest[cells]);
+        for (c, ((o, &f), &n)) in row.enumerate() {
+            let me = dr.max((c as u16).abs_diff(own.col));
+            let weight = if me < n {
+                1.0
+            } else if me == n {
+                tie
+            } else {
+                yielded
             };
-            out[k] = fhat[k] * weight;
-            total += f64::from(fhat[k]);
-            mine += f64::from(out[k]);
+            *o = f * weight;
         }
     }
-    (total, mine)
 }
 
 /// Fills `out` (25 values) with the claims layout's inputs for a robot at `own`: the 24 regions'
@@ -313,7 +312,12 @@ pub fn claims(
     out: &mut [f32],
 ) {
     let FeatureScratch { corners, nearest, claimed } = scratch;
-    let (total, mine) = claim(grid, fhat, own, teammates, 0.0, nearest, claimed);
+    claim(grid, fhat, own, teammates, 0.0, nearest, claimed);
+    let (mut total, mut mine) = (0.0f64, 0.0f64);
+    for (&f, &m) in fhat.iter().zip(claimed.iter()) {
+        total += f64::from(f);
+        mine += f64::from(m);
+    }
     let rects = regions(grid, own);
     corners.build(grid, &rects, [&claimed[..]]);
     let inv = if scale > 1e-9 { 1.0 / f64::from(scale) } else { 0.0 };
@@ -507,7 +511,7 @@ mod claims_tests {
         let fhat: Vec<f32> = (1..=9).map(|v| v as f32).collect();
         let (mut nearest, mut out) = (Vec::new(), Vec::new());
         for yielded in [0.0f32, 0.25, 1.0] {
-            let (total, mine) = claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, &mut nearest, &mut out);
+            claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, &mut nearest, &mut out);
             let tie = (1.0 + yielded) / 2.0;
             let want: Vec<f32> = fhat
                 .iter()
@@ -515,8 +519,6 @@ mod claims_tests {
                 .map(|(c, &v)| v * [1.0, 1.0, 1.0, tie][..].get(c).copied().unwrap_or(yielded))
                 .collect();
             assert_eq!(out, want, "yielded {yielded}");
-            assert_eq!(total, 45.0);
-            assert_eq!(mine, want.iter().map(|&v| f64::from(v)).sum::<f64>());
         }
         // Weight 1 or no teammate: the map itself.
         claim(g, &fhat, Cell::new(0, 0), &[], 0.0, &mut nearest, &mut out);

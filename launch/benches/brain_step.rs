@@ -5,7 +5,8 @@
 //! Each robot's step is timed `BENCH_REPEAT` times (default 3) on fresh copies of its brain as it
 //! was before the tick, and the fastest copy counts: on a busy machine a step that the scheduler
 //! interrupts would otherwise show up as a slow step, and p99 would measure the machine's load.
-//! `BENCH_REPEAT=1` times each step once; `BENCH_ONLY=30` or `BENCH_ONLY=80` runs one setting. The
+//! `BENCH_REPEAT=1` times each step once; `BENCH_ONLY=30` or `BENCH_ONLY=80` runs one setting;
+//! `BENCH_TERRITORY=1` runs the paper's inputs instead of the default territory weight. The
 //! episodes themselves run once, untimed. The copy made just before each timed step also evicts
 //! from cache whatever else a brain holds (checkpoints), so memory held costs here.
 
@@ -38,7 +39,10 @@ fn time_step(before: &Brain, obs: &Observation, inbox: &[&HistoryMsg], repeat: u
 
 fn bench(h: usize, agents: usize, history: usize, episodes: u64, repeat: usize) {
     let f = field::mixture_of_gaussians(h, h, 6, 7);
-    let cfg = ModelConfig { agents, history_len: history, ..ModelConfig::default() };
+    let mut cfg = ModelConfig { agents, history_len: history, ..ModelConfig::default() };
+    if let Some(w) = std::env::var("BENCH_TERRITORY").ok().and_then(|v| v.parse().ok()) {
+        cfg.territory = w;
+    }
     let controller = Controller::from_name("marlas", None).expect("shipped policy");
     let mut samples: Vec<f64> = Vec::new();
     for seed in 0..episodes {
