@@ -21,7 +21,7 @@ use thiserror::Error;
 
 pub use crate::act::{argmax, mask_walls, sample};
 use crate::avoid::{Avoidance, Sightings, avoid, random_allowed};
-use crate::features::{CLAIMS_FEATURES, FEATURES, FeatureScratch, INTENT_FEATURES, MAX_FEATURES, SCALE, extract};
+use crate::features::{FEATURES, FeatureScratch, MAX_FEATURES};
 use crate::filter::SensorModel;
 use crate::filter::{Disk, Scratch};
 use crate::map::BeliefMap;
@@ -162,6 +162,8 @@ pub struct Brain {
     territory_map: Vec<f32>,
     /// Scratch of [`crate::features::claim`]: each cell's fewest moves from a teammate.
     territory_nearest: Vec<u16>,
+    /// The teammates that claim this tick (heard within `ModelConfig::territory_stale` ticks).
+    territory_mates: Vec<Cell>,
 }
 
 impl Brain {
@@ -244,6 +246,7 @@ impl Brain {
             split: false,
             territory_map: Vec::new(),
             territory_nearest: Vec::new(),
+            territory_mates: Vec::new(),
         })
     }
 
@@ -468,49 +471,8 @@ impl Brain {
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => {
-                let team = self.map.team_at(tick).expect("slot opened this tick");
-                let basic: &mut [f32; FEATURES] = (&mut self.features[..FEATURES]).try_into().expect("49 features");
-                let blind = !self.estimate_teammates || matches!(self.controller, Controller::Blind(_));
-                // Territory (`docs/MODEL.md`): the belief map the inputs read, weighted by who reaches
-                // each cell first; a blind robot reads it as if alone, like its teammate inputs.
-                let fhat = if self.cfg.territory < 1.0 && !blind {
-                    // Where each teammate's last history ended, while that news is fresh.
-                    let stale = self.cfg.territory_stale;
-                    let fresh = |h: &&Heard| tick.saturating_sub(h.tick) <= stale;
-                    let mates: Vec<Cell> = self.heard.iter().flatten().filter(fresh).map(|h| h.cell).collect();
-                    crate::features::claim(
-                        self.grid,
-                        self.map.fhat(),
-                        self.own,
-                        &mates,
-                        self.cfg.territory as f32,
-                        &mut self.territory_nearest,
-                        &mut self.territory_map,
-                    );
-                    &self.territory_map[..]
-                } else {
-                    self.map.fhat()
-                };
-                extract(self.grid, fhat, team, self.own, &mut self.feature_scratch, basic);
-                if blind {
-                    self.features[crate::features::REGIONS..2 * crate::features::REGIONS].fill(0.0);
-                }
-                if self.feature_len == INTENT_FEATURES {
-                    let points: Vec<Cell> = self
-                        .heard
-                        .iter()
-                        .flatten()
-                        .filter(|_| !blind)
-                        .filter_map(|h| crate::features::predicted(self.grid, h.cell, h.velocity, h.tick, tick))
-                        .collect();
-                    crate::features::intent(self.grid, self.own, &points, &mut self.features[FEATURES..]);
-                }
-                if self.feature_len == CLAIMS_FEATURES {
-                    let mates: Vec<Cell> = self.teammates.iter().filter(|_| !blind).map(Teammate::anchor).collect();
-                    let (fhat, scale) = (self.map.fhat(), self.features[SCALE]);
-                    let out = &mut self.features[FEATURES..CLAIMS_FEATURES];
-                    crate::features::claims(self.grid, fhat, self.own, &mates, scale, &mut self.feature_scratch, out);
-                }
+                let net = Arc::clone(net);
+                self.learned_inputs(tick);
                 let p = mask_walls(net.probabilities(&self.features[..self.feature_len]), self.walls.allowed(self.own));
                 let k = match self.selection {
                     Selection::Argmax => self.deployed(&p, tick),
@@ -623,3 +585,6 @@ impl Controller {
 #[cfg(test)]
 #[path = "brain_tests.rs"]
 mod tests;
+
+#[path = "brain_inputs.rs"]
+mod inputs;

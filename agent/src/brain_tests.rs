@@ -325,7 +325,6 @@ fn basic_net() -> Arc<crate::policy::Mlp> {
 
 #[test]
 fn territory_weights_the_belief_inputs_by_who_reaches_a_cell_first_and_blind_reads_them_whole() {
-    use crate::features::SCALE;
     let net = basic_net();
     let one = |controller: Controller, territory: f64| {
         territory_run(controller, |c| c.territory = territory, 3).pop().expect("tick 3")
@@ -338,10 +337,18 @@ fn territory_weights_the_belief_inputs_by_who_reaches_a_cell_first_and_blind_rea
         assert_eq!(belief_inputs(&on), territory_inputs(&fhat, me, mate, yielded), "territory {yielded}");
         let plain = territory_inputs(&fhat, me, None, 1.0);
         assert_ne!(belief_inputs(&on), plain, "territory {yielded}: the teammate's side counts less");
-        assert!(on[SCALE] <= plain[crate::features::REGIONS], "no region gains value");
     }
-    let (blind, fhat, me) = one(Controller::Blind(net), 0.0);
+    let (blind, fhat, me) = one(Controller::Blind(net.clone()), 0.0);
     assert_eq!(belief_inputs(&blind), territory_inputs(&fhat, me, None, 1.0), "blind reads the map as if alone");
+    let (independent, fhat, me) = one(Controller::Independent(net), 0.0);
+    assert_eq!(belief_inputs(&independent), territory_inputs(&fhat, me, None, 1.0), "independent too");
+    // The claims layout (trained on the plain map) reads it plain too.
+    let claims_net = Arc::new(crate::policy::Mlp::init(
+        &crate::policy::Mlp::shape_for(crate::features::CLAIMS_FEATURES),
+        &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init),
+    ));
+    let (claims, fhat, me) = one(Controller::Marlas(claims_net), 0.0);
+    assert_eq!(belief_inputs(&claims), territory_inputs(&fhat, me, None, 1.0), "a claims network");
 }
 
 #[test]

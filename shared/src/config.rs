@@ -416,6 +416,15 @@ mod tests {
         assert!(matches!(bad.validate(g), Err(ConfigError::OutOfRange { name: "comm_radius", .. })));
         let crowd = ModelConfig { agents: 10, ..ModelConfig::default() };
         assert_eq!(crowd.validate(Grid::new(3, 3)), Err(ConfigError::TooManyRobots { agents: 10, h: 3, w: 3 }));
+        for territory in [f64::NAN, -0.1, 1.5, f64::INFINITY] {
+            let bad = ModelConfig { territory, ..ModelConfig::default() };
+            assert!(matches!(bad.validate(g), Err(ConfigError::OutOfRange { name: "territory", .. })), "{territory}");
+        }
+        for territory in [0.0, 1.0] {
+            ModelConfig { territory, ..ModelConfig::default() }.validate(g).unwrap();
+        }
+        let stale = ModelConfig { territory_stale: 100_001, ..ModelConfig::default() };
+        assert!(matches!(stale.validate(g), Err(ConfigError::OutOfRange { name: "territory_stale", .. })));
     }
 
     #[test]
