@@ -158,12 +158,8 @@ pub struct Brain {
     guard: crate::guard::StallGuard,
     /// This tick's move came from the `split` rule (collision avoidance keeps it).
     split: bool,
-    /// F_hat weighted by who reaches each cell first (`ModelConfig::territory` < 1).
-    territory_map: Vec<f32>,
-    /// Scratch of [`crate::features::claim`]: each cell's fewest moves from a teammate.
-    territory_nearest: Vec<u16>,
-    /// The teammates that claim this tick (heard within `ModelConfig::territory_stale` ticks).
-    territory_mates: Vec<Cell>,
+    /// The teammate cells this tick's inputs weigh the map against (territory, claims layout).
+    mates: Vec<Cell>,
 }
 
 impl Brain {
@@ -244,9 +240,7 @@ impl Brain {
             guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
             baseline,
             split: false,
-            territory_map: Vec::new(),
-            territory_nearest: Vec::new(),
-            territory_mates: Vec::new(),
+            mates: Vec::new(),
         })
     }
 

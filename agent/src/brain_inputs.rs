@@ -5,7 +5,7 @@
 use marlas_shared::Cell;
 
 use super::{Brain, Controller, Heard};
-use crate::features::{CLAIMS_FEATURES, FEATURES, INTENT_FEATURES, SCALE, extract};
+use crate::features::{CLAIMS_FEATURES, FEATURES, INTENT_FEATURES, SCALE, extract_territory};
 use crate::teammates::Teammate;
 
 impl Brain {
@@ -19,26 +19,13 @@ impl Brain {
         // so do the intent and claims layouts, which were trained on the plain map.
         let stale = self.cfg.territory_stale;
         let fresh = |h: &&Heard| tick.saturating_sub(h.tick) <= stale;
-        self.territory_mates.clear();
+        self.mates.clear();
         if self.cfg.territory < 1.0 && !blind && self.feature_len == FEATURES {
             // Where each teammate's last history ended, while that news is fresh.
-            self.territory_mates.extend(self.heard.iter().flatten().filter(fresh).map(|h| h.cell));
+            self.mates.extend(self.heard.iter().flatten().filter(fresh).map(|h| h.cell));
         }
-        let fhat = if self.territory_mates.is_empty() {
-            self.map.fhat()
-        } else {
-            crate::features::claim(
-                self.grid,
-                self.map.fhat(),
-                self.own,
-                &self.territory_mates,
-                self.cfg.territory as f32,
-                &mut self.territory_nearest,
-                &mut self.territory_map,
-            );
-            &self.territory_map[..]
-        };
-        extract(self.grid, fhat, team, self.own, &mut self.feature_scratch, basic);
+        let (fhat, yielded) = (self.map.fhat(), self.cfg.territory as f32);
+        extract_territory(self.grid, fhat, team, self.own, &self.mates, yielded, &mut self.feature_scratch, basic);
         if blind {
             self.features[crate::features::REGIONS..2 * crate::features::REGIONS].fill(0.0);
         }
@@ -53,10 +40,11 @@ impl Brain {
             crate::features::intent(self.grid, self.own, &points, &mut self.features[FEATURES..]);
         }
         if self.feature_len == CLAIMS_FEATURES {
-            let mates: Vec<Cell> = self.teammates.iter().filter(|_| !blind).map(Teammate::anchor).collect();
+            self.mates.clear();
+            self.mates.extend(self.teammates.iter().filter(|_| !blind).map(Teammate::anchor));
             let (fhat, scale) = (self.map.fhat(), self.features[SCALE]);
             let out = &mut self.features[FEATURES..CLAIMS_FEATURES];
-            crate::features::claims(self.grid, fhat, self.own, &mates, scale, &mut self.feature_scratch, out);
+            crate::features::claims(self.grid, fhat, self.own, &self.mates, scale, &mut self.feature_scratch, out);
         }
     }
 }

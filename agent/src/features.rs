@@ -212,9 +212,9 @@ impl Corners {
 #[derive(Debug, Clone, Default)]
 pub struct FeatureScratch {
     corners: Corners,
-    /// Per cell, the fewest moves any teammate needs to reach it (claims layout).
+    /// Per cell, the fewest moves any teammate needs to reach it ([`claim`]).
     nearest: Vec<u16>,
-    /// F_hat on the cells this robot claims (claims layout).
+    /// F_hat weighted by who reaches each cell first ([`claim`]: the claims layout, territory).
     claimed: Vec<f32>,
 }
 
@@ -227,9 +227,35 @@ pub fn extract(
     scratch: &mut FeatureScratch,
     out: &mut [f32; FEATURES],
 ) {
+    extract_with(&mut scratch.corners, grid, fhat, team, own, out);
+}
+
+/// [`extract`] with the belief map read under the territory weight `yielded`
+/// (`ModelConfig::territory`): F_hat weighted by [`claim`] against `teammates`. With no teammate
+/// the weighting is the identity and is skipped, so this is exactly [`extract`].
+#[allow(clippy::too_many_arguments)]
+pub fn extract_territory(
+    grid: Grid,
+    fhat: &[f32],
+    team: &[f32],
+    own: Cell,
+    teammates: &[Cell],
+    yielded: f32,
+    scratch: &mut FeatureScratch,
+    out: &mut [f32; FEATURES],
+) {
+    if teammates.is_empty() {
+        return extract(grid, fhat, team, own, scratch, out);
+    }
+    let FeatureScratch { corners, nearest, claimed } = scratch;
+    claim(grid, fhat, own, teammates, yielded, nearest, claimed);
+    extract_with(corners, grid, claimed, team, own, out);
+}
+
+fn extract_with(corners: &mut Corners, grid: Grid, fhat: &[f32], team: &[f32], own: Cell, out: &mut [f32; FEATURES]) {
     let rects = regions(grid, own);
-    scratch.corners.build(grid, &rects, [fhat, team]);
-    let sums = &scratch.corners;
+    corners.build(grid, &rects, [fhat, team]);
+    let sums = &*corners;
     let mut scale = 0.0f64;
     let mut raw = [0.0f64; REGIONS];
     for (i, q) in rects.iter().enumerate() {

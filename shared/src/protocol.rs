@@ -319,32 +319,23 @@ mod tests {
     }
 
     #[test]
-    fn the_setup_carries_the_avoidance_rules() {
-        // Version 5: the Setup's config holds `avoid_on` and `avoid_replace`.
+    fn the_setup_carries_the_avoidance_and_territory_rules() {
+        // Version 5: the Setup's config holds `avoid_on` and `avoid_replace`; version 6 adds
+        // `territory` and `territory_stale`.
         use super::coordinator_to_agent::{Setup, WorldMsg};
         use crate::config::{AvoidOn, AvoidReplace, ModelConfig};
-        for (on, replace) in [(AvoidOn::Known, AvoidReplace::UnlessAway), (AvoidOn::Detections, AvoidReplace::Always)] {
+        let d = ModelConfig::default;
+        let configs = [
+            ModelConfig { avoid_on: AvoidOn::Known, avoid_replace: AvoidReplace::UnlessAway, ..d() },
+            ModelConfig { avoid_on: AvoidOn::Detections, avoid_replace: AvoidReplace::Always, ..d() },
+            ModelConfig { territory: 1.0, ..d() },
+            ModelConfig { territory: 0.5, territory_stale: 7, ..d() },
+            ModelConfig { territory: 0.0, ..d() },
+        ];
+        for config in configs {
             let setup = Setup {
                 run_seed: 1,
-                config: ModelConfig { avoid_on: on, avoid_replace: replace, ..ModelConfig::default() },
-                prior: crate::field::Field::new(2, 2, vec![1.0; 4]).unwrap(),
-                starts: vec![Cell::new(0, 0)],
-                controller: "marlas".into(),
-            };
-            let msg = WorldMsg::Setup(Box::new(setup));
-            assert_eq!(decode::<WorldMsg>(&encode(&msg)).unwrap(), msg);
-        }
-    }
-
-    #[test]
-    fn the_setup_carries_the_territory_weight() {
-        // Version 6: the Setup's config holds `territory`.
-        use super::coordinator_to_agent::{Setup, WorldMsg};
-        use crate::config::ModelConfig;
-        for territory in [1.0, 0.5, 0.0] {
-            let setup = Setup {
-                run_seed: 1,
-                config: ModelConfig { territory, ..ModelConfig::default() },
+                config,
                 prior: crate::field::Field::new(2, 2, vec![1.0; 4]).unwrap(),
                 starts: vec![Cell::new(0, 0)],
                 controller: "marlas".into(),
