@@ -8,12 +8,17 @@
 //! away from the teammates within d_o; `always` replaces it whenever avoidance is active (the
 //! paper's wording).
 //!
+//! Which moves avoidance picks from (`ModelConfig::avoid_moves`, [`candidates`]): by default only
+//! moves onto the neighbour they point at (a move off the grid stays in the cell, so a robot in a
+//! corner was held there while a teammate was within d_o) and not into a cell where a teammate
+//! within d_o is placed; `any` is every allowed move, the rule before.
+//!
 //! Where the teammates are ([`Sightings::targets`], `ModelConfig::avoid_on`, `docs/MODEL.md`,
 //! "Collision avoidance"): by default a teammate heard from this tick is at the cell its history
 //! ends on, and any other where the sensor detected it on this tick and, within one move, on the
 //! previous one; `detections` takes every raw detection, false positives included.
 
-use marlas_shared::config::AvoidOn;
+use marlas_shared::config::{AvoidMoves, AvoidOn};
 use marlas_shared::{Action, Cell, RobotId, Walls};
 use rand::Rng as _;
 
@@ -74,10 +79,27 @@ impl Sightings {
     }
 }
 
-/// A uniformly random move among those allowed from `own` (one draw; with no wall in reach it is
+/// The moves avoidance may choose from `own` under `rule`, with `near` the teammates' cells within
+/// d_o: every allowed move under `AvoidMoves::Any`; under `Leaving` the moves onto the neighbour
+/// they point at ([`Walls::leaving`]) and not into a cell in `near`, or every allowed move when
+/// that leaves none (a robot walled in by teammates stays rather than step onto one).
+pub fn candidates(walls: &Walls, own: Cell, near: &[Cell], rule: AvoidMoves) -> [bool; 8] {
+    let allowed = walls.allowed(own);
+    if rule == AvoidMoves::Any {
+        return allowed;
+    }
+    let mut ok = walls.leaving(own);
+    for a in Action::ALL {
+        if ok[a.index()] && near.contains(&walls.grid().step(own, a)) {
+            ok[a.index()] = false;
+        }
+    }
+    if ok.iter().any(|&b| b) { ok } else { allowed }
+}
+
+/// A uniformly random move among `ok` (one draw; with every move in it this is
 /// `Action::ALL[random_range(0..8)]`, the draw the brains always made).
-pub fn random_allowed(walls: &Walls, own: Cell, rng: &mut marlas_shared::rng::Rng) -> Action {
-    let ok = walls.allowed(own);
+pub fn random_among(ok: [bool; 8], rng: &mut marlas_shared::rng::Rng) -> Action {
     if ok.iter().all(|&b| b) {
         return Action::ALL[rng.random_range(0..8)];
     }
@@ -88,24 +110,43 @@ pub fn random_allowed(walls: &Walls, own: Cell, rng: &mut marlas_shared::rng::Rn
     moves[rng.random_range(0..moves.len())]
 }
 
+/// A uniformly random move among those allowed from `own` (the `random` controller's step).
+pub fn random_allowed(walls: &Walls, own: Cell, rng: &mut marlas_shared::rng::Rng) -> Action {
+    random_among(walls.allowed(own), rng)
+}
+
+/// What avoidance asks of the robot at `own`: [`avoid`]'s arguments that are not positions.
+#[derive(Debug, Clone, Copy)]
+pub struct Rules {
+    /// d_o in cells.
+    pub radius: f64,
+    /// The moves it picks from.
+    pub moves: AvoidMoves,
+}
+
 /// `sensed` are the teammates' cells ([`Sightings::targets`]). `keep` is the controller's move
 /// when it may stand (`AvoidReplace::UnlessAway`): it does if it points away from the teammates
 /// within d_o (a positive component along the repulsive force) and none shares the robot's cell.
+/// The random move (a teammate in the robot's cell, or forces that cancel) and the aligned one
+/// are taken among [`candidates`].
 pub fn avoid(
     own: Cell,
     sensed: &[Cell],
-    avoid_radius: f64,
+    rules: Rules,
     keep: Option<Action>,
     walls: &Walls,
     rng: &mut marlas_shared::rng::Rng,
 ) -> Avoidance {
+    let avoid_radius = rules.radius;
     let near: Vec<(Cell, f64)> =
         sensed.iter().map(|&c| (c, own.distance(c))).filter(|&(_, d)| d <= avoid_radius).collect();
     if near.is_empty() {
         return Avoidance::Inactive;
     }
+    let cells: Vec<Cell> = near.iter().map(|&(c, _)| c).collect();
+    let ok = candidates(walls, own, &cells, rules.moves);
     if near.iter().any(|&(_, d)| d == 0.0) {
-        return Avoidance::Replace(random_allowed(walls, own, rng));
+        return Avoidance::Replace(random_among(ok, rng));
     }
     // Khatib's repulsive force: eta (1/d - 1/d_o) / d^2 along the unit vector away from the other.
     let (mut fr, mut fc) = (0.0f64, 0.0f64);
@@ -116,7 +157,7 @@ pub fn avoid(
     }
     if fr.abs() < 1e-12 && fc.abs() < 1e-12 {
         // Forces cancel (teammates on opposite sides): any move is as good; pick at random.
-        return Avoidance::Replace(random_allowed(walls, own, rng));
+        return Avoidance::Replace(random_among(ok, rng));
     }
     if let Some(a) = keep {
         let (dr, dc) = a.delta();
@@ -125,7 +166,6 @@ pub fn avoid(
         }
     }
     let mut best = (Action::N, f64::NEG_INFINITY);
-    let ok = walls.allowed(own);
     for a in Action::ALL.into_iter().filter(|a| ok[a.index()]) {
         let (dr, dc) = a.delta();
         let norm = ((dr * dr + dc * dc) as f64).sqrt();
@@ -146,17 +186,20 @@ mod tests {
     use super::*;
     use marlas_shared::rng::{Stream, stream};
 
+    const R: Rules = Rules { radius: 2.0, moves: AvoidMoves::Leaving };
+    const ANY: Rules = Rules { radius: 2.0, moves: AvoidMoves::Any };
+
     #[test]
     fn pushes_away_from_the_nearest_teammate() {
         let mut rng = stream(1, Stream::Robot(0));
         let own = Cell::new(5, 5);
         let w = Walls::none(marlas_shared::Grid::new(10, 10));
-        assert_eq!(avoid(own, &[Cell::new(5, 6)], 2.0, None, &w, &mut rng), Avoidance::Replace(Action::W));
-        assert_eq!(avoid(own, &[Cell::new(6, 6)], 2.0, None, &w, &mut rng), Avoidance::Replace(Action::NW));
-        assert_eq!(avoid(own, &[Cell::new(5, 9)], 2.0, None, &w, &mut rng), Avoidance::Inactive);
+        assert_eq!(avoid(own, &[Cell::new(5, 6)], R, None, &w, &mut rng), Avoidance::Replace(Action::W));
+        assert_eq!(avoid(own, &[Cell::new(6, 6)], R, None, &w, &mut rng), Avoidance::Replace(Action::NW));
+        assert_eq!(avoid(own, &[Cell::new(5, 9)], R, None, &w, &mut rng), Avoidance::Inactive);
         // Two teammates: the nearer one dominates.
         assert_eq!(
-            avoid(own, &[Cell::new(4, 5), Cell::new(7, 5)], 2.0, None, &w, &mut rng),
+            avoid(own, &[Cell::new(4, 5), Cell::new(7, 5)], R, None, &w, &mut rng),
             Avoidance::Replace(Action::S)
         );
     }
@@ -169,13 +212,13 @@ mod tests {
         let east = [Cell::new(5, 6)];
         // Away from a teammate east: W, NW and SW stand; N (across) and E (towards) are replaced.
         for a in [Action::W, Action::NW, Action::SW] {
-            assert_eq!(avoid(own, &east, 2.0, Some(a), &w, &mut rng), Avoidance::Inactive, "{a:?}");
+            assert_eq!(avoid(own, &east, R, Some(a), &w, &mut rng), Avoidance::Inactive, "{a:?}");
         }
         for a in [Action::N, Action::E, Action::NE] {
-            assert_eq!(avoid(own, &east, 2.0, Some(a), &w, &mut rng), Avoidance::Replace(Action::W), "{a:?}");
+            assert_eq!(avoid(own, &east, R, Some(a), &w, &mut rng), Avoidance::Replace(Action::W), "{a:?}");
         }
         // A teammate in the robot's own cell is a collision: the random escape, whatever the move.
-        assert!(matches!(avoid(own, &[own], 2.0, Some(Action::W), &w, &mut rng), Avoidance::Replace(_)));
+        assert!(matches!(avoid(own, &[own], R, Some(Action::W), &w, &mut rng), Avoidance::Replace(_)));
     }
 
     #[test]
@@ -184,7 +227,7 @@ mod tests {
         let mut seen = std::collections::BTreeSet::new();
         let w = Walls::none(marlas_shared::Grid::new(10, 10));
         for _ in 0..64 {
-            if let Avoidance::Replace(a) = avoid(Cell::new(5, 5), &[Cell::new(5, 5)], 2.0, None, &w, &mut rng) {
+            if let Avoidance::Replace(a) = avoid(Cell::new(5, 5), &[Cell::new(5, 5)], R, None, &w, &mut rng) {
                 seen.insert(a);
             }
         }
@@ -201,11 +244,47 @@ mod tests {
         let own = Cell::new(5, 5);
         for _ in 0..32 {
             for sensed in [[Cell::new(5, 6)], [Cell::new(5, 5)]] {
-                match avoid(own, &sensed, 2.0, None, &w, &mut rng) {
+                match avoid(own, &sensed, R, None, &w, &mut rng) {
                     Avoidance::Replace(a) => assert!(w.allows(own, a), "{a:?} reaches a wall"),
                     Avoidance::Inactive => panic!("a teammate in range must trigger avoidance"),
                 }
             }
         }
+    }
+
+    #[test]
+    fn in_a_corner_it_moves_along_the_edge_instead_of_off_the_grid() {
+        let mut rng = stream(1, Stream::Robot(0));
+        let w = Walls::none(marlas_shared::Grid::new(10, 10));
+        let corner = Cell::new(0, 0);
+        // A teammate diagonally inside: the push points off the grid (north-west). Under `any` that
+        // move is chosen and the world keeps the robot in its corner; under `leaving` it takes the
+        // best-aligned move onto a free neighbour, along the edge, never onto the teammate.
+        let mate = [Cell::new(1, 1)];
+        assert_eq!(avoid(corner, &mate, ANY, None, &w, &mut rng), Avoidance::Replace(Action::NW));
+        assert_eq!(avoid(corner, &mate, R, None, &w, &mut rng), Avoidance::Replace(Action::E));
+        assert_eq!(
+            candidates(&w, corner, &mate, AvoidMoves::Leaving),
+            [false, false, true, false, true, false, false, false]
+        );
+        // Every free neighbour taken: it stays (the only moves left point off the grid).
+        let around = [Cell::new(0, 1), Cell::new(1, 0), Cell::new(1, 1)];
+        assert_eq!(candidates(&w, corner, &around, AvoidMoves::Leaving), [true; 8]);
+        let Avoidance::Replace(boxed) = avoid(corner, &around, R, None, &w, &mut rng) else {
+            panic!("a teammate in range must trigger avoidance")
+        };
+        assert_eq!(w.step(corner, boxed), corner);
+        // Sharing the corner: the random escape leaves it under `leaving`, and often not under `any`.
+        let (mut leaving, mut any) = (std::collections::BTreeSet::new(), 0);
+        for _ in 0..64 {
+            if let Avoidance::Replace(a) = avoid(corner, &[corner], R, None, &w, &mut rng) {
+                leaving.insert(a);
+            }
+            if let Avoidance::Replace(a) = avoid(corner, &[corner], ANY, None, &w, &mut rng) {
+                any += usize::from(w.step(corner, a) == corner);
+            }
+        }
+        assert_eq!(leaving, [Action::E, Action::SE, Action::S].into_iter().collect());
+        assert!(any > 8, "under `any` 3 of 8 draws (N, W, NW) stay, saw {any} of 64");
     }
 }

@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 
-use marlas_shared::config::{ActRule, AvoidReplace, ModelConfig};
+use marlas_shared::config::{ActRule, AvoidMoves, AvoidReplace, ModelConfig};
 pub use marlas_shared::controller::ControllerKind;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup};
@@ -398,7 +398,8 @@ impl Brain {
             let ids = self.teammates.iter().map(|m| m.id);
             let near = self.sensed.targets(self.cfg.avoid_on, ids.enumerate().map(|(k, id)| (id, heard(k))));
             let keep = (self.cfg.avoid_replace == AvoidReplace::UnlessAway).then_some(chosen);
-            avoid(self.own, &near, self.cfg.avoid_radius, keep, &self.walls, &mut self.rng)
+            let rules = crate::avoid::Rules { radius: self.cfg.avoid_radius, moves: self.cfg.avoid_moves };
+            avoid(self.own, &near, rules, keep, &self.walls, &mut self.rng)
         };
         let mut d = match avoidance {
             Avoidance::Inactive => Decision { action: chosen, from_policy: guarded.is_none() },
@@ -493,7 +494,13 @@ impl Brain {
                 }
                 let rank = self.heard.iter().zip(&self.teammates).filter(|(h, m)| m.id < self.id && here(h)).count();
                 self.split = true;
-                crate::act::ranked(p, self.walls.allowed(self.own), rank)
+                // The ranked moves are those avoidance would pick from (`ModelConfig::avoid_moves`):
+                // under `leaving` a move off the grid, which stays, is not one of them.
+                let moves = match self.cfg.avoid_moves {
+                    AvoidMoves::Leaving => self.walls.leaving(self.own),
+                    AvoidMoves::Any => self.walls.allowed(self.own),
+                };
+                crate::act::ranked(p, moves, rank)
             }
         }
     }

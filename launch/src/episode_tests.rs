@@ -83,12 +83,12 @@ fn learned_policy_beats_a_random_walk() {
 /// Approach 6's network (`docs/candidates/dagger-ft-s3.bin`, shipped until approach 9 of
 /// docs/TRAINING.md) alone loops on consumed cells in this episode (one robot on the reef field
 /// from the row start, seed 8, found by `marlas evaluate --act argmax --avoid-on detections
-/// --avoid-replace always --territory 1 --methods marlas-noguard,marlas --starts row`); the stall guard takes it
+/// --avoid-replace always --avoid-moves any --territory 1 --methods marlas-noguard,marlas --starts row`); the stall guard takes it
 /// out, and changes nothing in an episode where no robot loops. The file is fixed, so the test
 /// does not move when another network ships.
 #[test]
 fn the_stall_guard_ends_a_networks_loops() {
-    use marlas_shared::config::{ActRule, AvoidOn, AvoidReplace};
+    use marlas_shared::config::{ActRule, AvoidMoves, AvoidOn, AvoidReplace};
     let net = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/candidates/dagger-ft-s3.bin");
     let marlas = Controller::from_name("marlas", Some(std::path::Path::new(net))).unwrap();
     let reef = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/andros_reef_lum_50.csv");
@@ -100,6 +100,7 @@ fn the_stall_guard_ends_a_networks_loops() {
         act: ActRule::Argmax,
         avoid_on: AvoidOn::Detections,
         avoid_replace: AvoidReplace::Always,
+        avoid_moves: AvoidMoves::Any,
         territory: 1.0,
         ..ModelConfig::default()
     };

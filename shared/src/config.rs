@@ -55,6 +55,13 @@ pub struct ModelConfig {
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_replace))]
     #[serde(default = "AvoidReplace::before")]
     pub avoid_replace: AvoidReplace,
+    /// Which moves collision avoidance and the split rule choose among: leaving (only moves that
+    /// leave the cell, never into a cell where avoidance places a teammate, unless no move is
+    /// left) or any (every move not into a wall, including a move off the grid, which stays: the
+    /// rule before; docs/MODEL.md, "Collision avoidance")
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_moves))]
+    #[serde(default = "AvoidMoves::before")]
+    pub avoid_moves: AvoidMoves,
     /// Collision penalty beta_col (per other robot in the same cell)
     #[cfg_attr(feature = "net", arg(long, allow_hyphen_values = true, default_value_t = ModelConfig::default().beta_col))]
     pub beta_col: f64,
@@ -148,6 +155,28 @@ impl AvoidReplace {
     }
 }
 
+/// Which moves collision avoidance and the `split` deployment rule choose among (`docs/MODEL.md`,
+/// "Collision avoidance").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AvoidMoves {
+    /// Moves that leave the cell (a move off the grid stays, so it is left out), and of those,
+    /// for avoidance, none into a cell where a teammate is placed; when that leaves no move,
+    /// every allowed move as under `Any`.
+    Leaving,
+    /// Every move not into a wall (the rule before 2026-12-17): at the grid's edge a move off
+    /// the grid, which stays in the cell, can be chosen, so a robot in a corner is held there
+    /// while a teammate is within d_o.
+    Any,
+}
+
+impl AvoidMoves {
+    /// The rule of runs whose spec predates the choice.
+    fn before() -> Self {
+        AvoidMoves::Any
+    }
+}
+
 /// How a deployed learned policy picks its move from its probabilities.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -198,6 +227,7 @@ fn one_of(names: &[&str]) -> String {
 }
 
 named_values!(AvoidOn, "avoidance source", Known => "known", Detections => "detections");
+named_values!(AvoidMoves, "avoidance move set", Leaving => "leaving", Any => "any");
 named_values!(AvoidReplace, "avoidance replacement rule", UnlessAway => "unless-away", Always => "always");
 named_values!(ActRule, "deployment rule", Argmax => "argmax", Sample => "sample", Split => "split");
 
@@ -214,6 +244,7 @@ impl Default for ModelConfig {
             avoid_radius: 2.0,
             avoid_on: AvoidOn::Known,
             avoid_replace: AvoidReplace::UnlessAway,
+            avoid_moves: AvoidMoves::Leaving,
             beta_col: -2.0,
             gamma: 0.9,
             revisit_penalty: -0.1,
@@ -399,6 +430,10 @@ mod tests {
         for a in [AvoidReplace::UnlessAway, AvoidReplace::Always] {
             assert_eq!(a.to_string().parse::<AvoidReplace>(), Ok(a));
             // The flag's spelling is the spec's (serde) spelling.
+            assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
+        }
+        for a in [AvoidMoves::Leaving, AvoidMoves::Any] {
+            assert_eq!(a.to_string().parse::<AvoidMoves>(), Ok(a));
             assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
         }
         assert_eq!(

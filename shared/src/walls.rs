@@ -73,6 +73,19 @@ impl Walls {
         out
     }
 
+    /// Which of the 8 actions reach the neighbouring cell they point at: a move into a wall is
+    /// left out, and so is a move off the grid, which the world clamps (straight off the edge the
+    /// robot stays; diagonally it slides along the edge onto a cell another move reaches).
+    pub fn leaving(&self, cell: Cell) -> [bool; 8] {
+        let mut out = [false; 8];
+        for a in Action::ALL {
+            let (dr, dc) = a.delta();
+            let (r, c) = (i64::from(cell.row) + dr, i64::from(cell.col) + dc);
+            out[a.index()] = self.grid.contains(r, c) && self.passable(Cell::new(r as u16, c as u16));
+        }
+        out
+    }
+
     /// The first move of a shortest 8-connected path from `from` to `to` through passable cells
     /// (with no walls: the straight step, as the planners always took). None when `from == to`
     /// or `to` cannot be reached.
@@ -177,6 +190,11 @@ mod tests {
         let none = Walls::none(Grid::new(3, 3));
         assert_eq!(none.allowed(Cell::new(0, 0)), [true; 8]);
         assert_eq!(none.step(Cell::new(0, 0), Action::NW), Cell::new(0, 0));
+        // Leaving: only the moves onto the neighbour they point at, off the grid and walls left out.
+        assert_eq!(none.leaving(Cell::new(0, 0)), [false, false, true, true, true, false, false, false]);
+        assert_eq!(none.leaving(Cell::new(1, 1)), [true; 8]);
+        assert_eq!(w.leaving(c), [true, false, false, false, true, true, true, true]);
+        assert_eq!(w.leaving(Cell::new(0, 1)), [false, false, false, false, true, true, true, false]);
     }
 
     #[test]

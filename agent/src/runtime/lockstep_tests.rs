@@ -83,7 +83,7 @@ fn not_linked_garbage_and_wrong_versions_are_counted() {
     core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
     core.on_history(&[marlas_shared::protocol::PROTOCOL_VERSION as u8, 200, 200], &mut out);
     let mut v = history(1, 0, Cell::new(0, 2));
-    v[0] = 7;
+    v[0] = marlas_shared::protocol::PROTOCOL_VERSION as u8 + 1; // a version this build does not speak
     core.on_history(&v, &mut out);
     core.on_world(&[0xff; 3], Instant::now(), &mut out);
     core.on_world(&obs(4, Cell::new(0, 0), vec![]), Instant::now(), &mut out);
