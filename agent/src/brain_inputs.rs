@@ -25,7 +25,18 @@ impl Brain {
             self.mates.extend(self.heard.iter().flatten().filter(fresh).map(|h| h.cell));
         }
         let (fhat, yielded) = (self.map.fhat(), self.cfg.territory as f32);
-        extract_territory(self.grid, fhat, team, self.own, &self.mates, yielded, &mut self.feature_scratch, basic);
+        let metric = self.cfg.territory_metric;
+        extract_territory(
+            self.grid,
+            fhat,
+            team,
+            self.own,
+            &self.mates,
+            yielded,
+            metric,
+            &mut self.feature_scratch,
+            basic,
+        );
         if blind {
             self.features[crate::features::REGIONS..2 * crate::features::REGIONS].fill(0.0);
         }

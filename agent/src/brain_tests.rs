@@ -1,6 +1,7 @@
 //! The brain driven by scripted messages: what it accepts, what it refuses and why, and that
 //! histories change what it believes.
 
+use crate::features::Metric;
 use marlas_shared::Cell;
 use marlas_shared::config::{AvoidOn, AvoidReplace, ModelConfig};
 use marlas_shared::field::Field;
@@ -261,14 +262,24 @@ fn a_claims_network_sees_the_value_it_reaches_first_and_blind_sees_all_of_it() {
 
 /// The belief-map inputs and the scale as `extract` gives them on the map weighted by hand for a
 /// robot at `me` and, if any, one claiming teammate at `mate`.
-fn territory_inputs(fhat: &[f32], me: Cell, mate: Option<Cell>, yielded: f32) -> Vec<f32> {
+fn territory_inputs(fhat: &[f32], me: Cell, mate: Option<Cell>, yielded: f32, metric: Metric) -> Vec<f32> {
     use crate::features::{FEATURES, FeatureScratch, extract};
     let grid = setup(2).prior.grid();
-    let moves = crate::baselines::chebyshev;
+    // Worked out apart from `features::claim`: (moves, squared line), compared as the metric says.
+    let dist = |a: Cell, b: Cell| {
+        let moves = crate::baselines::chebyshev(a, b);
+        let (dr, dc) = (u32::from(a.row.abs_diff(b.row)), u32::from(a.col.abs_diff(b.col)));
+        let line = dr * dr + dc * dc;
+        match metric {
+            Metric::Moves => (moves, 0),
+            Metric::Line => (line, 0),
+            Metric::MovesThenLine => (moves, line),
+        }
+    };
     let weighted: Vec<f32> = (0..grid.cells())
         .map(|k| {
             let c = grid.cell_of(k);
-            let w = match mate.map(|m| moves(me, c).cmp(&moves(m, c))) {
+            let w = match mate.map(|m| dist(me, c).cmp(&dist(m, c))) {
                 None | Some(std::cmp::Ordering::Less) => 1.0,
                 Some(std::cmp::Ordering::Equal) => (1.0 + yielded) / 2.0,
                 Some(std::cmp::Ordering::Greater) => yielded,
@@ -326,29 +337,40 @@ fn basic_net() -> Arc<crate::policy::Mlp> {
 #[test]
 fn territory_weights_the_belief_inputs_by_who_reaches_a_cell_first_and_blind_reads_them_whole() {
     let net = basic_net();
-    let one = |controller: Controller, territory: f64| {
-        territory_run(controller, |c| c.territory = territory, 3).pop().expect("tick 3")
+    let one_under = |controller: Controller, territory: f64, metric: Metric| {
+        let tweak = |c: &mut ModelConfig| {
+            c.territory = territory;
+            c.territory_metric = metric;
+        };
+        territory_run(controller, tweak, 3).pop().expect("tick 3")
     };
+    let one = |controller: Controller, territory: f64| one_under(controller, territory, Metric::Line);
+    let plain_of = |fhat: &[f32], me: Cell| territory_inputs(fhat, me, None, 1.0, Metric::Line);
     let mate = Some(Cell::new(3, 5));
     let (off, fhat, me) = one(Controller::Marlas(net.clone()), 1.0);
-    assert_eq!(belief_inputs(&off), territory_inputs(&fhat, me, None, 1.0), "territory 1 is the plain map");
-    for yielded in [0.5f32, 0.0] {
-        let (on, fhat, me) = one(Controller::Marlas(net.clone()), f64::from(yielded));
-        assert_eq!(belief_inputs(&on), territory_inputs(&fhat, me, mate, yielded), "territory {yielded}");
-        let plain = territory_inputs(&fhat, me, None, 1.0);
-        assert_ne!(belief_inputs(&on), plain, "territory {yielded}: the teammate's side counts less");
+    assert_eq!(belief_inputs(&off), plain_of(&fhat, me), "territory 1 is the plain map");
+    let mut by_metric = Vec::new();
+    for metric in [Metric::Line, Metric::Moves, Metric::MovesThenLine] {
+        for yielded in [0.5f32, 0.0] {
+            let (on, fhat, me) = one_under(Controller::Marlas(net.clone()), f64::from(yielded), metric);
+            let want = territory_inputs(&fhat, me, mate, yielded, metric);
+            assert_eq!(belief_inputs(&on), want, "territory {yielded} under {metric}");
+            assert_ne!(belief_inputs(&on), plain_of(&fhat, me), "territory {yielded}: the teammate's side counts less");
+            by_metric.push(belief_inputs(&on));
+        }
     }
+    assert_ne!(by_metric[0], by_metric[2], "the line and the move count split the map differently here");
     let (blind, fhat, me) = one(Controller::Blind(net.clone()), 0.0);
-    assert_eq!(belief_inputs(&blind), territory_inputs(&fhat, me, None, 1.0), "blind reads the map as if alone");
+    assert_eq!(belief_inputs(&blind), plain_of(&fhat, me), "blind reads the map as if alone");
     let (independent, fhat, me) = one(Controller::Independent(net), 0.0);
-    assert_eq!(belief_inputs(&independent), territory_inputs(&fhat, me, None, 1.0), "independent too");
+    assert_eq!(belief_inputs(&independent), plain_of(&fhat, me), "independent too");
     // The claims layout (trained on the plain map) reads it plain too.
     let claims_net = Arc::new(crate::policy::Mlp::init(
         &crate::policy::Mlp::shape_for(crate::features::CLAIMS_FEATURES),
         &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init),
     ));
     let (claims, fhat, me) = one(Controller::Marlas(claims_net), 0.0);
-    assert_eq!(belief_inputs(&claims), territory_inputs(&fhat, me, None, 1.0), "a claims network");
+    assert_eq!(belief_inputs(&claims), plain_of(&fhat, me), "a claims network");
 }
 
 #[test]
@@ -365,12 +387,14 @@ fn a_teammate_claims_only_while_its_last_history_is_fresh() {
     for (k, (x, fhat, me)) in seen.iter().enumerate() {
         let tick = 3 + k;
         let mate = (tick <= 5).then_some(Cell::new(3, 5));
-        assert_eq!(belief_inputs(x), territory_inputs(fhat, *me, mate, 0.0), "tick {tick}");
+        assert_eq!(belief_inputs(x), territory_inputs(fhat, *me, mate, 0.0, Metric::Line), "tick {tick}");
     }
     // The claim changes the inputs at both ends, so the ticks tell a fresh teammate from a stale one.
     for (x, fhat, me) in [&seen[2], &seen[3]] {
-        let (claimed, plain) =
-            (territory_inputs(fhat, *me, Some(Cell::new(3, 5)), 0.0), territory_inputs(fhat, *me, None, 0.0));
+        let (claimed, plain) = (
+            territory_inputs(fhat, *me, Some(Cell::new(3, 5)), 0.0, Metric::Line),
+            territory_inputs(fhat, *me, None, 0.0, Metric::Line),
+        );
         assert_ne!(claimed, plain, "robot at {me}");
         assert!(belief_inputs(x) == claimed || belief_inputs(x) == plain);
     }

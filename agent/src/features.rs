@@ -26,6 +26,7 @@
 //! robot which of the value around it is its own to take, the partition a coordinated team
 //! would agree on, from what it already knows.
 
+pub use marlas_shared::config::TerritoryMetric as Metric;
 use marlas_shared::{Action, Cell, Grid};
 
 /// Regions per map.
@@ -212,8 +213,8 @@ impl Corners {
 #[derive(Debug, Clone, Default)]
 pub struct FeatureScratch {
     corners: Corners,
-    /// Per cell, the fewest moves any teammate needs to reach it ([`claim`]).
-    nearest: Vec<u16>,
+    /// Per cell, the least distance ([`Metric`]) from any teammate ([`claim`]).
+    nearest: Vec<u32>,
     /// F_hat weighted by who reaches each cell first ([`claim`]: the claims layout, territory).
     claimed: Vec<f32>,
 }
@@ -231,7 +232,8 @@ pub fn extract(
 }
 
 /// [`extract`] with the belief map read under the territory weight `yielded`
-/// (`ModelConfig::territory`): F_hat weighted by [`claim`] against `teammates`. With no teammate
+/// (`ModelConfig::territory`): F_hat weighted by [`claim`] against `teammates` under `metric`
+/// (`ModelConfig::territory_metric`). With no teammate
 /// the weighting is the identity and is skipped, so this is exactly [`extract`].
 #[allow(clippy::too_many_arguments)]
 pub fn extract_territory(
@@ -241,6 +243,7 @@ pub fn extract_territory(
     own: Cell,
     teammates: &[Cell],
     yielded: f32,
+    metric: Metric,
     scratch: &mut FeatureScratch,
     out: &mut [f32; FEATURES],
 ) {
@@ -248,7 +251,7 @@ pub fn extract_territory(
         return extract(grid, fhat, team, own, scratch, out);
     }
     let FeatureScratch { corners, nearest, claimed } = scratch;
-    claim(grid, fhat, own, teammates, yielded, nearest, claimed);
+    claim(grid, fhat, own, teammates, yielded, metric, nearest, claimed);
     extract_with(corners, grid, claimed, team, own, out);
 }
 
@@ -271,29 +274,62 @@ fn extract_with(corners: &mut Corners, grid: Grid, fhat: &[f32], team: &[f32], o
     out[SCALE] = scale as f32;
 }
 
+/// The distance [`claim`] compares under `metric`, from row and column offsets: for
+/// `MovesThenLine` the move count in the high 16 bits and the squared line (capped at 0xffff,
+/// 255 cells) in the low ones, so that one integer comparison orders both.
+#[inline(always)]
+fn key(metric: Metric, dr: u32, dc: u32) -> u32 {
+    match metric {
+        Metric::Moves => dr.max(dc),
+        Metric::Line => dr * dr + dc * dc,
+        Metric::MovesThenLine => (dr.max(dc) << 16) | (dr * dr + dc * dc).min(0xffff),
+    }
+}
+
 /// Fills `out` with F_hat weighted by who reaches each cell first: 1 where this robot at `own`
-/// needs fewer moves than every teammate in `teammates` (or none is known), `yielded` where a
-/// teammate needs fewer, and halfway between the two on a tie. Moves are Chebyshev (8-connected)
-/// and ignore walls. O(N x cells), on u16 rows so that it vectorises.
+/// is nearer under `metric` than every teammate in `teammates` (or none is known), `yielded` where
+/// a teammate is nearer, and halfway between the two on a tie. Distances ignore walls. O(N x
+/// cells), on u32 rows so that it vectorises.
+#[allow(clippy::too_many_arguments)]
 pub fn claim(
     grid: Grid,
     fhat: &[f32],
     own: Cell,
     teammates: &[Cell],
     yielded: f32,
-    nearest: &mut Vec<u16>,
+    metric: Metric,
+    nearest: &mut Vec<u32>,
+    out: &mut Vec<f32>,
+) {
+    match metric {
+        Metric::Moves => claim_by(grid, fhat, own, teammates, yielded, Metric::Moves, nearest, out),
+        Metric::Line => claim_by(grid, fhat, own, teammates, yielded, Metric::Line, nearest, out),
+        Metric::MovesThenLine => claim_by(grid, fhat, own, teammates, yielded, Metric::MovesThenLine, nearest, out),
+    }
+}
+
+/// [`claim`] with the metric inlined into the row loops (one copy per metric).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn claim_by(
+    grid: Grid,
+    fhat: &[f32],
+    own: Cell,
+    teammates: &[Cell],
+    yielded: f32,
+    metric: Metric,
+    nearest: &mut Vec<u32>,
     out: &mut Vec<f32>,
 ) {
     let (h, w) = (grid.h, grid.w);
     nearest.clear();
-    nearest.resize(h * w, u16::MAX);
-    // `crate::baselines::chebyshev` per teammate and for the robot, written out on u16 rows.
+    nearest.resize(h * w, u32::MAX);
     for m in teammates {
         for r in 0..h {
-            let dr = (r as u16).abs_diff(m.row);
+            let dr = (r as u32).abs_diff(u32::from(m.row));
             let row = &mut nearest[r * w..(r + 1) * w];
             for (c, n) in row.iter_mut().enumerate() {
-                *n = (*n).min(dr.max((c as u16).abs_diff(m.col)));
+                *n = (*n).min(key(metric, dr, (c as u32).abs_diff(u32::from(m.col))));
             }
         }
     }
@@ -301,11 +337,11 @@ pub fn claim(
     out.resize(h * w, 0.0);
     let tie = 0.5 * (1.0 + yielded);
     for r in 0..h {
-        let dr = (r as u16).abs_diff(own.row);
+        let dr = (r as u32).abs_diff(u32::from(own.row));
         let cells = r * w..(r + 1) * w;
         let row = out[cells.clone()].iter_mut().zip(&fhat[cells.clone()]).zip(&nearest[cells]);
         for (c, ((o, &f), &n)) in row.enumerate() {
-            let me = dr.max((c as u16).abs_diff(own.col));
+            let me = key(metric, dr, (c as u32).abs_diff(u32::from(own.col)));
             let weight = if me < n {
                 1.0
             } else if me == n {
@@ -338,7 +374,7 @@ pub fn claims(
     out: &mut [f32],
 ) {
     let FeatureScratch { corners, nearest, claimed } = scratch;
-    claim(grid, fhat, own, teammates, 0.0, nearest, claimed);
+    claim(grid, fhat, own, teammates, 0.0, Metric::Moves, nearest, claimed);
     let (mut total, mut mine) = (0.0f64, 0.0f64);
     for (&f, &m) in fhat.iter().zip(claimed.iter()) {
         total += f64::from(f);
@@ -537,7 +573,7 @@ mod claims_tests {
         let fhat: Vec<f32> = (1..=9).map(|v| v as f32).collect();
         let (mut nearest, mut out) = (Vec::new(), Vec::new());
         for yielded in [0.0f32, 0.25, 1.0] {
-            claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, &mut nearest, &mut out);
+            claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, Metric::Moves, &mut nearest, &mut out);
             let tie = (1.0 + yielded) / 2.0;
             let want: Vec<f32> = fhat
                 .iter()
@@ -547,8 +583,37 @@ mod claims_tests {
             assert_eq!(out, want, "yielded {yielded}");
         }
         // Weight 1 or no teammate: the map itself.
-        claim(g, &fhat, Cell::new(0, 0), &[], 0.0, &mut nearest, &mut out);
+        claim(g, &fhat, Cell::new(0, 0), &[], 0.0, Metric::Moves, &mut nearest, &mut out);
         assert_eq!(out, fhat);
+    }
+
+    #[test]
+    fn the_metric_decides_who_is_nearer_where_moves_and_lines_disagree() {
+        // 8x8 of value 1, the robot at (0,0), yielded 0 (so a tie reads 0.5).
+        let g = Grid::new(8, 8);
+        let fhat = vec![1.0f32; 64];
+        let (mut nearest, mut out) = (Vec::new(), Vec::new());
+        let mut weight = |mate: Cell, metric: Metric, cell: Cell| {
+            claim(g, &fhat, Cell::new(0, 0), &[mate], 0.0, metric, &mut nearest, &mut out);
+            out[g.index(cell)]
+        };
+        // (3,3): 3 moves and a line of sqrt(18) from the robot; 4 moves and a line of 4 from a
+        // teammate at (7,3). Moves give it to the robot, the line to the teammate, and
+        // moves-then-line to the robot (the counts differ, so the line is not asked).
+        let (mate, cell) = (Cell::new(7, 3), Cell::new(3, 3));
+        assert_eq!(weight(mate, Metric::Moves, cell), 1.0);
+        assert_eq!(weight(mate, Metric::Line, cell), 0.0);
+        assert_eq!(weight(mate, Metric::MovesThenLine, cell), 1.0);
+        // (4,1) against a teammate at (0,4): 4 moves each, a tie; the line (sqrt(17) against 5)
+        // breaks it for the robot under line and moves-then-line.
+        let (mate, cell) = (Cell::new(0, 4), Cell::new(4, 1));
+        assert_eq!(weight(mate, Metric::Moves, cell), 0.5);
+        assert_eq!(weight(mate, Metric::Line, cell), 1.0);
+        assert_eq!(weight(mate, Metric::MovesThenLine, cell), 1.0);
+        // (2,2) against (0,4): 2 moves and sqrt(8) each: a tie under every metric.
+        for metric in [Metric::Moves, Metric::Line, Metric::MovesThenLine] {
+            assert_eq!(weight(mate, metric, Cell::new(2, 2)), 0.5, "{metric}");
+        }
     }
 
     #[test]

@@ -103,6 +103,13 @@ pub struct ModelConfig {
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().territory_stale))]
     #[serde(default = "territory_stale_before")]
     pub territory_stale: u32,
+    /// How the territory weight decides who reaches a cell first: line (straight-line distance,
+    /// the travel time of a boat that is not held to the grid), moves (fewest 8-connected moves,
+    /// the rule before) or moves-then-line (fewest moves, ties to the shorter line;
+    /// docs/MODEL.md, "Territory")
+    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().territory_metric))]
+    #[serde(default = "TerritoryMetric::before")]
+    pub territory_metric: TerritoryMetric,
 }
 
 /// The staleness rule of runs whose spec predates it (their territory weight is 1, so unused).
@@ -152,6 +159,25 @@ impl AvoidReplace {
     /// The rule of runs whose spec predates the choice.
     fn before() -> Self {
         AvoidReplace::Always
+    }
+}
+
+/// How the territory weight decides who reaches a cell first (`docs/MODEL.md`, "Territory").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TerritoryMetric {
+    /// Straight-line (Euclidean) distance; equal distances tie.
+    Line,
+    /// Fewest 8-connected moves (Chebyshev distance; the rule before 2026-12-17); equal counts tie.
+    Moves,
+    /// Fewest moves, and among equal counts the shorter straight line.
+    MovesThenLine,
+}
+
+impl TerritoryMetric {
+    /// The rule of runs whose spec predates the choice.
+    fn before() -> Self {
+        TerritoryMetric::Moves
     }
 }
 
@@ -227,6 +253,7 @@ fn one_of(names: &[&str]) -> String {
 }
 
 named_values!(AvoidOn, "avoidance source", Known => "known", Detections => "detections");
+named_values!(TerritoryMetric, "territory metric", Line => "line", Moves => "moves", MovesThenLine => "moves-then-line");
 named_values!(AvoidMoves, "avoidance move set", Leaving => "leaving", Any => "any");
 named_values!(AvoidReplace, "avoidance replacement rule", UnlessAway => "unless-away", Always => "always");
 named_values!(ActRule, "deployment rule", Argmax => "argmax", Sample => "sample", Split => "split");
@@ -254,6 +281,7 @@ impl Default for ModelConfig {
             act_ticks: 20,
             territory: 0.5,
             territory_stale: 20,
+            territory_metric: TerritoryMetric::Line,
         }
     }
 }
@@ -430,6 +458,10 @@ mod tests {
         for a in [AvoidReplace::UnlessAway, AvoidReplace::Always] {
             assert_eq!(a.to_string().parse::<AvoidReplace>(), Ok(a));
             // The flag's spelling is the spec's (serde) spelling.
+            assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
+        }
+        for a in [TerritoryMetric::Line, TerritoryMetric::Moves, TerritoryMetric::MovesThenLine] {
+            assert_eq!(a.to_string().parse::<TerritoryMetric>(), Ok(a));
             assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
         }
         for a in [AvoidMoves::Leaving, AvoidMoves::Any] {

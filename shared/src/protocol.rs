@@ -10,7 +10,7 @@ use crate::RobotId;
 use crate::grid::{Cell, Grid};
 
 /// Bumped whenever the encoding of any message changes (golden-byte tests pin it).
-pub const PROTOCOL_VERSION: u16 = 7;
+pub const PROTOCOL_VERSION: u16 = 8;
 
 /// What every payload on the wire is: the version, then the message.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -288,13 +288,13 @@ mod tests {
     fn golden_bytes() {
         // Pin the wire: changing these bytes is a protocol change (bump PROTOCOL_VERSION).
         let act = AgentMsg::Act { robot: 2, tick: 300, action: 5 };
-        assert_eq!(encode(&act), vec![7, 1, 2, 172, 2, 5]);
+        assert_eq!(encode(&act), vec![8, 1, 2, 172, 2, 5]);
         let hist = HistoryMsg {
             sender: 1,
             tick: 2,
             history: CompactHistory::encode(&[Cell::new(1, 1), Cell::new(0, 1), Cell::new(0, 2)]),
         };
-        assert_eq!(encode(&hist), vec![7, 1, 2, 1, 1, 2, 1, 16, 0]);
+        assert_eq!(encode(&hist), vec![8, 1, 2, 1, 1, 2, 1, 16, 0]);
     }
 
     #[test]
@@ -310,7 +310,7 @@ mod tests {
             estimation: true,
             new_prior: Some(prior),
         });
-        let mut want = vec![7, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
+        let mut want = vec![8, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
         want.extend_from_slice(&0.5f64.to_le_bytes());
         want.extend_from_slice(&0.0f64.to_le_bytes());
         want.extend_from_slice(&[2, 0, 1]);
@@ -321,9 +321,9 @@ mod tests {
     #[test]
     fn the_setup_carries_the_avoidance_and_territory_rules() {
         // Version 5: the Setup's config holds `avoid_on` and `avoid_replace`; version 6 adds
-        // `territory` and `territory_stale`; version 7 `avoid_moves`.
+        // `territory` and `territory_stale`; version 7 `avoid_moves`; version 8 `territory_metric`.
         use super::coordinator_to_agent::{Setup, WorldMsg};
-        use crate::config::{AvoidMoves, AvoidOn, AvoidReplace, ModelConfig};
+        use crate::config::{AvoidMoves, AvoidOn, AvoidReplace, ModelConfig, TerritoryMetric};
         let d = ModelConfig::default;
         let configs = [
             ModelConfig { avoid_on: AvoidOn::Known, avoid_replace: AvoidReplace::UnlessAway, ..d() },
@@ -333,6 +333,8 @@ mod tests {
             ModelConfig { territory: 1.0, ..d() },
             ModelConfig { territory: 0.5, territory_stale: 7, ..d() },
             ModelConfig { territory: 0.0, ..d() },
+            ModelConfig { territory_metric: TerritoryMetric::Moves, ..d() },
+            ModelConfig { territory_metric: TerritoryMetric::MovesThenLine, ..d() },
         ];
         for config in configs {
             let setup = Setup {
