@@ -11,7 +11,10 @@
 //! Which moves avoidance picks from (`ModelConfig::avoid_moves`, [`candidates`]): by default only
 //! moves onto the neighbour they point at (a move off the grid stays in the cell, so a robot in a
 //! corner was held there while a teammate was within d_o) and not into a cell where a teammate
-//! within d_o is placed; `any` is every allowed move, the rule before.
+//! within d_o is placed, falling back to every allowed move when none is left; `any` is every
+//! allowed move, the rule before. The controller's move that `unless-away` lets stand is not
+//! checked against that set: a move that points away stands even if it points off the grid or,
+//! between two teammates, onto one of them (`docs/MODEL.md`, "Collision avoidance").
 //!
 //! Where the teammates are ([`Sightings::targets`], `ModelConfig::avoid_on`, `docs/MODEL.md`,
 //! "Collision avoidance"): by default a teammate heard from this tick is at the cell its history

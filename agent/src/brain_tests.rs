@@ -3,7 +3,7 @@
 
 use crate::features::Metric;
 use marlas_shared::Cell;
-use marlas_shared::config::{AvoidOn, AvoidReplace, ModelConfig};
+use marlas_shared::config::{AvoidMoves, AvoidOn, AvoidReplace, ModelConfig};
 use marlas_shared::field::Field;
 use marlas_shared::protocol::CompactHistory;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
@@ -157,47 +157,67 @@ fn controller_names() {
 /// three distinct moves (ranked by the policy, lowest id its best) although each senses the
 /// others in its cell (avoidance would move them at random); with argmax, and avoidance on
 /// detections with none given, so that it stays out, all three take the same move.
+/// The first moves of `n` robots sharing `here` at tick 0, each told by the others' histories
+/// (and, under `split`, detecting them there), on a 10x10 prior, under `act` and `moves`.
+fn shared_start_moves(act: ActRule, here: Cell, n: u16, moves: AvoidMoves) -> Vec<Action> {
+    let values: Vec<f64> = (0..100).map(|k| ((k * 37) % 11) as f64 / 10.0).collect();
+    let s = Setup {
+        run_seed: 1,
+        config: ModelConfig {
+            agents: usize::from(n),
+            act,
+            avoid_on: if act == ActRule::Split { AvoidOn::Known } else { AvoidOn::Detections },
+            avoid_moves: moves,
+            ..ModelConfig::default()
+        },
+        prior: Field::new(10, 10, values).unwrap(),
+        starts: vec![here; usize::from(n)],
+        controller: "marlas".into(),
+    };
+    let net = Arc::new(crate::policy::shipped());
+    (0..n)
+        .map(|id| {
+            let mut b = Brain::new(id, &s, Controller::Marlas(net.clone()), Selection::Argmax).unwrap();
+            let others: Vec<u16> = (0..n).filter(|&j| j != id).collect();
+            let detections = if act == ActRule::Split {
+                others.iter().map(|&r| Detection { robot: r, cells: vec![here] }).collect()
+            } else {
+                vec![]
+            };
+            let o = Observation { detections, ..obs(0, here, others.clone()) };
+            b.observe(&o);
+            for &j in &others {
+                let m = HistoryMsg { sender: j, tick: 0, history: CompactHistory::encode(&[here]) };
+                b.receive(&m).unwrap();
+            }
+            b.decide().action
+        })
+        .collect()
+}
+
 #[test]
 fn the_split_rule_sends_robots_on_a_shared_cell_different_ways() {
     let here = Cell::new(5, 5);
-    let decide_all = |act: ActRule| -> Vec<Action> {
-        let values: Vec<f64> = (0..100).map(|k| ((k * 37) % 11) as f64 / 10.0).collect();
-        let s = Setup {
-            run_seed: 1,
-            config: ModelConfig {
-                agents: 3,
-                act,
-                avoid_on: if act == ActRule::Split { AvoidOn::Known } else { AvoidOn::Detections },
-                ..ModelConfig::default()
-            },
-            prior: Field::new(10, 10, values).unwrap(),
-            starts: vec![here; 3],
-            controller: "marlas".into(),
-        };
-        let net = Arc::new(crate::policy::shipped());
-        (0..3u16)
-            .map(|id| {
-                let mut b = Brain::new(id, &s, Controller::Marlas(net.clone()), Selection::Argmax).unwrap();
-                let others: Vec<u16> = (0..3).filter(|&j| j != id).collect();
-                let detections = if act == ActRule::Split {
-                    others.iter().map(|&r| Detection { robot: r, cells: vec![here] }).collect()
-                } else {
-                    vec![]
-                };
-                let o = Observation { detections, ..obs(0, here, others.clone()) };
-                b.observe(&o);
-                for &j in &others {
-                    let m = HistoryMsg { sender: j, tick: 0, history: CompactHistory::encode(&[here]) };
-                    b.receive(&m).unwrap();
-                }
-                b.decide().action
-            })
-            .collect()
-    };
+    let decide_all = |act: ActRule| shared_start_moves(act, here, 3, AvoidMoves::Leaving);
     let split = decide_all(ActRule::Split);
     assert!(split[0] != split[1] && split[1] != split[2] && split[0] != split[2], "{split:?}");
     let argmax = decide_all(ActRule::Argmax);
     assert!(argmax.iter().all(|&a| a == argmax[0]), "{argmax:?}");
+}
+
+/// From a corner under `split` with the default move set, four robots on one cell all leave it:
+/// the ranked moves are the three onto the corner's neighbours (the fourth robot wraps onto the
+/// first's), never a move off the grid, which would keep a robot in the corner.
+#[test]
+fn from_a_corner_the_split_rule_ranks_only_moves_that_leave_it() {
+    let corner = Cell::new(0, 0);
+    let grid = marlas_shared::Grid::new(10, 10);
+    let moves = shared_start_moves(ActRule::Split, corner, 4, AvoidMoves::Leaving);
+    let cells: Vec<Cell> = moves.iter().map(|&a| grid.step(corner, a)).collect();
+    assert!(cells.iter().all(|&c| c != corner), "{moves:?}");
+    assert!(moves.iter().all(|a| [Action::E, Action::SE, Action::S].contains(a)), "{moves:?}");
+    assert!(cells[0] != cells[1] && cells[1] != cells[2] && cells[0] != cells[2], "{cells:?}");
+    assert_eq!(cells[3], cells[0], "rank 3 wraps onto rank 0's move");
 }
 
 #[test]

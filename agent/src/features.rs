@@ -213,8 +213,8 @@ impl Corners {
 #[derive(Debug, Clone, Default)]
 pub struct FeatureScratch {
     corners: Corners,
-    /// Per cell, the least distance ([`Metric`]) from any teammate ([`claim`]).
-    nearest: Vec<u32>,
+    /// Per cell, the least distance key ([`Metric`]) from any teammate ([`claim`]).
+    nearest: Nearest,
     /// F_hat weighted by who reaches each cell first ([`claim`]: the claims layout, territory).
     claimed: Vec<f32>,
 }
@@ -274,22 +274,14 @@ fn extract_with(corners: &mut Corners, grid: Grid, fhat: &[f32], team: &[f32], o
     out[SCALE] = scale as f32;
 }
 
-/// The distance [`claim`] compares under `metric`, from row and column offsets: for
-/// `MovesThenLine` the move count in the high 16 bits and the squared line (capped at 0xffff,
-/// 255 cells) in the low ones, so that one integer comparison orders both.
-#[inline(always)]
-fn key(metric: Metric, dr: u32, dc: u32) -> u32 {
-    match metric {
-        Metric::Moves => dr.max(dc),
-        Metric::Line => dr * dr + dc * dc,
-        Metric::MovesThenLine => (dr.max(dc) << 16) | (dr * dr + dc * dc).min(0xffff),
-    }
-}
-
 /// Fills `out` with F_hat weighted by who reaches each cell first: 1 where this robot at `own`
 /// is nearer under `metric` than every teammate in `teammates` (or none is known), `yielded` where
 /// a teammate is nearer, and halfway between the two on a tie. Distances ignore walls. O(N x
-/// cells), on u32 rows so that it vectorises.
+/// cells). One integer key per cell, on u16 rows where it fits (the move count always; the
+/// squared line on grids whose squared diagonal is at most 65535, sides up to 181) so that the
+/// row loops vectorise best, on i32 rows otherwise; `MovesThenLine` packs the move count above
+/// the shorter offset (with equal move counts, the squared line is the larger offset squared
+/// plus the shorter one squared, so the shorter offset orders them exactly).
 #[allow(clippy::too_many_arguments)]
 pub fn claim(
     grid: Grid,
@@ -298,38 +290,76 @@ pub fn claim(
     teammates: &[Cell],
     yielded: f32,
     metric: Metric,
-    nearest: &mut Vec<u32>,
+    nearest: &mut Nearest,
     out: &mut Vec<f32>,
 ) {
+    let (y, Nearest { small, wide }) = (yielded, nearest);
+    let (h, w) = (grid.h as u32, grid.w as u32);
+    let line_fits = (h - 1) * (h - 1) + (w - 1) * (w - 1) <= u32::from(u16::MAX);
     match metric {
-        Metric::Moves => claim_by(grid, fhat, own, teammates, yielded, Metric::Moves, nearest, out),
-        Metric::Line => claim_by(grid, fhat, own, teammates, yielded, Metric::Line, nearest, out),
-        Metric::MovesThenLine => claim_by(grid, fhat, own, teammates, yielded, Metric::MovesThenLine, nearest, out),
+        Metric::Moves => claim_by(grid, fhat, own, teammates, y, |dr: u16, dc| dr.max(dc), small, out),
+        Metric::Line if line_fits => {
+            claim_by(grid, fhat, own, teammates, y, |dr: u16, dc| dr * dr + dc * dc, small, out)
+        }
+        Metric::Line => claim_by(grid, fhat, own, teammates, y, |dr: i32, dc| dr * dr + dc * dc, wide, out),
+        Metric::MovesThenLine => {
+            claim_by(grid, fhat, own, teammates, y, |dr: i32, dc| (dr.max(dc) << 16) | dr.min(dc), wide, out)
+        }
     }
 }
 
-/// [`claim`] with the metric inlined into the row loops (one copy per metric).
+/// Per cell, the least key from any teammate ([`claim`]): u16 rows where the key fits, i32 rows
+/// otherwise.
+#[derive(Debug, Clone, Default)]
+pub struct Nearest {
+    small: Vec<u16>,
+    wide: Vec<i32>,
+}
+
+/// A key type of [`claim`]'s rows: the row and column offsets of a cell, and "no teammate".
+trait Key: Copy + Ord {
+    const FAR: Self;
+    fn offset(a: u16, b: u16) -> Self;
+}
+
+impl Key for u16 {
+    const FAR: Self = u16::MAX;
+    #[inline(always)]
+    fn offset(a: u16, b: u16) -> Self {
+        a.abs_diff(b)
+    }
+}
+
+impl Key for i32 {
+    const FAR: Self = i32::MAX;
+    #[inline(always)]
+    fn offset(a: u16, b: u16) -> Self {
+        (i32::from(a) - i32::from(b)).abs()
+    }
+}
+
+/// [`claim`] with the key inlined into the row loops (one copy per metric and key type).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn claim_by(
+fn claim_by<K: Key>(
     grid: Grid,
     fhat: &[f32],
     own: Cell,
     teammates: &[Cell],
     yielded: f32,
-    metric: Metric,
-    nearest: &mut Vec<u32>,
+    key: impl Fn(K, K) -> K,
+    nearest: &mut Vec<K>,
     out: &mut Vec<f32>,
 ) {
     let (h, w) = (grid.h, grid.w);
     nearest.clear();
-    nearest.resize(h * w, u32::MAX);
+    nearest.resize(h * w, K::FAR);
     for m in teammates {
         for r in 0..h {
-            let dr = (r as u32).abs_diff(u32::from(m.row));
+            let dr = K::offset(r as u16, m.row);
             let row = &mut nearest[r * w..(r + 1) * w];
             for (c, n) in row.iter_mut().enumerate() {
-                *n = (*n).min(key(metric, dr, (c as u32).abs_diff(u32::from(m.col))));
+                *n = (*n).min(key(dr, K::offset(c as u16, m.col)));
             }
         }
     }
@@ -337,11 +367,11 @@ fn claim_by(
     out.resize(h * w, 0.0);
     let tie = 0.5 * (1.0 + yielded);
     for r in 0..h {
-        let dr = (r as u32).abs_diff(u32::from(own.row));
+        let dr = K::offset(r as u16, own.row);
         let cells = r * w..(r + 1) * w;
         let row = out[cells.clone()].iter_mut().zip(&fhat[cells.clone()]).zip(&nearest[cells]);
         for (c, ((o, &f), &n)) in row.enumerate() {
-            let me = key(metric, dr, (c as u32).abs_diff(u32::from(own.col)));
+            let me = key(dr, K::offset(c as u16, own.col));
             let weight = if me < n {
                 1.0
             } else if me == n {
@@ -571,7 +601,7 @@ mod claims_tests {
         // The row of the next test: columns 0-2 the robot's, 3 a tie, 4-8 the teammate's.
         let g = Grid::new(1, 9);
         let fhat: Vec<f32> = (1..=9).map(|v| v as f32).collect();
-        let (mut nearest, mut out) = (Vec::new(), Vec::new());
+        let (mut nearest, mut out) = (Nearest::default(), Vec::new());
         for yielded in [0.0f32, 0.25, 1.0] {
             claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, Metric::Moves, &mut nearest, &mut out);
             let tie = (1.0 + yielded) / 2.0;
@@ -592,7 +622,7 @@ mod claims_tests {
         // 8x8 of value 1, the robot at (0,0), yielded 0 (so a tie reads 0.5).
         let g = Grid::new(8, 8);
         let fhat = vec![1.0f32; 64];
-        let (mut nearest, mut out) = (Vec::new(), Vec::new());
+        let (mut nearest, mut out) = (Nearest::default(), Vec::new());
         let mut weight = |mate: Cell, metric: Metric, cell: Cell| {
             claim(g, &fhat, Cell::new(0, 0), &[mate], 0.0, metric, &mut nearest, &mut out);
             out[g.index(cell)]
