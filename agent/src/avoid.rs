@@ -85,7 +85,8 @@ impl Sightings {
 /// The moves avoidance may choose from `own` under `rule`, with `near` the teammates' cells within
 /// d_o: every allowed move under `AvoidMoves::Any`; under `Leaving` the moves onto the neighbour
 /// they point at ([`Walls::leaving`]) and not into a cell in `near`, or every allowed move when
-/// that leaves none (a robot walled in by teammates stays rather than step onto one).
+/// that leaves none (in a corner boxed in by teammates only moves off the grid align with the
+/// push, so the robot stays). The `split` rule ranks the same set with no teammate given.
 pub fn candidates(walls: &Walls, own: Cell, near: &[Cell], rule: AvoidMoves) -> [bool; 8] {
     let allowed = walls.allowed(own);
     if rule == AvoidMoves::Any {
@@ -141,19 +142,18 @@ pub fn avoid(
     rng: &mut marlas_shared::rng::Rng,
 ) -> Avoidance {
     let avoid_radius = rules.radius;
-    let near: Vec<(Cell, f64)> =
-        sensed.iter().map(|&c| (c, own.distance(c))).filter(|&(_, d)| d <= avoid_radius).collect();
+    let near: Vec<Cell> = sensed.iter().copied().filter(|&c| own.distance(c) <= avoid_radius).collect();
     if near.is_empty() {
         return Avoidance::Inactive;
     }
-    let cells: Vec<Cell> = near.iter().map(|&(c, _)| c).collect();
-    let ok = candidates(walls, own, &cells, rules.moves);
-    if near.iter().any(|&(_, d)| d == 0.0) {
+    let ok = candidates(walls, own, &near, rules.moves);
+    if near.contains(&own) {
         return Avoidance::Replace(random_among(ok, rng));
     }
     // Khatib's repulsive force: eta (1/d - 1/d_o) / d^2 along the unit vector away from the other.
     let (mut fr, mut fc) = (0.0f64, 0.0f64);
-    for &(c, d) in &near {
+    for &c in &near {
+        let d = own.distance(c);
         let gain = (1.0 / d - 1.0 / avoid_radius.max(d + 1e-9)) / (d * d) + 1e-6;
         fr += gain * (f64::from(own.row) - f64::from(c.row)) / d;
         fc += gain * (f64::from(own.col) - f64::from(c.col)) / d;

@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 
-use marlas_shared::config::{ActRule, AvoidMoves, AvoidReplace, ModelConfig};
+use marlas_shared::config::{ActRule, AvoidReplace, ModelConfig};
 pub use marlas_shared::controller::ControllerKind;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup};
@@ -494,12 +494,9 @@ impl Brain {
                 }
                 let rank = self.heard.iter().zip(&self.teammates).filter(|(h, m)| m.id < self.id && here(h)).count();
                 self.split = true;
-                // The ranked moves are those avoidance would pick from (`ModelConfig::avoid_moves`):
-                // under `leaving` a move off the grid, which stays, is not one of them.
-                let moves = match self.cfg.avoid_moves {
-                    AvoidMoves::Leaving => self.walls.leaving(self.own),
-                    AvoidMoves::Any => self.walls.allowed(self.own),
-                };
+                // The ranked moves are avoidance's move set (`ModelConfig::avoid_moves`): under
+                // `leaving` a move off the grid, which stays, is not one of them.
+                let moves = crate::avoid::candidates(&self.walls, self.own, &[], self.cfg.avoid_moves);
                 crate::act::ranked(p, moves, rank)
             }
         }

@@ -153,10 +153,6 @@ fn controller_names() {
     assert!(missing.contains("/no/such/policy.bin"), "{missing}");
 }
 
-/// Three robots on one cell at tick 0, each told by the others' histories: with `split` they take
-/// three distinct moves (ranked by the policy, lowest id its best) although each senses the
-/// others in its cell (avoidance would move them at random); with argmax, and avoidance on
-/// detections with none given, so that it stays out, all three take the same move.
 /// The first moves of `n` robots sharing `here` at tick 0, each told by the others' histories
 /// (and, under `split`, detecting them there), on a 10x10 prior, under `act` and `moves`.
 fn shared_start_moves(act: ActRule, here: Cell, n: u16, moves: AvoidMoves) -> Vec<Action> {
@@ -195,6 +191,10 @@ fn shared_start_moves(act: ActRule, here: Cell, n: u16, moves: AvoidMoves) -> Ve
         .collect()
 }
 
+/// Three robots on one cell at tick 0, each told by the others' histories: with `split` they take
+/// three distinct moves (ranked by the policy, lowest id its best) although each senses the
+/// others in its cell (avoidance would move them at random); with argmax, and avoidance on
+/// detections with none given, so that it stays out, all three take the same move.
 #[test]
 fn the_split_rule_sends_robots_on_a_shared_cell_different_ways() {
     let here = Cell::new(5, 5);

@@ -647,6 +647,23 @@ mod claims_tests {
     }
 
     #[test]
+    fn line_keys_on_wide_rows_split_as_on_narrow_ones() {
+        // A 1x300 row's squared diagonal (299^2) does not fit u16, so `line` takes the i32 rows;
+        // along one row the line orders cells as the move count does (u16 rows), so the two
+        // weightings agree, and both split at the midpoint (column 100 of a robot at 0 and a
+        // teammate at 200 is a tie).
+        let g = Grid::new(1, 300);
+        let fhat: Vec<f32> = (0..300).map(|k| 1.0 + k as f32).collect();
+        let (mut nearest, mut line, mut moves) = (Nearest::default(), Vec::new(), Vec::new());
+        let mates = [Cell::new(0, 200)];
+        claim(g, &fhat, Cell::new(0, 0), &mates, 0.25, Metric::Line, &mut nearest, &mut line);
+        claim(g, &fhat, Cell::new(0, 0), &mates, 0.25, Metric::Moves, &mut nearest, &mut moves);
+        assert!(nearest.small.len() == 300 && nearest.wide.len() == 300, "both key widths were used");
+        assert_eq!(line, moves);
+        assert_eq!((line[99], line[100], line[101]), (fhat[99], fhat[100] * 0.625, fhat[101] * 0.25));
+    }
+
+    #[test]
     fn a_row_is_split_at_the_midpoint_and_a_tie_counts_half() {
         // 1x9 row of value 1; the robot at column 0, a teammate at column 6: columns 0-2 are
         // nearer the robot, 3 is a tie, 4-8 nearer the teammate.

@@ -58,8 +58,9 @@ pub struct ModelConfig {
     /// Which moves collision avoidance and the split rule choose among: leaving (only moves onto
     /// the neighbour they point at; avoidance's own move and its random escape also not into a
     /// cell where it places a teammate, unless no move is left; a controller move that
-    /// --avoid-replace unless-away lets stand is not checked) or any (every move not into a wall, including a move off the grid, which stays: the
-    /// rule before; docs/MODEL.md, "Collision avoidance")
+    /// --avoid-replace unless-away lets stand is not checked) or any (every move not into a
+    /// wall, including a move off the grid, which stays: the rule before; docs/MODEL.md,
+    /// "Collision avoidance")
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_moves))]
     #[serde(default = "AvoidMoves::before")]
     pub avoid_moves: AvoidMoves,
@@ -93,9 +94,9 @@ pub struct ModelConfig {
     pub act_ticks: u32,
     /// Territory weight of the MARLAS policy, in [0, 1]: its belief-map inputs count value a
     /// teammate is nearer to (under --territory-metric, from where that teammate was last known)
-    /// at this weight, and value as near to it as to the nearest teammate halfway to 1; 1 = off, the paper's
-    /// inputs (docs/MODEL.md, "Territory"; training rollouts use it too; the shipped policy was
-    /// fine-tuned under the default)
+    /// at this weight, and value as near to it as to the nearest teammate halfway to 1; 1 = off,
+    /// the paper's inputs (docs/MODEL.md, "Territory"; training rollouts use it too; the shipped
+    /// policy was fine-tuned under the default)
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().territory))]
     #[serde(default = "territory_before")]
     pub territory: f64,

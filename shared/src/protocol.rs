@@ -352,8 +352,9 @@ mod tests {
     #[test]
     fn wrong_version_garbage_and_trailing_bytes_are_refused() {
         let mut bytes = encode(&AgentMsg::Ready { robot: 1, build: 7 });
-        bytes[0] = 9;
-        assert_eq!(decode::<AgentMsg>(&bytes), Err(DecodeError::Version { found: 9, expected: PROTOCOL_VERSION }));
+        bytes[0] = PROTOCOL_VERSION as u8 + 1; // a version this build does not speak
+        let found = PROTOCOL_VERSION + 1;
+        assert_eq!(decode::<AgentMsg>(&bytes), Err(DecodeError::Version { found, expected: PROTOCOL_VERSION }));
         assert!(matches!(decode::<AgentMsg>(&[PROTOCOL_VERSION as u8, 200, 200, 200]), Err(DecodeError::Malformed(_))));
         let mut ok = encode(&AgentMsg::Ready { robot: 1, build: 7 });
         ok.push(0);
