@@ -30,7 +30,7 @@ pub struct RunArgs {
     #[arg(skip)]
     #[serde(skip)]
     pub typed: crate::spec::Typed,
-    /// The true field: mog | cshape | diffusion | tvmog (changing mixture of Gaussians) | a .csv, .npy, .png or GeoTIFF (.tif) file
+    /// The true field: mog | cshape | diffusion | ridges | tvmog (changing mixture of Gaussians) | a .csv, .npy, .png or GeoTIFF (.tif) file
     #[arg(long, default_value = "mog")]
     pub field: String,
     /// Seed of generated fields (the default 30x30 mog with seed 7 is the training map)
@@ -166,7 +166,7 @@ fn parse_cell(s: &str) -> Option<Cell> {
 pub enum ScenarioError {
     #[error(transparent)]
     Field(#[from] FieldError),
-    #[error("unknown field '{0}': use mog, cshape, diffusion, tvmog or a .csv/.npy/.png path")]
+    #[error("unknown field '{0}': use mog, cshape, diffusion, ridges, tvmog or a .csv/.npy/.png path")]
     UnknownField(String),
     #[error(transparent)]
     Config(#[from] ConfigError),

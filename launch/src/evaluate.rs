@@ -93,7 +93,8 @@ pub struct EvalArgs {
     /// Start layouts to evaluate
     #[arg(long, value_delimiter = ',', default_value = "row,corner,random", value_parser = ["row", "corner", "random"])]
     pub starts: Vec<String>,
-    /// Folder holding the real fields (etopo1_barbados_depth_60.csv, andros_reef_lum_50.csv)
+    /// Folder holding the real fields (etopo1_barbados_depth_60.csv, andros_reef_lum_50.csv; and
+    /// the rasters of --validation families)
     #[arg(long, default_value = "../shared/data")]
     pub data_dir: PathBuf,
     /// Evaluate on this field file instead of the built-in ones (repeatable; .csv, .npy, .png or
@@ -306,9 +307,10 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     let c = Controller::of(m.kind(), policy_of(args, m.kind()))?;
     let cfg = ModelConfig { stall_guard: 0, ..args.model.clone() };
     cfg.validate(marlas_shared::Grid::new(30, 30)).context("impossible validation settings")?;
-    let score = crate::train::validate_with(&c, &cfg, v);
+    let set = crate::train::ValidationSet::new(v, &args.data_dir)?;
+    let score = crate::train::validate_with(&c, &cfg, &set);
     println!("validation ({v:?}, {}, network alone, act {}): {score:.4}", m.label(), cfg.act);
-    let per_seed = crate::train::validate_seeds(&c, &cfg, v, args.trials);
+    let per_seed = crate::train::validate_seeds(&c, &cfg, &set, args.trials);
     let (mean, ci) = mean_ci(&per_seed);
     println!("over {} seeds: {mean:.4} ± {ci:.4} (95% CI)", args.trials);
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;

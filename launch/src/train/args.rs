@@ -35,7 +35,8 @@ pub enum Curriculum {
     Fixed,
     /// Every epoch draws a team size in [2, --max-agents], a square map side in
     /// [--min-side, --max-side], a start rule (random, corner, row) and a field family (mixture
-    /// of 1-12 Gaussians, or a Gray-Scott pattern of seed >= 1, never the test fields' seed 0).
+    /// of 1-12 Gaussians, or a Gray-Scott pattern of seed >= 1, never the test fields' seed 0;
+    /// curved ridges in a `--ridge-share` of epochs).
     Varied,
 }
 
@@ -74,6 +75,11 @@ pub enum Validation {
     /// Extended plus N = 15 on 69x69 and N = 20 on 80x80 from the corner (one validation
     /// mixture each): the team-size experiment's largest teams, on fields that are not its reef.
     Large,
+    /// Large plus N = 5 on 30x30 from every start on one kind of field per test-field family,
+    /// never a test field: three Gray-Scott patterns (seeds 1001-1003; the test field is seed
+    /// 0), three ridge fields (`marlas_shared::field::ridges`) and two survey rasters with
+    /// nodata walls (`lux_elev_wgs84.tif`, `meuse_rd.tif` in `--data-dir`).
+    Families,
 }
 
 /// Which field each epoch trains on.
@@ -133,9 +139,19 @@ pub struct TrainArgs {
     /// Largest map side of the varied curriculum
     #[arg(long, default_value_t = 40)]
     pub max_side: usize,
+    /// Share of the varied curriculum's epochs on curved ridges (`marlas_shared::field::ridges`,
+    /// 1-4 arcs) instead of its mixtures and Gray-Scott patterns; 0 draws nothing for it, so a
+    /// run without it is the run before the flag
+    #[arg(long, default_value_t = 0.0)]
+    #[serde(skip_serializing_if = "is_zero")] // the fingerprint of a run without it is unchanged
+    pub ridge_share: f64,
     /// Validation settings that pick the shipped checkpoint
     #[arg(long, value_enum, default_value_t = Validation::Basic)]
     pub validation: Validation,
+    /// Folder holding the survey rasters of `--validation families`
+    #[arg(long, default_value = "../shared/data")]
+    #[serde(skip)]
+    pub data_dir: PathBuf,
     /// Input layout of the policy
     #[arg(long, value_enum, default_value_t = FeatureSet::Basic)]
     pub features: FeatureSet,
@@ -194,6 +210,10 @@ pub struct TrainArgs {
     #[arg(long)]
     #[serde(skip)]
     pub quiet: bool,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl TrainArgs {
@@ -275,6 +295,9 @@ pub(super) fn check_args(args: &TrainArgs) -> Result<()> {
     }
     if !(0.0..=1.0).contains(&args.team_share) {
         bail!("--team-share must be between 0 and 1, got {}", args.team_share);
+    }
+    if !(0.0..=1.0).contains(&args.ridge_share) {
+        bail!("--ridge-share must be between 0 and 1, got {}", args.ridge_share);
     }
     if args.curriculum == Curriculum::Varied {
         if args.min_side < 10 || args.min_side > args.max_side || args.max_side > 120 {

@@ -32,7 +32,7 @@ use args::check_args;
 pub use args::{Algo, Credit, CreditRule, Curriculum, FeatureSet, FieldMode, TrainArgs, Validation};
 use checkpoint::{CHECKPOINT_FORMAT, Checkpoint, CurveRow};
 use rollout::{Rollout, returns, rollout};
-pub use validation::{validate, validate_seeds, validate_with, validation_fields};
+pub use validation::{FAMILY_RASTERS, ValidationSet, validate, validate_seeds, validate_with, validation_fields};
 
 /// One epoch's training setting: the team, the field and the start rule.
 pub struct EpochSetting {
@@ -62,7 +62,10 @@ pub fn epoch_setting(args: &TrainArgs, base: &Field, cfg: &ModelConfig, epoch: u
                 1 if 2 * agents <= side => StartRule::Row,
                 _ => StartRule::Random,
             };
-            let field = if rng.random_range(0..4u32) == 0 {
+            // No draw when the share is 0, so runs from before `--ridge-share` are unchanged.
+            let field = if args.ridge_share > 0.0 && rng.random_bool(args.ridge_share) {
+                field::ridges(side, side, rng.random_range(1..=4), s)
+            } else if rng.random_range(0..4u32) == 0 {
                 field::reaction_diffusion(side, side, s.max(1))
             } else {
                 field::mixture_of_gaussians(side, side, rng.random_range(1..=12), s)
@@ -269,11 +272,11 @@ fn train_epoch(
 
 /// Scores the network on the validation fields every `--eval-every` epochs and at the end,
 /// keeping the best.
-fn validate_epoch(args: &TrainArgs, cfg: &ModelConfig, st: &mut State, epoch: u32) -> Option<f64> {
+fn validate_epoch(set: &ValidationSet, args: &TrainArgs, cfg: &ModelConfig, st: &mut State, epoch: u32) -> Option<f64> {
     if !(epoch + 1).is_multiple_of(args.eval_every.max(1)) && epoch + 1 != args.epochs {
         return None;
     }
-    let v = validate_with(&Controller::Marlas(Arc::new(st.net.clone())), cfg, args.validation);
+    let v = validate_with(&Controller::Marlas(Arc::new(st.net.clone())), cfg, set);
     if v > st.best_score {
         st.best_score = v;
         st.best = st.net.clone();
@@ -310,6 +313,7 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
     let base = args.base_field()?;
     cfg.validate(base.grid()).context("impossible training settings")?;
     check_args(args)?;
+    let set = ValidationSet::new(args.validation, &args.data_dir)?;
     let mut st = initial_state(args)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let mut buf = (args.algo == Algo::Dagger).then(|| dagger::Buffer::new(st.net.input_size(), args.dagger_buffer));
@@ -319,7 +323,7 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
         let t0 = Instant::now();
         let setting = epoch_setting(args, &base, &cfg, epoch);
         let out = train_epoch(args, &mut st, buf.as_mut(), &setting, epoch);
-        let validation = validate_epoch(args, &cfg, &mut st, epoch);
+        let validation = validate_epoch(&set, args, &cfg, &mut st, epoch);
         let row = curve_row(epoch, &out, validation, t0.elapsed().as_secs_f64());
         let msg = format!(
             "return {:.3} (best rollout {:.3})  validation {}  best {:.3}@{}{}",

@@ -17,7 +17,9 @@ fn tiny(out: &std::path::Path) -> TrainArgs {
         max_agents: 10,
         min_side: 20,
         max_side: 40,
+        ridge_share: 0.0,
         validation: Validation::Basic,
+        data_dir: field::shared_data(""),
         features: FeatureSet::Basic,
         algo: Algo::Reinforce,
         ppo_passes: 4,
@@ -284,4 +286,30 @@ fn the_claims_layout_trains_a_74_input_network_that_loads_and_refuses_the_wrong_
     let basic = TrainArgs { init: Some(a.join("final.bin")), features: FeatureSet::Basic, epochs: 1, ..tiny(&b) };
     assert!(format!("{:#}", run(&basic).unwrap_err()).contains("74 inputs"));
     let _ = (std::fs::remove_dir_all(&a), std::fs::remove_dir_all(&b));
+}
+
+#[test]
+fn a_ridge_share_trains_on_ridges_and_no_share_leaves_the_curriculum_as_it_was() {
+    let d = tmp("ridges");
+    let args = TrainArgs { curriculum: Curriculum::Varied, max_agents: 4, min_side: 12, max_side: 16, ..tiny(&d) };
+    let cfg = args.config();
+    let base = args.base_field().unwrap();
+    let all = TrainArgs { ridge_share: 1.0, ..args.clone() };
+    for e in 0..4 {
+        let s = epoch_setting(&all, &base, &cfg, e);
+        // The epoch's field seed is its stream's first draw; the arc count is 1-4.
+        let seed: u64 = stream(all.seed, Stream::Rollout { epoch: e, index: u32::MAX }).random();
+        let side = s.field.h();
+        assert!((1..=4).any(|k| field::ridges(side, side, k, seed) == s.field), "epoch {e}: not a ridge field");
+        // The rest of the draw is the curriculum's: same team and side as without ridges.
+        let before = epoch_setting(&args, &base, &cfg, e);
+        assert_eq!((before.cfg.agents, before.field.h()), (s.cfg.agents, side));
+    }
+    // Without the flag nothing is drawn for it, and the fingerprint is the one from before it.
+    assert!(!args.fingerprint().contains("ridge_share"));
+    assert!(all.fingerprint().contains("\"ridge_share\":1.0"));
+    let mut bad = args.clone();
+    bad.ridge_share = f64::NAN;
+    assert!(format!("{:#}", run(&bad).unwrap_err()).contains("--ridge-share"));
+    let _ = std::fs::remove_dir_all(&d);
 }

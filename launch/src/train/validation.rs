@@ -1,6 +1,9 @@
-//! The validation settings that pick the shipped checkpoint: mixtures of Gaussians that are
-//! neither the training map nor a test field. Never a test field.
+//! The validation settings that pick the shipped checkpoint: fields that are neither the training
+//! map nor a test field. Never a test field.
 
+use std::path::Path;
+
+use anyhow::{Context, Result};
 use marlas_agent::Controller;
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field::{self, Field};
@@ -14,28 +17,78 @@ pub fn validation_fields() -> Vec<Field> {
     [1001u64, 1002, 1003].iter().map(|&s| field::mixture_of_gaussians(30, 30, field::TRAINING_COMPONENTS, s)).collect()
 }
 
+/// The survey rasters of `Families`, in `--data-dir`: real fields that are not test fields (the
+/// test fields are the Barbados bathymetry and the Andros reef).
+pub const FAMILY_RASTERS: [&str; 2] = ["lux_elev_wgs84.tif", "meuse_rd.tif"];
+
+/// One `--validation` choice with its fields built once (the Gray-Scott patterns take a
+/// simulation each; the rasters are read from disk), so training pays for them once, not at
+/// every validation.
+#[derive(Debug, Clone)]
+pub struct ValidationSet {
+    v: Validation,
+    /// `Families` only: one field per family of the test fields, N = 5 on 30x30 from every start.
+    families: Vec<Field>,
+}
+
+impl ValidationSet {
+    /// The settings of `v`; `Families` reads its rasters from `data_dir` and names the file it
+    /// cannot read.
+    pub fn new(v: Validation, data_dir: &Path) -> Result<ValidationSet> {
+        let mut families = Vec::new();
+        if v == Validation::Families {
+            let s = field::TRAINING_SIZE;
+            for seed in [1001u64, 1002, 1003] {
+                // Seed 0 is the test field `diffusion`; the c-shape is not a member of `ridges`.
+                families.push(field::reaction_diffusion(s, s, seed));
+                families.push(field::ridges(s, s, 1 + (seed % 3) as usize, seed));
+            }
+            for name in FAMILY_RASTERS {
+                let p = data_dir.join(name);
+                let f = field::load_resampled(&p, s, s).with_context(|| {
+                    format!("validation field {} (--validation families reads it from --data-dir)", p.display())
+                })?;
+                families.push(f);
+            }
+        }
+        Ok(ValidationSet { v, families })
+    }
+
+    /// The settings of `v` when it needs no file (every choice but `Families`).
+    pub fn generated(v: Validation) -> ValidationSet {
+        assert!(v != Validation::Families, "the families validation set reads rasters: use ValidationSet::new");
+        ValidationSet { v, families: Vec::new() }
+    }
+
+    pub fn kind(&self) -> Validation {
+        self.v
+    }
+}
+
 /// Mean team discounted data reward of argmax deployment over the validation fields, with
 /// robots in a row and in the corner, seeds 0..4.
 pub fn validate(controller: &Controller, cfg: &ModelConfig) -> f64 {
-    validate_with(controller, cfg, Validation::Basic)
+    validate_with(controller, cfg, &ValidationSet::generated(Validation::Basic))
 }
 
 /// The validation score for a choice of validation settings. Extended adds random starts (N = 5)
 /// and N = 10 robots from the corner on two 45x45 mixtures (seeds 1004 and 1005), each setting's
 /// team reward divided by its team size so both sizes weigh alike. Large adds N = 15 on a 69x69
 /// mixture (seed 1006) and N = 20 on an 80x80 mixture (seed 1007), from the corner, scaled alike.
-pub fn validate_with(controller: &Controller, cfg: &ModelConfig, v: Validation) -> f64 {
-    let cases = cases(cfg, v, 4);
-    let scores: Vec<f64> = cases.par_iter().map(|(f, c, rule, s)| score(controller, f, c, rule, *s, v)).collect();
+/// Families adds N = 5 on 30x30 from every start on three Gray-Scott patterns, three ridge
+/// fields and two survey rasters (`ValidationSet::new`).
+pub fn validate_with(controller: &Controller, cfg: &ModelConfig, set: &ValidationSet) -> f64 {
+    let cases = cases(cfg, set, 4);
+    let scores: Vec<f64> = cases.par_iter().map(|(f, c, rule, s)| score(controller, f, c, rule, *s, set.v)).collect();
     scores.iter().sum::<f64>() / cases.len() as f64
 }
 
-/// Per seed 0..seeds, the mean score over the validation settings of `v` (seeds 0..4 give the
+/// Per seed 0..seeds, the mean score over the validation settings of `set` (seeds 0..4 give the
 /// training score `validate_with` as their mean): the spread across seeds gives a CI.
-pub fn validate_seeds(controller: &Controller, cfg: &ModelConfig, v: Validation, seeds: u64) -> Vec<f64> {
-    let cases = cases(cfg, v, seeds);
+pub fn validate_seeds(controller: &Controller, cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Vec<f64> {
+    let cases = cases(cfg, set, seeds);
     let scores: Vec<(u64, f64)> =
-        cases.par_iter().map(|(f, c, rule, s)| (*s, score(controller, f, c, rule, *s, v))).collect();
+        cases.par_iter().map(|(f, c, rule, s)| (*s, score(controller, f, c, rule, *s, set.v))).collect();
     (0..seeds)
         .map(|seed| {
             let mine: Vec<f64> = scores.iter().filter(|(s, _)| *s == seed).map(|(_, x)| *x).collect();
@@ -44,8 +97,8 @@ pub fn validate_seeds(controller: &Controller, cfg: &ModelConfig, v: Validation,
         .collect()
 }
 
-/// One validation episode's score: the team's discounted reward, divided by N/5 in `Extended`
-/// and `Large`.
+/// One validation episode's score: the team's discounted reward, divided by N/5 in every set but
+/// `Basic`.
 fn score(controller: &Controller, f: &Field, c: &ModelConfig, rule: &StartRule, seed: u64, v: Validation) -> f64 {
     // Built-in settings: valid by construction, so a failure here is a bug, not input.
     let r =
@@ -53,19 +106,26 @@ fn score(controller: &Controller, f: &Field, c: &ModelConfig, rule: &StartRule, 
     if v == Validation::Basic { r } else { r * 5.0 / c.agents as f64 }
 }
 
-/// The validation episodes (field, configuration, start rule, seed) of `v` for seeds 0..seeds.
-fn cases(cfg: &ModelConfig, v: Validation, seeds: u64) -> Vec<(Field, ModelConfig, StartRule, u64)> {
-    let fields = validation_fields();
-    let mut cases: Vec<(Field, ModelConfig, StartRule, u64)> = Vec::new();
+type Case = (Field, ModelConfig, StartRule, u64);
+
+/// The validation episodes (field, configuration, start rule, seed) of `set` for seeds 0..seeds.
+fn cases(cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Vec<Case> {
+    let v = set.v;
+    let mut cases: Vec<Case> = Vec::new();
     let rules: &[StartRule] = match v {
         Validation::Basic => &[StartRule::Row, StartRule::Corner],
-        Validation::Extended | Validation::Large => &[StartRule::Row, StartRule::Corner, StartRule::Random],
-    };
-    for f in &fields {
-        for r in rules {
-            cases.extend((0..seeds).map(|s| (f.clone(), cfg.clone(), r.clone(), s)));
+        Validation::Extended | Validation::Large | Validation::Families => {
+            &[StartRule::Row, StartRule::Corner, StartRule::Random]
         }
-    }
+    };
+    let every_start = |cases: &mut Vec<Case>, fields: &[Field]| {
+        for f in fields {
+            for r in rules {
+                cases.extend((0..seeds).map(|s| (f.clone(), cfg.clone(), r.clone(), s)));
+            }
+        }
+    };
+    every_start(&mut cases, &validation_fields());
     let mut corner = |agents: usize, side: usize, seed: u64| {
         let c = ModelConfig { agents, ..cfg.clone() };
         let f = field::mixture_of_gaussians(side, side, field::TRAINING_COMPONENTS, seed);
@@ -75,10 +135,11 @@ fn cases(cfg: &ModelConfig, v: Validation, seeds: u64) -> Vec<(Field, ModelConfi
         corner(10, 45, 1004);
         corner(10, 45, 1005);
     }
-    if v == Validation::Large {
+    if matches!(v, Validation::Large | Validation::Families) {
         corner(15, 69, 1006);
         corner(20, 80, 1007);
     }
+    every_start(&mut cases, &set.families);
     cases
 }
 
@@ -89,12 +150,51 @@ mod tests {
     #[test]
     fn each_validation_set_adds_its_own_settings() {
         let cfg = ModelConfig::default();
-        let sizes = |v| cases(&cfg, v, 2).iter().map(|(f, c, _, _)| (c.agents, f.grid().h)).collect::<Vec<_>>();
-        let (basic, extended, large) =
-            (sizes(Validation::Basic), sizes(Validation::Extended), sizes(Validation::Large));
+        let data = field::shared_data("");
+        let sizes = |v| {
+            let set = ValidationSet::new(v, &data).unwrap();
+            cases(&cfg, &set, 2).iter().map(|(f, c, _, _)| (c.agents, f.grid().h, f.has_nodata())).collect::<Vec<_>>()
+        };
+        let (basic, extended, large, families) = (
+            sizes(Validation::Basic),
+            sizes(Validation::Extended),
+            sizes(Validation::Large),
+            sizes(Validation::Families),
+        );
         assert_eq!(basic.len(), 3 * 2 * 2);
         assert_eq!(extended.len(), 3 * 3 * 2 + 2 * 2);
         assert_eq!(&large[..extended.len()], &extended[..], "large is extended plus its own");
-        assert_eq!(&large[extended.len()..], &[(15, 69), (15, 69), (20, 80), (20, 80)]);
+        assert_eq!(&large[extended.len()..], &[(15, 69, false), (15, 69, false), (20, 80, false), (20, 80, false)]);
+        assert_eq!(&families[..large.len()], &large[..], "families is large plus its own");
+        let own = &families[large.len()..];
+        // 3 Gray-Scott + 3 ridges + 2 rasters, every start, 2 seeds; the rasters keep their walls.
+        assert_eq!(own.len(), 8 * 3 * 2);
+        assert!(own.iter().all(|&(n, side, _)| n == 5 && side == 30));
+        assert_eq!(own.iter().filter(|c| c.2).count(), 2 * 3 * 2);
+    }
+
+    #[test]
+    fn the_families_set_names_a_raster_it_cannot_read() {
+        let e = ValidationSet::new(Validation::Families, Path::new("/nonexistent/data")).unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains("/nonexistent/data/lux_elev_wgs84.tif") && msg.contains("--data-dir"), "{msg}");
+        // The other sets read nothing.
+        assert!(ValidationSet::new(Validation::Large, Path::new("/nonexistent/data")).is_ok());
+    }
+
+    #[test]
+    fn no_family_field_is_a_test_field() {
+        let set = ValidationSet::new(Validation::Families, &field::shared_data("")).unwrap();
+        let s = field::TRAINING_SIZE;
+        let tests = [
+            field::cshape(s, s),
+            field::reaction_diffusion(s, s, 0),
+            field::load_resampled(&field::shared_data("etopo1_barbados_depth_60.csv"), s, s).unwrap(),
+            field::load_resampled(&field::shared_data("andros_reef_lum_50.csv"), s, s).unwrap(),
+        ];
+        assert_eq!(set.families.len(), 8);
+        for f in &set.families {
+            assert!(tests.iter().all(|t| t != f));
+        }
     }
 }

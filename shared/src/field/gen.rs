@@ -189,7 +189,11 @@ fn reflect(x: f64, len: f64) -> f64 {
     if m > len { 2.0 * len - m } else { m }
 }
 
-/// A named generator: "mog" (6 components), "cshape" (seed ignored) or "diffusion"; also
+/// Number of arcs of the named generator "ridges".
+pub const RIDGES: usize = 3;
+
+/// A named generator: "mog" (6 components), "cshape" (seed ignored), "diffusion" or "ridges"
+/// (3 arcs); also
 /// "c-shape", "reaction-diffusion" and "gray-scott". `None` for an unknown name or an empty shape.
 pub fn by_name(name: &str, h: usize, w: usize, seed: u64) -> Option<Field> {
     if h == 0 || w == 0 {
@@ -199,6 +203,7 @@ pub fn by_name(name: &str, h: usize, w: usize, seed: u64) -> Option<Field> {
         "mog" => Some(mixture_of_gaussians(h, w, TRAINING_COMPONENTS, seed)),
         "cshape" | "c-shape" => Some(cshape(h, w)),
         "diffusion" | "reaction-diffusion" | "gray-scott" => Some(reaction_diffusion(h, w, seed)),
+        "ridges" => Some(super::ridges(h, w, RIDGES, seed)),
         _ => None,
     }
 }
@@ -276,6 +281,7 @@ mod tests {
     fn field_by_name() {
         assert_eq!(by_name("cshape", 10, 12, 0), Some(cshape(10, 12)));
         assert_eq!(by_name("mog", 10, 10, 5), Some(mixture_of_gaussians(10, 10, 6, 5)));
+        assert_eq!(by_name("ridges", 10, 10, 5), Some(super::super::ridges(10, 10, RIDGES, 5)));
         assert!(by_name("nope", 10, 10, 0).is_none());
         assert!(by_name("mog", 0, 10, 0).is_none());
     }

@@ -1,7 +1,7 @@
 //! Reward fields: the non-negative grid of values the robots sample, its errors and resampling.
 //!
-//! Generators live in `gen` (mixture of Gaussians, c-shape, a moving mixture) and `diffusion`
-//! (Gray-Scott reaction-diffusion); file loaders (.csv, .npy, .png) in `load` and `npy`. Their
+//! Generators live in `gen` (mixture of Gaussians, c-shape, a moving mixture), `diffusion`
+//! (Gray-Scott reaction-diffusion) and `ridges` (curved ridges); file loaders (.csv, .npy, .png) in `load` and `npy`. Their
 //! public items are re-exported here.
 
 mod diffusion;
@@ -9,10 +9,12 @@ mod r#gen;
 mod geotiff;
 mod load;
 mod npy;
+mod ridges;
 
 pub use diffusion::*;
 pub use r#gen::*;
 pub use load::*;
+pub use ridges::*;
 
 use std::path::PathBuf;
 
