@@ -12,9 +12,10 @@
 //! moves onto the neighbour they point at (a move off the grid stays in the cell, so a robot in a
 //! corner was held there while a teammate was within d_o) and not into a cell where a teammate
 //! within d_o is placed, falling back to every allowed move when none is left; `any` is every
-//! allowed move, the rule before. The controller's move that `unless-away` lets stand is not
-//! checked against that set: a move that points away stands even if it points off the grid or,
-//! between two teammates, onto one of them (`docs/MODEL.md`, "Collision avoidance").
+//! allowed move, the rule before. Under `leaving` the controller's move that `unless-away` lets
+//! stand is not checked against that set: a move that points away stands even if it points off
+//! the grid or, between two teammates, onto one of them; `strict` checks it too (`docs/MODEL.md`,
+//! "Collision avoidance").
 //!
 //! Where the teammates are ([`Sightings::targets`], `ModelConfig::avoid_on`, `docs/MODEL.md`,
 //! "Collision avoidance"): by default a teammate heard from this tick is at the cell its history
@@ -87,6 +88,7 @@ impl Sightings {
 /// they point at ([`Walls::leaving`]) and not into a cell in `near`, or every allowed move when
 /// that leaves none (in a corner boxed in by teammates only moves off the grid align with the
 /// push, so the robot stays). The `split` rule ranks the same set with no teammate given.
+/// `Strict` is the same set as `Leaving` (it differs only in what [`avoid`] lets stand).
 pub fn candidates(walls: &Walls, own: Cell, near: &[Cell], rule: AvoidMoves) -> [bool; 8] {
     let allowed = walls.allowed(own);
     if rule == AvoidMoves::Any {
@@ -130,7 +132,8 @@ pub struct Rules {
 
 /// `sensed` are the teammates' cells ([`Sightings::targets`]). `keep` is the controller's move
 /// when it may stand (`AvoidReplace::UnlessAway`): it does if it points away from the teammates
-/// within d_o (a positive component along the repulsive force) and none shares the robot's cell.
+/// within d_o (a positive component along the repulsive force) and none shares the robot's cell,
+/// and under `AvoidMoves::Strict` it is also one of [`candidates`].
 /// The random move (a teammate in the robot's cell, or forces that cancel) and the aligned one
 /// are taken among [`candidates`].
 pub fn avoid(
@@ -164,7 +167,8 @@ pub fn avoid(
     }
     if let Some(a) = keep {
         let (dr, dc) = a.delta();
-        if fr * dr as f64 + fc * dc as f64 > 1e-12 {
+        let in_set = rules.moves != AvoidMoves::Strict || ok[a.index()];
+        if fr * dr as f64 + fc * dc as f64 > 1e-12 && in_set {
             return Avoidance::Inactive;
         }
     }
@@ -191,6 +195,7 @@ mod tests {
 
     const R: Rules = Rules { radius: 2.0, moves: AvoidMoves::Leaving };
     const ANY: Rules = Rules { radius: 2.0, moves: AvoidMoves::Any };
+    const STRICT: Rules = Rules { radius: 2.0, moves: AvoidMoves::Strict };
 
     #[test]
     fn pushes_away_from_the_nearest_teammate() {
@@ -289,5 +294,27 @@ mod tests {
         }
         assert_eq!(leaving, [Action::E, Action::SE, Action::S].into_iter().collect());
         assert!(any > 8, "under `any` 3 of 8 draws (N, W, NW) stay, saw {any} of 64");
+    }
+
+    #[test]
+    fn strict_replaces_a_kept_move_off_the_grid_or_onto_a_teammate() {
+        let mut rng = stream(1, Stream::Robot(0));
+        let w = Walls::none(marlas_shared::Grid::new(10, 10));
+        // In the corner with a teammate diagonally inside, N points away (off the grid): it stands
+        // under `leaving` and the world keeps the robot in its corner; `strict` moves it along the
+        // edge as it would with no controller move.
+        let (corner, mate) = (Cell::new(0, 0), [Cell::new(1, 1)]);
+        assert_eq!(avoid(corner, &mate, R, Some(Action::N), &w, &mut rng), Avoidance::Inactive);
+        assert_eq!(avoid(corner, &mate, STRICT, Some(Action::N), &w, &mut rng), Avoidance::Replace(Action::E));
+        // Between two teammates: east at distance 1 (push 0.5 west) and north-west at sqrt 2 (push
+        // 0.104 south-east), the net force (0.073, -0.427) has a positive part along NW, which is
+        // the teammate's cell. `leaving` lets it stand; `strict` takes the best-aligned free move, W.
+        let own = Cell::new(5, 5);
+        let two = [Cell::new(5, 6), Cell::new(4, 4)];
+        assert_eq!(avoid(own, &two, R, Some(Action::NW), &w, &mut rng), Avoidance::Inactive);
+        assert_eq!(avoid(own, &two, STRICT, Some(Action::NW), &w, &mut rng), Avoidance::Replace(Action::W));
+        // A kept move in the set stands under both, and the set is `leaving`'s.
+        assert_eq!(avoid(own, &two, STRICT, Some(Action::W), &w, &mut rng), Avoidance::Inactive);
+        assert_eq!(candidates(&w, own, &two, AvoidMoves::Strict), candidates(&w, own, &two, AvoidMoves::Leaving));
     }
 }

@@ -108,7 +108,8 @@ pub struct EvalArgs {
     /// Print only the validation score of --validation-method (the MARLAS policy by default;
     /// what selects checkpoints in training, on seeds 0-3; validation fields only, never a test
     /// field) on these validation settings, and its mean and 95% CI over --trials seeds (per-seed
-    /// scores in validation.csv)
+    /// scores in validation.csv, and per group of settings, one kind of field or one large team,
+    /// in validation_groups.csv)
     #[arg(long, value_enum)]
     pub validation: Option<crate::train::Validation>,
     /// The method `--validation` scores (`marlas-blind` or `independent` show, on validation
@@ -205,6 +206,14 @@ impl<'a> From<&'a Trial> for TrialRow<'a> {
 /// One line of `validation.csv`.
 #[derive(Default, Serialize)]
 struct SeedScore {
+    seed: usize,
+    score: Shown<f64>,
+}
+
+/// One line of `validation_groups.csv`: a group's mean score on one seed.
+#[derive(Default, Serialize)]
+struct GroupScore<'a> {
+    group: &'a str,
     seed: usize,
     score: Shown<f64>,
 }
@@ -310,12 +319,20 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     let set = crate::train::ValidationSet::new(v, &args.data_dir)?;
     let score = crate::train::validate_with(&c, &cfg, &set);
     println!("validation ({v:?}, {}, network alone, act {}): {score:.4}", m.label(), cfg.act);
-    let per_seed = crate::train::validate_seeds(&c, &cfg, &set, args.trials);
-    let (mean, ci) = mean_ci(&per_seed);
+    let detail = crate::train::validate_detail(&c, &cfg, &set, args.trials);
+    let (mean, ci) = mean_ci(&detail.per_seed);
     println!("over {} seeds: {mean:.4} ± {ci:.4} (95% CI)", args.trials);
+    for (group, scores) in &detail.groups {
+        let (m, c) = mean_ci(scores);
+        println!("  {group}: {m:.4} ± {c:.4}");
+    }
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    let rows = per_seed.iter().enumerate().map(|(seed, &score)| SeedScore { seed, score: Shown(score) });
+    let rows = detail.per_seed.iter().enumerate().map(|(seed, &score)| SeedScore { seed, score: Shown(score) });
     csv_rows::write(&args.out.join("validation.csv"), rows)?;
+    let rows = detail.groups.iter().flat_map(|(group, scores)| {
+        scores.iter().enumerate().map(move |(seed, &score)| GroupScore { group, seed, score: Shown(score) })
+    });
+    csv_rows::write(&args.out.join("validation_groups.csv"), rows)?;
     Ok(())
 }
 

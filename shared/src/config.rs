@@ -58,9 +58,10 @@ pub struct ModelConfig {
     /// Which moves collision avoidance and the split rule choose among: leaving (only moves onto
     /// the neighbour they point at; avoidance's own move and its random escape also not into a
     /// cell where it places a teammate, unless no move is left; a controller move that
-    /// --avoid-replace unless-away lets stand is not checked) or any (every move not into a
-    /// wall, including a move off the grid, which stays: the rule before; docs/MODEL.md,
-    /// "Collision avoidance")
+    /// --avoid-replace unless-away lets stand is not checked), strict (leaving, and the move
+    /// unless-away lets stand must be one of that set too) or any (every move not into a wall,
+    /// including a move off the grid, which stays: the rule before; docs/MODEL.md, "Collision
+    /// avoidance")
     #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_moves))]
     #[serde(default = "AvoidMoves::before")]
     pub avoid_moves: AvoidMoves,
@@ -196,6 +197,10 @@ pub enum AvoidMoves {
     /// the grid, which stays in the cell, can be chosen, so a robot in a corner is held there
     /// while a teammate is within d_o.
     Any,
+    /// `Leaving`, and the controller's move that `AvoidReplace::UnlessAway` lets stand must be
+    /// in the same set: a move that points away but off the grid, or onto a teammate within d_o,
+    /// is replaced like any other.
+    Strict,
 }
 
 impl AvoidMoves {
@@ -256,7 +261,7 @@ fn one_of(names: &[&str]) -> String {
 
 named_values!(AvoidOn, "avoidance source", Known => "known", Detections => "detections");
 named_values!(TerritoryMetric, "territory metric", Line => "line", Moves => "moves", MovesThenLine => "moves-then-line");
-named_values!(AvoidMoves, "avoidance move set", Leaving => "leaving", Any => "any");
+named_values!(AvoidMoves, "avoidance move set", Leaving => "leaving", Any => "any", Strict => "strict");
 named_values!(AvoidReplace, "avoidance replacement rule", UnlessAway => "unless-away", Always => "always");
 named_values!(ActRule, "deployment rule", Argmax => "argmax", Sample => "sample", Split => "split");
 
@@ -466,7 +471,7 @@ mod tests {
             assert_eq!(a.to_string().parse::<TerritoryMetric>(), Ok(a));
             assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
         }
-        for a in [AvoidMoves::Leaving, AvoidMoves::Any] {
+        for a in [AvoidMoves::Leaving, AvoidMoves::Any, AvoidMoves::Strict] {
             assert_eq!(a.to_string().parse::<AvoidMoves>(), Ok(a));
             assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
         }

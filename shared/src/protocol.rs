@@ -10,7 +10,7 @@ use crate::RobotId;
 use crate::grid::{Cell, Grid};
 
 /// Bumped whenever the encoding of any message changes (golden-byte tests pin it).
-pub const PROTOCOL_VERSION: u16 = 8;
+pub const PROTOCOL_VERSION: u16 = 9;
 
 /// What every payload on the wire is: the version, then the message.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -288,13 +288,13 @@ mod tests {
     fn golden_bytes() {
         // Pin the wire: changing these bytes is a protocol change (bump PROTOCOL_VERSION).
         let act = AgentMsg::Act { robot: 2, tick: 300, action: 5 };
-        assert_eq!(encode(&act), vec![8, 1, 2, 172, 2, 5]);
+        assert_eq!(encode(&act), vec![9, 1, 2, 172, 2, 5]);
         let hist = HistoryMsg {
             sender: 1,
             tick: 2,
             history: CompactHistory::encode(&[Cell::new(1, 1), Cell::new(0, 1), Cell::new(0, 2)]),
         };
-        assert_eq!(encode(&hist), vec![8, 1, 2, 1, 1, 2, 1, 16, 0]);
+        assert_eq!(encode(&hist), vec![9, 1, 2, 1, 1, 2, 1, 16, 0]);
     }
 
     #[test]
@@ -310,7 +310,7 @@ mod tests {
             estimation: true,
             new_prior: Some(prior),
         });
-        let mut want = vec![8, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
+        let mut want = vec![9, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
         want.extend_from_slice(&0.5f64.to_le_bytes());
         want.extend_from_slice(&0.0f64.to_le_bytes());
         want.extend_from_slice(&[2, 0, 1]);
@@ -321,7 +321,8 @@ mod tests {
     #[test]
     fn the_setup_carries_the_avoidance_and_territory_rules() {
         // Version 5: the Setup's config holds `avoid_on` and `avoid_replace`; version 6 adds
-        // `territory` and `territory_stale`; version 7 `avoid_moves`; version 8 `territory_metric`.
+        // `territory` and `territory_stale`; version 7 `avoid_moves`; version 8 `territory_metric`;
+        // version 9 the `strict` move set.
         use super::coordinator_to_agent::{Setup, WorldMsg};
         use crate::config::{AvoidMoves, AvoidOn, AvoidReplace, ModelConfig, TerritoryMetric};
         let d = ModelConfig::default;
@@ -330,6 +331,7 @@ mod tests {
             ModelConfig { avoid_on: AvoidOn::Detections, avoid_replace: AvoidReplace::Always, ..d() },
             ModelConfig { avoid_moves: AvoidMoves::Any, ..d() },
             ModelConfig { avoid_moves: AvoidMoves::Leaving, ..d() },
+            ModelConfig { avoid_moves: AvoidMoves::Strict, ..d() },
             ModelConfig { territory: 1.0, ..d() },
             ModelConfig { territory: 0.5, territory_stale: 7, ..d() },
             ModelConfig { territory: 0.0, ..d() },

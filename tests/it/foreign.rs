@@ -9,7 +9,7 @@ use marlas_shared::net::{self, Member};
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::agent_to_coordinator::AgentMsg;
 use marlas_shared::protocol::coordinator_to_agent::{Observation, WorldMsg};
-use marlas_shared::protocol::{CompactHistory, encode};
+use marlas_shared::protocol::{CompactHistory, PROTOCOL_VERSION, encode};
 use marlas_shared::{Cell, RobotId};
 
 use crate::support::*;
@@ -17,7 +17,10 @@ use crate::support::*;
 const N: RobotId = 3;
 
 fn wrong_version(mut bytes: Vec<u8>) -> Vec<u8> {
-    bytes[0] = 9;
+    // The version is the first varint: one byte while it is below 128.
+    let next = PROTOCOL_VERSION + 1;
+    assert!(next < 128 && bytes[0] == PROTOCOL_VERSION as u8);
+    bytes[0] = next as u8;
     bytes
 }
 

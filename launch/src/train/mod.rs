@@ -32,7 +32,9 @@ use args::check_args;
 pub use args::{Algo, Credit, CreditRule, Curriculum, FeatureSet, FieldMode, TrainArgs, Validation};
 use checkpoint::{CHECKPOINT_FORMAT, Checkpoint, CurveRow};
 use rollout::{Rollout, returns, rollout};
-pub use validation::{FAMILY_RASTERS, ValidationSet, validate, validate_seeds, validate_with, validation_fields};
+pub use validation::{
+    Detail, FAMILY_RASTERS, ValidationSet, validate, validate_detail, validate_seeds, validate_with, validation_fields,
+};
 
 /// One epoch's training setting: the team, the field and the start rule.
 pub struct EpochSetting {

@@ -27,8 +27,9 @@ pub const FAMILY_RASTERS: [&str; 2] = ["lux_elev_wgs84.tif", "meuse_rd.tif"];
 #[derive(Debug, Clone)]
 pub struct ValidationSet {
     v: Validation,
-    /// `Families` only: one field per family of the test fields, N = 5 on 30x30 from every start.
-    families: Vec<Field>,
+    /// `Families` only, with their group names: one field per family of the test fields, N = 5 on
+    /// 30x30 from every start.
+    families: Vec<(&'static str, Field)>,
 }
 
 impl ValidationSet {
@@ -40,15 +41,15 @@ impl ValidationSet {
             let s = field::TRAINING_SIZE;
             for seed in [1001u64, 1002, 1003] {
                 // Seed 0 is the test field `diffusion`; the c-shape is not a member of `ridges`.
-                families.push(field::reaction_diffusion(s, s, seed));
-                families.push(field::ridges(s, s, 1 + (seed % 3) as usize, seed));
+                families.push(("gray-scott", field::reaction_diffusion(s, s, seed)));
+                families.push(("ridges", field::ridges(s, s, 1 + (seed % 3) as usize, seed)));
             }
             for name in FAMILY_RASTERS {
                 let p = data_dir.join(name);
                 let f = field::load_resampled(&p, s, s).with_context(|| {
                     format!("validation field {} (--validation families reads it from --data-dir)", p.display())
                 })?;
-                families.push(f);
+                families.push(("rasters", f));
             }
         }
         Ok(ValidationSet { v, families })
@@ -79,22 +80,47 @@ pub fn validate(controller: &Controller, cfg: &ModelConfig) -> f64 {
 /// fields and two survey rasters (`ValidationSet::new`).
 pub fn validate_with(controller: &Controller, cfg: &ModelConfig, set: &ValidationSet) -> f64 {
     let cases = cases(cfg, set, 4);
-    let scores: Vec<f64> = cases.par_iter().map(|(f, c, rule, s)| score(controller, f, c, rule, *s, set.v)).collect();
+    let scores: Vec<f64> =
+        cases.par_iter().map(|(f, c, rule, s, _)| score(controller, f, c, rule, *s, set.v)).collect();
     scores.iter().sum::<f64>() / cases.len() as f64
 }
 
 /// Per seed 0..seeds, the mean score over the validation settings of `set` (seeds 0..4 give the
 /// training score `validate_with` as their mean): the spread across seeds gives a CI.
 pub fn validate_seeds(controller: &Controller, cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Vec<f64> {
+    validate_detail(controller, cfg, set, seeds).per_seed
+}
+
+/// Per-seed scores overall and per group of settings (one kind of field, or one large team).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detail {
+    /// The mean over every setting, per seed 0..seeds (what `validate_seeds` returns).
+    pub per_seed: Vec<f64>,
+    /// Each group's name and its mean per seed, in the order the groups are added.
+    pub groups: Vec<(&'static str, Vec<f64>)>,
+}
+
+/// [`validate_seeds`] with each group's per-seed means beside it, from the same episodes.
+pub fn validate_detail(controller: &Controller, cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Detail {
     let cases = cases(cfg, set, seeds);
-    let scores: Vec<(u64, f64)> =
-        cases.par_iter().map(|(f, c, rule, s)| (*s, score(controller, f, c, rule, *s, set.v))).collect();
-    (0..seeds)
-        .map(|seed| {
-            let mine: Vec<f64> = scores.iter().filter(|(s, _)| *s == seed).map(|(_, x)| *x).collect();
-            mine.iter().sum::<f64>() / mine.len().max(1) as f64
-        })
-        .collect()
+    let scores: Vec<(&'static str, u64, f64)> =
+        cases.par_iter().map(|(f, c, rule, s, g)| (*g, *s, score(controller, f, c, rule, *s, set.v))).collect();
+    let mean_of = |keep: &dyn Fn(&str) -> bool| -> Vec<f64> {
+        (0..seeds)
+            .map(|seed| {
+                let mine: Vec<f64> =
+                    scores.iter().filter(|(g, s, _)| *s == seed && keep(g)).map(|(_, _, x)| *x).collect();
+                mine.iter().sum::<f64>() / mine.len().max(1) as f64
+            })
+            .collect()
+    };
+    let mut names: Vec<&'static str> = Vec::new();
+    for (_, _, _, _, g) in &cases {
+        if !names.contains(g) {
+            names.push(g);
+        }
+    }
+    Detail { per_seed: mean_of(&|_| true), groups: names.iter().map(|&n| (n, mean_of(&|g| g == n))).collect() }
 }
 
 /// One validation episode's score: the team's discounted reward, divided by N/5 in every set but
@@ -106,9 +132,10 @@ fn score(controller: &Controller, f: &Field, c: &ModelConfig, rule: &StartRule, 
     if v == Validation::Basic { r } else { r * 5.0 / c.agents as f64 }
 }
 
-type Case = (Field, ModelConfig, StartRule, u64);
+/// One validation episode: field, configuration, start rule, seed and the group it counts in.
+type Case = (Field, ModelConfig, StartRule, u64, &'static str);
 
-/// The validation episodes (field, configuration, start rule, seed) of `set` for seeds 0..seeds.
+/// The validation episodes of `set` for seeds 0..seeds.
 fn cases(cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Vec<Case> {
     let v = set.v;
     let mut cases: Vec<Case> = Vec::new();
@@ -118,26 +145,27 @@ fn cases(cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Vec<Case> {
             &[StartRule::Row, StartRule::Corner, StartRule::Random]
         }
     };
-    let every_start = |cases: &mut Vec<Case>, fields: &[Field]| {
-        for f in fields {
+    let every_start = |cases: &mut Vec<Case>, fields: &[(&'static str, Field)]| {
+        for (g, f) in fields {
             for r in rules {
-                cases.extend((0..seeds).map(|s| (f.clone(), cfg.clone(), r.clone(), s)));
+                cases.extend((0..seeds).map(|s| (f.clone(), cfg.clone(), r.clone(), s, *g)));
             }
         }
     };
-    every_start(&mut cases, &validation_fields());
-    let mut corner = |agents: usize, side: usize, seed: u64| {
+    let mixtures: Vec<(&str, Field)> = validation_fields().into_iter().map(|f| ("mixtures N=5", f)).collect();
+    every_start(&mut cases, &mixtures);
+    let mut corner = |agents: usize, side: usize, seed: u64, g: &'static str| {
         let c = ModelConfig { agents, ..cfg.clone() };
         let f = field::mixture_of_gaussians(side, side, field::TRAINING_COMPONENTS, seed);
-        cases.extend((0..seeds).map(|s| (f.clone(), c.clone(), StartRule::Corner, s)));
+        cases.extend((0..seeds).map(|s| (f.clone(), c.clone(), StartRule::Corner, s, g)));
     };
     if v != Validation::Basic {
-        corner(10, 45, 1004);
-        corner(10, 45, 1005);
+        corner(10, 45, 1004, "mixtures N=10 45x45");
+        corner(10, 45, 1005, "mixtures N=10 45x45");
     }
     if matches!(v, Validation::Large | Validation::Families) {
-        corner(15, 69, 1006);
-        corner(20, 80, 1007);
+        corner(15, 69, 1006, "mixture N=15 69x69");
+        corner(20, 80, 1007, "mixture N=20 80x80");
     }
     every_start(&mut cases, &set.families);
     cases
@@ -153,7 +181,10 @@ mod tests {
         let data = field::shared_data("");
         let sizes = |v| {
             let set = ValidationSet::new(v, &data).unwrap();
-            cases(&cfg, &set, 2).iter().map(|(f, c, _, _)| (c.agents, f.grid().h, f.has_nodata())).collect::<Vec<_>>()
+            cases(&cfg, &set, 2)
+                .iter()
+                .map(|(f, c, _, _, _)| (c.agents, f.grid().h, f.has_nodata()))
+                .collect::<Vec<_>>()
         };
         let (basic, extended, large, families) = (
             sizes(Validation::Basic),
@@ -171,6 +202,19 @@ mod tests {
         assert_eq!(own.len(), 8 * 3 * 2);
         assert!(own.iter().all(|&(n, side, _)| n == 5 && side == 30));
         assert_eq!(own.iter().filter(|c| c.2).count(), 2 * 3 * 2);
+    }
+
+    #[test]
+    fn the_groups_split_the_same_episodes_as_the_overall_score() {
+        // Extended, one seed, a short horizon: 9 settings with N = 5 and 2 with N = 10.
+        let cfg = ModelConfig { horizon: 12, ..ModelConfig::default() };
+        let set = ValidationSet::generated(Validation::Extended);
+        let d = validate_detail(&Controller::Greedy, &cfg, &set, 1);
+        let names: Vec<&str> = d.groups.iter().map(|(g, _)| *g).collect();
+        assert_eq!(names, ["mixtures N=5", "mixtures N=10 45x45"]);
+        let (five, ten) = (d.groups[0].1[0], d.groups[1].1[0]);
+        assert!(((9.0 * five + 2.0 * ten) / 11.0 - d.per_seed[0]).abs() < 1e-9, "{d:?}");
+        assert_eq!(d.per_seed, validate_seeds(&Controller::Greedy, &cfg, &set, 1));
     }
 
     #[test]
@@ -193,7 +237,7 @@ mod tests {
             field::load_resampled(&field::shared_data("andros_reef_lum_50.csv"), s, s).unwrap(),
         ];
         assert_eq!(set.families.len(), 8);
-        for f in &set.families {
+        for (_, f) in &set.families {
             assert!(tests.iter().all(|t| t != f));
         }
     }
