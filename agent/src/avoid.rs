@@ -302,7 +302,7 @@ mod tests {
         let w = Walls::none(marlas_shared::Grid::new(10, 10));
         // In the corner with a teammate diagonally inside, N points away (off the grid): it stands
         // under `leaving` and the world keeps the robot in its corner; `strict` moves it along the
-        // edge as it would with no controller move.
+        // edge as it would with no controller move (E and S align alike; E is first in Action::ALL).
         let (corner, mate) = (Cell::new(0, 0), [Cell::new(1, 1)]);
         assert_eq!(avoid(corner, &mate, R, Some(Action::N), &w, &mut rng), Avoidance::Inactive);
         assert_eq!(avoid(corner, &mate, STRICT, Some(Action::N), &w, &mut rng), Avoidance::Replace(Action::E));

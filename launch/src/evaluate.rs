@@ -208,6 +208,8 @@ impl<'a> From<&'a Trial> for TrialRow<'a> {
 struct SeedScore {
     seed: usize,
     score: Shown<f64>,
+    /// The geometric mean over the settings on this seed.
+    geometric: Shown<f64>,
 }
 
 /// One line of `validation_groups.csv`: a group's mean score on one seed.
@@ -316,18 +318,25 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     let c = Controller::of(m.kind(), policy_of(args, m.kind()))?;
     let cfg = ModelConfig { stall_guard: 0, ..args.model.clone() };
     cfg.validate(marlas_shared::Grid::new(30, 30)).context("impossible validation settings")?;
-    let set = crate::train::ValidationSet::new(v, &args.data_dir)?;
+    let set = crate::train::ValidationSet::new(v, &args.data_dir, cfg.agents)?;
     let score = crate::train::validate_with(&c, &cfg, &set);
     println!("validation ({v:?}, {}, network alone, act {}): {score:.4}", m.label(), cfg.act);
     let detail = crate::train::validate_detail(&c, &cfg, &set, args.trials);
     let (mean, ci) = mean_ci(&detail.per_seed);
     println!("over {} seeds: {mean:.4} ± {ci:.4} (95% CI)", args.trials);
+    let (geo, geo_ci) = mean_ci(&detail.geometric);
+    println!("  geometric mean over the settings: {geo:.4} ± {geo_ci:.4}");
     for (group, scores) in &detail.groups {
-        let (m, c) = mean_ci(scores);
-        println!("  {group}: {m:.4} ± {c:.4}");
+        let (group_mean, group_ci) = mean_ci(scores);
+        println!("  {group}: {group_mean:.4} ± {group_ci:.4}");
     }
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    let rows = detail.per_seed.iter().enumerate().map(|(seed, &score)| SeedScore { seed, score: Shown(score) });
+    let rows = detail
+        .per_seed
+        .iter()
+        .zip(&detail.geometric)
+        .enumerate()
+        .map(|(seed, (&score, &geometric))| SeedScore { seed, score: Shown(score), geometric: Shown(geometric) });
     csv_rows::write(&args.out.join("validation.csv"), rows)?;
     let rows = detail.groups.iter().flat_map(|(group, scores)| {
         scores.iter().enumerate().map(move |(seed, &score)| GroupScore { group, seed, score: Shown(score) })

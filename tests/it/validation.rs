@@ -17,10 +17,25 @@ fn scores(method: &str, dir: &std::path::Path) -> Vec<f64> {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains(&format!("(Basic, {method}, network alone")), "{stdout}");
     assert!(stdout.contains("over 2 seeds:"), "{stdout}");
+    assert!(stdout.contains("geometric mean over the settings:"), "{stdout}");
     let csv = std::fs::read_to_string(dir.join("validation.csv")).unwrap();
     let mut lines = csv.lines();
-    assert_eq!(lines.next(), Some("seed,score"));
-    lines.map(|l| l.split(',').nth(1).unwrap().parse::<f64>().unwrap()).collect()
+    assert_eq!(lines.next(), Some("seed,score,geometric"));
+    let rows: Vec<(f64, f64)> = lines
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').skip(1).map(|x| x.parse::<f64>().unwrap()).collect();
+            (v[0], v[1])
+        })
+        .collect();
+    // A geometric mean of positive scores is positive and at most their arithmetic mean.
+    assert!(rows.iter().all(|&(a, g)| g > 0.0 && g <= a + 1e-9), "{rows:?}");
+    // Basic is one group (the N = 5 mixtures), so its per-seed mean is the overall one.
+    let groups = std::fs::read_to_string(dir.join("validation_groups.csv")).unwrap();
+    let mut lines = groups.lines();
+    assert_eq!(lines.next(), Some("group,seed,score"));
+    let group: Vec<f64> = lines.map(|l| l.rsplit(',').next().unwrap().parse::<f64>().unwrap()).collect();
+    assert_eq!(group, rows.iter().map(|r| r.0).collect::<Vec<_>>());
+    rows.into_iter().map(|r| r.0).collect()
 }
 
 #[test]

@@ -33,7 +33,7 @@ pub enum Credit {
 pub enum Curriculum {
     /// The `--agents` robots from random starts on a `--field`-sized map every epoch.
     Fixed,
-    /// Every epoch draws a team size in [2, --max-agents], a square map side in
+    /// Every epoch draws a team size in [--min-agents, --max-agents], a square map side in
     /// [--min-side, --max-side], a start rule (random, corner, row) and a field family (mixture
     /// of 1-12 Gaussians, or a Gray-Scott pattern of seed >= 1, never the test fields' seed 0;
     /// curved ridges in a `--ridge-share` of epochs).
@@ -133,6 +133,10 @@ pub struct TrainArgs {
     /// Largest team of the varied curriculum
     #[arg(long, default_value_t = 10)]
     pub max_agents: usize,
+    /// Smallest team of the varied curriculum
+    #[arg(long, default_value_t = 2)]
+    #[serde(skip_serializing_if = "is_two")] // the fingerprint of a run without it is unchanged
+    pub min_agents: usize,
     /// Smallest map side of the varied curriculum
     #[arg(long, default_value_t = 20)]
     pub min_side: usize,
@@ -214,6 +218,10 @@ pub struct TrainArgs {
 
 fn is_zero(x: &f64) -> bool {
     *x == 0.0
+}
+
+fn is_two(n: &usize) -> bool {
+    *n == 2
 }
 
 impl TrainArgs {
@@ -305,6 +313,9 @@ pub(super) fn check_args(args: &TrainArgs) -> Result<()> {
         }
         if args.max_agents < 2 || args.max_agents > 40 {
             bail!("--max-agents must be between 2 and 40");
+        }
+        if args.min_agents < 2 || args.min_agents > args.max_agents {
+            bail!("--min-agents must be between 2 and --max-agents ({}), got {}", args.max_agents, args.min_agents);
         }
     }
     if !(args.clip.is_finite() && args.clip > 0.0 && args.clip < 1.0) {

@@ -56,7 +56,7 @@ pub fn epoch_setting(args: &TrainArgs, base: &Field, cfg: &ModelConfig, epoch: u
             EpochSetting { cfg: cfg.clone(), field, start: StartRule::Random }
         }
         Curriculum::Varied => {
-            let agents = rng.random_range(2..=args.max_agents.max(2));
+            let agents = rng.random_range(args.min_agents.max(2)..=args.max_agents.max(args.min_agents).max(2));
             let side = rng.random_range(args.min_side..=args.max_side.max(args.min_side));
             // A row needs 2N - 1 columns; smaller maps take random or corner starts.
             let start = match rng.random_range(0..3u32) {
@@ -315,7 +315,7 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
     let base = args.base_field()?;
     cfg.validate(base.grid()).context("impossible training settings")?;
     check_args(args)?;
-    let set = ValidationSet::new(args.validation, &args.data_dir)?;
+    let set = ValidationSet::new(args.validation, &args.data_dir, cfg.agents)?;
     let mut st = initial_state(args)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let mut buf = (args.algo == Algo::Dagger).then(|| dagger::Buffer::new(st.net.input_size(), args.dagger_buffer));

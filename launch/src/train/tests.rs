@@ -15,6 +15,7 @@ fn tiny(out: &std::path::Path) -> TrainArgs {
         team_share: 0.5,
         curriculum: Curriculum::Fixed,
         max_agents: 10,
+        min_agents: 2,
         min_side: 20,
         max_side: 40,
         ridge_share: 0.0,
@@ -301,15 +302,54 @@ fn a_ridge_share_trains_on_ridges_and_no_share_leaves_the_curriculum_as_it_was()
         let seed: u64 = stream(all.seed, Stream::Rollout { epoch: e, index: u32::MAX }).random();
         let side = s.field.h();
         assert!((1..=4).any(|k| field::ridges(side, side, k, seed) == s.field), "epoch {e}: not a ridge field");
-        // The rest of the draw is the curriculum's: same team and side as without ridges.
+        // Team and side are drawn before the field: the same as without ridges.
         let before = epoch_setting(&args, &base, &cfg, e);
         assert_eq!((before.cfg.agents, before.field.h()), (s.cfg.agents, side));
     }
-    // Without the flag nothing is drawn for it, and the fingerprint is the one from before it.
+    // Without the flag the fingerprint is the one from before it (that nothing is drawn for it is
+    // the next test's).
     assert!(!args.fingerprint().contains("ridge_share"));
     assert!(all.fingerprint().contains("\"ridge_share\":1.0"));
     let mut bad = args.clone();
     bad.ridge_share = f64::NAN;
     assert!(format!("{:#}", run(&bad).unwrap_err()).contains("--ridge-share"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn at_their_defaults_ridge_share_and_min_agents_draw_what_the_curriculum_drew_before_them() {
+    let d = tmp("defaults");
+    let args = TrainArgs { curriculum: Curriculum::Varied, max_agents: 6, min_side: 12, max_side: 16, ..tiny(&d) };
+    let cfg = args.config();
+    let base = args.base_field().unwrap();
+    for e in 0..8 {
+        // The varied curriculum's draws as they were before either flag, in order.
+        let mut rng = stream(args.seed, Stream::Rollout { epoch: e, index: u32::MAX });
+        let s: u64 = rng.random();
+        let agents = rng.random_range(2..=6usize);
+        let side = rng.random_range(12..=16usize);
+        let start = match rng.random_range(0..3u32) {
+            0 => StartRule::Corner,
+            1 if 2 * agents <= side => StartRule::Row,
+            _ => StartRule::Random,
+        };
+        let field = if rng.random_range(0..4u32) == 0 {
+            field::reaction_diffusion(side, side, s.max(1))
+        } else {
+            field::mixture_of_gaussians(side, side, rng.random_range(1..=12), s)
+        };
+        let got = epoch_setting(&args, &base, &cfg, e);
+        assert_eq!((got.cfg.agents, got.start, got.field), (agents, start, field), "epoch {e}");
+    }
+    // --min-agents: teams from it up, refused below 2 or above --max-agents, and in the
+    // fingerprint only when set.
+    let five = TrainArgs { min_agents: 5, ..args.clone() };
+    assert!((0..8).all(|e| epoch_setting(&five, &base, &cfg, e).cfg.agents >= 5));
+    assert!(!args.fingerprint().contains("min_agents"));
+    assert!(five.fingerprint().contains("\"min_agents\":5"));
+    for bad in [1, 7] {
+        let a = TrainArgs { min_agents: bad, ..args.clone() };
+        assert!(format!("{:#}", run(&a).unwrap_err()).contains("--min-agents"), "{bad}");
+    }
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use marlas_agent::Controller;
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field::{self, Field};
@@ -27,20 +27,20 @@ pub const FAMILY_RASTERS: [&str; 2] = ["lux_elev_wgs84.tif", "meuse_rd.tif"];
 #[derive(Debug, Clone)]
 pub struct ValidationSet {
     v: Validation,
-    /// `Families` only, with their group names: one field per family of the test fields, N = 5 on
-    /// 30x30 from every start.
+    /// `Families` only, with their group names: fields of each kind the test fields are (three
+    /// Gray-Scott patterns, three ridge fields, two rasters), N = 5 on 30x30 from every start.
     families: Vec<(&'static str, Field)>,
 }
 
 impl ValidationSet {
-    /// The settings of `v`; `Families` reads its rasters from `data_dir` and names the file it
-    /// cannot read.
-    pub fn new(v: Validation, data_dir: &Path) -> Result<ValidationSet> {
+    /// The settings of `v` for teams of `agents` robots; `Families` reads its rasters from
+    /// `data_dir` and names the file it cannot read or that has too few open cells for the team.
+    pub fn new(v: Validation, data_dir: &Path, agents: usize) -> Result<ValidationSet> {
         let mut families = Vec::new();
         if v == Validation::Families {
             let s = field::TRAINING_SIZE;
             for seed in [1001u64, 1002, 1003] {
-                // Seed 0 is the test field `diffusion`; the c-shape is not a member of `ridges`.
+                // Seed 0 is the test field `diffusion`; no ridge field is near the c-shape (test).
                 families.push(("gray-scott", field::reaction_diffusion(s, s, seed)));
                 families.push(("ridges", field::ridges(s, s, 1 + (seed % 3) as usize, seed)));
             }
@@ -49,6 +49,14 @@ impl ValidationSet {
                 let f = field::load_resampled(&p, s, s).with_context(|| {
                     format!("validation field {} (--validation families reads it from --data-dir)", p.display())
                 })?;
+                let open = marlas_shared::Walls::of(&f).passable_cells().len();
+                if open < agents {
+                    bail!(
+                        "validation field {}: {open} open cells at {s}x{s}, fewer than the {agents} robots of a \
+                         random start",
+                        p.display()
+                    );
+                }
                 families.push(("rasters", f));
             }
         }
@@ -96,6 +104,10 @@ pub fn validate_seeds(controller: &Controller, cfg: &ModelConfig, set: &Validati
 pub struct Detail {
     /// The mean over every setting, per seed 0..seeds (what `validate_seeds` returns).
     pub per_seed: Vec<f64>,
+    /// The geometric mean over every setting, per seed: two networks' ratio of it is the
+    /// geometric mean of their per-setting ratios, the statistic of the test table
+    /// (`marlas evaluate`), where a field of large values does not outweigh one of small values.
+    pub geometric: Vec<f64>,
     /// Each group's name and its mean per seed, in the order the groups are added.
     pub groups: Vec<(&'static str, Vec<f64>)>,
 }
@@ -120,7 +132,19 @@ pub fn validate_detail(controller: &Controller, cfg: &ModelConfig, set: &Validat
             names.push(g);
         }
     }
-    Detail { per_seed: mean_of(&|_| true), groups: names.iter().map(|&n| (n, mean_of(&|g| g == n))).collect() }
+    let geometric = (0..seeds)
+        .map(|seed| {
+            // A setting where a team collects nothing counts as a tiny value, not as minus infinity.
+            let logs: Vec<f64> =
+                scores.iter().filter(|(_, s, _)| *s == seed).map(|(_, _, x)| x.max(1e-9).ln()).collect();
+            (logs.iter().sum::<f64>() / logs.len().max(1) as f64).exp()
+        })
+        .collect();
+    Detail {
+        per_seed: mean_of(&|_| true),
+        geometric,
+        groups: names.iter().map(|&n| (n, mean_of(&|g| g == n))).collect(),
+    }
 }
 
 /// One validation episode's score: the team's discounted reward, divided by N/5 in every set but
@@ -164,8 +188,8 @@ fn cases(cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Vec<Case> {
         corner(10, 45, 1005, "mixtures N=10 45x45");
     }
     if matches!(v, Validation::Large | Validation::Families) {
-        corner(15, 69, 1006, "mixture N=15 69x69");
-        corner(20, 80, 1007, "mixture N=20 80x80");
+        corner(15, 69, 1006, "mixtures N=15 69x69");
+        corner(20, 80, 1007, "mixtures N=20 80x80");
     }
     every_start(&mut cases, &set.families);
     cases
@@ -180,7 +204,7 @@ mod tests {
         let cfg = ModelConfig::default();
         let data = field::shared_data("");
         let sizes = |v| {
-            let set = ValidationSet::new(v, &data).unwrap();
+            let set = ValidationSet::new(v, &data, 5).unwrap();
             cases(&cfg, &set, 2)
                 .iter()
                 .map(|(f, c, _, _, _)| (c.agents, f.grid().h, f.has_nodata()))
@@ -214,31 +238,48 @@ mod tests {
         assert_eq!(names, ["mixtures N=5", "mixtures N=10 45x45"]);
         let (five, ten) = (d.groups[0].1[0], d.groups[1].1[0]);
         assert!(((9.0 * five + 2.0 * ten) / 11.0 - d.per_seed[0]).abs() < 1e-9, "{d:?}");
+        // The geometric mean of the same 11 episodes: at most the arithmetic one, and above zero.
+        assert!(d.geometric[0] > 0.0 && d.geometric[0] <= d.per_seed[0] + 1e-12, "{d:?}");
         assert_eq!(d.per_seed, validate_seeds(&Controller::Greedy, &cfg, &set, 1));
     }
 
     #[test]
     fn the_families_set_names_a_raster_it_cannot_read() {
-        let e = ValidationSet::new(Validation::Families, Path::new("/nonexistent/data")).unwrap_err();
+        let e = ValidationSet::new(Validation::Families, Path::new("/nonexistent/data"), 5).unwrap_err();
         let msg = format!("{e:#}");
         assert!(msg.contains("/nonexistent/data/lux_elev_wgs84.tif") && msg.contains("--data-dir"), "{msg}");
         // The other sets read nothing.
-        assert!(ValidationSet::new(Validation::Large, Path::new("/nonexistent/data")).is_ok());
+        assert!(ValidationSet::new(Validation::Large, Path::new("/nonexistent/data"), 5).is_ok());
+        // A raster with fewer open cells than robots is refused by name, not a panic in an episode.
+        let e = ValidationSet::new(Validation::Families, &field::shared_data(""), 900).unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains("lux_elev_wgs84.tif") && msg.contains("fewer than the 900 robots"), "{msg}");
     }
 
     #[test]
     fn no_family_field_is_a_test_field() {
-        let set = ValidationSet::new(Validation::Families, &field::shared_data("")).unwrap();
+        let set = ValidationSet::new(Validation::Families, &field::shared_data(""), 5).unwrap();
         let s = field::TRAINING_SIZE;
-        let tests = [
-            field::cshape(s, s),
-            field::reaction_diffusion(s, s, 0),
-            field::load_resampled(&field::shared_data("etopo1_barbados_depth_60.csv"), s, s).unwrap(),
-            field::load_resampled(&field::shared_data("andros_reef_lum_50.csv"), s, s).unwrap(),
-        ];
+        // The evaluation's fields (`evaluate::test_fields`), the training map among them.
+        let tests: Vec<Field> = crate::evaluate::test_fields(&field::shared_data(""))
+            .unwrap()
+            .iter()
+            .map(|(_, r)| {
+                let (h, w) = r.size;
+                field::by_name(&r.name, h, w, r.seed)
+                    .unwrap_or_else(|| field::load_resampled(Path::new(&r.name), h, w).unwrap())
+            })
+            .collect();
+        assert_eq!(tests.len(), 5);
         assert_eq!(set.families.len(), 8);
-        for (_, f) in &set.families {
-            assert!(tests.iter().all(|t| t != f));
+        // Not a copy, nor close to one: somewhere every family field differs from each test field
+        // by more than a tenth of the range.
+        for (g, f) in &set.families {
+            assert_eq!((f.h(), f.w()), (s, s));
+            for t in &tests {
+                let far = f.data().iter().zip(t.data()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                assert!(far > 0.1, "a {g} field is within {far} of a test field");
+            }
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Curved ridges: a generated family shaped like survey features that are lines rather than
-//! blobs (a reef crest, a front, a channel edge). The paper's c-shape is one fixed member of this
-//! kind of field; the validation settings use seeded ones and never the c-shape itself.
+//! blobs (a reef crest, a front, a channel edge). The paper's c-shape is a field of this kind
+//! (one arc of fixed shape); the seeded ones here have other centres, radii, spans and widths, and
+//! the validation settings use seeds whose fields are far from it.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -53,9 +54,10 @@ impl Arc {
 }
 
 /// `count` curved ridges: circular arcs with centres in the middle 60% of the map, radii 0.15-0.4
-/// and spans of 90-270 degrees, Gaussian cross-sections of sigma 0.04-0.09 (units of the map
-/// side) and weights in [0.5, 1.5), summed and normalized to max 1 (all zero if `count` is 0).
-/// Deterministic given `seed`. Panics if `h` or `w` is 0.
+/// and spans of 90-270 degrees, Gaussian cross-sections of sigma 0.04-0.09 and weights in
+/// [0.5, 1.5), summed and normalized to max 1 (all zero if `count` is 0). Lengths are in units of
+/// the map's width across and its height down, so on a map that is not square the arcs are
+/// stretched into ellipses. Deterministic given `seed`. Panics if `h` or `w` is 0.
 pub fn ridges(h: usize, w: usize, count: usize, seed: u64) -> Field {
     assert!(h > 0 && w > 0, "ridges: empty shape {h}x{w}");
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
