@@ -116,6 +116,11 @@ pub struct EvalArgs {
     /// fields, what the teammate channel is worth)
     #[arg(long, value_enum, default_value = "marlas", requires = "validation")]
     pub validation_method: EvalMethod,
+    /// With --validation: also score this policy file as the same method on the same seeds and
+    /// print the paired differences (mean ± 95% CI, seeds better), overall, as a geometric-mean
+    /// ratio and per group: the comparison that selects a network
+    #[arg(long, requires = "validation")]
+    pub against: Option<PathBuf>,
     /// Output folder for results.csv and table.md
     #[arg(long, default_value = "out/evaluate")]
     pub out: PathBuf,
@@ -342,7 +347,31 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
         scores.iter().enumerate().map(move |(seed, &score)| GroupScore { group, seed, score: Shown(score) })
     });
     csv_rows::write(&args.out.join("validation_groups.csv"), rows)?;
+    if let Some(other) = &args.against {
+        let b = Controller::of(m.kind(), Some(other.as_path()))?;
+        let base = crate::train::validate_detail(&b, &cfg, &set, args.trials);
+        print!("{}", paired(&detail, &base, &other.display().to_string()));
+    }
     Ok(())
+}
+
+/// `--against`: the paired per-seed differences of `a` minus `b` (same seeds, same settings),
+/// overall, as a ratio of geometric means, and per group.
+pub fn paired(a: &crate::train::Detail, b: &crate::train::Detail, b_name: &str) -> String {
+    let line = |d: Vec<f64>| {
+        let (m, ci) = mean_ci(&d);
+        format!("{m:+.4} ± {ci:.4} (better on {}/{})", d.iter().filter(|&&x| x > 0.0).count(), d.len())
+    };
+    let diff = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p - q).collect::<Vec<f64>>();
+    let logs: Vec<f64> = a.geometric.iter().zip(&b.geometric).map(|(p, q)| (p / q).ln()).collect();
+    let ratio = mean_ci(&logs).0.exp();
+    let mut s = format!("paired against {b_name} (this minus that, per seed):\n");
+    s.push_str(&format!("  score: {}\n", line(diff(&a.per_seed, &b.per_seed))));
+    s.push_str(&format!("  geometric mean ratio {ratio:.4}, log {}\n", line(logs)));
+    for ((group, x), (_, y)) in a.groups.iter().zip(&b.groups) {
+        s.push_str(&format!("  {group}: {}\n", line(diff(x, y))));
+    }
+    s
 }
 
 /// The markdown table: one row per field and start layout, mean +- 95% CI per method, and
@@ -437,5 +466,20 @@ mod tests {
         std::fs::write(d.join("bad.csv"), "1,2\n3\n").unwrap();
         let e = format!("{:#}", fields_for(Path::new("/nowhere"), &[d.join("bad.csv")]).unwrap_err());
         assert!(e.contains("--field") && e.contains("bad.csv") && e.contains("ragged"), "{e}");
+    }
+
+    /// `--against`: differences worked by hand, the ratio of geometric means, every group.
+    #[test]
+    fn paired_differences_are_this_minus_that_per_seed() {
+        use crate::train::Detail;
+        let a = Detail { per_seed: vec![2.0, 3.0], geometric: vec![2.0, 4.0], groups: vec![("g", vec![2.0, 1.0])] };
+        let b = Detail { per_seed: vec![1.0, 1.0], geometric: vec![1.0, 2.0], groups: vec![("g", vec![1.0, 2.0])] };
+        let s = paired(&a, &b, "old.bin");
+        assert!(s.starts_with("paired against old.bin"), "{s}");
+        // Differences 1 and 2: mean 1.5, t(1) = 12.706 times the standard error 0.5.
+        assert!(s.contains("score: +1.5000 ± 6.3530 (better on 2/2)"), "{s}");
+        // Both seeds' geometric means are twice the other's.
+        assert!(s.contains("geometric mean ratio 2.0000, log +0.6931 ± 0.0000 (better on 2/2)"), "{s}");
+        assert!(s.contains("g: +0.0000 ± 12.7060 (better on 1/2)"), "{s}");
     }
 }

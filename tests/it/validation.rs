@@ -42,6 +42,20 @@ fn scores(method: &str, dir: &std::path::Path) -> Vec<f64> {
 fn validation_scores_the_method_it_is_given() {
     let dir = out_dir("validation");
     let marlas = scores("marlas", &dir.join("marlas"));
+    // --against: the shipped network against a copy of itself differs by nothing on any seed.
+    let copy = dir.join("copy.bin");
+    std::fs::copy(concat!(env!("CARGO_MANIFEST_DIR"), "/../agent/policies/marlas.bin"), &copy).unwrap();
+    let out = run_ok(
+        bin("marlas")
+            .args(["evaluate", "--validation", "basic", "--trials", "2", "--against"])
+            .arg(&copy)
+            .arg("--out")
+            .arg(dir.join("against")),
+        Duration::from_secs(300),
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("score: +0.0000 ± 0.0000 (better on 0/2)"), "{stdout}");
+    assert!(stdout.contains("geometric mean ratio 1.0000"), "{stdout}");
     let blind = scores("marlas-blind", &dir.join("blind"));
     assert_eq!((marlas.len(), blind.len()), (2, 2));
     assert!(marlas.iter().chain(&blind).all(|s| s.is_finite() && *s > 0.0), "{marlas:?} {blind:?}");
