@@ -324,9 +324,11 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     let cfg = ModelConfig { stall_guard: 0, ..args.model.clone() };
     cfg.validate(marlas_shared::Grid::new(30, 30)).context("impossible validation settings")?;
     let set = crate::train::ValidationSet::new(v, &args.data_dir, cfg.agents)?;
-    let score = crate::train::validate_with(&c, &cfg, &set);
+    // One pass over the seeds: the training score is seeds 0-3 of it.
+    let all = crate::train::validate_detail(&c, &cfg, &set, args.trials.max(4));
+    let score = all.training_score();
     println!("validation ({v:?}, {}, network alone, act {}): {score:.4}", m.label(), cfg.act);
-    let detail = crate::train::validate_detail(&c, &cfg, &set, args.trials);
+    let detail = all.first(args.trials as usize);
     let (mean, ci) = mean_ci(&detail.per_seed);
     println!("over {} seeds: {mean:.4} ± {ci:.4} (95% CI)", args.trials);
     let (geo, geo_ci) = mean_ci(&detail.geometric);

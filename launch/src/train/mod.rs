@@ -56,7 +56,8 @@ pub fn epoch_setting(args: &TrainArgs, base: &Field, cfg: &ModelConfig, epoch: u
             EpochSetting { cfg: cfg.clone(), field, start: StartRule::Random }
         }
         Curriculum::Varied => {
-            let agents = rng.random_range(args.min_agents.max(2)..=args.max_agents.max(args.min_agents).max(2));
+            let fewest = args.min_agents.max(2);
+            let agents = rng.random_range(fewest..=args.max_agents.max(fewest));
             let side = rng.random_range(args.min_side..=args.max_side.max(args.min_side));
             // A row needs 2N - 1 columns; smaller maps take random or corner starts.
             let start = match rng.random_range(0..3u32) {

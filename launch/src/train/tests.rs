@@ -289,12 +289,18 @@ fn the_claims_layout_trains_a_74_input_network_that_loads_and_refuses_the_wrong_
     let _ = (std::fs::remove_dir_all(&a), std::fs::remove_dir_all(&b));
 }
 
+/// The varied curriculum on 12-16 a side with up to `max_agents` robots, its model numbers and
+/// base field.
+fn small_varied(out: &std::path::Path, max_agents: usize) -> (TrainArgs, ModelConfig, Field) {
+    let args = TrainArgs { curriculum: Curriculum::Varied, max_agents, min_side: 12, max_side: 16, ..tiny(out) };
+    let (cfg, base) = (args.config(), args.base_field().unwrap());
+    (args, cfg, base)
+}
+
 #[test]
 fn a_ridge_share_trains_on_ridges_and_no_share_leaves_the_curriculum_as_it_was() {
     let d = tmp("ridges");
-    let args = TrainArgs { curriculum: Curriculum::Varied, max_agents: 4, min_side: 12, max_side: 16, ..tiny(&d) };
-    let cfg = args.config();
-    let base = args.base_field().unwrap();
+    let (args, cfg, base) = small_varied(&d, 4);
     let all = TrainArgs { ridge_share: 1.0, ..args.clone() };
     for e in 0..4 {
         let s = epoch_setting(&all, &base, &cfg, e);
@@ -319,9 +325,7 @@ fn a_ridge_share_trains_on_ridges_and_no_share_leaves_the_curriculum_as_it_was()
 #[test]
 fn at_their_defaults_ridge_share_and_min_agents_draw_what_the_curriculum_drew_before_them() {
     let d = tmp("defaults");
-    let args = TrainArgs { curriculum: Curriculum::Varied, max_agents: 6, min_side: 12, max_side: 16, ..tiny(&d) };
-    let cfg = args.config();
-    let base = args.base_field().unwrap();
+    let (args, cfg, base) = small_varied(&d, 6);
     for e in 0..8 {
         // The varied curriculum's draws as they were before either flag, in order.
         let mut rng = stream(args.seed, Stream::Rollout { epoch: e, index: u32::MAX });

@@ -68,10 +68,6 @@ impl ValidationSet {
         assert!(v != Validation::Families, "the families validation set reads rasters: use ValidationSet::new");
         ValidationSet { v, families: Vec::new() }
     }
-
-    pub fn kind(&self) -> Validation {
-        self.v
-    }
 }
 
 /// Mean team discounted data reward of argmax deployment over the validation fields, with
@@ -112,6 +108,23 @@ pub struct Detail {
     pub groups: Vec<(&'static str, Vec<f64>)>,
 }
 
+impl Detail {
+    /// The mean over seeds 0..4: [`validate_with`]'s training score (up to the order of the sums).
+    pub fn training_score(&self) -> f64 {
+        self.per_seed[..4].iter().sum::<f64>() / 4.0
+    }
+
+    /// The same scores for the first `n` seeds only.
+    pub fn first(&self, n: usize) -> Detail {
+        let cut = |v: &[f64]| v[..n.min(v.len())].to_vec();
+        Detail {
+            per_seed: cut(&self.per_seed),
+            geometric: cut(&self.geometric),
+            groups: self.groups.iter().map(|(g, v)| (*g, cut(v))).collect(),
+        }
+    }
+}
+
 /// [`validate_seeds`] with each group's per-seed means beside it, from the same episodes.
 pub fn validate_detail(controller: &Controller, cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Detail {
     let cases = cases(cfg, set, seeds);
@@ -150,7 +163,8 @@ pub fn validate_detail(controller: &Controller, cfg: &ModelConfig, set: &Validat
 /// One validation episode's score: the team's discounted reward, divided by N/5 in every set but
 /// `Basic`.
 fn score(controller: &Controller, f: &Field, c: &ModelConfig, rule: &StartRule, seed: u64, v: Validation) -> f64 {
-    // Built-in settings: valid by construction, so a failure here is a bug, not input.
+    // Built-in settings, and rasters checked for the team in `ValidationSet::new`: a failure
+    // here is a bug, not input.
     let r =
         crate::episode::deploy(controller, f, c, rule, seed).expect("a valid validation setting").0.discounted_reward;
     if v == Validation::Basic { r } else { r * 5.0 / c.agents as f64 }
@@ -241,6 +255,12 @@ mod tests {
         // The geometric mean of the same 11 episodes: at most the arithmetic one, and above zero.
         assert!(d.geometric[0] > 0.0 && d.geometric[0] <= d.per_seed[0] + 1e-12, "{d:?}");
         assert_eq!(d.per_seed, validate_seeds(&Controller::Greedy, &cfg, &set, 1));
+        // The first seeds of a longer run are the shorter run's, and seeds 0-3 give the training
+        // score.
+        let four = validate_detail(&Controller::Greedy, &cfg, &set, 4);
+        assert_eq!(four.first(1), d);
+        let training = validate_with(&Controller::Greedy, &cfg, &set);
+        assert!((four.training_score() - training).abs() < 1e-9, "{} vs {training}", four.training_score());
     }
 
     #[test]
