@@ -229,7 +229,7 @@ impl Scenario {
             Truth::Static(f) => marlas_shared::Walls::of(f),
             Truth::Varying(_) => marlas_shared::Walls::none(grid),
         };
-        let starts = rule.cells_on(&walls, a.model.agents, &mut stream(a.seed, Stream::Starts))?;
+        let starts = rule.cells(&walls, a.model.agents, &mut stream(a.seed, Stream::Starts))?;
         let mut plan = match (&a.plan, &a.failures) {
             (Some(p), _) => p.clone(),
             (None, Some(p)) => FailurePlan::load(p)?,

@@ -15,6 +15,7 @@ use std::time::Instant;
 use marlas_agent::{Brain, Controller, Selection};
 use marlas_coordinator::plan::FailurePlan;
 use marlas_coordinator::world::{Truth, World};
+use marlas_shared::Walls;
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
@@ -46,7 +47,7 @@ fn bench(h: usize, agents: usize, history: usize, episodes: u64, repeat: usize) 
     let controller = Controller::from_name("marlas", None).expect("shipped policy");
     let mut samples: Vec<f64> = Vec::new();
     for seed in 0..episodes {
-        let starts = StartRule::Random.cells(f.grid(), agents, &mut stream(seed, Stream::Starts)).expect("fits");
+        let starts = StartRule::Random.cells(&Walls::of(&f), agents, &mut stream(seed, Stream::Starts)).expect("fits");
         let mut world = World::new(Truth::Static(f.clone()), cfg.clone(), starts, seed, FailurePlan::default());
         let setup = world.setup("marlas");
         let mut brains: Vec<Brain> = (0..agents as u16)

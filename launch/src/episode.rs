@@ -98,7 +98,7 @@ pub fn deploy(
     rule: &StartRule,
     seed: u64,
 ) -> anyhow::Result<(marlas_coordinator::Summary, usize)> {
-    let starts = rule.cells_on(&marlas_shared::Walls::of(field), cfg.agents, &mut stream(seed, Stream::Starts))?;
+    let starts = rule.cells(&marlas_shared::Walls::of(field), cfg.agents, &mut stream(seed, Stream::Starts))?;
     let mut world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, seed, FailurePlan::default());
     let mut watch = StallObserver(StallWatch::new(&world));
     run(&mut world, controller, Selection::Argmax, false, &mut watch)

@@ -3,6 +3,7 @@
 use marlas_agent::{Controller, Selection};
 use marlas_coordinator::plan::{FailureKind, FailurePlan, Outage, RobotFailure};
 use marlas_coordinator::world::{Status, Truth, World};
+use marlas_shared::Walls;
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field;
 use marlas_shared::rng::{Stream, stream};
@@ -12,7 +13,7 @@ use super::*;
 fn world(seed: u64, plan: FailurePlan) -> World {
     let f = field::training_field();
     let cfg = ModelConfig { horizon: 60, ..ModelConfig::default() };
-    let starts = StartRule::Random.cells(f.grid(), 5, &mut stream(seed, Stream::Starts)).unwrap();
+    let starts = StartRule::Random.cells(&Walls::of(&f), 5, &mut stream(seed, Stream::Starts)).unwrap();
     World::new(Truth::Static(f), cfg, starts, seed, plan)
 }
 

@@ -19,4 +19,6 @@ pub mod watch;
 #[cfg(test)]
 mod geo_tests;
 #[cfg(test)]
+mod rasters_tests;
+#[cfg(test)]
 mod walls_tests;

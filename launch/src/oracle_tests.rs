@@ -3,6 +3,7 @@
 use marlas_agent::{Controller, Selection};
 use marlas_coordinator::plan::FailurePlan;
 use marlas_coordinator::world::{Truth, World};
+use marlas_shared::Walls;
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field::{self, Field};
 use marlas_shared::rng::{Stream, stream};
@@ -24,7 +25,7 @@ fn setting(seed: u64) -> (Truth, ModelConfig, Vec<marlas_shared::Cell>) {
     let cfg =
         ModelConfig { agents: 3, horizon: 25, comm_radius: 4.0, sense_radius: Some(4.0), ..ModelConfig::default() };
     let rule = if seed.is_multiple_of(3) { StartRule::Corner } else { StartRule::Random };
-    let starts = rule.cells(f.grid(), 3, &mut stream(seed, Stream::Starts)).unwrap();
+    let starts = rule.cells(&Walls::of(&f), 3, &mut stream(seed, Stream::Starts)).unwrap();
     (Truth::Static(f), cfg, starts)
 }
 

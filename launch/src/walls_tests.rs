@@ -54,7 +54,7 @@ fn no_controller_ever_enters_a_nodata_cell() {
         };
         let mut watch = Watch::default();
         for seed in 0..20 {
-            let starts = StartRule::Random.cells_on(&walls, 5, &mut stream(seed, Stream::Starts)).unwrap();
+            let starts = StartRule::Random.cells(&walls, 5, &mut stream(seed, Stream::Starts)).unwrap();
             let mut w = World::new(Truth::Static(f.clone()), cfg.clone(), starts, seed, Default::default());
             episode::run(&mut w, &controller, Selection::Argmax, false, &mut watch).unwrap();
             for t in w.trajectories() {
@@ -81,7 +81,7 @@ fn the_sampled_policy_renormalises_over_passable_moves() {
     let controller = Controller::from_name("marlas", None).unwrap();
     let mut watch = Watch::default();
     for seed in 0..5 {
-        let starts = StartRule::Random.cells_on(&walls, 5, &mut stream(seed, Stream::Starts)).unwrap();
+        let starts = StartRule::Random.cells(&walls, 5, &mut stream(seed, Stream::Starts)).unwrap();
         let mut w = World::new(Truth::Static(f.clone()), cfg.clone(), starts, seed, Default::default());
         episode::run(&mut w, &controller, Selection::Sample, false, &mut watch).unwrap();
     }

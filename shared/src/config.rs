@@ -381,16 +381,13 @@ pub enum StartRule {
 }
 
 impl StartRule {
-    /// The start cells for `agents` robots on `grid`.
-    pub fn cells(&self, grid: Grid, agents: usize, rng: &mut crate::rng::Rng) -> Result<Vec<Cell>, ConfigError> {
-        self.cells_on(&Walls::none(grid), agents, rng)
-    }
-
-    /// The start cells for `agents` robots on a grid with walls (nodata cells). Without walls
-    /// this is exactly `cells`; with walls, `corner` is the passable cell nearest the upper-left
-    /// corner (fewest moves, then row-major), `row` counts passable cells only, `random` draws
-    /// among passable cells, and a given cell on a wall is refused (`docs/MODEL.md`, "Walls").
-    pub fn cells_on(&self, walls: &Walls, agents: usize, rng: &mut crate::rng::Rng) -> Result<Vec<Cell>, ConfigError> {
+    /// The start cells for `agents` robots on a grid with walls (nodata cells; `Walls::none` for
+    /// a plain grid, `Walls::of` for a field). Without walls, `corner` is the upper-left cell,
+    /// `row` puts robot i on cell 2i in row-major order and `random` draws distinct cells; with
+    /// walls, `corner` is the passable cell nearest the upper-left corner (fewest moves, then
+    /// row-major), `row` counts passable cells only, `random` draws among passable cells, and a
+    /// given cell on a wall is refused (`docs/MODEL.md`, "Walls").
+    pub fn cells(&self, walls: &Walls, agents: usize, rng: &mut crate::rng::Rng) -> Result<Vec<Cell>, ConfigError> {
         use rand::seq::index::sample;
         let grid = walls.grid();
         if !walls.any() {
@@ -402,6 +399,7 @@ impl StartRule {
                 let first = open.iter().min_by_key(|c| (c.row.max(c.col), c.row, c.col)).copied();
                 Ok(vec![first.ok_or(ConfigError::TooFewPassable { agents, cells: 0 })?; agents])
             }
+            StartRule::Row if open.is_empty() => Err(ConfigError::TooFewPassable { agents, cells: 0 }),
             StartRule::Row => Ok((0..agents).map(|i| open[(2 * i) % open.len()]).collect()),
             StartRule::Random => {
                 if agents > open.len() {
@@ -506,15 +504,15 @@ mod tests {
         let g = Grid::new(30, 30);
         let mut rng = crate::rng::stream(1, crate::rng::Stream::Starts);
         assert_eq!(
-            StartRule::Row.cells(g, 3, &mut rng).unwrap(),
+            StartRule::Row.cells(&Walls::none(g), 3, &mut rng).unwrap(),
             vec![Cell::new(0, 0), Cell::new(0, 2), Cell::new(0, 4)]
         );
-        let r = StartRule::Random.cells(g, 5, &mut rng).unwrap();
+        let r = StartRule::Random.cells(&Walls::none(g), 5, &mut rng).unwrap();
         let mut d = r.clone();
         d.sort();
         d.dedup();
         assert_eq!(d.len(), 5);
-        assert!(StartRule::Given(vec![Cell::new(40, 0)]).cells(g, 1, &mut rng).is_err());
+        assert!(StartRule::Given(vec![Cell::new(40, 0)]).cells(&Walls::none(g), 1, &mut rng).is_err());
     }
 
     #[test]
@@ -524,17 +522,17 @@ mod tests {
         let f = crate::field::Field::with_nodata(4, 4, vec![1.0; 16], nodata).unwrap();
         let walls = Walls::of(&f);
         let mut rng = crate::rng::stream(1, crate::rng::Stream::Starts);
-        assert_eq!(StartRule::Corner.cells_on(&walls, 2, &mut rng).unwrap(), vec![Cell::new(1, 1); 2]);
-        assert_eq!(StartRule::Row.cells_on(&walls, 2, &mut rng).unwrap(), vec![Cell::new(1, 1), Cell::new(1, 3)]);
+        assert_eq!(StartRule::Corner.cells(&walls, 2, &mut rng).unwrap(), vec![Cell::new(1, 1); 2]);
+        assert_eq!(StartRule::Row.cells(&walls, 2, &mut rng).unwrap(), vec![Cell::new(1, 1), Cell::new(1, 3)]);
         for _ in 0..20 {
-            let r = StartRule::Random.cells_on(&walls, 9, &mut rng).unwrap();
+            let r = StartRule::Random.cells(&walls, 9, &mut rng).unwrap();
             assert!(r.iter().all(|&c| walls.passable(c)), "{r:?}");
         }
         assert_eq!(
-            StartRule::Random.cells_on(&walls, 10, &mut rng),
+            StartRule::Random.cells(&walls, 10, &mut rng),
             Err(ConfigError::TooFewPassable { agents: 10, cells: 9 })
         );
-        let e = StartRule::Given(vec![Cell::new(2, 2), Cell::new(0, 3)]).cells_on(&walls, 2, &mut rng).unwrap_err();
+        let e = StartRule::Given(vec![Cell::new(2, 2), Cell::new(0, 3)]).cells(&walls, 2, &mut rng).unwrap_err();
         assert_eq!(e.to_string(), "start cell (0,3) of robot 1 is a nodata cell (a wall no robot may enter)");
     }
 }

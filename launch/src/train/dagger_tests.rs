@@ -3,6 +3,7 @@
 
 use marlas_coordinator::plan::FailurePlan;
 use marlas_coordinator::world::Truth;
+use marlas_shared::Walls;
 use marlas_shared::field;
 
 use super::*;
@@ -62,7 +63,7 @@ impl Observer for Check {
 fn labels_are_the_oracles_moves_for_each_robot_in_each_state() {
     let f = field::mixture_of_gaussians(14, 14, 4, 3);
     let cfg = cfg(3, 30);
-    let starts = StartRule::Corner.cells(f.grid(), 3, &mut stream(1, Stream::Starts)).unwrap();
+    let starts = StartRule::Corner.cells(&Walls::of(&f), 3, &mut stream(1, Stream::Starts)).unwrap();
     let mut world = World::new(Truth::Static(f), cfg.clone(), starts, 1, FailurePlan::default());
     // beta = 0.5: the states are a mix of the student's and the teacher's doing.
     let teacher = Teacher::new(&world, cfg.gamma, oracle::DEPTH, 0.5, stream(2, Stream::Init));
@@ -86,7 +87,7 @@ fn with_beta_one_the_rollout_is_the_oracles_episode() {
     assert_eq!(r.teacher_moves, 4 * 40);
     // The same world as the rollout's, driven by the oracle itself.
     let world_seed: u64 = stream(5, Stream::Rollout { epoch: 2, index: 1 }).random();
-    let starts = StartRule::Random.cells(f.grid(), 4, &mut stream(world_seed, Stream::Starts)).unwrap();
+    let starts = StartRule::Random.cells(&Walls::of(&f), 4, &mut stream(world_seed, Stream::Starts)).unwrap();
     let mut world = World::new(Truth::Static(f.clone()), cfg.clone(), starts, world_seed, FailurePlan::default());
     oracle::run(&mut world, cfg.gamma, oracle::DEPTH, &mut ());
     let oracle_reward = world.summary("oracle", "t").discounted_reward;

@@ -316,6 +316,12 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
     let base = args.base_field()?;
     cfg.validate(base.grid()).context("impossible training settings")?;
     check_args(args)?;
+    if args.curriculum == Curriculum::Fixed && args.field_mode == FieldMode::Fixed {
+        // Every epoch draws random starts among this field's passable cells.
+        StartRule::Random
+            .cells(&marlas_shared::Walls::of(&base), cfg.agents, &mut stream(args.seed, Stream::Starts))
+            .with_context(|| format!("--field {}", args.field))?;
+    }
     let set = ValidationSet::new(args.validation, &args.data_dir, cfg.agents)?;
     let mut st = initial_state(args)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;

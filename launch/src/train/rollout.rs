@@ -8,10 +8,10 @@ use marlas_agent::policy::Mlp;
 use marlas_agent::{Brain, Controller, Decision, Selection};
 use marlas_coordinator::plan::FailurePlan;
 use marlas_coordinator::world::{TickRecord, Truth, World};
-use marlas_shared::RobotId;
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field::Field;
 use marlas_shared::rng::{Rng, Stream, stream};
+use marlas_shared::{RobotId, Walls};
 use rand::Rng as _;
 
 use crate::episode::{self, Observer};
@@ -86,7 +86,7 @@ pub fn rollout_world(
     let mut rng = stream(seed, Stream::Rollout { epoch, index });
     let world_seed: u64 = rng.random();
     let starts = rule
-        .cells(field.grid(), cfg.agents, &mut stream(world_seed, Stream::Starts))
+        .cells(&Walls::of(field), cfg.agents, &mut stream(world_seed, Stream::Starts))
         .expect("training settings were validated");
     let world = World::new(Truth::Static(field.clone()), cfg.clone(), starts, world_seed, FailurePlan::default());
     (world, rng)
