@@ -414,3 +414,7 @@ impl World {
         self.field.data().iter().zip(&self.consumed).filter(|(_, c)| !**c).map(|(v, _)| v).sum()
     }
 }
+
+#[cfg(test)]
+#[path = "world_tests.rs"]
+mod tests;
