@@ -217,9 +217,7 @@ impl Mlp {
     }
 
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
-        let tmp = path.with_extension("tmp");
-        std::fs::write(&tmp, self.to_bytes())?;
-        std::fs::rename(tmp, path)
+        marlas_shared::write_atomic(path, &self.to_bytes())
     }
 }
 

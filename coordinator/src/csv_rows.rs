@@ -62,7 +62,7 @@ pub fn to_bytes<R: Serialize + Default>(rows: impl IntoIterator<Item = R>) -> Re
 /// Writes `rows` as CSV to `path`, atomically (a temporary file, then a rename).
 pub fn write<R: Serialize + Default>(path: &Path, rows: impl IntoIterator<Item = R>) -> Result<()> {
     let bytes = to_bytes(rows).with_context(|| format!("cannot write {}", path.display()))?;
-    crate::output::write_atomic(path, &bytes)
+    Ok(marlas_shared::write_atomic(path, &bytes)?)
 }
 
 #[cfg(test)]

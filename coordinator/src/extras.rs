@@ -34,11 +34,8 @@ pub fn write(dir: &Path, world: &World, geo: Option<&GeoRef>, gif: &GifArgs, tit
     crate::geo::write(dir, world, geo)?;
     if gif.gif {
         let path = dir.join("run.gif");
-        let tmp = dir.join("run.gif.tmp");
-        crate::plot::render_gif(world.field(), world.trajectories(), title, gif.gif_every as usize, &tmp)
-            .with_context(|| format!("cannot write {}", tmp.display()))?;
-        std::fs::rename(&tmp, &path)
-            .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))?;
+        crate::plot::render_gif(world.field(), world.trajectories(), title, gif.gif_every as usize, &path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
 }

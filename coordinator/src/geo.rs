@@ -16,12 +16,11 @@
 use std::path::Path;
 
 use anyhow::Result;
-use marlas_shared::Cell;
 use marlas_shared::geo::GeoRef;
+use marlas_shared::{Cell, write_atomic};
 use serde_json::{Value, json};
 
 use crate::csv_rows::Fixed;
-use crate::output::write_atomic;
 use crate::world::{Status, World};
 
 /// One robot's waypoints: (tick, cell), consecutive cells distinct.

@@ -16,15 +16,8 @@ use std::path::{Path, PathBuf};
 use crate::Summary;
 use crate::world::TickRecord;
 use anyhow::{Context, Result, bail};
-use marlas_shared::Cell;
 use marlas_shared::field::Field;
-
-/// Writes `bytes` to `path` atomically (temporary file, then rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
-}
+use marlas_shared::{Cell, write_atomic};
 
 const LOCK: &str = ".marlas.lock";
 const MANIFEST: &str = ".outputs";
@@ -152,7 +145,8 @@ impl OutputDir {
     }
 
     fn record(self, names: &[String]) -> Result<()> {
-        write_atomic(&self.dir.join(MANIFEST), names.iter().map(|n| format!("{n}\n")).collect::<String>().as_bytes())
+        let manifest: String = names.iter().map(|n| format!("{n}\n")).collect();
+        Ok(write_atomic(&self.dir.join(MANIFEST), manifest.as_bytes())?)
     }
 }
 

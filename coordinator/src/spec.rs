@@ -125,7 +125,7 @@ impl RunSpec {
 
     /// Writes the spec to `path` (atomically).
     pub fn write(&self, path: &Path) -> anyhow::Result<()> {
-        crate::output::write_atomic(path, self.to_toml()?.as_bytes())
+        Ok(marlas_shared::write_atomic(path, self.to_toml()?.as_bytes())?)
     }
 }
 

@@ -303,7 +303,7 @@ fn write(args: &EvalArgs, trials: &[Trial], fields: &[(String, FieldRef)]) -> Re
     let methods: Vec<String> = args.methods.iter().map(|m| m.label().to_string()).collect();
     let mut table = table(trials, &methods, &names, &starts);
     table.push_str(&ratios(trials, &methods, &names, &starts));
-    marlas_coordinator::output::write_atomic(&args.out.join("table.md"), table.as_bytes())?;
+    marlas_shared::write_atomic(&args.out.join("table.md"), table.as_bytes())?;
     print!("{table}");
     Ok(())
 }

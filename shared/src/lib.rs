@@ -1,6 +1,7 @@
 //! The vocabulary both sides of MARLAS speak: grid geometry and the 8 actions, reward fields,
 //! configuration, seeded random streams and (with the runtime) the wire protocol.
 
+pub mod atomic;
 #[cfg(feature = "net")]
 pub mod auth;
 pub mod config;
@@ -17,6 +18,7 @@ pub mod validate;
 pub mod view;
 pub mod walls;
 
+pub use atomic::write_atomic;
 pub use grid::{Action, Cell, Grid};
 pub use walls::Walls;
 

@@ -8,8 +8,6 @@
 //! No quantiser runs, so the file is the same for the same run.
 
 use std::collections::HashMap;
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::Path;
 
 use marlas_shared::Cell;
@@ -53,7 +51,8 @@ fn indexed(cv: &Canvas, palette: &[[u8; 3]], cache: &mut HashMap<[u8; 3], u8>) -
         .collect()
 }
 
-/// Writes the animation of a run to `path`, a frame every `every` ticks.
+/// Writes the animation of a run to `path` atomically (`marlas_shared::write_atomic`), a frame
+/// every `every` ticks.
 pub fn render_gif(
     field: &Field,
     trajectories: &[Vec<Cell>],
@@ -66,7 +65,7 @@ pub fn render_gif(
     let pal = gif_palette();
     let flat: Vec<u8> = pal.iter().flatten().copied().collect();
     let mut cache = HashMap::new();
-    let mut encoder: Option<::gif::Encoder<BufWriter<File>>> = None;
+    let mut encoder: Option<::gif::Encoder<Vec<u8>>> = None;
     let ticks = frame_ticks(positions, every);
     for (n, &t) in ticks.iter().enumerate() {
         let cut: Vec<Vec<Cell>> = trajectories.iter().map(|tr| tr[..(t + 1).min(tr.len())].to_vec()).collect();
@@ -78,7 +77,7 @@ pub fn render_gif(
         let enc = match encoder.as_mut() {
             Some(e) => e,
             None => {
-                let mut e = ::gif::Encoder::new(BufWriter::new(File::create(path)?), w, h, &flat).map_err(err)?;
+                let mut e = ::gif::Encoder::new(Vec::new(), w, h, &flat).map_err(err)?;
                 e.set_repeat(::gif::Repeat::Infinite).map_err(err)?;
                 encoder.insert(e)
             }
@@ -93,7 +92,8 @@ pub fn render_gif(
         };
         enc.write_frame(&frame).map_err(err)?;
     }
-    Ok(())
+    let Some(encoder) = encoder else { return Ok(()) };
+    marlas_shared::write_atomic(path, &encoder.into_inner()?)
 }
 
 #[cfg(test)]
@@ -134,7 +134,7 @@ mod tests {
         render_gif(&f, &trajs, "t", 1, &path).unwrap();
         let mut opts = ::gif::DecodeOptions::new();
         opts.set_color_output(::gif::ColorOutput::RGBA);
-        let mut d = opts.read_info(File::open(&path).unwrap()).unwrap();
+        let mut d = opts.read_info(std::fs::File::open(&path).unwrap()).unwrap();
         let mut frames = 0;
         let mut last = Vec::new();
         while let Some(fr) = d.read_next_frame().unwrap() {

@@ -3,9 +3,7 @@
 //! Every primitive clips to the canvas and ignores non-finite coordinates, so odd data (NaN,
 //! huge values, cells off the field) can never panic or index out of bounds.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use super::font;
 
@@ -197,30 +195,21 @@ impl Canvas {
         font::GLYPH_H * scale.clamp(1, 64) as i32
     }
 
-    /// Writes the PNG to `<path>.tmp`, syncs it, then renames it over `path`, so a crash never
+    /// Writes the PNG to `path` atomically (`marlas_shared::write_atomic`), so a crash never
     /// leaves a truncated image where a reader expects a complete one.
     pub fn save_png(&self, path: &Path) -> std::io::Result<()> {
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".tmp");
-        let tmp = PathBuf::from(tmp);
-        let result = self.write_png(&tmp).and_then(|()| std::fs::rename(&tmp, path));
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result
+        marlas_shared::write_atomic(path, &self.png()?)
     }
 
-    fn write_png(&self, path: &Path) -> std::io::Result<()> {
-        let mut out = BufWriter::new(File::create(path)?);
-        {
-            let mut enc = png::Encoder::new(&mut out, self.width, self.height);
-            enc.set_color(png::ColorType::Rgb);
-            enc.set_depth(png::BitDepth::Eight);
-            let mut writer = enc.write_header().map_err(std::io::Error::other)?;
-            writer.write_image_data(&self.data).map_err(std::io::Error::other)?;
-            writer.finish().map_err(std::io::Error::other)?;
-        }
-        out.flush()?;
-        out.into_inner().map_err(|e| e.into_error())?.sync_all()
+    /// The picture as PNG bytes.
+    pub fn png(&self) -> std::io::Result<Vec<u8>> {
+        let mut out = Vec::new();
+        let mut enc = png::Encoder::new(&mut out, self.width, self.height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut writer = enc.write_header().map_err(std::io::Error::other)?;
+        writer.write_image_data(&self.data).map_err(std::io::Error::other)?;
+        writer.finish().map_err(std::io::Error::other)?;
+        Ok(out)
     }
 }

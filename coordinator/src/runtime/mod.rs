@@ -140,7 +140,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
     }
     report.aggregate();
     let json = serde_json::to_string_pretty(&report)? + "\n";
-    output::write_atomic(&dir.path().join("runtime.json"), json.as_bytes())?;
+    marlas_shared::write_atomic(&dir.path().join("runtime.json"), json.as_bytes())?;
     match &outcome {
         Ok(_) => dir.commit()?,
         Err(e) => dir.fail(&format!("{e:#}"))?,

@@ -114,7 +114,7 @@ fn encode_png(rgb: &[u8]) -> Result<Vec<u8>> {
 }
 
 fn save(path: &Path, png: &[u8]) -> Result<()> {
-    marlas_coordinator::output::write_atomic(path, png)
+    Ok(marlas_shared::write_atomic(path, png)?)
 }
 
 /// The finite min and max of `values`, or `None` if there are none.

@@ -115,7 +115,7 @@ pub fn run(ctx: &Ctx, name: &str, dir: &Path, methods: &[Method], settings: &[Se
          (up to {} seeds per brain method and setting; details in distributed.csv, run outputs in runs/).\n",
         ctx.args.distributed_trials
     );
-    marlas_coordinator::output::write_atomic(&dir.join("distributed.md"), md.as_bytes())?;
+    marlas_shared::write_atomic(&dir.join("distributed.md"), md.as_bytes())?;
     eprint!("{md}");
     if agree != total {
         bail!("{name}: {} of {total} distributed trials differ from in-process (see distributed.csv)", total - agree);

@@ -7,7 +7,7 @@ use std::path::Path;
 use crate::chart::{Bars, Series, bar_chart, line_chart};
 use anyhow::{Context, Result};
 use marlas_coordinator::csv_rows::{self, Shown};
-use marlas_coordinator::output::write_atomic;
+use marlas_shared::write_atomic;
 use serde::Serialize;
 
 use super::{Curves, Method, Row, Setting};
@@ -277,5 +277,5 @@ pub fn write_report(out: &Path, names: &[&str]) -> Result<()> {
             s.push('\n');
         }
     }
-    write_atomic(&out.join("REPORT.md"), s.as_bytes())
+    Ok(write_atomic(&out.join("REPORT.md"), s.as_bytes())?)
 }

@@ -73,7 +73,7 @@ pub struct Checkpoint {
 impl Checkpoint {
     pub fn save(&self, path: &Path) -> Result<()> {
         let bytes = postcard::to_stdvec(self).context("cannot encode checkpoint")?;
-        marlas_coordinator::output::write_atomic(path, &bytes)
+        Ok(marlas_shared::write_atomic(path, &bytes)?)
     }
 
     pub fn load(path: &Path) -> Result<Self> {
