@@ -545,24 +545,32 @@ impl Controller {
         Self::of(name.parse()?, policy)
     }
 
-    /// The controller `kind`; the learned ones use the policy at `policy` or the shipped one.
+    /// The controller `kind`; the learned ones use the policy at `policy` (read only for them) or
+    /// the shipped one.
     pub fn of(kind: ControllerKind, policy: Option<&std::path::Path>) -> Result<Self, ControllerError> {
-        let load = |shipped: fn() -> Mlp| -> Result<Arc<Mlp>, ControllerError> {
-            Ok(Arc::new(match policy {
-                Some(p) => Mlp::load(p)?,
-                None => shipped(),
-            }))
+        let learned =
+            matches!(kind, ControllerKind::Marlas | ControllerKind::MarlasBlind | ControllerKind::Independent);
+        let policy = match policy {
+            Some(p) if learned => Some(Arc::new(Mlp::load(p)?)),
+            _ => None,
         };
-        Ok(match kind {
-            ControllerKind::Marlas => Controller::Marlas(load(crate::policy::shipped)?),
-            ControllerKind::MarlasBlind => Controller::Blind(load(crate::policy::shipped)?),
-            ControllerKind::Independent => Controller::Independent(load(crate::policy::shipped_independent)?),
+        Ok(Self::with_policy(kind, policy))
+    }
+
+    /// The controller `kind` with an already-loaded network: the learned ones use `policy` or the
+    /// shipped one (embedded, so this reads no file).
+    pub fn with_policy(kind: ControllerKind, policy: Option<Arc<Mlp>>) -> Self {
+        let net = |shipped: fn() -> Mlp| policy.clone().unwrap_or_else(|| Arc::new(shipped()));
+        match kind {
+            ControllerKind::Marlas => Controller::Marlas(net(crate::policy::shipped)),
+            ControllerKind::MarlasBlind => Controller::Blind(net(crate::policy::shipped)),
+            ControllerKind::Independent => Controller::Independent(net(crate::policy::shipped_independent)),
             ControllerKind::Greedy => Controller::Greedy,
             ControllerKind::Random => Controller::Random,
             ControllerKind::Darp => Controller::Darp(Arc::new(crate::baselines::DarpPlanner::default())),
             ControllerKind::Maxima => Controller::Maxima,
             ControllerKind::Lookahead => Controller::Lookahead,
-        })
+        }
     }
 
     /// What kind of controller this is.

@@ -1,7 +1,8 @@
 //! The MARLAS world coordinator: ground truth (positions, the true field and its consumption),
 //! rewards and collisions, noisy sensing, communication range, failure injection and metrics.
-//! The world is a deterministic state machine ([`world::World`]); [`runtime`] is the
-//! `marlas-coordinator` process around it (a Zenoh router, lockstep ticks, unplanned failures),
+//! The world is a deterministic state machine ([`world::World`]); [`runtime`] holds the lockstep
+//! core around it (ticks, deadlines, unplanned failures) and, with the `net` feature, the
+//! `marlas-coordinator` process (a Zenoh router) that drives it,
 //! and [`output`], [`extras`] and [`plot`] write a run's folder ([`csv_rows`]: every CSV file).
 
 pub mod csv_rows;
@@ -11,6 +12,7 @@ pub mod metrics;
 pub mod output;
 pub mod plan;
 pub mod plot;
+#[cfg(feature = "net")]
 pub mod router;
 pub mod runtime;
 pub mod scenario;

@@ -22,8 +22,10 @@ enum Command {
     /// Run one of the paper's experiments (or all) and write its table, results and plots
     Experiment(marlas_launch::experiment::ExperimentArgs),
     /// Run one episode as N robot processes and a coordinator over Zenoh (same flags as sim)
+    #[cfg(feature = "net")]
     Run(marlas_launch::run::RunCmdArgs),
     /// Watch a running team live in the terminal (read-only): marlas watch --run NAME --connect ENDPOINT
+    #[cfg(feature = "net")]
     Watch(marlas_launch::watch::WatchArgs),
     /// Print a shell completion script: marlas completions bash > ~/.local/share/bash-completion/completions/marlas
     Completions {
@@ -40,6 +42,7 @@ fn completions(shell: clap_complete::Shell) -> Vec<u8> {
 }
 
 fn main() -> ExitCode {
+    #[cfg(feature = "net")]
     marlas_shared::net::init_tracing();
     let matches = Cli::command().get_matches();
     let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
@@ -47,6 +50,7 @@ fn main() -> ExitCode {
     let typed = matches.subcommand().map(|(_, m)| marlas_coordinator::spec::Typed::from_matches(m)).unwrap_or_default();
     match &mut cli.command {
         Command::Sim(a) => a.run.typed = typed,
+        #[cfg(feature = "net")]
         Command::Run(a) => a.run.typed = typed,
         _ => {}
     }
@@ -58,10 +62,12 @@ fn main() -> ExitCode {
         Command::Train(args) => marlas_launch::train::run(&args).map(|_| ()),
         Command::Evaluate(args) => marlas_launch::evaluate::run(&args).map(|_| ()),
         Command::Experiment(args) => marlas_launch::experiment::run(&args).map(|_| ()),
+        #[cfg(feature = "net")]
         Command::Run(args) => marlas_launch::run::run(&args).map(|s| {
             say(&marlas_coordinator::output::table(&s));
             say(&format!("outputs in {}\n", args.out.display()));
         }),
+        #[cfg(feature = "net")]
         Command::Watch(args) => marlas_launch::watch::run(&args).map(|_| ()),
         Command::Completions { shell } => {
             say(&String::from_utf8_lossy(&completions(shell)));

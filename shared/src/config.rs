@@ -14,45 +14,45 @@ use crate::walls::Walls;
 /// [`Default`], its check in [`ModelConfig::validate`]; the flag, the spec key and the wire
 /// follow. Flags are the field names with `-`; spec keys are the field names.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[cfg_attr(feature = "net", derive(clap::Args))]
+#[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct ModelConfig {
     /// Number of robots N
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().agents))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().agents))]
     pub agents: usize,
     /// Time budget H: the number of moves each robot makes
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().horizon))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().horizon))]
     pub horizon: u32,
     /// Communication (and, unless --sense-radius, sensing) radius d_cr in cells (Euclidean)
-    #[cfg_attr(feature = "net", arg(long, visible_alias = "radius", allow_hyphen_values = true,
+    #[cfg_attr(feature = "cli", arg(long, visible_alias = "radius", allow_hyphen_values = true,
         default_value_t = ModelConfig::default().comm_radius))]
     pub comm_radius: f64,
     /// Sensing radius for teammate detection (none: the communication radius, as in the paper;
     /// a resolved run always holds a value, see [`ModelConfig::resolved`])
-    #[cfg_attr(feature = "net", arg(long, allow_hyphen_values = true))]
+    #[cfg_attr(feature = "cli", arg(long, allow_hyphen_values = true))]
     pub sense_radius: Option<f64>,
     /// History length l exchanged between robots
-    #[cfg_attr(feature = "net", arg(long, visible_alias = "history", default_value_t = ModelConfig::default().history_len))]
+    #[cfg_attr(feature = "cli", arg(long, visible_alias = "history", default_value_t = ModelConfig::default().history_len))]
     pub history_len: usize,
     /// Per-cell probability that a cell inside the sensing disk reads "occupied" when it is not
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().false_positive))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().false_positive))]
     pub false_positive: f64,
     /// Probability that a teammate inside the sensing disk is missed
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().false_negative))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().false_negative))]
     pub false_negative: f64,
     /// Collision-avoidance range d_o in cells
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_radius))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().avoid_radius))]
     pub avoid_radius: f64,
     /// Where collision avoidance takes the teammates to be: known (a teammate whose history of
     /// this tick arrived is where that history ends; any other where the sensor detected it on
     /// this tick and, within one move, on the previous one) or detections (every raw sensor
     /// detection, false positives included: the rule before; docs/MODEL.md, "Collision avoidance")
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_on))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().avoid_on))]
     #[serde(default = "AvoidOn::before")]
     pub avoid_on: AvoidOn,
     /// When avoidance replaces the controller's move: unless-away (not when the move already
     /// points away from the teammates within d_o) or always (the paper's wording, the rule
     /// before; docs/MODEL.md, "Collision avoidance")
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_replace))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().avoid_replace))]
     #[serde(default = "AvoidReplace::before")]
     pub avoid_replace: AvoidReplace,
     /// Which moves collision avoidance and the split rule choose among: leaving (only moves onto
@@ -62,55 +62,55 @@ pub struct ModelConfig {
     /// unless-away lets stand must be one of that set too) or any (every move not into a wall,
     /// including a move off the grid, which stays: the rule before; docs/MODEL.md, "Collision
     /// avoidance")
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().avoid_moves))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().avoid_moves))]
     #[serde(default = "AvoidMoves::before")]
     pub avoid_moves: AvoidMoves,
     /// Collision penalty beta_col (per other robot in the same cell)
-    #[cfg_attr(feature = "net", arg(long, allow_hyphen_values = true, default_value_t = ModelConfig::default().beta_col))]
+    #[cfg_attr(feature = "cli", arg(long, allow_hyphen_values = true, default_value_t = ModelConfig::default().beta_col))]
     pub beta_col: f64,
     /// Discount factor gamma
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().gamma))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().gamma))]
     pub gamma: f64,
     /// Training reward for entering a cell whose data is already consumed (the paper's "set to a
     /// negative value"); metrics never include it
-    #[cfg_attr(feature = "net", arg(long, allow_hyphen_values = true,
+    #[cfg_attr(feature = "cli", arg(long, allow_hyphen_values = true,
         default_value_t = ModelConfig::default().revisit_penalty))]
     pub revisit_penalty: f64,
     /// Stall-guard window in ticks of the learned policies, 0 = off: a robot whose last
     /// `stall_guard` cells all held no value in its belief, over at most half as many distinct
     /// cells, heads for the nearest valued cell (docs/MODEL.md, "Stall guard"; a deployment rule,
     /// not the paper's; training rollouts run without it)
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().stall_guard))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().stall_guard))]
     pub stall_guard: u32,
     /// Depth d of the lookahead controller (8^d move sequences scored per decision, 1 to 5)
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().lookahead_depth))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().lookahead_depth))]
     pub lookahead_depth: u32,
     /// Deployment rule of the learned policies: argmax, sample or split (robots sharing a cell
     /// take distinct moves ranked by their policy, lower id first; docs/MODEL.md, "Deployment
     /// rule"); training rollouts always sample
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().act))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().act))]
     pub act: ActRule,
     /// The first ticks to which --act sample or split applies (argmax afterwards)
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().act_ticks))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().act_ticks))]
     pub act_ticks: u32,
     /// Territory weight of the MARLAS policy, in [0, 1]: its belief-map inputs count value a
     /// teammate is nearer to (under --territory-metric, from where that teammate was last known)
     /// at this weight, and value as near to it as to the nearest teammate halfway to 1; 1 = off,
     /// the paper's inputs (docs/MODEL.md, "Territory"; training rollouts use it too; the shipped
     /// policy was fine-tuned under the default)
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().territory))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().territory))]
     #[serde(default = "territory_before")]
     pub territory: f64,
     /// Ticks a teammate's last history keeps its territory: a teammate not heard from for longer
     /// (out of range, failed, or never heard) claims nothing (docs/MODEL.md, "Territory")
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().territory_stale))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().territory_stale))]
     #[serde(default = "territory_stale_before")]
     pub territory_stale: u32,
     /// How the territory weight decides who reaches a cell first: line (straight-line distance,
     /// the travel time of a boat that is not held to the grid), moves (fewest 8-connected moves,
     /// the rule before) or moves-then-line (fewest moves, ties to the shorter line;
     /// docs/MODEL.md, "Territory")
-    #[cfg_attr(feature = "net", arg(long, default_value_t = ModelConfig::default().territory_metric))]
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().territory_metric))]
     #[serde(default = "TerritoryMetric::before")]
     pub territory_metric: TerritoryMetric,
 }

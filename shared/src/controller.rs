@@ -12,7 +12,7 @@ pub struct UnknownController(pub String);
 
 /// Every controller a robot can run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[cfg_attr(feature = "net", derive(clap::ValueEnum))]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum ControllerKind {
     /// The learned MARLAS policy (the shipped one unless a policy file is given)

@@ -10,7 +10,6 @@ pub mod field;
 pub mod geo;
 pub mod grid;
 pub mod limits;
-#[cfg(feature = "net")]
 pub mod net;
 pub mod protocol;
 pub mod rng;

@@ -1,6 +1,8 @@
 //! The networked robot's lockstep logic with no IO: it turns decoded-or-not payloads, teammate
-//! liveliness and the passing of a deadline into what to publish. The Zenoh loop in
-//! [`super`] only moves bytes, so this file is where the runtime's rules live and are tested:
+//! liveliness and the passing of a deadline into what to publish. It reads no clock and no file:
+//! every call is handed the time, and the core is handed the loaded policy network. The Zenoh
+//! loop (`super::session`) only moves bytes, reads the clock and loads the policy file, so this
+//! file is where the runtime's rules live and are tested:
 //!
 //! - every message is checked against the run by `marlas_shared::validate` first (an
 //!   observation only for the next tick, 0, 1, 2, ... with none skipped, its cell on the grid and
@@ -14,7 +16,7 @@
 //!   observes the following tick (so the brain never skips a `decide`).
 
 use std::collections::BTreeSet;
-use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use marlas_shared::net::{AgentStats, Member, bump, decode_reason};
@@ -24,7 +26,8 @@ use marlas_shared::protocol::{decode, encode};
 use marlas_shared::validate::{self, Invalid, RunView};
 use marlas_shared::{Cell, RobotId, limits};
 
-use crate::brain::{Brain, Controller, Reject, Selection};
+use crate::brain::{Brain, Controller, ControllerKind, Reject, Selection};
+use crate::policy::Mlp;
 
 /// Something the IO layer must do.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,7 +54,8 @@ struct Pending {
 /// One robot between the network and its brain.
 pub struct AgentCore {
     id: RobotId,
-    policy: Option<PathBuf>,
+    /// The network the learned controllers run (None: the shipped ones).
+    policy: Option<Arc<Mlp>>,
     history_wait: Duration,
     brain: Option<Brain>,
     agents: usize,
@@ -74,7 +78,9 @@ pub struct AgentCore {
 const WARN_FIRST: u64 = 10;
 
 impl AgentCore {
-    pub fn new(id: RobotId, policy: Option<PathBuf>, history_wait: Duration) -> Self {
+    /// Robot `id`; the learned controllers run `policy` (already loaded; None: the shipped
+    /// network), whichever the setup names.
+    pub fn new(id: RobotId, policy: Option<Arc<Mlp>>, history_wait: Duration) -> Self {
         Self {
             id,
             policy,
@@ -173,8 +179,8 @@ impl AgentCore {
         if let Err(e) = need.check(self.max_memory) {
             return out.push(Out::Fatal(format!("setup refused: {e}")));
         }
-        let controller = match Controller::from_name(&setup.controller, self.policy.as_deref()) {
-            Ok(c) => c,
+        let controller = match setup.controller.parse::<ControllerKind>() {
+            Ok(kind) => Controller::with_policy(kind, self.policy.clone()),
             Err(e) => return out.push(Out::Fatal(format!("setup refused: {e}"))),
         };
         match Brain::new(self.id, setup, controller, Selection::Argmax) {
@@ -286,8 +292,8 @@ impl AgentCore {
         }
     }
 
-    /// A liveliness token appeared or went.
-    pub fn on_alive(&mut self, member: Member, alive: bool, out: &mut Vec<Out>) {
+    /// A liveliness token appeared or went, at `now`.
+    pub fn on_alive(&mut self, member: Member, alive: bool, now: Instant, out: &mut Vec<Out>) {
         match member {
             Member::World if alive => {
                 self.world_seen = true;
@@ -296,7 +302,7 @@ impl AgentCore {
             Member::World if self.coordinator_grace.is_zero() => {
                 out.push(Out::Fatal("the coordinator disappeared".into()));
             }
-            Member::World => self.world_gone = self.world_gone.or(Some(Instant::now())),
+            Member::World => self.world_gone = self.world_gone.or(Some(now)),
             Member::Robot(j) if j == self.id => {}
             Member::Robot(j) => {
                 if alive {

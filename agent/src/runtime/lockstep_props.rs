@@ -220,7 +220,7 @@ fn feed(core: &mut AgentCore, input: Input, now: &mut Instant, out: &mut Vec<Out
             let history = CompactHistory::encode(&walk(grid, start, &moves));
             core.on_history(&encode(&HistoryMsg { sender, tick, history }), out);
         }
-        Input::Alive(who, up) => core.on_alive(who.map_or(Member::World, Member::Robot), up, out),
+        Input::Alive(who, up) => core.on_alive(who.map_or(Member::World, Member::Robot), up, *now, out),
         Input::Deadline(ms) => {
             *now += Duration::from_millis(u64::from(ms));
             core.on_deadline(*now, out);

@@ -101,7 +101,7 @@ fn a_gone_teammate_or_the_deadline_ends_the_wait() {
     let mut out = Vec::new();
     let t0 = Instant::now();
     core.on_world(&obs(0, Cell::new(0, 0), vec![1, 2]), t0, &mut out);
-    core.on_alive(Member::Robot(1), false, &mut out);
+    core.on_alive(Member::Robot(1), false, t0, &mut out);
     assert!(acts(&out).is_empty());
     core.on_deadline(t0, &mut out);
     assert!(acts(&out).is_empty(), "not yet due");
@@ -110,7 +110,7 @@ fn a_gone_teammate_or_the_deadline_ends_the_wait() {
     assert_eq!(core.stats().histories_missing, 1);
     out.clear();
     core.on_world(&obs(1, Cell::new(0, 0), vec![1, 2]), t0, &mut out);
-    core.on_alive(Member::Robot(2), false, &mut out);
+    core.on_alive(Member::Robot(2), false, t0, &mut out);
     assert_eq!(acts(&out), vec![1]);
 }
 
@@ -121,10 +121,11 @@ fn a_new_tick_forces_the_old_decision_and_the_world_leaving_is_fatal() {
     core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
     core.on_world(&obs(1, Cell::new(0, 0), vec![]), Instant::now(), &mut out);
     assert_eq!(acts(&out), vec![0, 1]);
-    core.on_alive(Member::World, true, &mut out);
+    let now = Instant::now();
+    core.on_alive(Member::World, true, now, &mut out);
     assert!(core.world_seen());
     out.clear();
-    core.on_alive(Member::World, false, &mut out);
+    core.on_alive(Member::World, false, now, &mut out);
     assert!(matches!(&out[..], [Out::Fatal(_)]));
 }
 
@@ -148,16 +149,25 @@ fn a_repeated_setup_is_answered_before_the_start_only() {
 fn with_a_grace_the_coordinator_may_come_back_before_it_is_fatal() {
     let mut core = ready_core(2).with_coordinator_grace(Duration::from_millis(500));
     let mut out = Vec::new();
-    core.on_alive(Member::World, true, &mut out);
-    core.on_alive(Member::World, false, &mut out);
+    let t0 = Instant::now();
+    core.on_alive(Member::World, true, t0, &mut out);
+    core.on_alive(Member::World, false, t0, &mut out);
     assert!(out.is_empty(), "{out:?}");
-    let d = core.coordinator_deadline().expect("armed");
-    core.on_coordinator_timeout(d - Duration::from_millis(1), &mut out);
+    assert_eq!(core.coordinator_deadline(), Some(t0 + Duration::from_millis(500)), "the grace runs from the loss");
+    core.on_alive(Member::World, false, t0 + Duration::from_millis(200), &mut out);
+    assert_eq!(
+        core.coordinator_deadline(),
+        Some(t0 + Duration::from_millis(500)),
+        "a repeated loss does not extend it"
+    );
+    core.on_coordinator_timeout(t0 + Duration::from_millis(499), &mut out);
     assert!(out.is_empty());
-    core.on_alive(Member::World, true, &mut out);
+    core.on_alive(Member::World, true, t0 + Duration::from_millis(499), &mut out);
     assert_eq!(core.coordinator_deadline(), None, "back in time: disarmed");
-    core.on_alive(Member::World, false, &mut out);
+    let t1 = t0 + Duration::from_secs(2);
+    core.on_alive(Member::World, false, t1, &mut out);
     let d = core.coordinator_deadline().expect("armed again");
+    assert_eq!(d, t1 + Duration::from_millis(500));
     core.on_coordinator_timeout(d, &mut out);
     assert!(matches!(&out[..], [Out::Fatal(m)] if m.contains("coordinator disappeared")), "{out:?}");
 }
@@ -263,4 +273,41 @@ fn a_setup_over_the_memory_limit_is_refused_before_allocating() {
         "{out:?}"
     );
     assert!(!core.has_setup());
+}
+
+/// The learned controllers run the network the core is handed (the core reads no file): the
+/// shipped network handed in decides as `None` (the shipped one) does, and a network that always
+/// prefers one move makes it.
+#[test]
+fn the_core_runs_the_network_it_is_handed() {
+    let actions = |policy: Option<Arc<Mlp>>| {
+        let mut core = AgentCore::new(0, policy, Duration::from_secs(1));
+        let mut out = Vec::new();
+        let s = Setup { controller: "marlas".into(), starts: vec![Cell::new(6, 6)], ..setup(1) };
+        let grid = s.prior.grid();
+        let t0 = Instant::now();
+        core.on_world(&encode(&WorldMsg::Setup(Box::new(s))), t0, &mut out);
+        let (mut own, mut acts) = (Cell::new(6, 6), Vec::new());
+        for tick in 0..10 {
+            core.on_world(&obs(tick, own, vec![]), t0, &mut out);
+            for o in out.drain(..) {
+                if let Out::Act { action, .. } = o {
+                    acts.push(action);
+                    own = grid.step(own, marlas_shared::Action::ALL[usize::from(action)]);
+                }
+            }
+        }
+        acts
+    };
+    let shipped = actions(None);
+    assert_eq!(shipped.len(), 10);
+    assert_eq!(actions(Some(Arc::new(crate::policy::shipped()))), shipped);
+    for preferred in [0u8, 5] {
+        let mut net = crate::policy::shipped();
+        let last = net.layers.last_mut().unwrap();
+        last.w.fill(0.0);
+        last.b.fill(0.0);
+        last.b[usize::from(preferred)] = 10.0;
+        assert_eq!(actions(Some(Arc::new(net)))[0], preferred, "the handed network decides");
+    }
 }

@@ -8,6 +8,7 @@
 
 mod comm_failure;
 mod compare;
+#[cfg(feature = "net")]
 mod distributed;
 mod online;
 mod radius;
@@ -375,6 +376,9 @@ pub fn run(args: &ExperimentArgs) -> Result<Vec<PathBuf>> {
     if !args.fields.is_empty() && !names.contains(&"compare") {
         bail!("--field applies to the compare experiment (and `marlas evaluate`), not to {}", names[0]);
     }
+    if args.distributed && !cfg!(feature = "net") {
+        bail!("--distributed runs trials through `marlas run`, and this marlas was built without it (feature `net`)");
+    }
     let mut done = Vec::new();
     for name in &names {
         let dir = if all { args.out.join(name) } else { args.out.clone() };
@@ -413,6 +417,7 @@ fn run_one(ctx: &Ctx, name: &str, dir: &Path) -> Result<()> {
         "robot-failure" => robot_failure::run(ctx, dir, &methods, &settings)?,
         _ => online::run(ctx, dir, &methods, &settings)?,
     }
+    #[cfg(feature = "net")]
     if ctx.args.distributed {
         distributed::run(ctx, name, dir, &methods, &settings)?;
     }

@@ -91,6 +91,7 @@ fn unknown_names_are_refused_clearly() {
 
 /// `--distributed` runs every trial of every experiment (full and quick) as `marlas run` with
 /// exactly the trial's run (the same `RunArgs` the in-process trial resolves), which resolves.
+#[cfg(feature = "net")]
 #[test]
 fn every_trial_runs_as_processes_with_the_same_run() {
     let out = tmp("flags");

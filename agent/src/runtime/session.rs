@@ -1,0 +1,351 @@
+//! The robot as a process: a Zenoh session around [`AgentCore`]. Every subscription's
+//! callback forwards raw bytes into one channel, and one task owns the core, so the brain is
+//! driven in a single defined order and never shared between threads.
+//!
+//! Startup: load the policy file (`--policy`), subscribe to this robot's world key, its history
+//! key and every liveliness token of the run, then declare this robot's own token (the
+//! coordinator sends the setup when it sees the token, so the subscriptions already exist when
+//! it arrives).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use thiserror::Error;
+use tokio::sync::mpsc;
+use zenoh::qos::CongestionControl;
+
+use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
+use marlas_shared::protocol::agent_to_coordinator::AgentMsg;
+use marlas_shared::protocol::coordinator_to_agent::StopReason;
+use marlas_shared::protocol::encode;
+use marlas_shared::{RobotId, auth};
+
+use super::lockstep::{AgentCore, Out};
+use crate::policy::{Mlp, PolicyError};
+
+/// `marlas-agent`'s flags.
+#[derive(Debug, Clone, Args)]
+pub struct AgentArgs {
+    /// This robot's id (0-based)
+    #[arg(long)]
+    pub id: RobotId,
+    /// The run's name: every key of the run is under marlas/<run>/
+    #[arg(long)]
+    pub run: String,
+    /// Policy weights for the marlas controller (default: the shipped policy)
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// How long to wait for the linked teammates' histories before deciding without them
+    #[arg(long, default_value_t = 1000)]
+    pub history_wait_ms: u64,
+    /// How long to wait for the router and then for the setup before giving up
+    #[arg(long, default_value_t = 30_000)]
+    pub startup_timeout_ms: u64,
+    /// How long the coordinator may be gone (its token vanished) before this robot gives up; a
+    /// robot resumed after a freeze reconnects within it and is told whether it still counts
+    #[arg(long, default_value_t = 1500)]
+    pub coordinator_grace_ms: u64,
+    /// Publish this robot's beliefs every tick on marlas/<run>/agent/<id>/belief (for
+    /// `marlas watch --robot`; costs bytes and time, see docs/RUNTIME.md)
+    #[arg(long)]
+    pub debug_beliefs: bool,
+    /// Refuse a setup whose memory estimate for this robot exceeds this, e.g. 2G (default: half
+    /// the physical memory)
+    #[arg(long, value_parser = marlas_shared::limits::parse_bytes)]
+    pub max_memory: Option<u64>,
+    #[command(flatten)]
+    pub net: ConnectArgs,
+}
+
+/// Why a robot stopped without being told to.
+#[derive(Debug, Error)]
+pub enum AgentError {
+    #[error("robot {id}: {source}")]
+    Net { id: RobotId, source: net::NetError },
+    #[error("robot {id}: cannot open a zenoh session: {message}")]
+    Open { id: RobotId, message: String },
+    #[error("robot {id}: zenoh: {message}")]
+    Zenoh { id: RobotId, message: String },
+    #[error("robot {id}: {source}")]
+    Auth { id: RobotId, source: auth::AuthError },
+    #[error("robot {id}: {source}")]
+    Policy { id: RobotId, source: PolicyError },
+    #[error("robot {id}: no setup from the coordinator of run '{run}' within {secs} s")]
+    StartupTimeout { id: RobotId, run: String, secs: u64 },
+    #[error("robot {id} of run '{run}': {reason}")]
+    Fatal { id: RobotId, run: String, reason: String },
+}
+
+/// How a robot ended without error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    Stopped(StopReason),
+    Signal(&'static str),
+}
+
+enum Event {
+    World(Vec<u8>),
+    /// A history and the key it came on (which names its sender).
+    History(String, Vec<u8>),
+    Alive(String, bool),
+}
+
+/// Runs one robot until the world stops it, a signal arrives, or it cannot go on.
+pub async fn run(args: AgentArgs) -> Result<Outcome, AgentError> {
+    let id = args.id;
+    let run = args.run.clone();
+    let zerr = |e: zenoh::Error| AgentError::Zenoh { id, message: e.to_string() };
+    net::check_run_name(&run).map_err(|source| AgentError::Net { id, source })?;
+    let policy = match &args.policy {
+        Some(p) => Some(Arc::new(Mlp::load(p).map_err(|source| AgentError::Policy { id, source })?)),
+        None => None,
+    };
+    let startup = Duration::from_millis(args.startup_timeout_ms);
+    let mut config = args
+        .net
+        .zenoh_config(Defaults { mode: Mode::Client, endpoint: net::DEFAULT_ENDPOINT, connect_timeout: startup })
+        .map_err(|source| AgentError::Net { id, source })?;
+    let dictionary = authenticate(&mut config, &args.net, id).map_err(|source| AgentError::Auth { id, source })?;
+    let session = zenoh::open(config).await.map_err(|e| AgentError::Open { id, message: e.to_string() })?;
+    drop(dictionary);
+    let result = drive(&session, &args, policy, startup).await.map_err(|e| match e {
+        DriveError::Zenoh(e) => zerr(e),
+        DriveError::Agent(a) => a,
+    });
+    net::close_bounded(session, Duration::from_millis(500)).await;
+    result
+}
+
+/// With credentials (`--credentials` or `$MARLAS_CREDENTIALS`): this robot connects as
+/// `robot-<id>`; in peer mode it also checks the teammates that connect to it against the
+/// credentials it was given (the returned dictionary file must live until the session is open).
+fn authenticate(
+    config: &mut zenoh::Config,
+    net: &ConnectArgs,
+    id: RobotId,
+) -> Result<Option<auth::PrivateFile>, auth::AuthError> {
+    let Some(creds) = auth::Credentials::from_process(net.credentials.as_deref())? else {
+        return Ok(None);
+    };
+    creds.apply_user(config, &auth::robot_user(id))?;
+    if net.mode == Some(Mode::Peer) {
+        return creds.apply_dictionary(config).map(Some);
+    }
+    Ok(None)
+}
+
+enum DriveError {
+    Zenoh(zenoh::Error),
+    Agent(AgentError),
+}
+
+impl From<zenoh::Error> for DriveError {
+    fn from(e: zenoh::Error) -> Self {
+        DriveError::Zenoh(e)
+    }
+}
+
+/// Peer mode: histories go straight to teammates, so one put before the peer link to a teammate
+/// exists would be lost (and that robot would decide its first tick without it, unlike in `sim`).
+/// Declares the history publisher to every teammate and waits, bounded by the startup deadline,
+/// until each has a matching subscriber; only then is the robot ready.
+async fn peer_links_up(
+    session: &zenoh::Session,
+    run: &str,
+    id: RobotId,
+    n: usize,
+    teammates: &mut BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>>,
+    until: tokio::time::Instant,
+) -> Result<(), DriveError> {
+    for j in (0..n as RobotId).filter(|&j| j != id) {
+        if let std::collections::btree_map::Entry::Vacant(e) = teammates.entry(j) {
+            let p = session
+                .declare_publisher(net::history(run, j, id))
+                .congestion_control(CongestionControl::Block)
+                .await?;
+            e.insert(p);
+        }
+    }
+    for (j, p) in teammates.iter() {
+        while !p.matching_status().await?.matching() {
+            if tokio::time::Instant::now() >= until {
+                tracing::warn!(robot = id, teammate = j, "no peer link to this teammate yet; going on without it");
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+    Ok(())
+}
+
+/// What the loop publishes with: the act and (opt-in) belief publishers, one history publisher
+/// per teammate (declared on first use) and the robot's liveliness token.
+struct Outlets<'a> {
+    session: &'a zenoh::Session,
+    run: &'a str,
+    id: RobotId,
+    peer: bool,
+    act: zenoh::pubsub::Publisher<'static>,
+    beliefs: Option<zenoh::pubsub::Publisher<'static>>,
+    teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>>,
+    token: Option<zenoh::liveliness::LivelinessToken>,
+}
+
+impl Outlets<'_> {
+    /// Carries out one output of the core; `Some` ends the run.
+    async fn carry(
+        &mut self,
+        o: Out,
+        core: &AgentCore,
+        startup: tokio::time::Instant,
+    ) -> Result<Option<Outcome>, DriveError> {
+        let (run, id) = (self.run, self.id);
+        match o {
+            Out::Ready => {
+                if self.peer {
+                    let n = core.team_size().unwrap_or(0);
+                    peer_links_up(self.session, run, id, n, &mut self.teammates, startup).await?;
+                }
+                self.act.put(encode(&AgentMsg::Ready { robot: id, build: marlas_shared::build_id() })).await?
+            }
+            Out::Act { tick, action } => {
+                self.act.put(encode(&AgentMsg::Act { robot: id, tick, action })).await?;
+                if let (Some(p), Some(frame)) = (&self.beliefs, core.belief_frame(tick)) {
+                    p.put(encode(&frame)).await?;
+                }
+            }
+            Out::History { to, bytes } => {
+                for j in to {
+                    let p = match self.teammates.entry(j) {
+                        std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                        std::collections::btree_map::Entry::Vacant(e) => e.insert(
+                            self.session
+                                .declare_publisher(net::history(run, j, id))
+                                .congestion_control(CongestionControl::Block)
+                                .await?,
+                        ),
+                    };
+                    p.put(bytes.clone()).await?;
+                }
+            }
+            Out::Stop(reason) => {
+                if reason != StopReason::Failed {
+                    send_stats(self.session, run, id, core.stats()).await?;
+                }
+                // A failed robot falls silent at once: its token goes before anything else.
+                if let Some(t) = self.token.take() {
+                    t.undeclare().await?;
+                }
+                return Ok(Some(Outcome::Stopped(reason)));
+            }
+            Out::Fatal(reason) => {
+                return Err(DriveError::Agent(AgentError::Fatal { id, run: run.to_string(), reason }));
+            }
+        }
+        Ok(None)
+    }
+}
+
+async fn drive(
+    session: &zenoh::Session,
+    args: &AgentArgs,
+    policy: Option<Arc<Mlp>>,
+    startup: Duration,
+) -> Result<Outcome, DriveError> {
+    let (id, run) = (args.id, args.run.as_str());
+    let (tx, mut rx) = mpsc::unbounded_channel();
+    let forward = |wrap: fn(Vec<u8>) -> Event| {
+        let tx = tx.clone();
+        move |s: zenoh::sample::Sample| {
+            let _ = tx.send(wrap(s.payload().to_bytes().into_owned()));
+        }
+    };
+    let _world = session.declare_subscriber(net::world_to(run, id)).callback(forward(Event::World)).await?;
+    let history_tx = tx.clone();
+    let _history = session
+        .declare_subscriber(net::history_to_me(run, id))
+        .callback(move |s| {
+            let _ = history_tx.send(Event::History(s.key_expr().to_string(), s.payload().to_bytes().into_owned()));
+        })
+        .await?;
+    let alive_tx = tx.clone();
+    let _alive = net::watch_alive(session, run, move |key, put| {
+        let _ = alive_tx.send(Event::Alive(key, put));
+    })
+    .await?;
+    let mut outlets = Outlets {
+        session,
+        run,
+        id,
+        peer: args.net.mode == Some(Mode::Peer),
+        act: session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?,
+        beliefs: match args.debug_beliefs {
+            true => {
+                Some(session.declare_publisher(net::belief(run, id)).congestion_control(CongestionControl::Drop).await?)
+            }
+            false => None,
+        },
+        teammates: BTreeMap::new(),
+        token: Some(session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?),
+    };
+    let mut core = AgentCore::new(id, policy, Duration::from_millis(args.history_wait_ms))
+        .with_coordinator_grace(Duration::from_millis(args.coordinator_grace_ms))
+        .with_max_memory(args.max_memory.unwrap_or_else(marlas_shared::limits::default_max_memory));
+    let startup_deadline = tokio::time::Instant::now() + startup;
+    let mut sigterm = signal(tokio::signal::unix::SignalKind::terminate())?;
+    let mut sigint = signal(tokio::signal::unix::SignalKind::interrupt())?;
+    let mut out = Vec::new();
+    loop {
+        let deadline = core.deadline().map(tokio::time::Instant::from_std);
+        let coordinator = core.coordinator_deadline().map(tokio::time::Instant::from_std);
+        tokio::select! {
+            ev = rx.recv() => {
+                let now = Instant::now();
+                match ev.expect("the subscriptions hold a sender") {
+                    Event::World(b) => core.on_world(&b, now, &mut out),
+                    Event::History(key, b) => core.on_history_from(net::parse_history_key(run, &key), &b, &mut out),
+                    Event::Alive(key, put) => match net::parse_alive(run, &key) {
+                        Some(m) => core.on_alive(m, put, now, &mut out),
+                        None => tracing::debug!(robot = id, key, "foreign liveliness token"),
+                    },
+                }
+            }
+            _ = tokio::time::sleep_until(deadline.unwrap_or(startup_deadline)), if deadline.is_some() => {
+                core.on_deadline(Instant::now(), &mut out);
+            }
+            _ = tokio::time::sleep_until(coordinator.unwrap_or(startup_deadline)), if coordinator.is_some() => {
+                core.on_coordinator_timeout(Instant::now(), &mut out);
+            }
+            _ = tokio::time::sleep_until(startup_deadline), if !core.has_setup() => {
+                let secs = startup.as_secs();
+                return Err(DriveError::Agent(AgentError::StartupTimeout { id, run: run.to_string(), secs }));
+            }
+            _ = sigterm.recv() => return Ok(Outcome::Signal("SIGTERM")),
+            _ = sigint.recv() => return Ok(Outcome::Signal("SIGINT")),
+        }
+        for o in out.drain(..) {
+            if let Some(done) = outlets.carry(o, &core, startup_deadline).await? {
+                return Ok(done);
+            }
+        }
+    }
+}
+
+async fn send_stats(
+    session: &zenoh::Session,
+    run: &str,
+    id: RobotId,
+    stats: &net::AgentStats,
+) -> Result<(), zenoh::Error> {
+    let mut stats = stats.clone();
+    (stats.vm_rss_kib, stats.vm_hwm_kib) = net::resident_kib("self");
+    let json = serde_json::to_vec(&stats).expect("stats serialise");
+    session.put(net::stats(run, id), json).congestion_control(CongestionControl::Block).await
+}
+
+fn signal(kind: tokio::signal::unix::SignalKind) -> Result<tokio::signal::unix::Signal, DriveError> {
+    tokio::signal::unix::signal(kind).map_err(|e| DriveError::Zenoh(Box::new(e)))
+}
