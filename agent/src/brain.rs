@@ -28,7 +28,8 @@ use crate::map::BeliefMap;
 use crate::policy::Mlp;
 use crate::teammates::{Reading, Teammate, checkpoint_interval};
 
-/// How a robot picks its action before collision avoidance.
+/// How a robot picks its action before collision avoidance: the controller's parameters and,
+/// for the planners, the state one robot keeps between ticks (fresh when a [`Brain`] starts).
 #[derive(Debug, Clone)]
 pub enum Controller {
     /// The learned MARLAS policy.
@@ -46,13 +47,14 @@ pub enum Controller {
     /// A uniform random walk.
     Random,
     /// DARP area division planned once from the prior and all starts, then a coverage path of
-    /// the robot's region; greedy once the path is done (`crate::baselines`).
-    Darp(Arc<crate::baselines::DarpPlanner>),
+    /// the robot's region; greedy once the path is done (`crate::baselines`). The path is
+    /// planned when the brain starts.
+    Darp(Arc<crate::baselines::DarpPlanner>, Option<crate::baselines::PathFollower>),
     /// Maxima search on the robot's own belief map (`crate::baselines::maxima`).
-    Maxima,
+    Maxima(crate::baselines::Maxima),
     /// Depth-d lookahead on the belief map, yielding cells teammates reach first
     /// (`crate::baselines::lookahead`; d = `ModelConfig::lookahead_depth`).
-    Lookahead,
+    Lookahead(crate::baselines::lookahead::Scratch),
 }
 
 impl Controller {
@@ -154,7 +156,6 @@ pub struct Brain {
     feature_len: usize,
     /// Per teammate (same order as `teammates`): the tick, cell and heading of its last history.
     heard: Vec<Option<Heard>>,
-    baseline: crate::baselines::State,
     guard: crate::guard::StallGuard,
     /// This tick's move came from the `split` rule (collision avoidance keeps it).
     split: bool,
@@ -163,7 +164,12 @@ pub struct Brain {
 }
 
 impl Brain {
-    pub fn new(id: RobotId, setup: &Setup, controller: Controller, selection: Selection) -> Result<Self, SetupError> {
+    pub fn new(
+        id: RobotId,
+        setup: &Setup,
+        mut controller: Controller,
+        selection: Selection,
+    ) -> Result<Self, SetupError> {
         let grid = setup.prior.grid();
         let cfg = setup.config.clone();
         cfg.validate(grid)?;
@@ -192,14 +198,7 @@ impl Brain {
             walls: walls.clone(),
         };
         let own = setup.starts[usize::from(id)];
-        let baseline = match &controller {
-            Controller::Darp(planner) => {
-                crate::baselines::State::Path(crate::baselines::PathFollower::darp(planner, id, setup)?)
-            }
-            Controller::Maxima => crate::baselines::State::Maxima(Default::default()),
-            Controller::Lookahead => crate::baselines::State::Lookahead(Default::default()),
-            _ => crate::baselines::State::None,
-        };
+        controller.start(id, setup)?;
         let independent = matches!(controller, Controller::Independent(_));
         let feature_len = match &controller {
             Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => net.input_size(),
@@ -238,7 +237,6 @@ impl Brain {
             feature_len,
             heard,
             guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
-            baseline,
             split: false,
             mates: Vec::new(),
         })
@@ -418,17 +416,14 @@ impl Brain {
     }
 
     fn choose(&mut self, tick: u32) -> Action {
-        match &self.controller {
+        match &mut self.controller {
             Controller::Random => random_allowed(&self.walls, self.own, &mut self.rng),
             Controller::Greedy => greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng),
-            Controller::Darp(_) => {
-                let planned = match &mut self.baseline {
-                    crate::baselines::State::Path(p) => p.action(self.own, &self.walls),
-                    _ => None,
-                };
+            Controller::Darp(_, path) => {
+                let planned = path.as_mut().and_then(|p| p.action(self.own, &self.walls));
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
-            Controller::Maxima => {
+            Controller::Maxima(maxima) => {
                 let me = usize::from(self.id);
                 let mut positions = Vec::with_capacity(self.teammates.len() + 1);
                 for mate in &self.teammates {
@@ -441,28 +436,20 @@ impl Brain {
                     positions.push(self.own);
                 }
                 let exclusion = crate::baselines::maxima::exclusion_radius(self.grid);
-                let planned = match &mut self.baseline {
-                    crate::baselines::State::Maxima(m) => {
-                        m.choose(&self.walls, self.map.fhat(), me, &positions, exclusion)
-                    }
-                    _ => None,
-                };
+                let planned = maxima.choose(&self.walls, self.map.fhat(), me, &positions, exclusion);
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
-            Controller::Lookahead => {
-                let planned = match &mut self.baseline {
-                    crate::baselines::State::Lookahead(scratch) => crate::baselines::lookahead::plan(
-                        &self.walls,
-                        self.map.fhat(),
-                        self.own,
-                        self.id,
-                        self.teammates.iter().map(|m| (m.id, m.belief())),
-                        self.cfg.lookahead_depth,
-                        self.cfg.gamma,
-                        scratch,
-                    ),
-                    _ => None,
-                };
+            Controller::Lookahead(scratch) => {
+                let planned = crate::baselines::lookahead::plan(
+                    &self.walls,
+                    self.map.fhat(),
+                    self.own,
+                    self.id,
+                    self.teammates.iter().map(|m| (m.id, m.belief())),
+                    self.cfg.lookahead_depth,
+                    self.cfg.gamma,
+                    scratch,
+                );
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => {
@@ -567,10 +554,22 @@ impl Controller {
             ControllerKind::Independent => Controller::Independent(net(crate::policy::shipped_independent)),
             ControllerKind::Greedy => Controller::Greedy,
             ControllerKind::Random => Controller::Random,
-            ControllerKind::Darp => Controller::Darp(Arc::new(crate::baselines::DarpPlanner::default())),
-            ControllerKind::Maxima => Controller::Maxima,
-            ControllerKind::Lookahead => Controller::Lookahead,
+            ControllerKind::Darp => Controller::Darp(Arc::new(crate::baselines::DarpPlanner::default()), None),
+            ControllerKind::Maxima => Controller::Maxima(Default::default()),
+            ControllerKind::Lookahead => Controller::Lookahead(Default::default()),
         }
+    }
+
+    /// Fresh per-robot state for robot `id` of this setup: DARP plans its path, the other
+    /// planners start empty.
+    fn start(&mut self, id: RobotId, setup: &Setup) -> Result<(), SetupError> {
+        match self {
+            Controller::Darp(planner, path) => *path = Some(crate::baselines::PathFollower::darp(planner, id, setup)?),
+            Controller::Maxima(m) => *m = Default::default(),
+            Controller::Lookahead(scratch) => *scratch = Default::default(),
+            _ => {}
+        }
+        Ok(())
     }
 
     /// What kind of controller this is.
@@ -581,9 +580,9 @@ impl Controller {
             Controller::Independent(_) => ControllerKind::Independent,
             Controller::Greedy => ControllerKind::Greedy,
             Controller::Random => ControllerKind::Random,
-            Controller::Darp(_) => ControllerKind::Darp,
-            Controller::Maxima => ControllerKind::Maxima,
-            Controller::Lookahead => ControllerKind::Lookahead,
+            Controller::Darp(..) => ControllerKind::Darp,
+            Controller::Maxima(_) => ControllerKind::Maxima,
+            Controller::Lookahead(_) => ControllerKind::Lookahead,
         }
     }
 }

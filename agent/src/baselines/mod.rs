@@ -1,7 +1,7 @@
 //! Baseline controllers the experiments compare MARLAS with: DARP area division with a coverage
 //! path per region, and maxima search. Both run inside the same [`crate::Brain`] as MARLAS (same
 //! observations, histories, belief map and collision avoidance); this module holds their planning
-//! and their per-robot state.
+//! and the state each keeps per robot, which `crate::Controller` carries.
 
 pub mod coverage;
 pub mod darp;
@@ -117,14 +117,4 @@ impl PathFollower {
         let target = *self.path.get(self.next)?;
         walls.toward(own, target)
     }
-}
-
-/// The per-robot state of a baseline controller.
-#[derive(Debug, Clone, Default)]
-pub enum State {
-    #[default]
-    None,
-    Path(PathFollower),
-    Maxima(Maxima),
-    Lookahead(lookahead::Scratch),
 }
