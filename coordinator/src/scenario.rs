@@ -37,7 +37,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = field::TRAINING_SEED)]
     pub field_seed: u64,
     /// Grid size HxW (files are resampled to it by area averaging)
-    #[arg(long, default_value = "30x30", value_parser = parse_size)]
+    #[arg(long, default_value = "30x30", value_name = "HxW", value_parser = parse_size)]
     #[serde(with = "size_text")]
     pub size: (usize, usize),
     /// The model numbers (N, H, d_cr, l, noise, d_o, beta_col, gamma, deployment rules): every
@@ -115,13 +115,7 @@ impl RunArgs {
 }
 
 fn parse_size(s: &str) -> Result<(usize, usize), String> {
-    let (h, w) = s.split_once(['x', 'X']).ok_or_else(|| format!("size '{s}' is not HxW, e.g. 30x30"))?;
-    let h: usize = h.trim().parse().map_err(|_| format!("size '{s}': '{h}' is not a number"))?;
-    let w: usize = w.trim().parse().map_err(|_| format!("size '{s}': '{w}' is not a number"))?;
-    if h == 0 || w == 0 || h > 4096 || w > 4096 {
-        return Err(format!("size '{s}': each side must be between 1 and 4096"));
-    }
-    Ok((h, w))
+    marlas_shared::grid::parse_size(s, 1..=4096, 1..=4096)
 }
 
 /// `size = "30x30"` in a spec, as on the command line.
@@ -133,7 +127,7 @@ mod size_text {
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<(usize, usize), D::Error> {
-        super::parse_size(&String::deserialize(d)?).map_err(D::Error::custom)
+        super::parse_size(&String::deserialize(d)?).map_err(|e| D::Error::custom(format!("size {e}")))
     }
 }
 

@@ -84,6 +84,27 @@ impl Grid {
     }
 }
 
+/// Parses a size written HxW, height (rows) by width (columns), as every `--size` flag and
+/// `size` spec key takes it: `30x40` is 30 rows of 40 cells. `x` or `X` separates; each side must
+/// lie in its range. The error quotes the text and says which side is wrong (a command-line parser
+/// adds the flag's name).
+pub fn parse_size(
+    s: &str,
+    rows: std::ops::RangeInclusive<usize>,
+    cols: std::ops::RangeInclusive<usize>,
+) -> Result<(usize, usize), String> {
+    let (h, w) = s.split_once(['x', 'X']).ok_or_else(|| format!("'{s}' is not HxW (rows x columns), e.g. 30x40"))?;
+    let side = |text: &str, what: &str, range: &std::ops::RangeInclusive<usize>| -> Result<usize, String> {
+        let n: usize = text.trim().parse().map_err(|_| format!("'{s}': the {what} '{text}' is not a whole number"))?;
+        if range.contains(&n) {
+            Ok(n)
+        } else {
+            Err(format!("'{s}': the {what} must be between {} and {}, got {n}", range.start(), range.end()))
+        }
+    };
+    Ok((side(h, "height (rows)", &rows)?, side(w, "width (columns)", &cols)?))
+}
+
 /// The 8 moves to 8-connected cells, clockwise from north. Their order is the order of the
 /// policy's outputs and of every per-direction feature (`docs/MODEL.md`, "Features").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -314,5 +335,21 @@ mod tests {
         disk.for_each(g, Cell::new(7, 9), |_| n += 1);
         assert_eq!(n, 900);
         assert_eq!(Disk::new(5000.0, g).len(), 59 * 59);
+    }
+
+    #[test]
+    fn sizes_are_height_by_width_and_each_bad_side_is_named() {
+        assert_eq!(parse_size("30x40", 1..=4096, 1..=4096), Ok((30, 40)));
+        assert_eq!(parse_size(" 3 X 5 ", 1..=9, 1..=9), Ok((3, 5)));
+        assert_eq!(parse_size("30", 1..=9, 1..=9), Err("'30' is not HxW (rows x columns), e.g. 30x40".into()));
+        assert_eq!(parse_size("ax5", 1..=9, 1..=9), Err("'ax5': the height (rows) 'a' is not a whole number".into()));
+        assert_eq!(
+            parse_size("5x0", 1..=9, 1..=9),
+            Err("'5x0': the width (columns) must be between 1 and 9, got 0".into())
+        );
+        assert_eq!(
+            parse_size("-1x5", 1..=9, 1..=9),
+            Err("'-1x5': the height (rows) '-1' is not a whole number".into())
+        );
     }
 }

@@ -29,7 +29,7 @@ fn watch_follows_a_run_to_its_end_and_exits_0() {
     // Frames go to a file: a pipe nobody reads until the end would fill and block the watcher.
     let frames = dir.join("frames.txt");
     let watcher = bin("marlas")
-        .args(["watch", "--run", &name, "--connect", &ep, "--dump", "--size", "100x24", "--timeout-ms", "20000"])
+        .args(["watch", "--run", &name, "--connect", &ep, "--dump", "--size", "24x100", "--timeout-ms", "20000"])
         .arg("--credentials")
         .arg(&creds)
         .stdout(std::fs::File::create(&frames).unwrap())

@@ -42,8 +42,8 @@ pub struct WatchArgs {
     /// Stop after this many frames
     #[arg(long, value_name = "N")]
     pub frames: Option<u64>,
-    /// Size of a dumped frame, COLSxROWS
-    #[arg(long, default_value = "100x34", value_parser = parse_size)]
+    /// Size of a dumped frame in characters, HxW (rows x columns, as every --size)
+    #[arg(long, default_value = "34x100", value_name = "HxW", value_parser = parse_size)]
     pub size: (u16, u16),
     /// Give up (exit 1) when nothing arrives for this long
     #[arg(long, default_value_t = 10_000)]
@@ -55,14 +55,10 @@ pub struct WatchArgs {
     pub net: ConnectArgs,
 }
 
+/// `--size HxW`: 5 to 1000 rows of 20 to 1000 characters.
 fn parse_size(s: &str) -> Result<(u16, u16), String> {
-    let (c, r) = s.split_once('x').ok_or("expected COLSxROWS, e.g. 100x34")?;
-    let c: u16 = c.parse().map_err(|_| format!("bad column count '{c}'"))?;
-    let r: u16 = r.parse().map_err(|_| format!("bad row count '{r}'"))?;
-    if !(20..=1000).contains(&c) || !(5..=1000).contains(&r) {
-        return Err("use 20 to 1000 columns and 5 to 1000 rows".into());
-    }
-    Ok((c, r))
+    let (h, w) = marlas_shared::grid::parse_size(s, 5..=1000, 20..=1000)?;
+    Ok((h as u16, w as u16))
 }
 
 /// What the subscriptions hand the drawing loop.
@@ -272,7 +268,7 @@ impl<'a> Feed<'a> {
 /// `--dump`: every frame as plain text on standard output.
 fn dump(args: &WatchArgs, rx: &mpsc::Receiver<Msg>) -> Result<End> {
     let mut feed = Feed::new(args, rx);
-    let (w, h) = args.size;
+    let (h, w) = args.size;
     let mut out = std::io::stdout().lock();
     let mut shown = 0u64;
     loop {
