@@ -148,21 +148,10 @@ mod tests {
     }
 
     #[test]
-    fn every_size_flag_is_height_by_width_and_its_errors_name_the_flag() {
-        #[derive(Parser)]
-        struct Watch {
-            #[command(flatten)]
-            watch: crate::watch::WatchArgs,
-        }
+    fn size_is_height_by_width_and_its_errors_name_the_flag() {
         assert_eq!(Cli::parse_from(["x", "--size", "12x34"]).sim.run.size, (12, 34));
-        assert_eq!(Watch::parse_from(["x", "--run", "r", "--size", "24x100"]).watch.size, (24, 100));
         let sim = Cli::try_parse_from(["x", "--size", "30"]).err().expect("refused").to_string();
         assert!(sim.contains("--size") && sim.contains("'30' is not HxW"), "{sim}");
-        let watch = Watch::try_parse_from(["x", "--run", "r", "--size", "100x3"]).err().expect("refused").to_string();
-        assert!(
-            watch.contains("--size") && watch.contains("the width (columns) must be between 20 and 1000"),
-            "{watch}"
-        );
     }
 
     #[test]

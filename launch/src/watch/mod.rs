@@ -389,3 +389,23 @@ fn interactive(args: &WatchArgs, rx: &mpsc::Receiver<Msg>) -> Result<End> {
     );
     Ok(end)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        watch: WatchArgs,
+    }
+
+    #[test]
+    fn size_is_height_by_width_as_every_size_and_its_errors_name_the_flag() {
+        assert_eq!(Cli::parse_from(["x", "--run", "r"]).watch.size, (34, 100));
+        assert_eq!(Cli::parse_from(["x", "--run", "r", "--size", "24x100"]).watch.size, (24, 100));
+        let e = Cli::try_parse_from(["x", "--run", "r", "--size", "100x3"]).err().expect("refused").to_string();
+        assert!(e.contains("--size") && e.contains("the width (columns) must be between 20 and 1000"), "{e}");
+    }
+}
