@@ -319,8 +319,9 @@ mod tests {
         }
         let p0 = net.probabilities(&[1.0, 0.0]);
         let p1 = net.probabilities(&[0.0, 1.0]);
-        assert!(p0[2] > 0.9, "context 0: {p0:?}");
-        assert!(p1[5] > 0.9, "context 1: {p1:?}");
+        // Measured 0.9987 and 0.9991.
+        assert!(p0[2] > 0.99, "context 0: {p0:?}");
+        assert!(p1[5] > 0.99, "context 1: {p1:?}");
     }
 
     #[test]
@@ -418,7 +419,8 @@ mod tests {
             adam.step(&mut fit, &g);
         }
         let (after, _) = imitation_gradient(&fit, x.view(), &labels, scale);
-        assert!(after < 0.1 * l, "loss {l} -> {after}");
+        // Measured 0.0102 of the start; about 15% margin.
+        assert!(after < 0.012 * l, "loss {l} -> {after}");
     }
 
     #[test]

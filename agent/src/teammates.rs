@@ -325,7 +325,8 @@ mod tests {
             mate.contribute(g, &sensor, t, map.open_tick(t), &mut s);
             map.close_tick(t);
         }
-        assert!(mate.belief()[g.index(Cell::new(4, 4))] < 0.5);
+        // Measured 0.047 (3/64).
+        assert!(mate.belief()[g.index(Cell::new(4, 4))] < 0.06);
         // Tick 4: the history arrives: (4,4) (4,5) (4,6) (4,7) (4,8).
         mate.observe(Reading { tick: 4, own: me, detected: vec![], estimation: true });
         let path: Vec<Cell> = (4..=8).map(|c| Cell::new(4, c)).collect();

@@ -78,7 +78,8 @@ fn learned_policy_beats_a_random_walk() {
             total[k] += w.summary("x", "f").discounted_reward;
         }
     }
-    assert!(total[0] > 1.5 * total[1], "marlas {} vs random {}", total[0], total[1]);
+    // Measured 3.82 with the shipped network; the margin (about 10%) leaves room for a retrained one.
+    assert!(total[0] > 3.4 * total[1], "marlas {} vs random {}", total[0], total[1]);
 }
 
 /// Approach 6's network (`docs/candidates/dagger-ft-s3.bin`, shipped until approach 9 of

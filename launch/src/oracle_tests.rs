@@ -76,5 +76,6 @@ fn the_oracle_beats_random() {
         o += oracle_reward(seed);
         r += brain_reward("random", seed);
     }
-    assert!(o > 1.2 * r, "oracle {o} vs random {r}");
+    // Measured 2.54 (both deterministic for these seeds); 5% margin.
+    assert!(o > 2.4 * r, "oracle {o} vs random {r}");
 }

@@ -94,8 +94,8 @@ mod tests {
         let g = Grid::new(7, 9);
         let full = vec![true; g.cells()];
         let p = check(g, &full, Cell::new(3, 4));
-        // Warnsdorff keeps backtracking small.
-        assert!(p.len() < 2 * g.cells(), "{} steps for {} cells", p.len(), g.cells());
+        // Warnsdorff keeps backtracking small: measured 63 steps for the 63 cells; 10% margin.
+        assert!(p.len() <= g.cells() + g.cells() / 10, "{} steps for {} cells", p.len(), g.cells());
         // A ring with a diagonal-only joint: 8-connected but not 4-connected.
         let mut ring = vec![false; g.cells()];
         for (k, r) in ring.iter_mut().enumerate() {

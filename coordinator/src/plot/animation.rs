@@ -146,10 +146,9 @@ mod tests {
         let png = draw_run(&f, &trajs, "t - tick 2");
         // Palette mapping is lossy on the colour ramp: compare within a few levels per channel.
         let far = |a: &[u8], b: &[u8]| (0..3).map(|k| (i32::from(a[k]) - i32::from(b[k])).abs()).max().unwrap_or(0);
-        let pixels = png.rgb().len() / 3;
-        let close = last.chunks_exact(4).zip(png.rgb().chunks_exact(3)).filter(|(a, b)| far(a, b) <= 6).count();
         let worst = last.chunks_exact(4).zip(png.rgb().chunks_exact(3)).map(|(a, b)| far(a, b)).max().unwrap_or(0);
-        assert!(close * 100 >= 99 * pixels, "{close} of {pixels} pixels within 6 levels (worst {worst})");
+        // Measured: every pixel within 1 level.
+        assert!(worst <= 2, "a pixel {worst} levels from run.png's");
         std::fs::remove_file(&path).ok();
     }
 }

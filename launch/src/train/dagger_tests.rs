@@ -133,7 +133,8 @@ fn imitation_lowers_the_loss_and_raises_agreement() {
     let start = stats[0].loss_first;
     assert!((start - 8f32.ln()).abs() < 0.5, "an untrained net is near uniform: {start}");
     let end = stats[3].loss_last;
-    assert!(end < 0.8 * start, "imitation loss {start} -> {end}");
+    // Measured 0.383 of the start; 10% margin.
+    assert!(end < 0.42 * start, "imitation loss {start} -> {end}");
     assert!(stats[3].agreement > stats[0].agreement, "{} -> {}", stats[0].agreement, stats[3].agreement);
     assert_eq!(buf.len(), stats[3].buffer);
     assert!(stats.iter().all(|s| s.returns.len() == 4 && s.discounted_data > 0.0));

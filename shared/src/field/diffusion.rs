@@ -90,7 +90,8 @@ mod tests {
         let a = reaction_diffusion(30, 30, 3);
         eprintln!("reaction_diffusion took {:?}", start.elapsed());
         assert!((a.max() - 1.0).abs() < 1e-12 && a.data().iter().all(|&v| v >= 0.0));
-        assert!(variance(a.data()) > 0.005, "variance {}", variance(a.data()));
+        // Measured 0.0749; about 7% margin.
+        assert!(variance(a.data()) > 0.07, "variance {}", variance(a.data()));
         // A pattern, not a single blob: many cells well above and well below the mean.
         let high = a.data().iter().filter(|&&v| v > 0.6).count();
         let low = a.data().iter().filter(|&&v| v < 0.3).count();

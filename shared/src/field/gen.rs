@@ -230,7 +230,8 @@ mod tests {
         assert_eq!(a, mixture_of_gaussians(30, 30, 6, 1));
         assert_ne!(a, mixture_of_gaussians(30, 30, 6, 2));
         check_unit(&a);
-        assert!(variance(&a) > 0.01);
+        // Measured 0.0478; about 6% margin.
+        assert!(variance(&a) > 0.045, "variance {}", variance(&a));
         let t = training_field();
         assert_eq!((t.h(), t.w()), (30, 30));
         assert_eq!(t, mixture_of_gaussians(30, 30, 6, 7));
@@ -245,12 +246,14 @@ mod tests {
         assert_eq!(f, cshape(30, 30));
         let at = |r, c| f.get(Cell::new(r, c));
         // Spine radius 0.3 * 30 = 9 cells from the centre (14.5, 14.5).
-        assert!(at(15, 5) > 0.9, "west arc {}", at(15, 5));
-        assert!(at(5, 15) > 0.9, "north arc {}", at(5, 15));
-        assert!(at(24, 15) > 0.9, "south arc {}", at(24, 15));
-        assert!(at(15, 24) < 0.05, "east opening {}", at(15, 24));
-        assert!(at(15, 15) < 0.05, "centre {}", at(15, 15));
-        assert!(at(0, 0) < 0.05, "corner {}", at(0, 0));
+        // Measured: 0.9727 on each arc, 0.0067 in the opening, 0.0004 at the centre, 3e-7 in the
+        // corner; each bound is within a factor of 4 of its figure.
+        assert!(at(15, 5) > 0.97, "west arc {}", at(15, 5));
+        assert!(at(5, 15) > 0.97, "north arc {}", at(5, 15));
+        assert!(at(24, 15) > 0.97, "south arc {}", at(24, 15));
+        assert!(at(15, 24) < 0.01, "east opening {}", at(15, 24));
+        assert!(at(15, 15) < 0.001, "centre {}", at(15, 15));
+        assert!(at(0, 0) < 1e-6, "corner {}", at(0, 0));
     }
 
     #[test]
@@ -263,7 +266,8 @@ mod tests {
         let f100 = m.at(100);
         check_unit(&f100);
         let change: f64 = f0.data().iter().zip(f100.data()).map(|(a, b)| (a - b).abs()).sum();
-        assert!(change > 1.0, "field barely changed: {change}");
+        // Measured 119.8 (summed over 900 cells); about 8% margin.
+        assert!(change > 110.0, "field barely changed: {change}");
         // Far in the future the means are still on the grid, so the field is still well defined.
         check_unit(&m.at(1_000_000));
     }

@@ -107,7 +107,8 @@ mod tests {
         assert!((f.max() - 1.0).abs() < 1e-12 && f.data().iter().all(|&v| v >= 0.0));
         // Thin features: most of the map is low, unlike a mixture of broad bumps.
         let low = f.data().iter().filter(|&&v| v < 0.1).count();
-        assert!(low > f.data().len() / 2, "{low} of 900 cells below 0.1");
+        // Measured 608 of 900; about 5% margin.
+        assert!(low > 580, "{low} of 900 cells below 0.1");
         assert_eq!(ridges(4, 5, 0, 1), Field::zeros(4, 5));
         assert!(f.get(Cell::new(0, 0)).is_finite());
     }
