@@ -1,14 +1,15 @@
 //! The optional outputs of a run, beside the ones `output::write_final` writes: `run.gif` (with
 //! `--gif`) and, when the field has a georeference, `trajectories.geojson` and `waypoints.csv`
-//! (`crate::geo`). `marlas sim` and the coordinator call [`write`] after `write_final`.
+//! (`crate::geo`), and what the spec's mission keys ask for (`crate::mission`: mission files,
+//! `tracking.csv`, `tracking.png`). `marlas sim` and the coordinator call [`write`] after
+//! `write_final`.
 
 use std::path::Path;
 
+use crate::scenario::Scenario;
+use crate::world::World;
 use anyhow::{Context, Result};
 use clap::Args;
-use marlas_shared::geo::GeoRef;
-
-use crate::world::World;
 
 /// The animation flags of `sim`, `run` and the coordinator.
 #[derive(Debug, Clone, Default, Args)]
@@ -29,9 +30,12 @@ impl GifArgs {
     }
 }
 
-/// Writes the optional outputs of a finished run into `dir`.
-pub fn write(dir: &Path, world: &World, geo: Option<&GeoRef>, gif: &GifArgs, title: &str) -> Result<()> {
-    crate::geo::write(dir, world, geo)?;
+/// Writes the optional outputs of a finished run of `scenario` into `dir`.
+pub fn write(dir: &Path, world: &World, scenario: &Scenario, gif: &GifArgs, title: &str) -> Result<()> {
+    crate::geo::write(dir, world, scenario.geo.as_ref())?;
+    if let Some(m) = &scenario.missions {
+        crate::mission::write(dir, world, m)?;
+    }
     if gif.gif {
         let path = dir.join("run.gif");
         crate::plot::render_gif(world.field(), world.trajectories(), title, gif.gif_every as usize, &path)

@@ -3,12 +3,14 @@
 //! The world is a deterministic state machine ([`world::World`]); [`runtime`] holds the lockstep
 //! core around it (ticks, deadlines, unplanned failures) and, with the `net` feature, the
 //! `marlas-coordinator` process (a Zenoh router) that drives it,
-//! and [`output`], [`extras`] and [`plot`] write a run's folder ([`csv_rows`]: every CSV file).
+//! and [`output`], [`extras`], [`mission`] and [`plot`] write a run's folder ([`csv_rows`]: every
+//! CSV file).
 
 pub mod csv_rows;
 pub mod extras;
 pub mod geo;
 pub mod metrics;
+pub mod mission;
 pub mod output;
 pub mod plan;
 pub mod plot;

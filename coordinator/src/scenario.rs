@@ -85,6 +85,11 @@ pub struct RunArgs {
     /// Longitude,latitude of the grid's north-west corner, for a field without georeference (with --cell-size)
     #[arg(long, requires = "cell_size", value_parser = marlas_shared::geo::parse_origin, allow_hyphen_values = true)]
     pub origin: Option<(f64, f64)>,
+    /// Mission files and vehicle tracking (spec keys `missions`, `tick_period`, `[vehicle]`;
+    /// docs/MODEL.md, "Missions and vehicles")
+    #[arg(skip)]
+    #[serde(flatten)]
+    pub mission: crate::mission::MissionKeys,
     /// Refuse a run whose memory estimate exceeds this, e.g. 8G or 512M (default: half the
     /// physical memory; docs/RUNTIME.md, "Limits and validation")
     #[arg(long, value_parser = limits::parse_bytes)]
@@ -172,6 +177,8 @@ pub enum ScenarioError {
     Geo(String),
     #[error(transparent)]
     Limit(#[from] limits::TooBig),
+    #[error(transparent)]
+    Mission(#[from] crate::mission::MissionError),
 }
 
 /// A fully resolved run.
@@ -185,6 +192,8 @@ pub struct Scenario {
     pub plan: FailurePlan,
     /// Where the cells are on the Earth (a GeoTIFF's georeference, or --cell-size/--origin).
     pub geo: Option<GeoRef>,
+    /// Mission files and vehicle tracking, when the spec asks for them.
+    pub missions: Option<crate::mission::Missions>,
 }
 
 impl Scenario {
@@ -207,6 +216,7 @@ impl Scenario {
         limits::run_estimate(&config, grid).check(a.memory_limit())?;
         limits::output_estimate(&config).check(a.output_limit())?;
         let (truth, geo) = truth(a, grid)?;
+        let missions = a.mission.resolve(geo.as_ref(), grid)?;
         let rule = match a.start.as_str() {
             "random" => StartRule::Random,
             "corner" => StartRule::Corner,
@@ -253,7 +263,7 @@ impl Scenario {
             (None, None) => "from the flags".to_string(),
         };
         plan.validate(a.model.agents, a.model.horizon, &origin)?;
-        Ok(Self { truth, field_name: a.field.clone(), config, starts, seed: a.seed, plan, geo })
+        Ok(Self { truth, field_name: a.field.clone(), config, starts, seed: a.seed, plan, geo, missions })
     }
 
     pub fn world(&self) -> World {

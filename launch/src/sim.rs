@@ -97,7 +97,7 @@ fn episode_into(
         scenario.seed
     );
     output::write_final(out, &summary, world.field(), world.trajectories(), &title)?;
-    marlas_coordinator::extras::write(out, &world, scenario.geo.as_ref(), gif, &title)?;
+    marlas_coordinator::extras::write(out, &world, scenario, gif, &title)?;
     Ok(summary)
 }
 

@@ -9,6 +9,7 @@ mod equivalence;
 mod experiments;
 mod failures;
 mod foreign;
+mod missions;
 mod outputs;
 mod routers;
 mod security;

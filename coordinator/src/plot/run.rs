@@ -74,6 +74,33 @@ pub fn render_run(field: &Field, trajectories: &[Vec<Cell>], title: &str, path: 
 }
 
 pub(crate) fn draw_run(field: &Field, trajectories: &[Vec<Cell>], title: &str) -> Canvas {
+    let (mut cv, lay) = draw_field(field, title);
+    // Paths first, markers after, so no path hides another robot's start or end.
+    for (i, traj) in trajectories.iter().enumerate() {
+        for pair in traj.windows(2) {
+            let (a, b) = (lay.centre(pair[0]), lay.centre(pair[1]));
+            cv.line(a.0, a.1, b.0, b.1, 2.5, palette(i));
+        }
+    }
+    draw_markers(&mut cv, &lay, trajectories);
+    cv
+}
+
+/// Every robot's start as a circle and end as a triangle, outlined in white.
+pub(crate) fn draw_markers(cv: &mut Canvas, lay: &RunLayout, trajectories: &[Vec<Cell>]) {
+    let r = (f64::from(lay.cell) * 0.3).clamp(4.0, 12.0);
+    for (i, traj) in trajectories.iter().enumerate() {
+        if let (Some(&first), Some(&last)) = (traj.first(), traj.last()) {
+            let (sx, sy) = lay.centre(first);
+            cv.circle(sx, sy, r, palette(i), Some(WHITE));
+            let (ex, ey) = lay.centre(last);
+            cv.triangle(ex, ey, r * 1.2, palette(i), Some(WHITE));
+        }
+    }
+}
+
+/// The title, the heat map with its nodata cells and the colour bar; the layout to draw on.
+pub(crate) fn draw_field(field: &Field, title: &str) -> (Canvas, RunLayout) {
     let (h, w) = (field.h(), field.w());
     let max = field.max();
     let max_label = compact(max);
@@ -99,23 +126,6 @@ pub(crate) fn draw_run(field: &Field, trajectories: &[Vec<Cell>], title: &str) -
         }
     }
 
-    // Paths first, markers after, so no path hides another robot's start or end.
-    for (i, traj) in trajectories.iter().enumerate() {
-        for pair in traj.windows(2) {
-            let (a, b) = (lay.centre(pair[0]), lay.centre(pair[1]));
-            cv.line(a.0, a.1, b.0, b.1, 2.5, palette(i));
-        }
-    }
-    let r = (f64::from(lay.cell) * 0.3).clamp(4.0, 12.0);
-    for (i, traj) in trajectories.iter().enumerate() {
-        if let (Some(&first), Some(&last)) = (traj.first(), traj.last()) {
-            let (sx, sy) = lay.centre(first);
-            cv.circle(sx, sy, r, palette(i), Some(WHITE));
-            let (ex, ey) = lay.centre(last);
-            cv.triangle(ex, ey, r * 1.2, palette(i), Some(WHITE));
-        }
-    }
-
     // Colour bar: max at the top, 0 at the bottom, matching the heat map's scaling.
     let steps = lay.bar_h.max(1);
     for y in 0..steps {
@@ -128,5 +138,5 @@ pub(crate) fn draw_run(field: &Field, trajectories: &[Vec<Cell>], title: &str) -
     cv.text(lx, lay.map_y, &max_label, TEXT_SCALE, INK);
     let bottom = lay.map_y + lay.bar_h - Canvas::text_height(TEXT_SCALE);
     cv.text(lx, bottom, "0", TEXT_SCALE, INK);
-    cv
+    (cv, lay)
 }

@@ -126,7 +126,7 @@ pub async fn run(args: CoordinatorArgs, shutdown: impl Future<Output = String>) 
         let title = format!("{controller} on {} - N={} seed {}", scenario.field_name, n, scenario.seed);
         spec.write(&dir.path().join("spec.toml"))?;
         output::write_final(dir.path(), &summary, world.field(), world.trajectories(), &title)?;
-        crate::extras::write(dir.path(), world, scenario.geo.as_ref(), &args.gif, &title)?;
+        crate::extras::write(dir.path(), world, &scenario, &args.gif, &title)?;
         Ok(summary)
     });
     let mut report = core.into_report();
