@@ -19,6 +19,69 @@ use anyhow::{Context, Result, bail};
 use marlas_shared::field::Field;
 use marlas_shared::{Cell, write_atomic};
 
+/// Creates `path` as a new file: fails if anything is there, a symbolic link included.
+pub fn create_new(path: &Path) -> std::io::Result<File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    std::fs::OpenOptions::new().write(true).create_new(true).custom_flags(libc::O_NOFOLLOW).open(path)
+}
+
+/// Opens (or creates) `path` for writing without following a symbolic link there and without
+/// blocking on a FIFO; refuses anything but a regular file.
+fn open_plain(path: &Path) -> Result<File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+        .open(path);
+    let f = match f {
+        Err(e) if e.raw_os_error() == Some(libc::ELOOP) => bail!(
+            "{} is a symbolic link: a run never writes through links; remove it or choose another --out",
+            path.display()
+        ),
+        // A FIFO without a reader (O_NONBLOCK), or a folder.
+        Err(e) if matches!(e.raw_os_error(), Some(libc::ENXIO | libc::EISDIR)) => {
+            bail!("{} is not a regular file; remove it or choose another --out", path.display())
+        }
+        r => r.with_context(|| format!("cannot create {}", path.display()))?,
+    };
+    if !f.metadata().with_context(|| format!("cannot read {}", path.display()))?.is_file() {
+        bail!("{} is not a regular file; remove it or choose another --out", path.display());
+    }
+    Ok(f)
+}
+
+/// Refuses a folder that is, or holds, a symbolic link: a run writes only plain files of its
+/// own, so a link planted where a run's file goes (`ticks.jsonl` pointing at someone's file in a
+/// shared temporary folder) is never written through. Nothing is refused for a folder that does
+/// not exist yet.
+pub fn check_no_links(dir: &Path) -> Result<()> {
+    match std::fs::symlink_metadata(dir) {
+        Ok(m) if m.file_type().is_symlink() => bail!(
+            "output folder {} is a symbolic link: a run never writes through links; give the folder it points to",
+            dir.display()
+        ),
+        Ok(m) if !m.is_dir() => bail!("output folder {} is not a folder", dir.display()),
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read output folder {}", dir.display())),
+    }
+    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))?;
+    for e in entries {
+        let e = e.with_context(|| format!("cannot list {}", dir.display()))?;
+        if e.file_type().with_context(|| format!("cannot read {}", e.path().display()))?.is_symlink() {
+            bail!(
+                "output folder {} holds a symbolic link, {}: a run never writes through links; remove it or \
+                 choose another --out",
+                dir.display(),
+                e.file_name().to_string_lossy()
+            );
+        }
+    }
+    Ok(())
+}
+
 const LOCK: &str = ".marlas.lock";
 const MANIFEST: &str = ".outputs";
 /// What a failed run keeps: how far it got, and why it stopped.
@@ -37,10 +100,11 @@ pub struct OutputDir {
 }
 
 /// Whether another run holds `dir` (for launchers that check before starting processes).
+/// Also refuses a folder that holds symbolic links ([`check_no_links`]).
 pub fn check_free(dir: &Path) -> Result<()> {
-    if dir.join(LOCK).exists() {
-        let f = File::open(dir.join(LOCK)).with_context(|| format!("cannot open {}", dir.join(LOCK).display()))?;
-        lock(&f, dir)?;
+    check_no_links(dir)?;
+    if std::fs::symlink_metadata(dir.join(LOCK)).is_ok() {
+        lock(&open_plain(&dir.join(LOCK))?, dir)?;
     }
     Ok(())
 }
@@ -49,7 +113,7 @@ fn lock(f: &File, dir: &Path) -> Result<()> {
     match f.try_lock() {
         Ok(()) => Ok(()),
         Err(std::fs::TryLockError::WouldBlock) => {
-            let pid = std::fs::read_to_string(dir.join(LOCK)).unwrap_or_default();
+            let pid = read_plain(&dir.join(LOCK)).unwrap_or_default();
             bail!(
                 "output folder {} is in use by another run (process {}); wait for it to end or choose another --out",
                 dir.display(),
@@ -66,19 +130,16 @@ impl OutputDir {
     /// Takes the folder for this run: creates it, locks it (failing at once if another run
     /// holds it), removes the previous run's outputs and marks the run as not finished.
     pub fn open(dir: &Path) -> Result<Self> {
+        check_no_links(dir)?;
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
+        check_no_links(dir)?;
         let path = dir.join(LOCK);
-        let mut f = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .with_context(|| format!("cannot create the lock file {}", path.display()))?;
+        let mut f = open_plain(&path)?;
         lock(&f, dir)?;
         f.set_len(0)
             .and_then(|()| writeln!(f, "{}", std::process::id()))
             .with_context(|| format!("cannot write {}", path.display()))?;
-        let previous = match std::fs::read_to_string(dir.join(MANIFEST)) {
+        let previous = match read_plain(&dir.join(MANIFEST)) {
             Ok(text) => text.lines().map(str::to_string).collect(),
             Err(_) => LEGACY.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
         };
@@ -123,8 +184,10 @@ impl OutputDir {
         self.record(&kept)
     }
 
+    /// Whether `runtime.json` is not one the run wrote: still the "not finished" marker, or not
+    /// a plain file (gone, or a link planted during the run).
     fn unfinished_marker(&self) -> bool {
-        std::fs::read(self.dir.join("runtime.json")).is_ok_and(|b| b == status_json(UNFINISHED).as_bytes())
+        read_plain(&self.dir.join("runtime.json")).ok().is_none_or(|b| b == status_json(UNFINISHED))
     }
 
     fn names(&self) -> Result<Vec<String>> {
@@ -155,6 +218,19 @@ fn plain(name: &str) -> bool {
     !name.is_empty() && !name.starts_with('.') && !name.contains(['/', '\\'])
 }
 
+/// Reads a file the run wrote, never through a symbolic link.
+fn read_plain(path: &Path) -> std::io::Result<String> {
+    use std::io::Read;
+    use std::os::unix::fs::OpenOptionsExt;
+    let mut f = std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK).open(path)?;
+    if !f.metadata()?.is_file() {
+        return Err(std::io::Error::other("not a regular file"));
+    }
+    let mut s = String::new();
+    f.read_to_string(&mut s)?;
+    Ok(s)
+}
+
 fn remove(path: &Path) -> Result<()> {
     match std::fs::remove_file(path) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
@@ -179,7 +255,8 @@ impl TickLog {
     pub fn create(dir: &Path) -> Result<Self> {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create output folder {}", dir.display()))?;
         let path = dir.join("ticks.jsonl");
-        let f = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+        remove(&path)?;
+        let f = create_new(&path).with_context(|| format!("cannot create {}", path.display()))?;
         Ok(Self { out: BufWriter::new(f), path })
     }
 

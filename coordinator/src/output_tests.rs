@@ -79,3 +79,88 @@ fn progress_lines_say_how_far_and_how_long() {
     assert_eq!(p.line(250, 30.0), "sim: tick 250/1000 (25.0 %), 30 s elapsed, about 1 min 30 s left");
     assert_eq!(clock(7322.0), "2 h 2 min");
 }
+
+/// Symbolic links planted in `dir` at `names`, each to its own file outside it holding "mine".
+fn plant(dir: &Path, names: &[&str]) -> Vec<PathBuf> {
+    let targets = dir.with_extension("targets");
+    let _ = std::fs::remove_dir_all(&targets);
+    std::fs::create_dir_all(&targets).unwrap();
+    names
+        .iter()
+        .map(|n| {
+            let t = targets.join(n.trim_start_matches('.'));
+            std::fs::write(&t, "mine").unwrap();
+            let _ = std::fs::remove_file(dir.join(n));
+            std::os::unix::fs::symlink(&t, dir.join(n)).unwrap();
+            t
+        })
+        .collect()
+}
+
+fn untouched(targets: &[PathBuf]) {
+    for t in targets {
+        assert_eq!(std::fs::read_to_string(t).unwrap(), "mine", "{} was written through a link", t.display());
+    }
+}
+
+#[test]
+fn a_folder_holding_links_is_refused_and_their_targets_are_untouched() {
+    let names = [".marlas.lock", ".outputs", "ticks.jsonl", "summary.json", "runtime.json", "run.png"];
+    for name in names {
+        let dir = fresh(&format!("link{}", name.trim_start_matches('.')));
+        std::fs::create_dir_all(&dir).unwrap();
+        let targets = plant(&dir, &[name]);
+        for e in [format!("{:#}", check_free(&dir).unwrap_err()), format!("{:#}", OutputDir::open(&dir).unwrap_err())] {
+            assert!(e.contains("holds a symbolic link") && e.contains(name), "{name}: {e}");
+        }
+        untouched(&targets);
+        assert!(std::fs::symlink_metadata(dir.join(name)).unwrap().file_type().is_symlink(), "the link stays");
+    }
+    // The folder itself as a link.
+    let dir = fresh("linkdir");
+    std::fs::create_dir_all(&dir).unwrap();
+    let link = dir.with_extension("link");
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&dir, &link).unwrap();
+    let e = format!("{:#}", OutputDir::open(&link).unwrap_err());
+    assert!(e.contains("is a symbolic link"), "{e}");
+    assert!(std::fs::read_dir(&dir).unwrap().next().is_none(), "nothing written into the folder it points to");
+    std::fs::remove_file(&link).unwrap();
+}
+
+#[test]
+fn links_planted_during_a_run_are_replaced_not_followed() {
+    let dir = fresh("linklate");
+    let run = OutputDir::open(&dir).unwrap();
+    let names = ["ticks.jsonl", "summary.json", "trajectories.csv", "run.png", "runtime.json", "spec.toml"];
+    let targets = plant(&dir, &names);
+    let field = Field::new(3, 3, vec![0.5; 9]).unwrap();
+    let cfg = marlas_shared::config::ModelConfig { agents: 1, horizon: 2, ..Default::default() };
+    let plan = crate::plan::FailurePlan::default();
+    let mut world = crate::world::World::new(crate::Truth::Static(field), cfg, vec![Cell::new(0, 0)], 1, plan);
+    let mut log = TickLog::create(run.path()).unwrap();
+    world.messages();
+    log.write(&world.step(&[None])).unwrap();
+    let summary = world.summary("t", "f");
+    write_final(run.path(), &summary, world.field(), world.trajectories(), "t").unwrap();
+    write_atomic(&run.path().join("spec.toml"), b"x = 1\n").unwrap();
+    run.fail("stopped").unwrap();
+    untouched(&targets);
+    for n in ["ticks.jsonl", "runtime.json"] {
+        assert!(std::fs::symlink_metadata(dir.join(n)).unwrap().is_file(), "{n} is a file of the run's own");
+    }
+    // A dangling link (or any name) where a new file goes makes the create fail.
+    let gone = dir.join("gone");
+    std::os::unix::fs::symlink(dir.with_extension("targets").join("nothing"), &gone).unwrap();
+    assert!(create_new(&gone).is_err());
+    assert!(!dir.with_extension("targets").join("nothing").exists());
+}
+
+#[test]
+fn a_folder_at_the_lock_is_refused() {
+    let dir = fresh("lockdir");
+    std::fs::create_dir_all(dir.join(LOCK)).unwrap();
+    let e = format!("{:#}", OutputDir::open(&dir).unwrap_err());
+    assert!(e.contains(".marlas.lock"), "{e}");
+    assert!(check_free(&dir).is_err());
+}

@@ -84,6 +84,9 @@ impl PriorSchedule {
     }
 }
 
+/// The largest `[priors] resolution`: a grid side is a `u16` row or column count.
+pub const MAX_RESOLUTION: usize = u16::MAX as usize;
+
 #[derive(Debug, Error)]
 pub enum PlanError {
     #[error("cannot read failure plan {path}: {error}")]
@@ -92,8 +95,6 @@ pub enum PlanError {
     Parse { path: String, message: String },
     #[error("failure plan names robot {robot}, but the team has {agents} robots")]
     UnknownRobot { robot: RobotId, agents: usize },
-    #[error("failure plan: priors.resolution must be at least 1")]
-    Resolution,
     /// An entry that can never take effect, or repeats another; `origin` is the plan file (or
     /// the flags), `entry` names the entry as the TOML does.
     #[error("failure plan {origin}: {entry}: {problem}")]
@@ -106,8 +107,8 @@ impl FailurePlan {
     }
 
     pub fn load(path: &std::path::Path) -> Result<Self, PlanError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|error| PlanError::Io { path: path.display().to_string(), error })?;
+        let text = marlas_shared::limits::read_settings(path)
+            .map_err(|error| PlanError::Io { path: path.display().to_string(), error })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
@@ -122,9 +123,6 @@ impl FailurePlan {
             if usize::from(robot) >= agents {
                 return Err(PlanError::UnknownRobot { robot, agents });
             }
-        }
-        if self.priors.as_ref().is_some_and(|p| p.resolution == Some(0)) {
-            return Err(PlanError::Resolution);
         }
         self.validate_entries(horizon).map_err(|(entry, problem)| PlanError::Entry {
             origin: origin.to_string(),
@@ -161,6 +159,19 @@ impl FailurePlan {
             seen.push((f.robot, k));
         }
         if let Some(p) = &self.priors {
+            if let Some(r) = p.resolution.filter(|r| !(1..=MAX_RESOLUTION).contains(r)) {
+                return Err((
+                    "[priors] resolution".into(),
+                    format!("{r} is not between 1 and {MAX_RESOLUTION} (cells a side; a grid side is at most that)"),
+                ));
+            }
+            if let Some(e) = p.every.filter(|&e| e == 0 || e >= horizon) {
+                let problem = match e {
+                    0 => "0 is not a number of ticks (leave every out for no periodic prior)".to_string(),
+                    _ => format!("every {e} ticks is not before the horizon {horizon}, so it never happens"),
+                };
+                return Err(("[priors] every".into(), problem));
+            }
             if let Some(&t) = p.at.iter().find(|&&t| t >= horizon) {
                 return Err(("[priors] at".into(), late(t)));
             }
@@ -233,6 +244,29 @@ mod tests {
         assert!(e("[estimation_failure]\nfrom_tick = 3\nrobots = [2, 2]\n").contains("robot 2 is listed twice"));
         assert!(e("[priors]\nat = [5, 5]\n").contains("tick 5 is listed twice"));
         assert!(e("[priors]\nat = [500]\n").contains("[priors] at"));
+    }
+
+    #[test]
+    fn every_plan_number_is_bounded() {
+        let e = |text: &str| {
+            FailurePlan::from_toml(text, "p.toml").unwrap().validate(5, 100, "p.toml").unwrap_err().to_string()
+        };
+        let huge = e("[priors]\nresolution = 99999999999\n");
+        assert!(huge.contains("[priors] resolution: 99999999999 is not between 1 and 65535"), "{huge}");
+        assert!(e("[priors]\nresolution = 0\n").contains("[priors] resolution: 0 is not between 1"));
+        assert!(e("[priors]\nevery = 0\n").contains("[priors] every: 0 is not a number of ticks"));
+        assert!(e("[priors]\nevery = 100\n").contains("every 100 ticks is not before the horizon 100"));
+        // Past u32 or negative: refused by the parser, naming the key.
+        for text in [
+            "[priors]\nevery = 4294967296\n",
+            "[comm_failure]\nfrom_tick = -1\n",
+            "[[robot_failure]]\nrobot = 70000\ntick = 1\nkind = \"stop\"\n",
+        ] {
+            let err = FailurePlan::from_toml(text, "p.toml").unwrap_err().to_string();
+            assert!(err.contains("p.toml"), "{err}");
+        }
+        let ok = FailurePlan::from_toml("[priors]\nevery = 99\nresolution = 65535\n", "p.toml").unwrap();
+        ok.validate(5, 100, "p.toml").unwrap();
     }
 
     #[test]

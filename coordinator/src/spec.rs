@@ -148,7 +148,7 @@ fn to_table(s: &RunSpec) -> Result<toml::Table, SpecError> {
 /// A spec file's keys: TOML, or JSON (a `summary.json`, whose `spec` object is the run's spec).
 fn read_table(path: &Path) -> Result<toml::Table, SpecError> {
     let at = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|error| SpecError::Io { path: at.clone(), error })?;
+    let text = marlas_shared::limits::read_settings(path).map_err(|error| SpecError::Io { path: at.clone(), error })?;
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
         return json_table(&text).map_err(|message| SpecError::Parse { path: at, message });
     }

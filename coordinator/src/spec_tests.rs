@@ -120,6 +120,28 @@ fn bad_specs_name_the_file_and_the_problem() {
 }
 
 #[test]
+fn spec_and_plan_files_over_the_size_limit_are_refused_before_parsing() {
+    let d = dir("huge");
+    for name in ["huge.toml", "huge.json"] {
+        let file = d.join(name);
+        // Valid TOML and JSON line after line: only the size refuses it.
+        let line: &[u8] = if name.ends_with("json") { b"                \n" } else { b"# padding line\n" };
+        let mut text = line.repeat((marlas_shared::limits::MAX_SETTINGS_FILE as usize) / line.len() + 1);
+        if name.ends_with("json") {
+            text.extend_from_slice(b"{}");
+        }
+        std::fs::write(&file, text).unwrap();
+        let t = std::time::Instant::now();
+        let e = resolve(&["--spec", &file.display().to_string()]).unwrap_err().to_string();
+        assert!(e.contains(name) && e.contains("more than 4.00 MiB"), "{e}");
+        assert!(t.elapsed() < std::time::Duration::from_secs(2), "{:?}", t.elapsed());
+    }
+    let plan = d.join("huge.toml");
+    let e = crate::plan::FailurePlan::load(&plan).unwrap_err().to_string();
+    assert!(e.contains("huge.toml") && e.contains("more than 4.00 MiB"), "{e}");
+}
+
+#[test]
 fn a_summary_json_is_a_spec_and_bad_json_is_named() {
     let d = dir("json");
     let spec = resolve(&["--agents", "4", "--seed", "9", "--comm-fail-at", "7"]).unwrap();

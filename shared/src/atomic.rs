@@ -1,5 +1,6 @@
 //! Whole-file writes that a reader never sees half done: the bytes go to `<path>.tmp` in the same
-//! folder, are synced, and the temporary file is renamed over `path` (atomic on one file system).
+//! folder (created new, so never through a symbolic link), are synced, and the temporary file is
+//! renamed over `path` (atomic on one file system; a link at `path` is replaced, not followed).
 
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
@@ -17,7 +18,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     let tmp = temporary_path(path);
     let named =
         |what: &str, p: &Path, e: io::Error| io::Error::new(e.kind(), format!("cannot {what} {}: {e}", p.display()));
-    let written = std::fs::File::create(&tmp).and_then(|mut f| {
+    // Created new (O_EXCL): a symbolic link or anything else planted at the temporary name is
+    // removed (a link itself, never its target) and, planted again in between, makes the create
+    // fail instead of being written through; the rename replaces a link at `path` itself.
+    match std::fs::remove_file(&tmp) {
+        Err(e) if e.kind() != io::ErrorKind::NotFound => return Err(named("replace", &tmp, e)),
+        _ => {}
+    }
+    let written = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).and_then(|mut f| {
         f.write_all(bytes)?;
         f.sync_all()
     });
@@ -51,6 +59,22 @@ mod tests {
         assert_eq!(std::fs::read(&path).unwrap(), b"new");
         let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, vec![std::ffi::OsString::from("table.md")]);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn links_at_the_file_or_its_temporary_name_are_replaced_not_followed() {
+        let dir = scratch("links");
+        let (a, b) = (dir.join("a-target"), dir.join("b-target"));
+        std::fs::write(&a, b"mine").unwrap();
+        std::fs::write(&b, b"mine").unwrap();
+        let path = dir.join("summary.json");
+        std::os::unix::fs::symlink(&a, &path).unwrap();
+        std::os::unix::fs::symlink(&b, temporary_path(&path)).unwrap();
+        write_atomic(&path, b"new").unwrap();
+        assert_eq!((std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap()), (b"mine".to_vec(), b"mine".to_vec()));
+        assert!(std::fs::symlink_metadata(&path).unwrap().is_file());
+        assert_eq!(std::fs::read(&path).unwrap(), b"new");
         let _ = std::fs::remove_dir_all(&dir);
     }
 

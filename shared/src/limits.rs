@@ -24,6 +24,35 @@ pub const FALLBACK_MAX_MEMORY: u64 = 4 * GIB;
 /// The default limit on the size of a run's output files.
 pub const DEFAULT_MAX_OUTPUT: u64 = GIB;
 
+/// The most a settings file (a run spec, a `summary.json` read as one, a failure plan) may hold.
+/// The largest real ones are a few kilobytes (a summary of 10 000 robots about 300 KB); the
+/// limit keeps a huge or endless file (`/dev/zero`) from being read and parsed at all.
+pub const MAX_SETTINGS_FILE: u64 = 4 << 20;
+
+/// Reads a settings file of at most [`MAX_SETTINGS_FILE`] bytes as text: a larger one (or one
+/// that never ends) is refused before its contents are parsed, after reading at most one byte
+/// past the limit.
+pub fn read_settings(path: &std::path::Path) -> std::io::Result<String> {
+    use std::io::Read;
+    let f = std::fs::File::open(path)?;
+    let too_big = || {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("the file holds more than {}, the most a settings file may hold", human(MAX_SETTINGS_FILE)),
+        )
+    };
+    if f.metadata()?.len() > MAX_SETTINGS_FILE {
+        return Err(too_big());
+    }
+    let mut bytes = Vec::new();
+    f.take(MAX_SETTINGS_FILE + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > MAX_SETTINGS_FILE {
+        return Err(too_big());
+    }
+    String::from_utf8(bytes)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, format!("the file is not UTF-8 text ({e})")))
+}
+
 /// Physical memory in bytes (`MemTotal` of `/proc/meminfo`), if it can be read.
 pub fn physical_memory() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
@@ -203,6 +232,25 @@ pub fn output_estimate(cfg: &ModelConfig) -> Estimate {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn settings_files_over_the_limit_are_refused_unread() {
+        let path = std::env::temp_dir().join(format!("marlas-settings-{}.toml", std::process::id()));
+        std::fs::write(&path, "a = 1\n").unwrap();
+        assert_eq!(read_settings(&path).unwrap(), "a = 1\n");
+        std::fs::File::create(&path).unwrap().set_len(MAX_SETTINGS_FILE + 1).unwrap();
+        let e = read_settings(&path).unwrap_err().to_string();
+        assert_eq!(e, "the file holds more than 4.00 MiB, the most a settings file may hold");
+        std::fs::File::create(&path).unwrap().set_len(MAX_SETTINGS_FILE).unwrap();
+        assert_eq!(read_settings(&path).unwrap().len() as u64, MAX_SETTINGS_FILE, "the limit itself is allowed");
+        std::fs::write(&path, [0xff, 0xfe]).unwrap();
+        assert!(read_settings(&path).unwrap_err().to_string().contains("not UTF-8"));
+        std::fs::remove_file(&path).unwrap();
+        // A file that never ends (its size says 0) is cut off one byte past the limit.
+        let t = std::time::Instant::now();
+        assert!(read_settings(std::path::Path::new("/dev/zero")).unwrap_err().to_string().contains("more than"));
+        assert!(t.elapsed() < std::time::Duration::from_secs(5), "{:?}", t.elapsed());
+    }
 
     #[test]
     fn sizes_parse_and_print() {

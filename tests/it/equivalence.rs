@@ -48,7 +48,11 @@ fn five_robots_with_comm_failure() {
 
 #[test]
 fn robots_in_peer_mode_with_explicit_endpoints() {
-    equivalent("eqpeer", &["--agents", "3", "--horizon", "40", "--start", "corner"], &["--agent-mode", "peer"]);
+    equivalent(
+        "eqpeer",
+        &["--agents", "3", "--horizon", "40", "--start", "corner"],
+        &["--agent-mode", "peer", "--insecure"],
+    );
 }
 
 #[test]

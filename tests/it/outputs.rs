@@ -84,3 +84,70 @@ fn settings_over_the_memory_limit_are_refused_before_the_folder_is_touched() {
     assert!(err.contains("more than --max-memory 4.00 GiB") && err.contains("--size"), "{err}");
     assert!(dir.join("summary.json").is_file(), "a refused run leaves the folder as it was");
 }
+
+#[test]
+fn planted_symlinks_in_the_output_folder_leave_their_targets_untouched() {
+    let dir = out_dir("links");
+    let (out, targets) = (dir.join("out"), dir.join("targets"));
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::create_dir_all(&targets).unwrap();
+    let names = [".marlas.lock", ".outputs", "ticks.jsonl", "summary.json", "runtime.json", "trajectories.csv"];
+    let names = [&names[..], &["run.png", "spec.toml", "watch.credentials"]].concat();
+    for n in &names {
+        std::fs::write(targets.join(n), "mine").unwrap();
+        std::os::unix::fs::symlink(targets.join(n), out.join(n)).unwrap();
+    }
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let name = run_name("links");
+    let coordinator = ["--run", &name, "--agents", "2", "--horizon", "10", "--listen", &ep];
+    let attempts: [(&str, Vec<&str>); 3] = [
+        ("marlas", vec!["run", "--agents", "2", "--horizon", "10"]),
+        ("marlas", vec!["sim", "--agents", "2", "--horizon", "10"]),
+        ("marlas-coordinator", coordinator.to_vec()),
+    ];
+    for (binary, args) in attempts {
+        let err = fails(bin(binary).args(&args).arg("--out").arg(&out), Duration::from_secs(30));
+        assert!(err.contains("holds a symbolic link"), "{binary} {args:?}: {err}");
+    }
+    for n in &names {
+        assert_eq!(std::fs::read_to_string(targets.join(n)).unwrap(), "mine", "{n} was written through");
+        assert!(std::fs::symlink_metadata(out.join(n)).unwrap().file_type().is_symlink(), "{n} stays as it was");
+    }
+    assert!(procs_with_arg(&name).is_empty());
+}
+
+#[test]
+fn the_launcher_exits_within_2_s_of_a_coordinator_that_dies_before_it_listens() {
+    let dir = out_dir("busyport");
+    let busy = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = busy.local_addr().unwrap().port().to_string();
+    let name = run_name("busyport");
+    let child = bin("marlas")
+        .args(["run", "--agents", "2", "--horizon", "10", "--port", &port, "--name", &name])
+        .arg("--out")
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut guard = Procs(vec![child]);
+    let launcher = guard.0[0].id();
+    let coordinator = || procs_with_arg(&name).into_iter().find(|&p| p != launcher);
+    let mut seen = false;
+    // Until the coordinator has come and gone (or the launcher is gone too: then it took no time).
+    let died = wait_for(Duration::from_secs(30), || {
+        seen |= coordinator().is_some();
+        (seen && coordinator().is_none()) || matches!(guard.0[0].try_wait(), Ok(Some(_)))
+    });
+    assert!(died, "the coordinator did not start and die");
+    let t = Instant::now();
+    assert!(wait_for(Duration::from_secs(10), || matches!(guard.0[0].try_wait(), Ok(Some(_)))));
+    let after = t.elapsed();
+    let out = guard.0.remove(0).wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("before listening"), "{err}");
+    eprintln!("the launcher exited {after:?} after its coordinator");
+    assert!(after < Duration::from_secs(2), "{after:?}: {err}");
+    drop(busy);
+}

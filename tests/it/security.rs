@@ -168,3 +168,125 @@ fn a_run_with_robot_2s_credentials_attacking_throughout_equals_sim() {
         assert!(agents[reason].is_null(), "{reason}: an attack reached a robot: {agents}");
     }
 }
+
+/// Robot 2's credentials flood every teammate's `history/2` key with off-grid histories for the
+/// next tick (34 a tick, more than the 32 slots all senders once shared): the teammates keep
+/// every honest history, decide no tick without one, and the run equals `marlas sim`.
+#[test]
+fn a_flood_of_early_histories_under_robot_2s_key_leaves_its_teammates_theirs() {
+    const N: RobotId = 4;
+    let flags = ["--agents", "4", "--horizon", "60", "--seed", "3"];
+    let dir = out_dir("earlyflood");
+    let (s, r) = (dir.join("sim"), dir.join("run"));
+    sim(&flags, &s);
+    let creds = Credentials::generate(usize::from(N)).unwrap();
+    let name = run_name("earlyflood");
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let mut procs = Procs(vec![coordinator(&name, &ep, &creds, &flags, &r)]);
+    let floods = runtime().block_on(async {
+        let (u2, p2) = login(&creds, 2);
+        let attacker = session_as(&ep, Some((&u2, &p2)), 20_000).await.expect("the router answers");
+        // Robot 2's own world key tells the attacker the tick in progress.
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+        let _ticks = attacker
+            .declare_subscriber(net::world_to(&name, 2))
+            .callback(move |s| {
+                if let Ok(WorldMsg::Observe(o)) = marlas_shared::protocol::decode(&s.payload().to_bytes()) {
+                    let _ = tx.send(o.tick);
+                }
+            })
+            .await
+            .unwrap();
+        for i in 0..N {
+            procs.0.push(agent(&name, &ep, &creds, i));
+        }
+        let mut floods = 0u32;
+        while !matches!(procs.0[0].try_wait(), Ok(Some(_))) {
+            let Ok(Some(tick)) = tokio::time::timeout(Duration::from_millis(50), rx.recv()).await else { continue };
+            for to in (0..N).filter(|&j| j != 2) {
+                for k in 0..34u16 {
+                    let off = CompactHistory::encode(&[Cell::new(9000 + k, 9000)]);
+                    let h = HistoryMsg { sender: 2, tick: tick + 1, history: off };
+                    attacker.put(net::history(&name, to, 2), encode(&h)).await.unwrap();
+                }
+            }
+            floods += 1;
+            assert!(floods < 1000, "the run did not finish");
+        }
+        let _ = tokio::time::timeout(Duration::from_secs(1), attacker.close()).await;
+        std::mem::forget(attacker);
+        floods
+    });
+    assert!(procs.0[0].wait().unwrap().success(), "the coordinator failed");
+    assert!(floods >= 30, "the attacker flooded only {floods} ticks: the test would prove little");
+    assert_same_files(&s, &r, &["trajectories.csv", "summary.json", "ticks.jsonl"]);
+    let report = json(&r.join("runtime.json"));
+    let agents = &report["agents_dropped"];
+    assert!(agents["malformed_history"].as_u64().unwrap_or(0) > 0, "the flood never arrived: {agents}");
+    assert!(agents["early_buffer_full"].is_null(), "{agents}");
+    for (robot, stats) in report["agent_stats"].as_object().unwrap() {
+        assert_eq!(stats["histories_missing"], 0, "robot {robot} decided a tick without a history: {stats}");
+    }
+}
+
+/// Peer mode would need every robot to hold its teammates' passwords, so it runs only without
+/// credentials, asked for by name; in client mode each robot's environment holds its own line
+/// and no other secret, and its command line none.
+#[test]
+fn peer_mode_is_refused_with_credentials_and_each_robot_holds_only_its_own() {
+    let dir = out_dir("peerrefused");
+    let name = run_name("peerrefused");
+    let out = bin("marlas")
+        .args(["run", "--agents", "3", "--horizon", "10", "--agent-mode", "peer", "--name", &name])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("--agent-mode peer runs only without authentication"), "{err}");
+    assert!(procs_with_arg(&name).is_empty(), "nothing was started");
+    let creds = Credentials::generate(3).unwrap();
+    let own = creds.only(&[&auth::robot_user(0)]).unwrap();
+    let agent = bin("marlas-agent")
+        .args(["--id", "0", "--run", &name, "--mode", "peer", "--connect", "tcp/127.0.0.1:1"])
+        .env(auth::ENV, own.to_text())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&agent.stderr);
+    assert!(!agent.status.success() && err.contains("--mode peer runs only without credentials"), "{err}");
+
+    // Client mode: read each robot's environment while the run goes on.
+    let name = run_name("ownline");
+    let run = spawn_run(&["--agents", "3", "--horizon", "100000", "--name", &name], &dir.join("run"));
+    let mut guard = Procs(vec![run]);
+    let agents = || -> Vec<u32> {
+        procs_with_arg(&name)
+            .into_iter()
+            .filter(|p| cmdline(*p).first().is_some_and(|a| a.ends_with("marlas-agent")))
+            .collect()
+    };
+    assert!(wait_for(Duration::from_secs(30), || agents().len() == 3), "the robots did not start");
+    let secrets: Vec<String> = agents()
+        .into_iter()
+        .map(|p| {
+            let env = std::fs::read(format!("/proc/{p}/environ")).unwrap();
+            let var = env.split(|b| *b == 0).find_map(|kv| kv.strip_prefix(format!("{}=", auth::ENV).as_bytes()));
+            let text = String::from_utf8(var.expect("a robot has its credentials").to_vec()).unwrap();
+            let id = cmdline(p).iter().skip_while(|a| *a != "--id").nth(1).cloned().unwrap();
+            assert_eq!(text.lines().count(), 1, "robot {id} holds more than its own line");
+            assert!(text.starts_with(&format!("robot-{id}:")), "robot {id} holds {}", text.split(':').next().unwrap());
+            assert!(!cmdline(p).iter().any(|a| a.contains(text.trim().split(':').nth(1).unwrap())));
+            text
+        })
+        .collect();
+    assert_eq!(secrets.iter().collect::<std::collections::BTreeSet<_>>().len(), 3);
+    let pid = guard.0[0].id().to_string();
+    assert!(std::process::Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    assert!(wait_for(Duration::from_secs(10), || matches!(guard.0[0].try_wait(), Ok(Some(_)))));
+    assert!(wait_for(Duration::from_secs(5), || procs_with_arg(&name).is_empty()), "robots left behind");
+}
+
+fn cmdline(pid: u32) -> Vec<String> {
+    let raw = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+    raw.split(|b| *b == 0).filter(|a| !a.is_empty()).map(|a| String::from_utf8_lossy(a).into_owned()).collect()
+}

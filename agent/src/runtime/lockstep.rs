@@ -9,13 +9,15 @@
 //!   one move from the last, its links and detections naming real teammates; a history only
 //!   from a real teammate); a setup whose memory estimate exceeds the robot's limit is refused;
 //! - a history is used only for the tick in progress, from a linked teammate, once; one for the
-//!   next tick waits in a small buffer (a teammate may observe before us), anything else is
-//!   counted and dropped;
+//!   next tick (a teammate may observe before us) is checked as far as it can be before its
+//!   observation (sender, encoding, cells on the grid, length) and waits in a buffer that holds
+//!   one per sender, so a sender that floods fills only its own slot; anything else is counted
+//!   and dropped;
 //! - the robot decides when every linked teammate's history has arrived or that teammate's
 //!   liveliness token is gone, or when the history deadline passes, and always before it
 //!   observes the following tick (so the brain never skips a `decide`).
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -58,15 +60,21 @@ pub struct AgentCore {
     policy: Option<Arc<Mlp>>,
     history_wait: Duration,
     brain: Option<Brain>,
-    agents: usize,
     next_tick: u32,
     pending: Option<Pending>,
-    early: Vec<HistoryMsg>,
+    /// Histories for the next tick that came before its observation: the first valid one of
+    /// each sender.
+    early: BTreeMap<RobotId, HistoryMsg>,
+    /// The setup's history length l (what a teammate's history may hold).
+    history_len: usize,
     gone: BTreeSet<RobotId>,
     world_seen: bool,
     /// Since when the coordinator's token is gone, and how long to wait for it to come back.
     world_gone: Option<Instant>,
     coordinator_grace: Duration,
+    /// Until the first observation, the coordinator may be gone until then (a session that
+    /// dropped during startup reconnects by itself).
+    startup_until: Option<Instant>,
     stats: AgentStats,
     /// The run as the setup describes it, and the cell of the last accepted observation.
     view: Option<RunView>,
@@ -77,6 +85,9 @@ pub struct AgentCore {
 /// How many refusals of one kind are logged as warnings before the rest go to debug level.
 const WARN_FIRST: u64 = 10;
 
+/// How many senders' early histories are kept before the setup says who the teammates are.
+const EARLY_SENDERS_BEFORE_SETUP: usize = 256;
+
 impl AgentCore {
     /// Robot `id`; the learned controllers run `policy` (already loaded; None: the shipped
     /// network), whichever the setup names.
@@ -86,14 +97,15 @@ impl AgentCore {
             policy,
             history_wait,
             brain: None,
-            agents: 0,
             next_tick: 0,
             pending: None,
-            early: Vec::new(),
+            early: BTreeMap::new(),
+            history_len: 0,
             gone: BTreeSet::new(),
             world_seen: false,
             world_gone: None,
             coordinator_grace: Duration::ZERO,
+            startup_until: None,
             stats: AgentStats { robot: id, ..AgentStats::default() },
             view: None,
             last: Cell::new(0, 0),
@@ -124,6 +136,14 @@ impl AgentCore {
     /// it resumes, its session reconnects and the coordinator tells it whether it still counts.
     pub fn with_coordinator_grace(mut self, grace: Duration) -> Self {
         self.coordinator_grace = grace;
+        self
+    }
+
+    /// Before its first observation the robot waits for a coordinator whose token is gone until
+    /// `until` (its startup deadline), not only the grace: its own session may have dropped and
+    /// be reconnecting, and the coordinator waits for it until its own startup deadline.
+    pub fn with_startup_deadline(mut self, until: Instant) -> Self {
+        self.startup_until = Some(until);
         self
     }
 
@@ -185,7 +205,7 @@ impl AgentCore {
         };
         match Brain::new(self.id, setup, controller, Selection::Argmax) {
             Ok(b) => {
-                self.agents = setup.config.agents;
+                self.history_len = setup.config.history_len;
                 self.view = Some(RunView::new(self.id, setup.prior.grid(), &setup.config));
                 self.last = setup.starts[usize::from(self.id)];
                 self.brain = Some(b);
@@ -218,7 +238,7 @@ impl AgentCore {
         self.last = obs.own;
         self.pending =
             Some(Pending { tick: obs.tick, links: obs.links, got: BTreeSet::new(), deadline: now + self.history_wait });
-        for msg in std::mem::take(&mut self.early) {
+        for msg in std::mem::take(&mut self.early).into_values() {
             if msg.tick == obs.tick {
                 self.accept(&msg);
             } else {
@@ -251,15 +271,31 @@ impl AgentCore {
                 self.accept(&msg);
                 self.finish_if_complete(out);
             }
-            _ if msg.tick == self.next_tick => {
-                // One per teammate is all a tick can need; more is a flood.
-                if self.early.len() >= self.agents.max(32) {
-                    bump(&mut self.stats.dropped, "early_buffer_full");
-                } else {
-                    self.early.push(msg);
-                }
-            }
+            _ if msg.tick == self.next_tick => self.buffer_early(msg),
             _ => bump(&mut self.stats.dropped, "wrong_tick_history"),
+        }
+    }
+
+    /// Keeps a history for the next tick until its observation: checked first (cells on the
+    /// grid, no longer than l or the ticks elapsed; the link and the brain's own checks wait for
+    /// the observation), then the first of each sender is kept and the rest are counted.
+    fn buffer_early(&mut self, msg: HistoryMsg) {
+        if let Some(view) = &self.view {
+            let reason = match msg.history.decode(view.grid) {
+                Err(_) => Some("malformed_history"),
+                Ok(p) if p.len() > self.history_len || p.len() > msg.tick as usize + 1 => Some("history_too_long"),
+                Ok(_) => None,
+            };
+            if let Some(reason) = reason {
+                return bump(&mut self.stats.dropped, reason);
+            }
+        }
+        if self.early.contains_key(&msg.sender) {
+            bump(&mut self.stats.dropped, "duplicate_history");
+        } else if self.view.is_none() && self.early.len() >= EARLY_SENDERS_BEFORE_SETUP {
+            bump(&mut self.stats.dropped, "early_buffer_full");
+        } else {
+            self.early.insert(msg.sender, msg);
         }
     }
 
@@ -299,7 +335,7 @@ impl AgentCore {
                 self.world_seen = true;
                 self.world_gone = None;
             }
-            Member::World if self.coordinator_grace.is_zero() => {
+            Member::World if self.coordinator_grace.is_zero() && self.startup_until.is_none() => {
                 out.push(Out::Fatal("the coordinator disappeared".into()));
             }
             Member::World => self.world_gone = self.world_gone.or(Some(now)),
@@ -322,13 +358,18 @@ impl AgentCore {
 
     /// When the robot gives up on a coordinator whose token is gone, if it is.
     pub fn coordinator_deadline(&self) -> Option<Instant> {
-        self.world_gone.map(|t| t + self.coordinator_grace)
+        let after_grace = self.world_gone? + self.coordinator_grace;
+        let started = self.next_tick > 0 || self.pending.is_some();
+        Some(match self.startup_until {
+            Some(until) if !started => after_grace.max(until),
+            _ => after_grace,
+        })
     }
 
     /// The coordinator's grace passed: if it is still gone, the robot cannot go on.
     pub fn on_coordinator_timeout(&mut self, now: Instant, out: &mut Vec<Out>) {
         if self.coordinator_deadline().is_some_and(|d| now >= d) {
-            let ms = self.coordinator_grace.as_millis();
+            let ms = self.world_gone.map_or(0, |t| now.saturating_duration_since(t).as_millis());
             out.push(Out::Fatal(format!("the coordinator disappeared (gone for {ms} ms)")));
         }
     }

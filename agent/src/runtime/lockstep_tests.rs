@@ -173,6 +173,28 @@ fn with_a_grace_the_coordinator_may_come_back_before_it_is_fatal() {
 }
 
 #[test]
+fn before_the_first_tick_the_coordinator_is_waited_for_until_the_startup_deadline() {
+    let t0 = Instant::now();
+    let until = t0 + Duration::from_secs(20);
+    let grace = Duration::from_millis(500);
+    let mut core = ready_core(2).with_coordinator_grace(grace).with_startup_deadline(until);
+    let mut out = Vec::new();
+    core.on_alive(Member::World, true, t0, &mut out);
+    core.on_alive(Member::World, false, t0, &mut out);
+    let d = core.coordinator_deadline().expect("armed");
+    assert!(d >= until, "its own session may be reconnecting: wait until the startup deadline");
+    core.on_coordinator_timeout(until - Duration::from_millis(1), &mut out);
+    assert!(out.is_empty(), "{out:?}");
+    core.on_alive(Member::World, true, t0, &mut out);
+    core.on_world(&obs(0, Cell::new(0, 0), vec![]), t0, &mut out);
+    core.on_alive(Member::World, false, t0, &mut out);
+    let d = core.coordinator_deadline().expect("armed");
+    assert!(d < until, "once running, only the grace");
+    core.on_coordinator_timeout(d, &mut out);
+    assert!(matches!(out.last(), Some(Out::Fatal(m)) if m.contains("coordinator disappeared")), "{out:?}");
+}
+
+#[test]
 fn a_history_must_come_on_its_senders_key_addressed_to_us() {
     let mut core = ready_core(3);
     let mut out = Vec::new();
@@ -310,4 +332,35 @@ fn the_core_runs_the_network_it_is_handed() {
         last.b[usize::from(preferred)] = 10.0;
         assert_eq!(actions(Some(Arc::new(net)))[0], preferred, "the handed network decides");
     }
+
+#[test]
+fn a_flood_from_one_sender_leaves_the_other_senders_early_histories_intact() {
+    let mut core = ready_core(5);
+    let mut out = Vec::new();
+    let off_grid = encode(&HistoryMsg { sender: 2, tick: 0, history: CompactHistory::encode(&[Cell::new(200, 200)]) });
+    let too_long = encode(&HistoryMsg {
+        sender: 2,
+        tick: 0,
+        history: CompactHistory::encode(&[Cell::new(0, 3), Cell::new(0, 4)]),
+    });
+    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
+    for k in 0..1000 {
+        core.on_history(if k % 2 == 0 { &off_grid } else { &too_long }, &mut out);
+        if k == 500 {
+            core.on_history(&history(3, 0, Cell::new(0, 6)), &mut out);
+        }
+    }
+    core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
+    for _ in 0..1000 {
+        core.on_history(&history(2, 0, Cell::new(0, 5)), &mut out);
+    }
+    core.on_history(&history(4, 0, Cell::new(0, 8)), &mut out);
+    core.on_world(&obs(0, Cell::new(0, 0), vec![1, 2, 3, 4]), Instant::now(), &mut out);
+    assert_eq!(acts(&out), vec![0], "every teammate's history was kept: tick 0 is decided at once");
+    let s = core.stats();
+    assert_eq!((s.histories_accepted, s.histories_missing), (4, 0));
+    assert_eq!(s.dropped["malformed_history"], 500, "off the grid: refused before the buffer");
+    assert_eq!(s.dropped["history_too_long"], 500, "two cells at tick 0: refused before the buffer");
+    assert_eq!(s.dropped["duplicate_history"], 1000, "robot 2's slot holds its first valid history");
+    assert!(!s.dropped.contains_key("early_buffer_full"), "{:?}", s.dropped);
 }

@@ -108,9 +108,8 @@ pub async fn run(args: AgentArgs) -> Result<Outcome, AgentError> {
         .net
         .zenoh_config(Defaults { mode: Mode::Client, endpoint: net::DEFAULT_ENDPOINT, connect_timeout: startup })
         .map_err(|source| AgentError::Net { id, source })?;
-    let dictionary = authenticate(&mut config, &args.net, id).map_err(|source| AgentError::Auth { id, source })?;
+    authenticate(&mut config, &args)?;
     let session = zenoh::open(config).await.map_err(|e| AgentError::Open { id, message: e.to_string() })?;
-    drop(dictionary);
     let result = drive(&session, &args, policy, startup).await.map_err(|e| match e {
         DriveError::Zenoh(e) => zerr(e),
         DriveError::Agent(a) => a,
@@ -120,21 +119,23 @@ pub async fn run(args: AgentArgs) -> Result<Outcome, AgentError> {
 }
 
 /// With credentials (`--credentials` or `$MARLAS_CREDENTIALS`): this robot connects as
-/// `robot-<id>`; in peer mode it also checks the teammates that connect to it against the
-/// credentials it was given (the returned dictionary file must live until the session is open).
-fn authenticate(
-    config: &mut zenoh::Config,
-    net: &ConnectArgs,
-    id: RobotId,
-) -> Result<Option<auth::PrivateFile>, auth::AuthError> {
-    let Some(creds) = auth::Credentials::from_process(net.credentials.as_deref())? else {
-        return Ok(None);
-    };
-    creds.apply_user(config, &auth::robot_user(id))?;
-    if net.mode == Some(Mode::Peer) {
-        return creds.apply_dictionary(config).map(Some);
+/// `robot-<id>` with its own password, the only one it holds. Peer mode is refused with
+/// credentials: checking the teammates that connect to it would take their passwords.
+fn authenticate(config: &mut zenoh::Config, args: &AgentArgs) -> Result<(), AgentError> {
+    let id = args.id;
+    let creds = auth::Credentials::from_process(args.net.credentials.as_deref())
+        .map_err(|source| AgentError::Auth { id, source })?;
+    let Some(creds) = creds else { return Ok(()) };
+    if args.net.mode == Some(Mode::Peer) {
+        return Err(AgentError::Fatal {
+            id,
+            run: args.run.clone(),
+            reason: "--mode peer runs only without credentials, on a network you trust: a robot that checked the \
+                     teammates connecting to it would need their passwords (docs/RUNTIME.md, \"Security\")"
+                .into(),
+        });
     }
-    Ok(None)
+    creds.apply_user(config, &auth::robot_user(id)).map_err(|source| AgentError::Auth { id, source })
 }
 
 enum DriveError {
@@ -291,10 +292,11 @@ async fn drive(
         teammates: BTreeMap::new(),
         token: Some(session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?),
     };
+    let startup_deadline = tokio::time::Instant::now() + startup;
     let mut core = AgentCore::new(id, policy, Duration::from_millis(args.history_wait_ms))
         .with_coordinator_grace(Duration::from_millis(args.coordinator_grace_ms))
+        .with_startup_deadline(startup_deadline.into_std())
         .with_max_memory(args.max_memory.unwrap_or_else(marlas_shared::limits::default_max_memory));
-    let startup_deadline = tokio::time::Instant::now() + startup;
     let mut sigterm = signal(tokio::signal::unix::SignalKind::terminate())?;
     let mut sigint = signal(tokio::signal::unix::SignalKind::interrupt())?;
     let mut out = Vec::new();

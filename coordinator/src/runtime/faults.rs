@@ -7,6 +7,7 @@
 //!   the run aborts instead (the old behaviour).
 //! - A lost robot whose token comes back (it was frozen and resumed, its session reconnected)
 //!   is told `Stop(Failed)` again and again, at most every [`RETELL`], until it leaves.
+//! - A robot not ready by the startup deadline is lost at tick 0 (without `strict`).
 //! - A planned `kill` fails the robot in the world at its tick, the same tick `marlas sim` fails
 //!   it, so the two runs stay equal; the coordinator only withholds the `Stop` the world would
 //!   send, leaving the robot silent until `marlas run` SIGKILLs it. Its vanishing token is then
@@ -87,6 +88,13 @@ impl Faults {
             return (Verdict::Nothing, Some(Lost { robot: i, tick, cause: "planned_kill" }));
         }
         (Verdict::Nothing, None)
+    }
+
+    /// Robot `i` was not ready by the startup deadline: it is lost at tick 0 (and told
+    /// `Stop(Failed)` whenever it is connected).
+    pub fn not_ready(&mut self, i: RobotId) -> Lost {
+        self.lost[usize::from(i)] = true;
+        Lost { robot: i, tick: 0, cause: "startup" }
     }
 
     /// Robot `i` acted in time: its count of missed deadlines starts again.

@@ -6,8 +6,10 @@
 //! rules live and are tested (`lockstep_tests.rs`):
 //!
 //! - startup: a robot whose token appears is sent the setup, again every [`RESEND`] until it
-//!   is Ready; a Ready from another build, a robot leaving, or not every robot ready within the
-//!   startup timeout aborts the run with a message saying which;
+//!   is Ready; a robot whose token goes before the start (a dropped session) is waited for
+//!   again, and one not ready by the startup deadline is marked failed (cause `startup`) while
+//!   the rest start; with `strict`, a robot leaving or not ready in time aborts the run, as
+//!   does a Ready from another build or no robot ready at all;
 //! - ticks: each live robot gets its message of [`World::messages`]; the actions of this tick
 //!   are taken from the active robots until all arrived or the deadline passed (a robot that
 //!   misses it holds its cell); a stale or future act, a second act, a Ready after the start
@@ -261,7 +263,7 @@ impl CoordinatorCore {
     /// [`Self::deadline`] passed (the adapter may call it early; then nothing happens).
     pub fn on_deadline(&mut self, now: Instant, out: &mut Vec<Out>) {
         let r = match &mut self.phase {
-            Phase::Startup(st) if now >= st.until => Err(self.not_ready()),
+            Phase::Startup(st) if now >= st.until => self.startup_deadline(now, out),
             Phase::Startup(st) if now >= st.next_resend => {
                 st.next_resend += RESEND;
                 if st.next_resend <= now {
@@ -334,6 +336,37 @@ impl CoordinatorCore {
         }
     }
 
+    /// The startup deadline passed with robots not ready: with `strict`, or with none ready, the
+    /// run aborts; otherwise they fail at tick 0 (as if lost then) and the others start.
+    fn startup_deadline(&mut self, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
+        let Phase::Startup(st) = &self.phase else { return Ok(()) };
+        let missing: Vec<RobotId> = (0..self.n).filter(|&i| !st.ready[i]).map(|i| i as RobotId).collect();
+        if self.s.strict || missing.len() == self.n {
+            return Err(self.not_ready());
+        }
+        let connected: Vec<RobotId> = missing.iter().copied().filter(|&i| self.alive[usize::from(i)]).collect();
+        tracing::warn!(
+            ?missing,
+            ?connected,
+            millis = self.s.startup_timeout_ms,
+            "robots not ready by the startup deadline fail at tick 0; the others start"
+        );
+        for &i in &missing {
+            let lost = self.faults.not_ready(i);
+            self.world.mark_failed(i);
+            self.report.robots_lost.push(lost);
+        }
+        self.start_ticks(now, out)
+    }
+
+    fn start_ticks(&mut self, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
+        let ready = (0..self.n).filter(|&i| self.world.is_active(i as RobotId)).count();
+        tracing::info!(robots = ready, "every robot ready");
+        self.report.startup_seconds = self.opened.map_or(0.0, |o| now.duration_since(o).as_secs_f64());
+        self.ticks_started = Some(now);
+        self.begin_tick(now, out)
+    }
+
     fn joined(&mut self, i: RobotId, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
         match &mut self.phase {
             Phase::Startup(st) if st.sent[usize::from(i)].is_none() => {
@@ -352,7 +385,15 @@ impl CoordinatorCore {
 
     fn left(&mut self, i: RobotId, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
         match &mut self.phase {
-            Phase::Startup(_) => Err(Fatal::LeftBeforeStart(i)),
+            Phase::Startup(_) if self.s.strict => Err(Fatal::LeftBeforeStart(i)),
+            Phase::Startup(st) => {
+                // Its session dropped (a refused handshake, a lease missed on a loaded machine):
+                // its session reconnects by itself, and it gets the setup again when it is back.
+                tracing::warn!(robot = i, "robot left before the run started; waiting for it to come back");
+                st.sent[usize::from(i)] = None;
+                st.ready[usize::from(i)] = false;
+                Ok(())
+            }
             Phase::Ticking(tk) => {
                 tk.waiting[usize::from(i)] = false;
                 self.lose(i)?;
@@ -370,10 +411,7 @@ impl CoordinatorCore {
                 }
                 st.ready[usize::from(robot)] = true;
                 if !st.ready.contains(&false) {
-                    tracing::info!(robots = self.n, "every robot ready");
-                    self.report.startup_seconds = self.opened.map_or(0.0, |o| now.duration_since(o).as_secs_f64());
-                    self.ticks_started = Some(now);
-                    self.begin_tick(now, out)?;
+                    self.start_ticks(now, out)?;
                 }
             }
             (Phase::Idle | Phase::Startup(_), _) => bump(&mut self.counts, "act_before_start"),

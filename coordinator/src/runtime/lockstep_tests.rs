@@ -142,7 +142,7 @@ fn a_ready_before_the_setup_was_sent_does_not_count() {
 #[test]
 fn the_setup_is_sent_again_until_the_robot_is_ready() {
     let t0 = Instant::now();
-    let mut core = core_with(2, 5, &FailurePlan::default(), false);
+    let mut core = core_with(2, 5, &FailurePlan::default(), true);
     let mut out = Vec::new();
     core.start(t0, t0, &mut out);
     core.on_alive(&token(0), true, t0, &mut out);
@@ -158,7 +158,7 @@ fn the_setup_is_sent_again_until_the_robot_is_ready() {
     assert!(matches!(out[..], [Out::Setup(1)]), "only the robot not ready: {out:?}");
     out.clear();
     core.on_alive(&token(1), false, t0 + 2 * RESEND, &mut out);
-    assert_eq!(fatal(&out), Some(&Fatal::LeftBeforeStart(1)));
+    assert_eq!(fatal(&out), Some(&Fatal::LeftBeforeStart(1)), "--strict: leaving before the start aborts");
     assert_eq!(stops(&out), vec![(0, StopReason::Aborted)], "the robots connected are told");
     assert!(core.is_over());
     assert_eq!(core.deadline(), None);
@@ -188,7 +188,7 @@ fn a_ready_from_another_build_is_refused_with_a_clear_error() {
 #[test]
 fn a_ready_of_another_protocol_is_counted_and_the_startup_times_out_naming_the_robot() {
     let t0 = Instant::now();
-    let mut core = core_with(2, 5, &FailurePlan::default(), false);
+    let mut core = core_with(2, 5, &FailurePlan::default(), true);
     let mut out = Vec::new();
     core.start(t0, t0, &mut out);
     core.on_alive(&token(0), true, t0, &mut out);
@@ -204,6 +204,63 @@ fn a_ready_of_another_protocol_is_counted_and_the_startup_times_out_naming_the_r
     core.on_deadline(t0 + Duration::from_millis(5000), &mut out);
     let f = fatal(&out).expect("timed out");
     assert_eq!(f.to_string(), "startup: robots [1] of 2 were not ready within 5000 ms (connected: [0, 1]; run 'core')");
+}
+
+#[test]
+fn a_robot_that_leaves_before_the_start_is_waited_for_and_set_up_again() {
+    let t0 = Instant::now();
+    let mut core = core_with(2, 5, &FailurePlan::default(), false);
+    let mut out = Vec::new();
+    core.start(t0, t0, &mut out);
+    core.on_alive(&token(0), true, t0, &mut out);
+    core.on_alive(&token(1), true, t0, &mut out);
+    core.on_act(&net::act(RUN, 1), &ready(1), t0, &mut out);
+    out.clear();
+    core.on_alive(&token(1), false, t0, &mut out);
+    core.on_act(&net::act(RUN, 0), &ready(0), t0, &mut out);
+    assert!(fatal(&out).is_none() && observed(&out).is_empty(), "robot 1 is gone, so not ready: {out:?}");
+    core.on_alive(&token(1), true, t0 + RESEND, &mut out);
+    assert!(matches!(out[..], [Out::Setup(1)]), "back: it gets the setup again: {out:?}");
+    core.on_act(&net::act(RUN, 1), &ready(1), t0 + RESEND, &mut out);
+    assert_eq!(observed(&out), vec![(0, 0), (1, 0)]);
+    assert!(core.report().robots_lost.is_empty());
+}
+
+#[test]
+fn robots_not_ready_by_the_startup_deadline_fail_and_the_others_start() {
+    let t0 = Instant::now();
+    let until = t0 + Duration::from_millis(5000);
+    let mut core = core_with(4, 5, &FailurePlan::default(), false);
+    let mut out = Vec::new();
+    core.start(t0, t0, &mut out);
+    for i in 0..3 {
+        core.on_alive(&token(i), true, t0, &mut out);
+    }
+    for i in [0, 1] {
+        core.on_act(&net::act(RUN, i), &ready(i), t0, &mut out);
+    }
+    out.clear();
+    core.on_deadline(until - Duration::from_millis(1), &mut out);
+    assert!(observed(&out).is_empty());
+    core.on_deadline(until, &mut out);
+    assert!(fatal(&out).is_none(), "{out:?}");
+    assert_eq!(observed(&out), vec![(0, 0), (1, 0)]);
+    assert_eq!(stops(&out), vec![(2, StopReason::Failed)], "the one connected is told it failed");
+    let lost: Vec<_> = core.report().robots_lost.iter().map(|l| (l.robot, l.tick, l.cause)).collect();
+    assert_eq!(lost, vec![(2, 0, "startup"), (3, 0, "startup")]);
+    assert!(!core.world().is_active(2) && !core.world().is_active(3));
+    let out = all_act(&mut core, &[0, 1], 0, until);
+    assert_eq!(ticks(&out).len(), 1, "tick 0 waits only for the robots that joined");
+    let mut out = Vec::new();
+    core.on_alive(&token(3), true, until, &mut out);
+    assert_eq!(stops(&out), vec![(3, StopReason::Failed)], "a robot that comes too late is told it failed");
+
+    // Nobody ready: nothing to run.
+    let mut core = core_with(2, 5, &FailurePlan::default(), false);
+    let mut out = Vec::new();
+    core.start(t0, t0, &mut out);
+    core.on_deadline(until, &mut out);
+    assert!(matches!(fatal(&out), Some(Fatal::NotReady { .. })), "{out:?}");
 }
 
 #[test]

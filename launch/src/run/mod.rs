@@ -265,10 +265,19 @@ fn check_topology(args: &RunCmdArgs) -> Result<()> {
     if args.routers > 1 && args.agent_mode != Mode::Client {
         bail!("--routers {} needs --agent-mode client (peers link to each other, not to a tree)", args.routers);
     }
+    if args.agent_mode == Mode::Peer && !args.insecure {
+        bail!(
+            "--agent-mode peer runs only without authentication (add --insecure, on a network you trust): zenoh's \
+             usrpwd checks a peer that connects against its password, so every robot would have to hold every \
+             teammate's password and could act as any of them. Client mode (the default) keeps each robot to its own \
+             credentials and keys"
+        );
+    }
     Ok(())
 }
 
 /// Waits (at most 20 s) for the coordinator to print that it listens; keeps its other lines.
+/// A coordinator that exits first is noticed within 25 ms.
 async fn wait_listening(
     fleet: &mut Fleet,
     rx: &mut mpsc::UnboundedReceiver<Line>,
@@ -276,6 +285,8 @@ async fn wait_listening(
     signals: (&mut tokio::signal::unix::Signal, &mut tokio::signal::unix::Signal),
 ) -> Result<()> {
     let listening = tokio::time::Instant::now() + Duration::from_secs(20);
+    // Polled too: the coordinator can die (a busy port, a folder it cannot take) without a line.
+    let mut poll = tokio::time::interval(Duration::from_millis(25));
     loop {
         tokio::select! {
             l = rx.recv() => match l {
@@ -284,6 +295,7 @@ async fn wait_listening(
                 Some(Line::Metrics(_) | Line::World(_)) => {}
                 None => bail!("the coordinator exited before listening"),
             },
+            _ = poll.tick() => {}
             _ = tokio::time::sleep_until(listening) => bail!("the coordinator did not start listening within 20 s"),
             _ = signals.0.recv() => bail!("interrupted"),
             _ = signals.1.recv() => bail!("terminated"),
@@ -387,7 +399,7 @@ fn start_agents(
             a.arg("--debug-beliefs");
         }
         let own = match creds {
-            Some(c) => Some(agent_credentials(c, i, n, args.agent_mode)?),
+            Some(c) => Some(c.only(&[&auth::robot_user(i as RobotId)])?),
             None => None,
         };
         pass_credentials(&mut a, own.as_ref());
@@ -520,19 +532,6 @@ fn pass_credentials(cmd: &mut Command, creds: Option<&auth::Credentials>) {
         Some(c) => cmd.env(auth::ENV, c.to_text()),
         None => cmd.env_remove(auth::ENV),
     };
-}
-
-/// What robot `i` is given: its own line; in peer mode also its teammates' (it checks the
-/// teammates that connect to it), never the launcher's.
-fn agent_credentials(c: &auth::Credentials, i: usize, n: usize, mode: Mode) -> Result<auth::Credentials> {
-    let me = auth::robot_user(i as RobotId);
-    let users: Vec<String> = match mode {
-        Mode::Peer => std::iter::once(me.clone())
-            .chain((0..n).filter(|&j| j != i).map(|j| auth::robot_user(j as RobotId)))
-            .collect(),
-        _ => vec![me],
-    };
-    Ok(c.only(&users.iter().map(String::as_str).collect::<Vec<_>>())?)
 }
 
 fn agent_mode_name(m: Mode) -> &'static str {

@@ -80,6 +80,16 @@ impl Default for ConnectArgs {
     }
 }
 
+/// How long a link to a listener (the coordinator's router, a `marlas-router`, a peer) may take to
+/// finish its handshake before it is closed (zenoh's default is 10 s). A handshake on a loaded
+/// host takes milliseconds; an idle connection that never sends one is dropped after this.
+pub const ACCEPT_TIMEOUT_MS: u64 = 2000;
+
+/// How many links may be in their handshake at once on a listener before new ones are closed at
+/// once (zenoh's default is 100, which 100 idle connections fill): an outsider must hold this
+/// many idle connections, and open them again every [`ACCEPT_TIMEOUT_MS`], to keep robots out.
+pub const ACCEPT_PENDING: usize = 4096;
+
 /// What a binary supplies when the flags leave something out.
 #[derive(Debug, Clone, Copy)]
 pub struct Defaults {
@@ -149,6 +159,16 @@ impl ConnectArgs {
         if mode != Mode::Router {
             let ms = defaults.connect_timeout.as_millis().min(i64::MAX as u128);
             set("connect/timeout_ms", ms.to_string())?;
+        }
+        // A session whose handshake is refused or whose link drops is opened again by zenoh, up
+        // to `connect/timeout_ms` for the first open and for as long as the process runs after
+        // that: 250 ms, then doubling to at most 1 s between tries (zenoh's own: 1 s to 4 s).
+        set("connect/retry", "{ period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2 }".into())?;
+        if mode != Mode::Client {
+            // What a listener gives a link that has not finished its handshake (docs/RUNTIME.md,
+            // "Connection floods"): one of ACCEPT_PENDING slots, for at most ACCEPT_TIMEOUT_MS.
+            set("transport/unicast/accept_timeout", ACCEPT_TIMEOUT_MS.to_string())?;
+            set("transport/unicast/accept_pending", ACCEPT_PENDING.to_string())?;
         }
         Ok(c)
     }
@@ -222,6 +242,9 @@ mod tests {
         .unwrap();
         assert!(r.get_json("listen/endpoints").unwrap().contains("9999"));
         assert_eq!(r.get_json("scouting/delay").unwrap(), "0");
+        assert_eq!(r.get_json("transport/unicast/accept_timeout").unwrap(), ACCEPT_TIMEOUT_MS.to_string());
+        assert_eq!(r.get_json("transport/unicast/accept_pending").unwrap(), ACCEPT_PENDING.to_string());
+        assert!(c.get_json("connect/retry").unwrap().contains("\"period_max_ms\":1000"), "clients retry within 1 s");
         let p = ConnectArgs { mode: Some(Mode::Peer), ..ConnectArgs::default() }.zenoh_config(d).unwrap();
         assert_eq!(p.get_json("listen/endpoints").unwrap(), r#"["tcp/127.0.0.1:0"]"#, "peers listen on loopback");
         let strategy = p.get_json("scouting/gossip/autoconnect_strategy").unwrap();
