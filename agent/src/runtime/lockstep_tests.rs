@@ -332,6 +332,7 @@ fn the_core_runs_the_network_it_is_handed() {
         last.b[usize::from(preferred)] = 10.0;
         assert_eq!(actions(Some(Arc::new(net)))[0], preferred, "the handed network decides");
     }
+}
 
 #[test]
 fn a_flood_from_one_sender_leaves_the_other_senders_early_histories_intact() {
