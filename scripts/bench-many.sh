@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmark of many robot processes (issue 14, part 2): one `marlas run` of N robots over Zenoh
+# Benchmark of many robot processes: one `marlas run` of N robots over Zenoh
 # against `marlas sim` of the same episode, in a release build, side by side: wall time of each
 # and their ratio, ticks per second of the run's tick loop, resident memory per robot process
 # (VmHWM, reported by each robot as it stops: largest and median), the coordinator's CPU time

@@ -4,7 +4,7 @@
 # ticks per second of a 200-tick episode, bytes per history message, and resident memory per
 # robot process (VmHWM from /proc/<pid>/status, reported by each robot as it stops).
 #
-#   scripts/bench-runtime.sh            # the two settings of issue 3
+#   scripts/bench-runtime.sh            # N = 5 on 30x30 and N = 20 on 80x80
 #   REPEAT=5 scripts/bench-runtime.sh   # best of 5 instead of 3
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Benchmark of the team-size scaling of the in-process simulator (issue 14): wall time of
+# Benchmark of the team-size scaling of the in-process simulator: wall time of
 # `marlas sim` for MARLAS against the independent policy (which runs no teammate filters), side
 # by side in one run, in a release build, with the reef field and every robot starting in the
 # upper-left cell, H = 200. Also prints the brain-step figures (mean and p99 per robot step).

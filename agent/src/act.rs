@@ -1,6 +1,6 @@
 //! Turning the policy's probabilities into a move: wall masking, argmax, sampling, and the
 //! ranked choice of the `split` deployment rule (`ModelConfig::act`, `docs/MODEL.md`,
-//! "Deployment rule").
+//! "Start-phase rule").
 
 /// The policy's probabilities renormalised over the moves that do not reach a wall (unchanged
 /// when every move is allowed, or when none is).

@@ -4,25 +4,18 @@
 //! wall (a nodata cell) are never chosen: both the aligned and the random action are taken among
 //! the moves `Walls::allows`.
 //!
-//! By default (`ModelConfig::avoid_replace`) the controller's move stands when it already points
-//! away from the teammates within d_o; `always` replaces it whenever avoidance is active (the
-//! paper's wording).
-//!
-//! Which moves avoidance picks from (`ModelConfig::avoid_moves`, [`candidates`]): by default only
-//! moves onto the neighbour they point at (a move off the grid stays in the cell, so a robot in a
-//! corner was held there while a teammate was within d_o) and not into a cell where a teammate
-//! within d_o is placed, falling back to every allowed move when none is left; `any` is every
-//! allowed move, the rule before. Under `leaving` the controller's move that `unless-away` lets
-//! stand is not checked against that set: a move that points away stands even if it points off
-//! the grid or, between two teammates, onto one of them; `strict` checks it too (`docs/MODEL.md`,
-//! "Collision avoidance").
-//!
-//! Where the teammates are ([`Sightings::targets`], `ModelConfig::avoid_on`, `docs/MODEL.md`,
-//! "Collision avoidance"): by default a teammate heard from this tick is at the cell its history
-//! ends on, and any other where the sensor detected it on this tick and, within one move, on the
-//! previous one; `detections` takes every raw detection, false positives included.
+//! The rule is `Rules::avoidance` (`docs/MODEL.md`, "Collision avoidance"). Under `marlas`:
+//! teammates are where the robot knows them to be ([`Sightings::targets`]: a teammate heard from
+//! this tick at the cell its history ends on, any other where the sensor detected it on this tick
+//! and, within one move, on the previous one); the controller's move stands when it already
+//! points away from them; avoidance picks only moves onto the neighbour they point at, not into
+//! a cell where a teammate within d_o is placed, falling back to every allowed move when none is
+//! left ([`candidates`]). A controller move that points away stands even if it points off the
+//! grid or, between two teammates, onto one of them. Under `paper`: every raw detection repels,
+//! every move is replaced while a teammate is within d_o, and any allowed move may be picked (a
+//! move off the grid stays in the cell).
 
-use marlas_shared::config::{AvoidMoves, AvoidOn};
+use marlas_shared::config::AvoidRule;
 use marlas_shared::{Action, Cell, RobotId, Walls};
 use rand::Rng as _;
 
@@ -57,20 +50,18 @@ impl Sightings {
 
     /// The cells avoidance steers away from under `rule`. `mates` gives every teammate with the
     /// cell its history of this tick ends on, if one arrived.
-    pub fn targets(&self, rule: AvoidOn, mates: impl Iterator<Item = (RobotId, Option<Cell>)>) -> Vec<Cell> {
-        match rule {
-            AvoidOn::Detections => self.now.iter().map(|&(_, c)| c).collect(),
-            AvoidOn::Known => {
-                let mut cells = Vec::new();
-                for (id, heard) in mates {
-                    match heard {
-                        Some(cell) => cells.push(cell),
-                        None => cells.extend(self.confirmed(id)),
-                    }
-                }
-                cells
+    pub fn targets(&self, rule: AvoidRule, mates: impl Iterator<Item = (RobotId, Option<Cell>)>) -> Vec<Cell> {
+        if !rule.known_teammates() {
+            return self.now.iter().map(|&(_, c)| c).collect();
+        }
+        let mut cells = Vec::new();
+        for (id, heard) in mates {
+            match heard {
+                Some(cell) => cells.push(cell),
+                None => cells.extend(self.confirmed(id)),
             }
         }
+        cells
     }
 
     /// This tick's detections of `id` that the previous tick backs: the same teammate detected
@@ -84,14 +75,13 @@ impl Sightings {
 }
 
 /// The moves avoidance may choose from `own` under `rule`, with `near` the teammates' cells within
-/// d_o: every allowed move under `AvoidMoves::Any`; under `Leaving` the moves onto the neighbour
-/// they point at ([`Walls::leaving`]) and not into a cell in `near`, or every allowed move when
-/// that leaves none (in a corner boxed in by teammates only moves off the grid align with the
-/// push, so the robot stays). The `split` rule ranks the same set with no teammate given.
-/// `Strict` is the same set as `Leaving` (it differs only in what [`avoid`] lets stand).
-pub fn candidates(walls: &Walls, own: Cell, near: &[Cell], rule: AvoidMoves) -> [bool; 8] {
+/// d_o: under `marlas` the moves onto the neighbour they point at ([`Walls::leaving`]) and not
+/// into a cell in `near`, or every allowed move when that leaves none (in a corner boxed in by
+/// teammates only moves off the grid align with the push, so the robot stays); under `paper`
+/// every allowed move. The `split` rule ranks the same set with no teammate given.
+pub fn candidates(walls: &Walls, own: Cell, near: &[Cell], rule: AvoidRule) -> [bool; 8] {
     let allowed = walls.allowed(own);
-    if rule == AvoidMoves::Any {
+    if !rule.leaving_only() {
         return allowed;
     }
     let mut ok = walls.leaving(own);
@@ -126,14 +116,13 @@ pub fn random_allowed(walls: &Walls, own: Cell, rng: &mut marlas_shared::rng::Rn
 pub struct Rules {
     /// d_o in cells.
     pub radius: f64,
-    /// The moves it picks from.
-    pub moves: AvoidMoves,
+    /// The rule (which moves it picks from).
+    pub rule: AvoidRule,
 }
 
 /// `sensed` are the teammates' cells ([`Sightings::targets`]). `keep` is the controller's move
-/// when it may stand (`AvoidReplace::UnlessAway`): it does if it points away from the teammates
-/// within d_o (a positive component along the repulsive force) and none shares the robot's cell,
-/// and under `AvoidMoves::Strict` it is also one of [`candidates`].
+/// when it may stand (under `marlas`): it does if it points away from the teammates within d_o
+/// (a positive component along the repulsive force) and none shares the robot's cell.
 /// The random move (a teammate in the robot's cell, or forces that cancel) and the aligned one
 /// are taken among [`candidates`].
 pub fn avoid(
@@ -149,7 +138,7 @@ pub fn avoid(
     if near.is_empty() {
         return Avoidance::Inactive;
     }
-    let ok = candidates(walls, own, &near, rules.moves);
+    let ok = candidates(walls, own, &near, rules.rule);
     if near.contains(&own) {
         return Avoidance::Replace(random_among(ok, rng));
     }
@@ -167,8 +156,7 @@ pub fn avoid(
     }
     if let Some(a) = keep {
         let (dr, dc) = a.delta();
-        let in_set = rules.moves != AvoidMoves::Strict || ok[a.index()];
-        if fr * dr as f64 + fc * dc as f64 > 1e-12 && in_set {
+        if fr * dr as f64 + fc * dc as f64 > 1e-12 {
             return Avoidance::Inactive;
         }
     }
@@ -193,9 +181,8 @@ mod tests {
     use super::*;
     use marlas_shared::rng::{Stream, stream};
 
-    const R: Rules = Rules { radius: 2.0, moves: AvoidMoves::Leaving };
-    const ANY: Rules = Rules { radius: 2.0, moves: AvoidMoves::Any };
-    const STRICT: Rules = Rules { radius: 2.0, moves: AvoidMoves::Strict };
+    const R: Rules = Rules { radius: 2.0, rule: AvoidRule::Marlas };
+    const ANY: Rules = Rules { radius: 2.0, rule: AvoidRule::Paper };
 
     #[test]
     fn pushes_away_from_the_nearest_teammate() {
@@ -265,24 +252,24 @@ mod tests {
         let mut rng = stream(1, Stream::Robot(0));
         let w = Walls::none(marlas_shared::Grid::new(10, 10));
         let corner = Cell::new(0, 0);
-        // A teammate diagonally inside: the push points off the grid (north-west). Under `any` that
-        // move is chosen and the world keeps the robot in its corner; under `leaving` it takes the
+        // A teammate diagonally inside: the push points off the grid (north-west). Under `paper` that
+        // move is chosen and the world keeps the robot in its corner; under `marlas` it takes the
         // best-aligned move onto a free neighbour, along the edge, never onto the teammate.
         let mate = [Cell::new(1, 1)];
         assert_eq!(avoid(corner, &mate, ANY, None, &w, &mut rng), Avoidance::Replace(Action::NW));
         assert_eq!(avoid(corner, &mate, R, None, &w, &mut rng), Avoidance::Replace(Action::E));
         assert_eq!(
-            candidates(&w, corner, &mate, AvoidMoves::Leaving),
+            candidates(&w, corner, &mate, AvoidRule::Marlas),
             [false, false, true, false, true, false, false, false]
         );
         // Every free neighbour taken: it stays (the only moves left point off the grid).
         let around = [Cell::new(0, 1), Cell::new(1, 0), Cell::new(1, 1)];
-        assert_eq!(candidates(&w, corner, &around, AvoidMoves::Leaving), [true; 8]);
+        assert_eq!(candidates(&w, corner, &around, AvoidRule::Marlas), [true; 8]);
         let Avoidance::Replace(boxed) = avoid(corner, &around, R, None, &w, &mut rng) else {
             panic!("a teammate in range must trigger avoidance")
         };
         assert_eq!(w.step(corner, boxed), corner);
-        // Sharing the corner: the random escape leaves it under `leaving`, and often not under `any`.
+        // Sharing the corner: the random escape leaves it under `marlas`, and often not under `paper`.
         let (mut leaving, mut any) = (std::collections::BTreeSet::new(), 0);
         for _ in 0..64 {
             if let Avoidance::Replace(a) = avoid(corner, &[corner], R, None, &w, &mut rng) {
@@ -293,28 +280,6 @@ mod tests {
             }
         }
         assert_eq!(leaving, [Action::E, Action::SE, Action::S].into_iter().collect());
-        assert!(any > 8, "under `any` 3 of 8 draws (N, W, NW) stay, saw {any} of 64");
-    }
-
-    #[test]
-    fn strict_replaces_a_kept_move_off_the_grid_or_onto_a_teammate() {
-        let mut rng = stream(1, Stream::Robot(0));
-        let w = Walls::none(marlas_shared::Grid::new(10, 10));
-        // In the corner with a teammate diagonally inside, N points away (off the grid): it stands
-        // under `leaving` and the world keeps the robot in its corner; `strict` moves it along the
-        // edge as it would with no controller move (E and S align alike; E is first in Action::ALL).
-        let (corner, mate) = (Cell::new(0, 0), [Cell::new(1, 1)]);
-        assert_eq!(avoid(corner, &mate, R, Some(Action::N), &w, &mut rng), Avoidance::Inactive);
-        assert_eq!(avoid(corner, &mate, STRICT, Some(Action::N), &w, &mut rng), Avoidance::Replace(Action::E));
-        // Between two teammates: east at distance 1 (push 0.5 west) and north-west at sqrt 2 (push
-        // 0.104 south-east), the net force (0.073, -0.427) has a positive part along NW, which is
-        // the teammate's cell. `leaving` lets it stand; `strict` takes the best-aligned free move, W.
-        let own = Cell::new(5, 5);
-        let two = [Cell::new(5, 6), Cell::new(4, 4)];
-        assert_eq!(avoid(own, &two, R, Some(Action::NW), &w, &mut rng), Avoidance::Inactive);
-        assert_eq!(avoid(own, &two, STRICT, Some(Action::NW), &w, &mut rng), Avoidance::Replace(Action::W));
-        // A kept move in the set stands under both, and the set is `leaving`'s.
-        assert_eq!(avoid(own, &two, STRICT, Some(Action::W), &w, &mut rng), Avoidance::Inactive);
-        assert_eq!(candidates(&w, own, &two, AvoidMoves::Strict), candidates(&w, own, &two, AvoidMoves::Leaving));
+        assert!(any > 8, "under `paper` 3 of 8 draws (N, W, NW) stay, saw {any} of 64");
     }
 }

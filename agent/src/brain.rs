@@ -9,7 +9,7 @@
 
 use std::sync::Arc;
 
-use marlas_shared::config::{ActRule, AvoidReplace, ModelConfig};
+use marlas_shared::config::{ActRule, ModelConfig};
 pub use marlas_shared::controller::ControllerKind;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup};
@@ -53,7 +53,7 @@ pub enum Controller {
     /// Maxima search on the robot's own belief map (`crate::baselines::maxima`).
     Maxima(crate::baselines::Maxima),
     /// Depth-d lookahead on the belief map, yielding cells teammates reach first
-    /// (`crate::baselines::lookahead`; d = `ModelConfig::lookahead_depth`).
+    /// (`crate::baselines::lookahead`; d = the Setup's `lookahead.depth`).
     Lookahead(crate::baselines::lookahead::Scratch),
 }
 
@@ -63,8 +63,7 @@ impl Controller {
     }
 }
 
-/// Stochastic sampling (training) or deployment: the most probable action, or the deployment
-/// rule `ModelConfig::act` (argmax by default).
+/// Stochastic sampling (training) or deployment under the deployment rule `Rules::act`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Selection {
     Sample,
@@ -105,6 +104,8 @@ pub enum SetupError {
     StartOnWall(Cell),
     #[error(transparent)]
     Darp(#[from] crate::baselines::DarpError),
+    #[error("the policy was trained under rules {trained}, but the run asks for {run}")]
+    Rules { trained: String, run: String },
 }
 
 /// What the last history of a teammate said: where it was on which tick, and its heading.
@@ -136,6 +137,8 @@ pub struct Brain {
     /// independent baseline, which exchanges full histories).
     history_len: usize,
     estimate_teammates: bool,
+    /// Depth of the lookahead controller's plans.
+    lookahead_depth: u32,
     sensor: SensorModel,
     controller: Controller,
     selection: Selection,
@@ -173,6 +176,7 @@ impl Brain {
         let grid = setup.prior.grid();
         let cfg = setup.config.clone();
         cfg.validate(grid)?;
+        setup.lookahead.validate()?;
         if usize::from(id) >= cfg.agents {
             return Err(SetupError::BadId { id, agents: cfg.agents });
         }
@@ -206,7 +210,7 @@ impl Brain {
         };
         let heard = vec![None; cfg.agents.saturating_sub(1)];
         let learned = matches!(controller, Controller::Marlas(_) | Controller::Blind(_) | Controller::Independent(_));
-        let cfg_guard = cfg.stall_guard;
+        let cfg_guard = cfg.rules.stall_guard;
         // The independent baseline exchanges full histories (capped at what the compact encoding
         // carries); its belief map never holds filtered beliefs, so its window stays l long.
         let full = (cfg.horizon as usize + 1).min(usize::from(u16::MAX));
@@ -220,6 +224,7 @@ impl Brain {
             history: std::collections::VecDeque::with_capacity(history_len + 1),
             history_len,
             estimate_teammates: !independent,
+            lookahead_depth: setup.lookahead.depth,
             rng: stream(setup.run_seed, Stream::Robot(id)),
             sensor,
             cfg,
@@ -394,9 +399,10 @@ impl Brain {
         } else {
             let heard = |k: usize| self.heard[k].filter(|h| h.tick == tick).map(|h| h.cell);
             let ids = self.teammates.iter().map(|m| m.id);
-            let near = self.sensed.targets(self.cfg.avoid_on, ids.enumerate().map(|(k, id)| (id, heard(k))));
-            let keep = (self.cfg.avoid_replace == AvoidReplace::UnlessAway).then_some(chosen);
-            let rules = crate::avoid::Rules { radius: self.cfg.avoid_radius, moves: self.cfg.avoid_moves };
+            let rule = self.cfg.rules.avoidance;
+            let near = self.sensed.targets(rule, ids.enumerate().map(|(k, id)| (id, heard(k))));
+            let keep = rule.keeps_moves_away().then_some(chosen);
+            let rules = crate::avoid::Rules { radius: self.cfg.avoid_radius, rule };
             avoid(self.own, &near, rules, keep, &self.walls, &mut self.rng)
         };
         let mut d = match avoidance {
@@ -446,7 +452,7 @@ impl Brain {
                     self.own,
                     self.id,
                     self.teammates.iter().map(|m| (m.id, m.belief())),
-                    self.cfg.lookahead_depth,
+                    self.lookahead_depth,
                     self.cfg.gamma,
                     scratch,
                 );
@@ -465,14 +471,13 @@ impl Brain {
         }
     }
 
-    /// The deployment rule (`ModelConfig::act`) on the masked probabilities `p`.
+    /// The deployment rule (`Rules::act`) on the masked probabilities `p`.
     fn deployed(&mut self, p: &[f32; 8], tick: u32) -> usize {
-        if tick >= self.cfg.act_ticks {
+        if tick >= self.cfg.rules.act_ticks {
             return argmax(p);
         }
-        match self.cfg.act {
+        match self.cfg.rules.act {
             ActRule::Argmax => argmax(p),
-            ActRule::Sample => sample(p, self.rng.random::<f32>()),
             ActRule::Split => {
                 // Teammates whose history of this tick ends on this robot's cell.
                 let here = |h: &Option<Heard>| h.is_some_and(|h| h.tick == tick && h.cell == self.own);
@@ -481,9 +486,9 @@ impl Brain {
                 }
                 let rank = self.heard.iter().zip(&self.teammates).filter(|(h, m)| m.id < self.id && here(h)).count();
                 self.split = true;
-                // The ranked moves are avoidance's move set (`ModelConfig::avoid_moves`): under
-                // `leaving` a move off the grid, which stays, is not one of them.
-                let moves = crate::avoid::candidates(&self.walls, self.own, &[], self.cfg.avoid_moves);
+                // The ranked moves are avoidance's move set: under `marlas` a move off the grid,
+                // which stays, is not one of them.
+                let moves = crate::avoid::candidates(&self.walls, self.own, &[], self.cfg.rules.avoidance);
                 crate::act::ranked(p, moves, rank)
             }
         }
@@ -570,6 +575,26 @@ impl Controller {
             _ => {}
         }
         Ok(())
+    }
+
+    /// The rules its policy file records (none for a baseline or a file that does not say).
+    pub fn rules(&self) -> Option<&marlas_shared::config::Rules> {
+        match self {
+            Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => net.rules.as_ref(),
+            _ => None,
+        }
+    }
+
+    /// Refuses to run a policy under other rules than its file records (the robot process's
+    /// check of the world's Setup; in-process callers may measure a policy under changed rules
+    /// on purpose, e.g. without its stall guard).
+    pub fn check_rules(&self, run: &marlas_shared::config::Rules) -> Result<(), SetupError> {
+        match self.rules() {
+            Some(trained) if trained != run => {
+                Err(SetupError::Rules { trained: trained.describe(), run: run.describe() })
+            }
+            _ => Ok(()),
+        }
     }
 
     /// What kind of controller this is.

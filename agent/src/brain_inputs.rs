@@ -17,26 +17,15 @@ impl Brain {
         // Territory (`docs/MODEL.md`): the belief map the inputs read, weighted by who reaches
         // each cell first; a blind robot reads it as if alone, like its teammate inputs, and
         // so do the intent and claims layouts, which were trained on the plain map.
-        let stale = self.cfg.territory_stale;
+        let stale = self.cfg.rules.territory_stale;
         let fresh = |h: &&Heard| tick.saturating_sub(h.tick) <= stale;
         self.mates.clear();
-        if self.cfg.territory < 1.0 && !blind && self.feature_len == FEATURES {
+        if self.cfg.rules.territory < 1.0 && !blind && self.feature_len == FEATURES {
             // Where each teammate's last history ended, while that news is fresh.
             self.mates.extend(self.heard.iter().flatten().filter(fresh).map(|h| h.cell));
         }
-        let (fhat, yielded) = (self.map.fhat(), self.cfg.territory as f32);
-        let metric = self.cfg.territory_metric;
-        extract_territory(
-            self.grid,
-            fhat,
-            team,
-            self.own,
-            &self.mates,
-            yielded,
-            metric,
-            &mut self.feature_scratch,
-            basic,
-        );
+        let (fhat, yielded) = (self.map.fhat(), self.cfg.rules.territory as f32);
+        extract_territory(self.grid, fhat, team, self.own, &self.mates, yielded, &mut self.feature_scratch, basic);
         if blind {
             self.features[crate::features::REGIONS..2 * crate::features::REGIONS].fill(0.0);
         }

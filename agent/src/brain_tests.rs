@@ -1,9 +1,8 @@
 //! The brain driven by scripted messages: what it accepts, what it refuses and why, and that
 //! histories change what it believes.
 
-use crate::features::Metric;
 use marlas_shared::Cell;
-use marlas_shared::config::{AvoidMoves, AvoidOn, AvoidReplace, ModelConfig};
+use marlas_shared::config::{AvoidRule, ModelConfig, Rules};
 use marlas_shared::field::Field;
 use marlas_shared::protocol::CompactHistory;
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
@@ -18,6 +17,7 @@ fn setup(agents: usize) -> Setup {
         prior: Field::new(10, 10, vec![1.0; 100]).unwrap(),
         starts: (0..agents).map(|i| Cell::new(0, 2 * i as u16)).collect(),
         controller: "greedy".into(),
+        lookahead: Default::default(),
     }
 }
 
@@ -76,10 +76,9 @@ fn detected(tick: u32, own: Cell, links: Vec<u16>, robot: u16, cell: Cell) -> Ob
 }
 
 #[test]
-fn under_the_detections_rule_one_detection_steers_collision_avoidance() {
+fn under_the_paper_rule_one_detection_steers_collision_avoidance() {
     let mut s = setup(2);
-    s.config.avoid_on = AvoidOn::Detections;
-    s.config.avoid_replace = AvoidReplace::Always;
+    s.config.rules.avoidance = AvoidRule::Paper;
     let mut b = Brain::new(0, &s, Controller::Greedy, Selection::Argmax).unwrap();
     b.observe(&detected(0, Cell::new(5, 5), vec![], 1, Cell::new(5, 6)));
     let d = b.decide();
@@ -90,7 +89,7 @@ fn under_the_detections_rule_one_detection_steers_collision_avoidance() {
 #[test]
 fn by_default_a_detection_steers_only_when_the_previous_tick_backs_it() {
     let s = setup(3);
-    assert_eq!(s.config.avoid_on, AvoidOn::Known);
+    assert_eq!(s.config.rules.avoidance, AvoidRule::Marlas);
     let mut b = Brain::new(0, &s, Controller::Greedy, Selection::Argmax).unwrap();
     // Tick 0: a lone detection east (a false positive as far as the robot can tell): no effect.
     b.observe(&detected(0, Cell::new(5, 5), vec![], 1, Cell::new(5, 6)));
@@ -110,7 +109,7 @@ fn a_teammate_heard_from_is_avoided_where_its_history_ends_not_where_it_is_detec
     // Robot 1 (start (0, 2)) stays put and says so; the sensor twice puts it two cells south.
     let run = |rule| {
         let mut s = setup(2);
-        s.config.avoid_on = rule;
+        s.config.rules.avoidance = rule;
         let mut b = Brain::new(0, &s, Controller::Greedy, Selection::Argmax).unwrap();
         let h = |tick, cells: &[Cell]| HistoryMsg { sender: 1, tick, history: CompactHistory::encode(cells) };
         let me = Cell::new(1, 2);
@@ -121,11 +120,11 @@ fn a_teammate_heard_from_is_avoided_where_its_history_ends_not_where_it_is_detec
         b.receive(&h(1, &[Cell::new(0, 2), Cell::new(0, 2)])).unwrap();
         b.decide()
     };
-    let known = run(AvoidOn::Known);
+    let known = run(AvoidRule::Marlas);
     assert!(!known.from_policy);
     assert_eq!(known.action, Action::S, "away from the teammate's true cell (0, 2), north");
-    let raw = run(AvoidOn::Detections);
-    assert_eq!(raw.action, Action::N, "the detections rule flees the detection at (2, 2), south");
+    let raw = run(AvoidRule::Paper);
+    assert_eq!(raw.action, Action::N, "the paper's rule flees the detection at (2, 2), south");
 }
 
 #[test]
@@ -154,21 +153,24 @@ fn controller_names() {
 }
 
 /// The first moves of `n` robots sharing `here` at tick 0, each told by the others' histories
-/// (and, under `split`, detecting them there), on a 10x10 prior, under `act` and `moves`.
-fn shared_start_moves(act: ActRule, here: Cell, n: u16, moves: AvoidMoves) -> Vec<Action> {
+/// (and, under `split`, detecting them there), on a 10x10 prior, under `act` (with the paper's
+/// avoidance for argmax, which, given no detection, stays out).
+fn shared_start_moves(act: ActRule, here: Cell, n: u16) -> Vec<Action> {
     let values: Vec<f64> = (0..100).map(|k| ((k * 37) % 11) as f64 / 10.0).collect();
     let s = Setup {
         run_seed: 1,
         config: ModelConfig {
             agents: usize::from(n),
-            act,
-            avoid_on: if act == ActRule::Split { AvoidOn::Known } else { AvoidOn::Detections },
-            avoid_moves: moves,
+            rules: match act {
+                ActRule::Split => Rules::marlas(),
+                ActRule::Argmax => Rules { avoidance: AvoidRule::Paper, act, ..Rules::marlas() },
+            },
             ..ModelConfig::default()
         },
         prior: Field::new(10, 10, values).unwrap(),
         starts: vec![here; usize::from(n)],
         controller: "marlas".into(),
+        lookahead: Default::default(),
     };
     let net = Arc::new(crate::policy::shipped());
     (0..n)
@@ -198,21 +200,21 @@ fn shared_start_moves(act: ActRule, here: Cell, n: u16, moves: AvoidMoves) -> Ve
 #[test]
 fn the_split_rule_sends_robots_on_a_shared_cell_different_ways() {
     let here = Cell::new(5, 5);
-    let decide_all = |act: ActRule| shared_start_moves(act, here, 3, AvoidMoves::Leaving);
+    let decide_all = |act: ActRule| shared_start_moves(act, here, 3);
     let split = decide_all(ActRule::Split);
     assert!(split[0] != split[1] && split[1] != split[2] && split[0] != split[2], "{split:?}");
     let argmax = decide_all(ActRule::Argmax);
     assert!(argmax.iter().all(|&a| a == argmax[0]), "{argmax:?}");
 }
 
-/// From a corner under `split` with the default move set, four robots on one cell all leave it:
+/// From a corner under `split` with the marlas avoidance's move set, four robots on one cell all leave it:
 /// the ranked moves are the three onto the corner's neighbours (the fourth robot wraps onto the
 /// first's), never a move off the grid, which would keep a robot in the corner.
 #[test]
 fn from_a_corner_the_split_rule_ranks_only_moves_that_leave_it() {
     let corner = Cell::new(0, 0);
     let grid = marlas_shared::Grid::new(10, 10);
-    let moves = shared_start_moves(ActRule::Split, corner, 4, AvoidMoves::Leaving);
+    let moves = shared_start_moves(ActRule::Split, corner, 4);
     let cells: Vec<Cell> = moves.iter().map(|&a| grid.step(corner, a)).collect();
     assert!(cells.iter().all(|&c| c != corner), "{moves:?}");
     assert!(moves.iter().all(|a| [Action::E, Action::SE, Action::S].contains(a)), "{moves:?}");
@@ -282,19 +284,13 @@ fn a_claims_network_sees_the_value_it_reaches_first_and_blind_sees_all_of_it() {
 
 /// The belief-map inputs and the scale as `extract` gives them on the map weighted by hand for a
 /// robot at `me` and, if any, one claiming teammate at `mate`.
-fn territory_inputs(fhat: &[f32], me: Cell, mate: Option<Cell>, yielded: f32, metric: Metric) -> Vec<f32> {
+fn territory_inputs(fhat: &[f32], me: Cell, mate: Option<Cell>, yielded: f32) -> Vec<f32> {
     use crate::features::{FEATURES, FeatureScratch, extract};
     let grid = setup(2).prior.grid();
-    // Worked out apart from `features::claim`: (moves, squared line), compared as the metric says.
+    // Worked out apart from `features::claim`: the squared straight line.
     let dist = |a: Cell, b: Cell| {
-        let moves = crate::baselines::chebyshev(a, b);
         let (dr, dc) = (u32::from(a.row.abs_diff(b.row)), u32::from(a.col.abs_diff(b.col)));
-        let line = dr * dr + dc * dc;
-        match metric {
-            Metric::Moves => (moves, 0),
-            Metric::Line => (line, 0),
-            Metric::MovesThenLine => (moves, line),
-        }
+        dr * dr + dc * dc
     };
     let weighted: Vec<f32> = (0..grid.cells())
         .map(|k| {
@@ -357,29 +353,18 @@ fn basic_net() -> Arc<crate::policy::Mlp> {
 #[test]
 fn territory_weights_the_belief_inputs_by_who_reaches_a_cell_first_and_blind_reads_them_whole() {
     let net = basic_net();
-    let one_under = |controller: Controller, territory: f64, metric: Metric| {
-        let tweak = |c: &mut ModelConfig| {
-            c.territory = territory;
-            c.territory_metric = metric;
-        };
-        territory_run(controller, tweak, 3).pop().expect("tick 3")
+    let one = |controller: Controller, territory: f64| {
+        territory_run(controller, |c: &mut ModelConfig| c.rules.territory = territory, 3).pop().expect("tick 3")
     };
-    let one = |controller: Controller, territory: f64| one_under(controller, territory, Metric::Line);
-    let plain_of = |fhat: &[f32], me: Cell| territory_inputs(fhat, me, None, 1.0, Metric::Line);
+    let plain_of = |fhat: &[f32], me: Cell| territory_inputs(fhat, me, None, 1.0);
     let mate = Some(Cell::new(3, 5));
     let (off, fhat, me) = one(Controller::Marlas(net.clone()), 1.0);
     assert_eq!(belief_inputs(&off), plain_of(&fhat, me), "territory 1 is the plain map");
-    let mut by_metric = Vec::new();
-    for metric in [Metric::Line, Metric::Moves, Metric::MovesThenLine] {
-        for yielded in [0.5f32, 0.0] {
-            let (on, fhat, me) = one_under(Controller::Marlas(net.clone()), f64::from(yielded), metric);
-            let want = territory_inputs(&fhat, me, mate, yielded, metric);
-            assert_eq!(belief_inputs(&on), want, "territory {yielded} under {metric}");
-            assert_ne!(belief_inputs(&on), plain_of(&fhat, me), "territory {yielded}: the teammate's side counts less");
-            by_metric.push(belief_inputs(&on));
-        }
+    for yielded in [0.5f32, 0.0] {
+        let (on, fhat, me) = one(Controller::Marlas(net.clone()), f64::from(yielded));
+        assert_eq!(belief_inputs(&on), territory_inputs(&fhat, me, mate, yielded), "territory {yielded}");
+        assert_ne!(belief_inputs(&on), plain_of(&fhat, me), "territory {yielded}: the teammate's side counts less");
     }
-    assert_ne!(by_metric[0], by_metric[2], "the line and the move count split the map differently here");
     let (blind, fhat, me) = one(Controller::Blind(net.clone()), 0.0);
     assert_eq!(belief_inputs(&blind), plain_of(&fhat, me), "blind reads the map as if alone");
     let (independent, fhat, me) = one(Controller::Independent(net), 0.0);
@@ -399,21 +384,21 @@ fn a_teammate_claims_only_while_its_last_history_is_fresh() {
     let seen = territory_run(
         Controller::Marlas(basic_net()),
         |c| {
-            c.territory = 0.0;
-            c.territory_stale = 2;
+            c.rules.territory = 0.0;
+            c.rules.territory_stale = 2;
         },
         7,
     );
     for (k, (x, fhat, me)) in seen.iter().enumerate() {
         let tick = 3 + k;
         let mate = (tick <= 5).then_some(Cell::new(3, 5));
-        assert_eq!(belief_inputs(x), territory_inputs(fhat, *me, mate, 0.0, Metric::Line), "tick {tick}");
+        assert_eq!(belief_inputs(x), territory_inputs(fhat, *me, mate, 0.0), "tick {tick}");
     }
     // The claim changes the inputs at both ends, so the ticks tell a fresh teammate from a stale one.
     for (x, fhat, me) in [&seen[2], &seen[3]] {
         let (claimed, plain) = (
-            territory_inputs(fhat, *me, Some(Cell::new(3, 5)), 0.0, Metric::Line),
-            territory_inputs(fhat, *me, None, 0.0, Metric::Line),
+            territory_inputs(fhat, *me, Some(Cell::new(3, 5)), 0.0),
+            territory_inputs(fhat, *me, None, 0.0),
         );
         assert_ne!(claimed, plain, "robot at {me}");
         assert!(belief_inputs(x) == claimed || belief_inputs(x) == plain);

@@ -26,7 +26,16 @@
 //! robot which of the value around it is its own to take, the partition a coordinated team
 //! would agree on, from what it already knows.
 
-pub use marlas_shared::config::TerritoryMetric as Metric;
+/// How [`claim`] decides who reaches a cell first: the territory weight uses `Line`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    /// Straight-line (Euclidean) distance, the travel time of a boat not held to the grid;
+    /// equal distances tie.
+    Line,
+    /// Fewest 8-connected moves (Chebyshev distance); equal counts tie.
+    Moves,
+}
+
 use marlas_shared::{Action, Cell, Grid};
 
 /// Regions per map.
@@ -232,9 +241,9 @@ pub fn extract(
 }
 
 /// [`extract`] with the belief map read under the territory weight `yielded`
-/// (`ModelConfig::territory`): F_hat weighted by [`claim`] against `teammates` under `metric`
-/// (`ModelConfig::territory_metric`). With no teammate
-/// the weighting is the identity and is skipped, so this is exactly [`extract`].
+/// (`Rules::territory`): F_hat weighted by [`claim`] against `teammates` by straight-line
+/// distance. With no teammate the weighting is the identity and is skipped, so this is exactly
+/// [`extract`].
 #[allow(clippy::too_many_arguments)]
 pub fn extract_territory(
     grid: Grid,
@@ -243,7 +252,6 @@ pub fn extract_territory(
     own: Cell,
     teammates: &[Cell],
     yielded: f32,
-    metric: Metric,
     scratch: &mut FeatureScratch,
     out: &mut [f32; FEATURES],
 ) {
@@ -251,7 +259,7 @@ pub fn extract_territory(
         return extract(grid, fhat, team, own, scratch, out);
     }
     let FeatureScratch { corners, nearest, claimed } = scratch;
-    claim(grid, fhat, own, teammates, yielded, metric, nearest, claimed);
+    claim(grid, fhat, own, teammates, yielded, Metric::Line, nearest, claimed);
     extract_with(corners, grid, claimed, team, own, out);
 }
 
@@ -279,9 +287,7 @@ fn extract_with(corners: &mut Corners, grid: Grid, fhat: &[f32], team: &[f32], o
 /// a teammate is nearer, and halfway between the two on a tie. Distances ignore walls. O(N x
 /// cells). One integer key per cell, on u16 rows where it fits (the move count always; the
 /// squared line on grids whose squared diagonal is at most 65535, sides up to 181) so that the
-/// row loops vectorise best, on i32 rows otherwise; `MovesThenLine` packs the move count above
-/// the shorter offset (with equal move counts, the squared line is the larger offset squared
-/// plus the shorter one squared, so the shorter offset orders them exactly).
+/// row loops vectorise best, on i32 rows otherwise.
 #[allow(clippy::too_many_arguments)]
 pub fn claim(
     grid: Grid,
@@ -302,9 +308,6 @@ pub fn claim(
             claim_by(grid, fhat, own, teammates, y, |dr: u16, dc| dr * dr + dc * dc, small, out)
         }
         Metric::Line => claim_by(grid, fhat, own, teammates, y, |dr: i32, dc| dr * dr + dc * dc, wide, out),
-        Metric::MovesThenLine => {
-            claim_by(grid, fhat, own, teammates, y, |dr: i32, dc| (dr.max(dc) << 16) | dr.min(dc), wide, out)
-        }
     }
 }
 
@@ -628,21 +631,18 @@ mod claims_tests {
             out[g.index(cell)]
         };
         // (3,3): 3 moves and a line of sqrt(18) from the robot; 4 moves and a line of 4 from a
-        // teammate at (7,3). Moves give it to the robot, the line to the teammate, and
-        // moves-then-line to the robot (the counts differ, so the line is not asked).
+        // teammate at (7,3). Moves give it to the robot, the line to the teammate.
         let (mate, cell) = (Cell::new(7, 3), Cell::new(3, 3));
         assert_eq!(weight(mate, Metric::Moves, cell), 1.0);
         assert_eq!(weight(mate, Metric::Line, cell), 0.0);
-        assert_eq!(weight(mate, Metric::MovesThenLine, cell), 1.0);
         // (4,1) against a teammate at (0,4): 4 moves each, a tie; the line (sqrt(17) against 5)
-        // breaks it for the robot under line and moves-then-line.
+        // gives it to the robot.
         let (mate, cell) = (Cell::new(0, 4), Cell::new(4, 1));
         assert_eq!(weight(mate, Metric::Moves, cell), 0.5);
         assert_eq!(weight(mate, Metric::Line, cell), 1.0);
-        assert_eq!(weight(mate, Metric::MovesThenLine, cell), 1.0);
-        // (2,2) against (0,4): 2 moves and sqrt(8) each: a tie under every metric.
-        for metric in [Metric::Moves, Metric::Line, Metric::MovesThenLine] {
-            assert_eq!(weight(mate, metric, Cell::new(2, 2)), 0.5, "{metric}");
+        // (2,2) against (0,4): 2 moves and sqrt(8) each: a tie under both metrics.
+        for metric in [Metric::Moves, Metric::Line] {
+            assert_eq!(weight(mate, metric, Cell::new(2, 2)), 0.5, "{metric:?}");
         }
     }
 

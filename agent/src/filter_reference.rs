@@ -1,5 +1,5 @@
-//! The straightforward teammate filter this crate shipped before the support-window filter
-//! (`super`), kept verbatim as the reference its tests compare against: every cell of the grid,
+//! The straightforward teammate filter, the reference the support-window filter (`super`) is
+//! tested against: every cell of the grid,
 //! every step, a normalisation after prediction and another after sensing.
 
 use marlas_shared::{Cell, Grid};

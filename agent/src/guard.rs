@@ -16,7 +16,7 @@
 //! guard's moves, and they are marked `from_policy = false` like avoidance moves.
 //!
 //! It is a deployment rule, like the recovery behaviours of a navigation stack, not part of the
-//! paper's method: `ModelConfig::stall_guard` (= `window`, `--stall-guard`, 0 turns it off) sets
+//! paper's method: `Rules::stall_guard` (= `window`, spec key `rules.stall_guard`, 0 turns it off) sets
 //! it, training rollouts run without it, and `docs/MODEL.md` and `docs/TRAINING.md` report the
 //! learned policy with and without it.
 

@@ -1,23 +1,21 @@
 //! The policy network (paper eq. 1): an MLP with two hidden layers of 128 tanh units and a softmax
-//! over the 8 actions, written by hand on ndarray, and its versioned weights file.
-//!
-//! File format (little-endian): magic `MARLASPL`, format version u16, layer count u16, then for
-//! each layer its input and output sizes as u32, then every layer's weights (row-major, input x
-//! output) followed by its biases, as f32. A file whose magic, version, shapes or length do not
-//! match is refused with a message that says which.
+//! over the 8 actions, written by hand on ndarray, and its versioned weights file
+//! (`marlas_shared::policy_file`: the header records the input layout and the rules the network
+//! was trained under). A file whose magic, version, header, shapes or length do not match is
+//! refused with a message that says which.
 
 use std::path::Path;
 
 use ndarray::{Array1, Array2, ArrayView1};
 use rand::Rng as _;
-use thiserror::Error;
 
-use crate::features::{CLAIMS_FEATURES, FEATURES, INTENT_FEATURES};
+use crate::features::FEATURES;
 use marlas_shared::Action;
+use marlas_shared::config::Rules;
+pub use marlas_shared::policy_file::PolicyError;
 
 pub const HIDDEN: usize = 128;
-pub const MAGIC: &[u8; 8] = b"MARLASPL";
-pub const FORMAT_VERSION: u16 = 1;
+const _: () = assert!(FEATURES == marlas_shared::policy_file::INPUTS, "the file's layout is the features'");
 
 /// One dense layer: y = x W + b.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,18 +24,13 @@ pub struct Layer {
     pub b: Array1<f32>,
 }
 
-/// The policy network.
+/// The policy network, with the rules it was trained under when its file records them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mlp {
     pub layers: Vec<Layer>,
-}
-
-#[derive(Debug, Error)]
-pub enum PolicyError {
-    #[error("cannot read policy file {path}: {error}")]
-    Io { path: String, error: std::io::Error },
-    #[error("policy file {path}: {problem}")]
-    Format { path: String, problem: String },
+    /// The rules the network was trained under (none: a file that does not say, or a network
+    /// built in memory).
+    pub rules: Option<Rules>,
 }
 
 impl Mlp {
@@ -46,7 +39,7 @@ impl Mlp {
         Self::shape_for(FEATURES)
     }
 
-    /// The MARLAS layer sizes for an input layout of `inputs` features (49 basic, 73 intent, 74 claims).
+    /// The MARLAS layer sizes for `inputs` features.
     pub fn shape_for(inputs: usize) -> [usize; 4] {
         [inputs, HIDDEN, HIDDEN, Action::COUNT]
     }
@@ -61,7 +54,12 @@ impl Mlp {
                 Layer { w, b: Array1::zeros(p[1]) }
             })
             .collect();
-        Self { layers }
+        Self { layers, rules: None }
+    }
+
+    /// The network, recording that it was trained under `rules`.
+    pub fn with_rules(self, rules: Rules) -> Self {
+        Self { rules: Some(rules), ..self }
     }
 
     pub fn input_size(&self) -> usize {
@@ -78,7 +76,7 @@ impl Mlp {
     /// it vectorises), output j adding `w[i][j] * x[i]` for i = 0, 1, ... in turn from 0: the
     /// additions of ndarray's `x.dot(&w)` in the same order, so the logits are its bits (test
     /// `logits_equal_ndarray_dot_bit_for_bit`), where ndarray walks the strided columns of `w`
-    /// (about three times slower, `docs/PERFORMANCE.md`, fifth pass). A one-column layer with 8 or
+    /// (about three times slower, `docs/PERFORMANCE.md`). A one-column layer with 8 or
     /// more inputs is left to ndarray: its column is contiguous, and ndarray then sums it in 8
     /// lanes (`unrolled_dot`), another order.
     pub fn logits(&self, x: ArrayView1<f32>) -> Array1<f32> {
@@ -131,11 +129,14 @@ impl Mlp {
         softmax(self.logits(ArrayView1::from(x)).as_slice().expect("contiguous"))
     }
 
-    /// Serialises to the versioned file format.
+    /// Serialises to the versioned file format, with the rules it records.
     pub fn to_bytes(&self) -> Vec<u8> {
+        marlas_shared::policy_file::join(self.rules.as_ref(), &self.network_bytes())
+    }
+
+    /// The layers as the file holds them, after its header.
+    fn network_bytes(&self) -> Vec<u8> {
         let mut out = Vec::new();
-        out.extend_from_slice(MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         out.extend_from_slice(&(self.layers.len() as u16).to_le_bytes());
         for l in &self.layers {
             out.extend_from_slice(&(l.w.nrows() as u32).to_le_bytes());
@@ -150,25 +151,15 @@ impl Mlp {
     }
 
     /// Parses the file format; `origin` names the source in errors. The network must be the
-    /// MARLAS shape for one of the input layouts (49, 73 or 74 -> 128 -> 128 -> 8).
+    /// MARLAS shape (49 -> 128 -> 128 -> 8).
     pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, PolicyError> {
         let bad = |problem: String| PolicyError::Format { path: origin.to_string(), problem };
-        let magic_len = bytes.len().min(MAGIC.len());
-        if bytes.is_empty() || bytes[..magic_len] != MAGIC[..magic_len] {
-            return Err(bad("not a MARLAS policy file (missing MARLASPL magic)".into()));
-        }
-        if bytes.len() < 12 {
-            return Err(bad(format!(
-                "truncated: the file ends after {} bytes, inside its 12-byte header",
-                bytes.len()
-            )));
-        }
-        let version = u16::from_le_bytes([bytes[8], bytes[9]]);
-        if version != FORMAT_VERSION {
-            return Err(bad(format!("format version {version}, this build reads version {FORMAT_VERSION}")));
-        }
-        let count = usize::from(u16::from_le_bytes([bytes[10], bytes[11]]));
-        let mut pos = 12;
+        let (header, bytes) = marlas_shared::policy_file::split(bytes, origin)?;
+        let Some(count) = bytes.get(..2) else {
+            return Err(bad("truncated: the file ends before its layer count".into()));
+        };
+        let count = usize::from(u16::from_le_bytes([count[0], count[1]]));
+        let mut pos = 2;
         let mut shapes = Vec::with_capacity(count);
         for i in 0..count {
             let Some(chunk) = bytes.get(pos..pos + 8) else {
@@ -179,14 +170,10 @@ impl Mlp {
             shapes.push((rows, cols));
             pos += 8;
         }
-        let inputs = shapes.first().map_or(0, |s| s.0);
-        let layout = [INTENT_FEATURES, CLAIMS_FEATURES].into_iter().find(|&n| n == inputs).unwrap_or(FEATURES);
-        let expected = Self::shape_for(layout);
-        let want: Vec<(usize, usize)> = expected.windows(2).map(|p| (p[0], p[1])).collect();
+        let want: Vec<(usize, usize)> = Self::shape().windows(2).map(|p| (p[0], p[1])).collect();
         if shapes != want {
             return Err(bad(format!(
-                "layer shapes {shapes:?}, expected {want:?} (input {FEATURES}, {INTENT_FEATURES} or \
-                 {CLAIMS_FEATURES} features, {} actions)",
+                "layer shapes {shapes:?}, expected {want:?} ({FEATURES} features, {} actions)",
                 Action::COUNT
             )));
         }
@@ -208,12 +195,11 @@ impl Mlp {
         if layers.iter().any(|l| l.w.iter().chain(l.b.iter()).any(|v| !v.is_finite())) {
             return Err(bad("weights contain NaN or infinity".into()));
         }
-        Ok(Self { layers })
+        Ok(Self { layers, rules: header.rules })
     }
 
     pub fn load(path: &Path) -> Result<Self, PolicyError> {
-        let bytes = std::fs::read(path).map_err(|error| PolicyError::Io { path: path.display().to_string(), error })?;
-        Self::from_bytes(&bytes, &path.display().to_string())
+        Self::from_bytes(&marlas_shared::policy_file::read(path)?, &path.display().to_string())
     }
 
     pub fn save(&self, path: &Path) -> std::io::Result<()> {
@@ -242,10 +228,7 @@ mod tests {
     #[test]
     fn logits_equal_ndarray_dot_bit_for_bit() {
         let mut rng = stream(7, Stream::Init);
-        let mut nets = vec![shipped(), shipped_independent()];
-        for inputs in [FEATURES, INTENT_FEATURES, CLAIMS_FEATURES] {
-            nets.push(Mlp::init(&Mlp::shape_for(inputs), &mut rng));
-        }
+        let mut nets = vec![shipped(), shipped_independent(), Mlp::init(&Mlp::shape(), &mut rng)];
         // Shapes where ndarray changes strategy: one output column (contiguous, summed in 8
         // lanes from 8 rows on), a single input, narrow layers.
         for sizes in [&[16, 5, 1][..], &[7, 1], &[1, 3, 2], &[9, 1, 1], &[3, 2]] {
@@ -269,19 +252,28 @@ mod tests {
     }
 
     #[test]
-    fn round_trips_and_gives_a_distribution() {
-        for inputs in [FEATURES, INTENT_FEATURES, CLAIMS_FEATURES] {
-            let net = Mlp::init(&Mlp::shape_for(inputs), &mut stream(1, Stream::Init));
-            assert_eq!(Mlp::from_bytes(&net.to_bytes(), "mem").unwrap(), net, "{inputs} inputs");
-        }
-        let wrong = Mlp::init(&Mlp::shape_for(CLAIMS_FEATURES + 1), &mut stream(1, Stream::Init));
-        assert!(Mlp::from_bytes(&wrong.to_bytes(), "mem").unwrap_err().to_string().contains("74 features"));
+    fn round_trips_with_its_rules_and_gives_a_distribution() {
         let net = Mlp::init(&Mlp::shape(), &mut stream(1, Stream::Init));
-        let back = Mlp::from_bytes(&net.to_bytes(), "mem").unwrap();
-        assert_eq!(net, back);
+        assert_eq!(Mlp::from_bytes(&net.to_bytes(), "mem").unwrap(), net);
+        let paper = net.clone().with_rules(Rules::paper());
+        let back = Mlp::from_bytes(&paper.to_bytes(), "mem").unwrap();
+        assert_eq!((back.rules.clone(), &back.layers), (Some(Rules::paper()), &net.layers));
+        let wrong = Mlp::init(&Mlp::shape_for(FEATURES + 1), &mut stream(1, Stream::Init));
+        let e = Mlp::from_bytes(&wrong.to_bytes(), "mem").unwrap_err().to_string();
+        assert!(e.contains("expected [(49, 128), (128, 128), (128, 8)] (49 features, 8 actions)"), "{e}");
         let p = net.probabilities(&[0.3; FEATURES]);
         assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5);
         assert!(p.iter().all(|&v| v > 0.0));
+    }
+
+    #[test]
+    fn a_version_one_file_loads_with_no_rules() {
+        // Version 1: magic, version, then the layers, no header.
+        let net = Mlp::init(&Mlp::shape(), &mut stream(2, Stream::Init));
+        let mut v1 = marlas_shared::policy_file::MAGIC.to_vec();
+        v1.extend_from_slice(&1u16.to_le_bytes());
+        v1.extend_from_slice(&net.network_bytes());
+        assert_eq!(Mlp::from_bytes(&v1, "old.bin").unwrap(), net);
     }
 
     #[test]
@@ -298,13 +290,16 @@ mod tests {
         let err = |b: &[u8]| Mlp::from_bytes(b, "p.bin").unwrap_err().to_string();
         assert!(err(b"hello world!!").contains("magic"));
         assert!(err(b"").contains("magic"));
-        for short in [&MAGIC[..], &MAGIC[..5], &bytes[..11]] {
+        let magic = marlas_shared::policy_file::MAGIC;
+        let header = bytes.len() - net.network_bytes().len();
+        for short in [&magic[..], &magic[..5], &bytes[..11], &bytes[..header + 1]] {
             let e = err(short);
             assert!(e.contains("truncated") && !e.contains("magic"), "{e}");
         }
         let mut v = bytes.clone();
         v[8] = 7;
         assert!(err(&v).contains("format version 7"));
+        assert!(err(&bytes[..header + 4]).contains("file ends inside the shape of layer 0"));
         assert!(err(&bytes[..bytes.len() - 4]).contains("bytes of weights"));
         let small = Mlp::init(&[10, 4, 8], &mut stream(1, Stream::Init));
         let e = err(&small.to_bytes());
@@ -338,13 +333,19 @@ mod shipped_tests {
     use super::*;
 
     #[test]
-    fn shipped_policies_load_with_the_marlas_shape() {
+    fn shipped_policies_load_with_the_marlas_shape_and_rules() {
         for net in [shipped(), shipped_independent()] {
+            // The run's default rules are the shipped files' (`RunSpec` resolves a run of the
+            // shipped policy under them without reading the embedded file).
+            assert_eq!(net.rules, Some(Rules::marlas()));
             let shapes: Vec<(usize, usize)> = net.layers.iter().map(|l| l.w.dim()).collect();
             assert_eq!(shapes, vec![(FEATURES, HIDDEN), (HIDDEN, HIDDEN), (HIDDEN, Action::COUNT)]);
             let p = net.probabilities(&[0.5; FEATURES]);
             assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-5);
         }
+        // The files are exactly what this build writes for them.
+        assert_eq!(shipped().to_bytes(), SHIPPED_MARLAS);
+        assert_eq!(shipped_independent().to_bytes(), SHIPPED_INDEPENDENT);
         // Trained, not the initialisation of any seed the trainer uses by default.
         assert_ne!(
             shipped(),

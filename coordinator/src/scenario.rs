@@ -26,6 +26,11 @@ pub struct RunArgs {
     #[arg(long)]
     #[serde(skip)]
     pub spec: Option<PathBuf>,
+    /// Set any spec key, e.g. --set false_negative=0.1 --set rules.territory=1 (repeatable;
+    /// applied after --spec and the other flags; the keys: docs/RUNTIME.md, "Run specs")
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    #[serde(skip)]
+    pub set: Vec<String>,
     /// The flags typed on the command line, which override `--spec` (set by the binaries' main)
     #[arg(skip)]
     #[serde(skip)]
@@ -90,6 +95,10 @@ pub struct RunArgs {
     #[arg(skip)]
     #[serde(flatten)]
     pub mission: crate::mission::MissionKeys,
+    /// The lookahead controller's parameters (spec table `[lookahead]`)
+    #[arg(skip)]
+    #[serde(default)]
+    pub lookahead: marlas_shared::controller::Lookahead,
     /// Refuse a run whose memory estimate exceeds this, e.g. 8G or 512M (default: half the
     /// physical memory; docs/RUNTIME.md, "Limits and validation")
     #[arg(long, value_parser = limits::parse_bytes)]
@@ -194,6 +203,8 @@ pub struct Scenario {
     pub geo: Option<GeoRef>,
     /// Mission files and vehicle tracking, when the spec asks for them.
     pub missions: Option<crate::mission::Missions>,
+    /// The lookahead controller's parameters.
+    pub lookahead: marlas_shared::controller::Lookahead,
 }
 
 impl Scenario {
@@ -213,6 +224,7 @@ impl Scenario {
         let config = a.model.clone().resolved();
         let grid = Grid::new(h, w);
         config.validate(grid)?;
+        a.lookahead.validate()?;
         limits::run_estimate(&config, grid).check(a.memory_limit())?;
         limits::output_estimate(&config).check(a.output_limit())?;
         let (truth, geo) = truth(a, grid)?;
@@ -263,11 +275,22 @@ impl Scenario {
             (None, None) => "from the flags".to_string(),
         };
         plan.validate(a.model.agents, a.model.horizon, &origin)?;
-        Ok(Self { truth, field_name: a.field.clone(), config, starts, seed: a.seed, plan, geo, missions })
+        Ok(Self {
+            truth,
+            field_name: a.field.clone(),
+            config,
+            starts,
+            seed: a.seed,
+            plan,
+            geo,
+            missions,
+            lookahead: a.lookahead,
+        })
     }
 
     pub fn world(&self) -> World {
         World::new(self.truth.clone(), self.config.clone(), self.starts.clone(), self.seed, self.plan.clone())
+            .with_lookahead(self.lookahead)
     }
 }
 
@@ -361,13 +384,13 @@ mod tests {
         assert!(horizon.contains("lower --horizon and --agents"), "{horizon}");
         let out = e(&["--horizon", "3000000", "--max-memory", "1T"]);
         assert!(out.contains("of output, more than --max-output 1.00 GiB") && out.contains("ticks.jsonl"), "{out}");
-        let disk = e(&["--size", "1000x1000", "--sense-radius", "1e9", "--agents", "2", "--max-memory", "100M"]);
-        assert!(disk.contains("sensing disks") && disk.contains("--sense-radius"), "{disk}");
+        let disk = e(&["--size", "1000x1000", "--set", "sense_radius=1e9", "--agents", "2", "--max-memory", "100M"]);
+        assert!(disk.contains("sensing disks") && disk.contains("sense_radius"), "{disk}");
     }
 
     #[test]
     fn a_huge_sensing_radius_is_clipped_to_the_grid() {
-        let s = Scenario::from_args(&args(&["--sense-radius", "1e9"])).unwrap();
+        let s = Scenario::from_args(&args(&["--set", "sense_radius=1e9"])).unwrap();
         let need = limits::run_estimate(&s.config, Grid::new(30, 30)).total();
         assert!(need < 64 << 20, "{}", limits::human(need));
     }

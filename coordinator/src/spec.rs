@@ -27,6 +27,7 @@ use clap::{ArgMatches, parser::ValueSource};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use marlas_shared::config::Rules;
 use marlas_shared::controller::ControllerKind;
 
 use crate::plan::{FailurePlan, PlanError};
@@ -46,16 +47,22 @@ pub struct RunSpec {
 
 #[derive(Debug, Error)]
 pub enum SpecError {
-    #[error("cannot read the run spec {path}: {error}")]
+    #[error("cannot read the {path}: {error}")]
     Io { path: String, error: std::io::Error },
-    #[error("run spec {path}: {message}")]
+    #[error("{path}: {message}")]
     Parse { path: String, message: String },
-    #[error("run spec {path}: unknown key(s) {keys} (the keys are the flags' names with '_', e.g. field_seed)")]
+    #[error("{path}: unknown key(s) {keys} (the keys are the flags' names with '_', e.g. field_seed)")]
     Unknown { path: String, keys: String },
     #[error(transparent)]
     Plan(#[from] PlanError),
     #[error("cannot write the run spec: {0}")]
     Write(String),
+    #[error(transparent)]
+    Set(#[from] marlas_shared::overlay::SetError),
+    #[error(transparent)]
+    Policy(#[from] marlas_shared::policy_file::PolicyError),
+    #[error("{policy} was trained under rules {trained}; {by} asks for {asked} (leave the rules out to run it as trained)")]
+    Rules { policy: String, trained: String, by: String, asked: String },
 }
 
 /// The flags a person typed on the command line (clap ids, which are the field names): they
@@ -78,14 +85,21 @@ impl Typed {
 
 impl RunSpec {
     /// The spec of this command line: `--spec FILE` (if given) overlaid with the flags typed
-    /// (`run.typed`), then a plan file (`--failures` or `failures` in the spec) inlined as `plan`.
+    /// (`run.typed`), then `--set` overrides, then a plan file (`--failures` or `failures` in the
+    /// spec) inlined as `plan`, then the rules of the policy file (see [`RunSpec::adopt_rules`]).
     pub fn resolve(run: &RunArgs, controller: ControllerKind, policy: Option<&Path>) -> Result<Self, SpecError> {
         let typed = &run.typed;
         let given = Self { run: run.clone(), controller, policy: policy.map(Path::to_path_buf) };
-        let mut spec = match &run.spec {
-            None => given,
+        let mut asked = None;
+        let (mut table, origin) = match &run.spec {
+            None => (to_table(&given)?, "the command line".to_string()),
             Some(path) => {
-                let mut table = file_over_defaults(path)?;
+                let file = read_table(path)?;
+                if file.contains_key("rules") {
+                    asked = Some(format!("run spec {}", path.display()));
+                }
+                let mut table = defaults()?;
+                table.extend(file);
                 let mine = to_table(&given)?;
                 for key in &typed.0 {
                     match mine.get(key) {
@@ -93,12 +107,21 @@ impl RunSpec {
                         None => table.remove(key),
                     };
                 }
-                table.remove("spec");
-                from_table(table, &path.display().to_string())?
+                (table, format!("run spec {}", path.display()))
             }
         };
+        if typed.0.contains("rules") {
+            asked = Some("--rules".into());
+        }
+        if run.set.iter().any(|s| s.trim_start().starts_with("rules")) {
+            asked = Some("--set".into());
+        }
+        marlas_shared::overlay::apply(&mut table, &run.set)?;
+        table.remove("spec");
+        let mut spec = from_table(table, &origin)?;
         spec.run.spec = None;
         spec.run.typed = Typed::none();
+        spec.run.set.clear();
         if let Some(file) = spec.run.failures.take() {
             // Checked here, while its file can still be named in the message.
             let plan = FailurePlan::load(&file)?;
@@ -109,12 +132,44 @@ impl RunSpec {
             // A plan that injects nothing is no plan: the same run, the same spec.
             spec.run.plan = None;
         }
+        spec.adopt_rules(asked.as_deref())?;
         Ok(spec)
+    }
+
+    /// A learned controller runs under the rules its policy file records (the shipped policies
+    /// record [`Rules::marlas`]): they replace the spec's, unless the rules were asked for
+    /// explicitly (`asked` names by what: `--rules`, `--set`, a run spec's `[rules]`) and
+    /// differ, which is refused naming both. A policy file that records no rules (format
+    /// version 1) runs under the spec's rules.
+    pub fn adopt_rules(&mut self, asked: Option<&str>) -> Result<(), SpecError> {
+        if !self.controller.learned() {
+            return Ok(());
+        }
+        let recorded = match &self.policy {
+            Some(p) => marlas_shared::policy_file::read_rules(p)?,
+            None => Some(Rules::marlas()),
+        };
+        let Some(recorded) = recorded else { return Ok(()) };
+        if recorded == self.run.model.rules {
+            return Ok(());
+        }
+        match asked {
+            None => {
+                self.run.model.rules = recorded;
+                Ok(())
+            }
+            Some(by) => Err(SpecError::Rules {
+                policy: self.policy.as_ref().map_or("the shipped policy".into(), |p| format!("policy {}", p.display())),
+                trained: recorded.describe(),
+                by: by.to_string(),
+                asked: self.run.model.rules.describe(),
+            }),
+        }
     }
 
     /// Reads a spec file as it is (defaults for the keys it leaves out; no overlay).
     pub fn load(path: &Path) -> Result<Self, SpecError> {
-        from_table(file_over_defaults(path)?, &path.display().to_string())
+        from_table(file_over_defaults(path)?, &format!("run spec {}", path.display()))
     }
 
     /// The spec as TOML text.
@@ -147,7 +202,7 @@ fn to_table(s: &RunSpec) -> Result<toml::Table, SpecError> {
 
 /// A spec file's keys: TOML, or JSON (a `summary.json`, whose `spec` object is the run's spec).
 fn read_table(path: &Path) -> Result<toml::Table, SpecError> {
-    let at = path.display().to_string();
+    let at = format!("run spec {}", path.display());
     let text = marlas_shared::limits::read_settings(path).map_err(|error| SpecError::Io { path: at.clone(), error })?;
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
         return json_table(&text).map_err(|message| SpecError::Parse { path: at, message });

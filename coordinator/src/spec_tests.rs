@@ -39,17 +39,19 @@ fn every_flag_survives_a_round_trip_through_toml() {
         "--agents=4",
         "--horizon=77",
         "--radius=6.5",
-        "--sense-radius=0.1",
+        "--set=sense_radius=0.1",
         "--history=12",
         "--start=corner",
         "--seed=9",
-        "--false-positive=0.0001",
-        "--false-negative=0.3",
-        "--avoid-radius=1.5",
-        "--beta-col=-3.25",
-        "--gamma=0.95",
-        "--stall-guard=0",
-        "--lookahead-depth=2",
+        "--set=false_positive=0.0001",
+        "--set=false_negative=0.3",
+        "--set=avoid_radius=1.5",
+        "--set=beta_col=-3.25",
+        "--set=gamma=0.95",
+        "--set=revisit_penalty=-0.5",
+        "--rules=paper",
+        "--set=rules.stall_guard=3",
+        "--set=lookahead.depth=2",
         "--comm-fail-at=20",
         "--estimation-fail-at=30",
         "--global-comm",
@@ -73,6 +75,11 @@ fn every_flag_survives_a_round_trip_through_toml() {
     assert_eq!(back, spec, "{}", std::fs::read_to_string(&file).unwrap());
     let text = std::fs::read_to_string(&file).unwrap();
     assert!(text.contains("size = \"17x23\"") && text.contains("fail = [\"2@6\", \"3@7\"]"), "{text}");
+    assert!(text.contains("[rules]\nact = \"argmax\"") && text.contains("avoidance = \"paper\""), "{text}");
+    assert!(text.contains("[lookahead]\ndepth = 2"), "{text}");
+    let m = &spec.run.model;
+    assert_eq!((m.sense_radius, m.gamma, m.beta_col, m.revisit_penalty), (Some(0.1), 0.95, -3.25, -0.5));
+    assert_eq!(m.rules, marlas_shared::config::Rules { stall_guard: 3, ..marlas_shared::config::Rules::paper() });
     // And it resolves to the same scenario as the flags.
     let (a, b) = (Scenario::from_args(&spec.run).unwrap(), Scenario::from_args(&back.run).unwrap());
     assert_eq!((a.config, a.starts, a.plan), (b.config, b.starts, b.plan));
@@ -172,4 +179,64 @@ fn a_plan_that_injects_nothing_is_no_plan() {
     let with = resolve(&["--failures", &plan.display().to_string()]).unwrap();
     assert_eq!(with, resolve(&[]).unwrap());
     assert!(with.run.plan.is_none() && with.run.failures.is_none());
+}
+
+#[test]
+fn set_overrides_any_key_after_the_spec_and_names_what_it_cannot_set() {
+    let d = dir("set");
+    let file = d.join("a.toml");
+    std::fs::write(&file, "agents = 7\ngamma = 0.8\n[rules]\nact = \"argmax\"\n").unwrap();
+    let f = file.display().to_string();
+    let s = resolve(&["--spec", &f, "--controller", "greedy", "--set", "gamma=0.5", "--set", "rules.territory=1"]).unwrap();
+    assert_eq!((s.run.model.agents, s.run.model.gamma), (7, 0.5));
+    let want = marlas_shared::config::Rules { act: marlas_shared::config::ActRule::Argmax, territory: 1.0, ..Default::default() };
+    assert_eq!(s.run.model.rules, want, "a [rules] table keeps the keys it does not name at their defaults");
+    let e = |argv: &[&str]| resolve(argv).unwrap_err().to_string();
+    assert!(e(&["--set", "gamma"]).contains("--set gamma: expected KEY=VALUE"));
+    let unknown = e(&["--set", "gamm=0.5"]);
+    assert!(unknown.contains("the command line: unknown key(s) gamm"), "{unknown}");
+    let bad = e(&["--set", "rules.avoid_on=known"]);
+    assert!(bad.contains("key rules") && bad.contains("unknown field `avoid_on`"), "{bad}");
+    let depth = resolve(&["--set", "lookahead.depth=9", "--controller", "lookahead"]).unwrap();
+    let e = Scenario::from_args(&depth.run).unwrap_err().to_string();
+    assert_eq!(e, "lookahead.depth = 9 is out of range: between 1 and 5 moves");
+}
+
+#[test]
+fn a_policy_runs_under_the_rules_its_file_records() {
+    use marlas_shared::config::Rules;
+    use marlas_shared::policy_file;
+    let d = dir("rules");
+    let paper = d.join("paper.bin");
+    std::fs::write(&paper, policy_file::join(Some(&Rules::paper()), &[])).unwrap();
+    let old = d.join("old.bin");
+    let mut v1 = policy_file::MAGIC.to_vec();
+    v1.extend_from_slice(&1u16.to_le_bytes());
+    std::fs::write(&old, v1).unwrap();
+    let p = paper.display().to_string();
+    // Nothing asked: the file's rules.
+    assert_eq!(resolve(&["--policy", &p]).unwrap().run.model.rules, Rules::paper());
+    // Asked for the same rules: fine; for others, by a flag, --set or a spec: refused naming both.
+    assert_eq!(resolve(&["--policy", &p, "--rules", "paper"]).unwrap().run.model.rules, Rules::paper());
+    let e = resolve(&["--policy", &p, "--rules", "marlas"]).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("policy {p} was trained under rules avoidance = \"paper\"")), "{e}");
+    assert!(e.contains("; --rules asks for avoidance = \"marlas\""), "{e}");
+    let e = resolve(&["--policy", &p, "--set", "rules.stall_guard=4"]).unwrap_err().to_string();
+    assert!(e.contains("--set asks for") && e.contains("stall_guard = 4"), "{e}");
+    let spec = d.join("s.toml");
+    std::fs::write(&spec, "[rules]\nterritory = 0.5\n").unwrap();
+    let e = resolve(&["--spec", &spec.display().to_string(), "--policy", &p]).unwrap_err().to_string();
+    assert!(e.contains(&format!("run spec {} asks for", spec.display())), "{e}");
+    // The shipped policy's rules are the default ones; asking it for others is refused too.
+    assert_eq!(resolve(&[]).unwrap().run.model.rules, Rules::marlas());
+    let e = resolve(&["--rules", "paper"]).unwrap_err().to_string();
+    assert!(e.starts_with("the shipped policy was trained under rules"), "{e}");
+    // A baseline, and a file that records no rules, run under the rules asked for.
+    assert_eq!(resolve(&["--controller", "greedy", "--rules", "paper"]).unwrap().run.model.rules, Rules::paper());
+    let o = old.display().to_string();
+    assert_eq!(resolve(&["--policy", &o, "--rules", "paper"]).unwrap().run.model.rules, Rules::paper());
+    assert_eq!(resolve(&["--policy", &o]).unwrap().run.model.rules, Rules::marlas());
+    // A policy file that does not load is named.
+    let e = resolve(&["--policy", "/no/such.bin"]).unwrap_err().to_string();
+    assert!(e.contains("/no/such.bin"), "{e}");
 }

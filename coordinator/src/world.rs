@@ -7,6 +7,7 @@
 //! t, or the order to stop), then [`World::step`] with the actions that arrived (a missing action
 //! holds the robot in its cell), which moves the robots to their tick t+1 cells and pays rewards.
 
+use marlas_shared::controller::Lookahead;
 use marlas_shared::config::ModelConfig;
 use marlas_shared::field::{Field, TimeVaryingMog};
 use marlas_shared::grid::Disk;
@@ -84,6 +85,7 @@ pub struct World {
     discounted_total: f64,
     collected_total: f64,
     bound: f64,
+    lookahead: Lookahead,
 }
 
 impl World {
@@ -122,6 +124,7 @@ impl World {
             collected_total: 0.0,
             bound,
             cfg,
+            lookahead: Lookahead::default(),
         }
     }
 
@@ -173,7 +176,13 @@ impl World {
             prior: self.prior(0),
             starts: self.starts.clone(),
             controller: controller.to_string(),
+            lookahead: self.lookahead,
         }
+    }
+
+    /// The world, telling the robots these lookahead parameters (default: [`Lookahead::default`]).
+    pub fn with_lookahead(self, lookahead: Lookahead) -> Self {
+        Self { lookahead, ..self }
     }
 
     fn prior(&self, tick: u32) -> Field {

@@ -42,7 +42,7 @@ fn bench(h: usize, agents: usize, history: usize, episodes: u64, repeat: usize) 
     let f = field::mixture_of_gaussians(h, h, 6, 7);
     let mut cfg = ModelConfig { agents, history_len: history, ..ModelConfig::default() };
     if let Some(w) = std::env::var("BENCH_TERRITORY").ok().and_then(|v| v.parse().ok()) {
-        cfg.territory = w;
+        cfg.rules.territory = w;
     }
     let controller = Controller::from_name("marlas", None).expect("shipped policy");
     let mut samples: Vec<f64> = Vec::new();

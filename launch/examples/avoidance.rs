@@ -4,7 +4,7 @@
 //! ```sh
 //! cargo run --release -p marlas-launch --example avoidance -- \
 //!     --field ../shared/data/andros_reef_lum_50.csv --size 80x80 --agents 20 --start corner \
-//!     --trials 6 [--avoid-on detections] [--controller independent]
+//!     --trials 6 [--rules paper] [--controller independent]
 //! ```
 //!
 //! Every `marlas sim` flag applies; trial k runs seed k. Prints the mean discounted reward and

@@ -1,6 +1,6 @@
 //! When a team's pair-wise overlap accrues: the metric of `docs/MODEL.md` ("Metrics") over the
 //! trajectories cut at tick 10, 20, 50, 100 and H, beside the share of the discounted reward
-//! collected by then (`docs/TRAINING.md`, "Approach 9"):
+//! collected by then (`docs/MODEL.md`, "Metrics"):
 //!
 //! ```sh
 //! cargo run --release -p marlas-launch --example overlap -- \

@@ -89,7 +89,7 @@ pub fn run(
 }
 
 /// One deployment episode of `controller` on a fixed `field` from `rule`'s start cells (argmax,
-/// or `cfg.act` in the first ticks): its summary and how many robots stalled
+/// or `cfg.rules.act` in the first ticks): its summary and how many robots stalled
 /// (`crate::stall`). Training's validation runs on it; experiments go through run specs.
 pub fn deploy(
     controller: &Controller,

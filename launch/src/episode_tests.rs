@@ -84,29 +84,20 @@ fn learned_policy_beats_a_random_walk() {
 
 /// Approach 6's network (`docs/candidates/dagger-ft-s3.bin`, shipped until approach 9 of
 /// docs/TRAINING.md) alone loops on consumed cells in this episode (one robot on the reef field
-/// from the row start, seed 8, found by `marlas evaluate --act argmax --avoid-on detections
-/// --avoid-replace always --avoid-moves any --territory 1 --methods marlas-noguard,marlas --starts row`); the stall guard takes it
+/// from the row start, seed 8, found by `marlas evaluate --rules paper --set rules.stall_guard=8
+/// --methods marlas-noguard,marlas --starts row`); the stall guard takes it
 /// out, and changes nothing in an episode where no robot loops. The file is fixed, so the test
 /// does not move when another network ships.
 #[test]
 fn the_stall_guard_ends_a_networks_loops() {
-    use marlas_shared::config::{ActRule, AvoidMoves, AvoidOn, AvoidReplace};
+    use marlas_shared::config::Rules;
     let net = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/candidates/dagger-ft-s3.bin");
     let marlas = Controller::from_name("marlas", Some(std::path::Path::new(net))).unwrap();
     let reef = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/andros_reef_lum_50.csv");
     let field = field::load_resampled(std::path::Path::new(reef), 30, 30).unwrap();
-    // Under the paper's argmax rule, its avoidance (raw detections, always replacing) and its
-    // inputs (no territory): the split rule, the avoidance rules and the territory weight that
-    // are defaults since change this episode.
-    let on = ModelConfig {
-        act: ActRule::Argmax,
-        avoid_on: AvoidOn::Detections,
-        avoid_replace: AvoidReplace::Always,
-        avoid_moves: AvoidMoves::Any,
-        territory: 1.0,
-        ..ModelConfig::default()
-    };
-    let off = ModelConfig { stall_guard: 0, ..on.clone() };
+    // Under the paper's rules (argmax, its avoidance and inputs) with the guard, and without.
+    let on = ModelConfig { rules: Rules { stall_guard: 8, ..Rules::paper() }, ..ModelConfig::default() };
+    let off = ModelConfig { rules: Rules::paper(), ..ModelConfig::default() };
     let (_, stalled_off) = deploy(&marlas, &field, &off, &StartRule::Row, 8).unwrap();
     let (_, stalled_on) = deploy(&marlas, &field, &on, &StartRule::Row, 8).unwrap();
     assert_eq!((stalled_off, stalled_on), (1, 0));

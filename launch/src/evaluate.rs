@@ -321,13 +321,13 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
         );
     }
     let c = Controller::of(m.kind(), policy_of(args, m.kind()))?;
-    let cfg = ModelConfig { stall_guard: 0, ..args.model.clone() };
+    let cfg = network_alone(&c, &args.model);
     cfg.validate(marlas_shared::Grid::new(30, 30)).context("impossible validation settings")?;
     let set = crate::train::ValidationSet::new(v, &args.data_dir, cfg.agents)?;
     // One pass over the seeds: the training score is seeds 0-3 of it.
     let all = crate::train::validate_detail(&c, &cfg, &set, args.trials.max(4));
     let score = all.training_score();
-    println!("validation ({v:?}, {}, network alone, act {}): {score:.4}", m.label(), cfg.act);
+    println!("validation ({v:?}, {}, network alone, act {}): {score:.4}", m.label(), cfg.rules.act);
     let detail = all.first(args.trials as usize);
     let (mean, ci) = mean_ci(&detail.per_seed);
     println!("over {} seeds: {mean:.4} ± {ci:.4} (95% CI)", args.trials);
@@ -351,10 +351,17 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     csv_rows::write(&args.out.join("validation_groups.csv"), rows)?;
     if let Some(other) = &args.against {
         let b = Controller::of(m.kind(), Some(other.as_path()))?;
-        let base = crate::train::validate_detail(&b, &cfg, &set, args.trials);
+        let base = crate::train::validate_detail(&b, &network_alone(&b, &args.model), &set, args.trials);
         print!("{}", paired(&detail, &base, &other.display().to_string()));
     }
     Ok(())
+}
+
+/// The model numbers `c` is validated under: the rules its policy file records (else those of
+/// `model`), without the stall guard (the network alone).
+fn network_alone(c: &Controller, model: &ModelConfig) -> ModelConfig {
+    let rules = c.rules().cloned().unwrap_or_else(|| model.rules.clone());
+    ModelConfig { rules: marlas_shared::config::Rules { stall_guard: 0, ..rules }, ..model.clone() }
 }
 
 /// `--against`: the paired per-seed differences of `a` minus `b` (same seeds, same settings),

@@ -1,5 +1,6 @@
-//! Model configuration: every number of the MARLAS model that the paper fixes or leaves open.
-//! Defaults are the paper's training setting; the choices the paper leaves open are explained in
+//! Model configuration: every number of the MARLAS model that the paper fixes or leaves open, and
+//! the rules a learned policy is deployed under ([`Rules`]). Defaults are the paper's training
+//! setting with the shipped policy's rules; the choices the paper leaves open are explained in
 //! `docs/MODEL.md`.
 
 use serde::{Deserialize, Serialize};
@@ -11,8 +12,9 @@ use crate::walls::Walls;
 /// The numbers that the world and every robot must agree on. This struct is also the model half
 /// of every run's flags and run spec (`marlas sim|run`, `marlas-coordinator`: flattened into
 /// `RunArgs`), so a new model parameter is added here once: its field, its default in
-/// [`Default`], its check in [`ModelConfig::validate`]; the flag, the spec key and the wire
-/// follow. Flags are the field names with `-`; spec keys are the field names.
+/// [`Default`], its check in [`ModelConfig::validate`]; the spec key and the wire follow. Spec
+/// keys are the field names. The numbers users vary are flags too (`--agents`, ...); the
+/// paper's constants are spec keys only, set from the command line with `--set key=value`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct ModelConfig {
@@ -22,191 +24,157 @@ pub struct ModelConfig {
     /// Time budget H: the number of moves each robot makes
     #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().horizon))]
     pub horizon: u32,
-    /// Communication (and, unless --sense-radius, sensing) radius d_cr in cells (Euclidean)
+    /// Communication (and sensing, unless the spec key sense_radius says otherwise) radius d_cr in cells (Euclidean)
     #[cfg_attr(feature = "cli", arg(long, visible_alias = "radius", allow_hyphen_values = true,
         default_value_t = ModelConfig::default().comm_radius))]
     pub comm_radius: f64,
-    /// Sensing radius for teammate detection (none: the communication radius, as in the paper;
-    /// a resolved run always holds a value, see [`ModelConfig::resolved`])
-    #[cfg_attr(feature = "cli", arg(long, allow_hyphen_values = true))]
-    pub sense_radius: Option<f64>,
     /// History length l exchanged between robots
     #[cfg_attr(feature = "cli", arg(long, visible_alias = "history", default_value_t = ModelConfig::default().history_len))]
     pub history_len: usize,
+    /// The rules a learned policy runs under: marlas (the shipped policy's) or paper (the
+    /// paper's avoidance and inputs, argmax, no stall guard); a policy file that records its
+    /// rules brings them itself (docs/MODEL.md, "Rules"; each rule is a spec key under [rules])
+    #[cfg_attr(feature = "cli", arg(long, value_name = "PRESET", default_value = "marlas", value_parser = Rules::preset))]
+    #[serde(default)]
+    pub rules: Rules,
+    /// Sensing radius for teammate detection (none: the communication radius, as in the paper;
+    /// a resolved run always holds a value, see [`ModelConfig::resolved`])
+    #[cfg_attr(feature = "cli", arg(skip))]
+    pub sense_radius: Option<f64>,
     /// Per-cell probability that a cell inside the sensing disk reads "occupied" when it is not
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().false_positive))]
+    #[cfg_attr(feature = "cli", arg(skip = ModelConfig::default().false_positive))]
     pub false_positive: f64,
     /// Probability that a teammate inside the sensing disk is missed
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().false_negative))]
+    #[cfg_attr(feature = "cli", arg(skip = ModelConfig::default().false_negative))]
     pub false_negative: f64,
     /// Collision-avoidance range d_o in cells
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().avoid_radius))]
+    #[cfg_attr(feature = "cli", arg(skip = ModelConfig::default().avoid_radius))]
     pub avoid_radius: f64,
-    /// Where collision avoidance takes the teammates to be: known (a teammate whose history of
-    /// this tick arrived is where that history ends; any other where the sensor detected it on
-    /// this tick and, within one move, on the previous one) or detections (every raw sensor
-    /// detection, false positives included: the rule before; docs/MODEL.md, "Collision avoidance")
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().avoid_on))]
-    #[serde(default = "AvoidOn::before")]
-    pub avoid_on: AvoidOn,
-    /// When avoidance replaces the controller's move: unless-away (not when the move already
-    /// points away from the teammates within d_o) or always (the paper's wording, the rule
-    /// before; docs/MODEL.md, "Collision avoidance")
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().avoid_replace))]
-    #[serde(default = "AvoidReplace::before")]
-    pub avoid_replace: AvoidReplace,
-    /// Which moves collision avoidance and the split rule choose among: leaving (only moves onto
-    /// the neighbour they point at; avoidance's own move and its random escape also not into a
-    /// cell where it places a teammate, unless no move is left; a controller move that
-    /// --avoid-replace unless-away lets stand is not checked), strict (leaving, and the move
-    /// unless-away lets stand must be one of that set too) or any (every move not into a wall,
-    /// including a move off the grid, which stays: the rule before; docs/MODEL.md, "Collision
-    /// avoidance")
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().avoid_moves))]
-    #[serde(default = "AvoidMoves::before")]
-    pub avoid_moves: AvoidMoves,
     /// Collision penalty beta_col (per other robot in the same cell)
-    #[cfg_attr(feature = "cli", arg(long, allow_hyphen_values = true, default_value_t = ModelConfig::default().beta_col))]
+    #[cfg_attr(feature = "cli", arg(skip = ModelConfig::default().beta_col))]
     pub beta_col: f64,
     /// Discount factor gamma
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().gamma))]
+    #[cfg_attr(feature = "cli", arg(skip = ModelConfig::default().gamma))]
     pub gamma: f64,
     /// Training reward for entering a cell whose data is already consumed (the paper's "set to a
     /// negative value"); metrics never include it
-    #[cfg_attr(feature = "cli", arg(long, allow_hyphen_values = true,
-        default_value_t = ModelConfig::default().revisit_penalty))]
+    #[cfg_attr(feature = "cli", arg(skip = ModelConfig::default().revisit_penalty))]
     pub revisit_penalty: f64,
-    /// Stall-guard window in ticks of the learned policies, 0 = off: a robot whose last
-    /// `stall_guard` cells all held no value in its belief, over at most half as many distinct
-    /// cells, heads for the nearest valued cell (docs/MODEL.md, "Stall guard"; a deployment rule,
-    /// not the paper's; training rollouts run without it)
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().stall_guard))]
-    pub stall_guard: u32,
-    /// Depth d of the lookahead controller (8^d move sequences scored per decision, 1 to 5)
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().lookahead_depth))]
-    pub lookahead_depth: u32,
-    /// Deployment rule of the learned policies: argmax, sample or split (robots sharing a cell
-    /// take distinct moves ranked by their policy, lower id first; docs/MODEL.md, "Deployment
-    /// rule"); training rollouts always sample
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().act))]
-    pub act: ActRule,
-    /// The first ticks to which --act sample or split applies (argmax afterwards)
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().act_ticks))]
-    pub act_ticks: u32,
-    /// Territory weight of the MARLAS policy, in [0, 1]: its belief-map inputs count value a
-    /// teammate is nearer to (under --territory-metric, from where that teammate was last known)
-    /// at this weight, and value as near to it as to the nearest teammate halfway to 1; 1 = off,
-    /// the paper's inputs (docs/MODEL.md, "Territory"; training rollouts use it too; the shipped
-    /// policy was fine-tuned under the default)
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().territory))]
-    #[serde(default = "territory_before")]
+}
+
+/// The rules a learned policy is trained and deployed under: what its inputs mean, how
+/// collision avoidance treats its moves, how it picks a move. A policy file records the rules it
+/// was trained under (`marlas_agent::policy`), and a run of that file takes them from it. Two
+/// presets: [`Rules::marlas`] (the default, the shipped policy's) and [`Rules::paper`] (the
+/// paper's setting). Spec keys under `[rules]`; keys left out take the marlas values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Rules {
+    /// Collision avoidance: marlas or paper ([`AvoidRule`]).
+    pub avoidance: AvoidRule,
+    /// Territory weight in [0, 1]: the policy's belief-map inputs count value a teammate reaches
+    /// first (by straight-line distance from where it was last known) at this weight, and value
+    /// it reaches as soon as the nearest teammate halfway to 1; 1 = off, the paper's inputs.
     pub territory: f64,
     /// Ticks a teammate's last history keeps its territory: a teammate not heard from for longer
-    /// (out of range, failed, or never heard) claims nothing (docs/MODEL.md, "Territory")
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().territory_stale))]
-    #[serde(default = "territory_stale_before")]
+    /// claims nothing.
     pub territory_stale: u32,
-    /// How the territory weight decides who reaches a cell first: line (straight-line distance,
-    /// the travel time of a boat that is not held to the grid), moves (fewest 8-connected moves,
-    /// the rule before) or moves-then-line (fewest moves, ties to the shorter line;
-    /// docs/MODEL.md, "Territory")
-    #[cfg_attr(feature = "cli", arg(long, default_value_t = ModelConfig::default().territory_metric))]
-    #[serde(default = "TerritoryMetric::before")]
-    pub territory_metric: TerritoryMetric,
+    /// How a deployed policy picks its move: split or argmax ([`ActRule`]); training samples.
+    pub act: ActRule,
+    /// The first ticks `act = "split"` applies to (argmax afterwards).
+    pub act_ticks: u32,
+    /// Stall-guard window in ticks, 0 = off: a robot whose last `stall_guard` cells all held no
+    /// value in its belief, over at most half as many distinct cells, heads for the nearest
+    /// valued cell (a deployment rule; training rollouts run without it).
+    pub stall_guard: u32,
 }
 
-/// The staleness rule of runs whose spec predates it (their territory weight is 1, so unused).
-fn territory_stale_before() -> u32 {
-    ModelConfig::default().territory_stale
+impl Default for Rules {
+    fn default() -> Self {
+        Self::marlas()
+    }
 }
 
-/// The territory weight of runs whose spec predates the choice: off.
-fn territory_before() -> f64 {
-    1.0
+impl Rules {
+    /// The preset names `--rules` takes.
+    pub const PRESETS: [&'static str; 2] = ["marlas", "paper"];
+
+    /// The shipped policy's rules, the default.
+    pub fn marlas() -> Self {
+        Self {
+            avoidance: AvoidRule::Marlas,
+            territory: 0.5,
+            territory_stale: 20,
+            act: ActRule::Split,
+            act_ticks: 20,
+            stall_guard: 8,
+        }
+    }
+
+    /// The paper's rules: its collision avoidance, its inputs (no territory weight), argmax
+    /// deployment, no stall guard.
+    pub fn paper() -> Self {
+        Self { avoidance: AvoidRule::Paper, territory: 1.0, act: ActRule::Argmax, stall_guard: 0, ..Self::marlas() }
+    }
+
+    /// The preset called `name` (`--rules`).
+    pub fn preset(name: &str) -> Result<Self, String> {
+        match name {
+            "marlas" => Ok(Self::marlas()),
+            "paper" => Ok(Self::paper()),
+            other => Err(format!("unknown rules preset '{other}': use {}", one_of(&Self::PRESETS))),
+        }
+    }
+
+    /// The rules as one line of spec keys (`avoidance = "marlas", territory = 0.5, ...`), for
+    /// messages that compare two sets of rules.
+    pub fn describe(&self) -> String {
+        format!(
+            "avoidance = \"{}\", territory = {}, territory_stale = {}, act = \"{}\", act_ticks = {}, stall_guard = {}",
+            self.avoidance, self.territory, self.territory_stale, self.act, self.act_ticks, self.stall_guard
+        )
+    }
+
+    /// Refuses rules that cannot work.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check((0.0..=1.0).contains(&self.territory), "rules.territory", self.territory, "in [0, 1] (1 = off)")?;
+        check(self.territory_stale <= 100_000, "rules.territory_stale", self.territory_stale, "at most 100000 ticks")?;
+        check(self.act_ticks <= 100_000, "rules.act_ticks", self.act_ticks, "at most 100000 ticks")?;
+        check(self.stall_guard <= 1000, "rules.stall_guard", self.stall_guard, "between 0 (off) and 1000 ticks")
+    }
 }
 
-/// Where collision avoidance takes the teammates it steers away from (`docs/MODEL.md`,
-/// "Collision avoidance").
+/// Collision avoidance (`docs/MODEL.md`, "Collision avoidance"): within d_o of a teammate the
+/// controller's move is replaced by the move best aligned with the repulsive force.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum AvoidOn {
-    /// A teammate whose history of this tick arrived is at the cell that history ends on (its
-    /// true cell); one not heard from this tick is where the sensor detected it on this tick
-    /// and, within one move, on the previous tick (a 2-of-2 track confirmation).
-    Known,
-    /// This tick's sensor detections of every teammate, false positives included.
-    Detections,
+pub enum AvoidRule {
+    /// Teammates are where the robot knows them to be: a teammate whose history of this tick
+    /// arrived at the cell it ends on, any other where the sensor detected it on this tick and,
+    /// within one move, on the previous one. A controller move that already points away from
+    /// them stands. Avoidance picks only moves that leave the cell, and not onto a teammate
+    /// within d_o unless no other move is left.
+    Marlas,
+    /// The paper's rule: every raw detection (false positives included) repels, every move is
+    /// replaced while a teammate is within d_o, and any move not into a wall may be chosen
+    /// (a move off the grid stays in the cell).
+    Paper,
 }
 
-impl AvoidOn {
-    /// The rule of runs whose spec predates the choice.
-    fn before() -> Self {
-        AvoidOn::Detections
+impl AvoidRule {
+    /// Whether avoidance steers from known teammates (else from every raw detection).
+    pub fn known_teammates(self) -> bool {
+        self == AvoidRule::Marlas
     }
-}
 
-/// When collision avoidance replaces the controller's move (`docs/MODEL.md`, "Collision
-/// avoidance").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum AvoidReplace {
-    /// Unless the move points away from the teammates within d_o (a positive component along
-    /// the repulsive force) and none shares the cell.
-    UnlessAway,
-    /// Whenever a teammate is within d_o (the paper: "their actions generated from learned
-    /// policy are replaced with a repulsive force").
-    Always,
-}
-
-impl AvoidReplace {
-    /// The rule of runs whose spec predates the choice.
-    fn before() -> Self {
-        AvoidReplace::Always
+    /// Whether a controller move that points away from the teammates stands.
+    pub fn keeps_moves_away(self) -> bool {
+        self == AvoidRule::Marlas
     }
-}
 
-/// How the territory weight decides who reaches a cell first (`docs/MODEL.md`, "Territory").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TerritoryMetric {
-    /// Straight-line (Euclidean) distance; equal distances tie.
-    Line,
-    /// Fewest 8-connected moves (Chebyshev distance; the rule before 2026-12-17); equal counts tie.
-    Moves,
-    /// Fewest moves, and among equal counts the shorter straight line.
-    MovesThenLine,
-}
-
-impl TerritoryMetric {
-    /// The rule of runs whose spec predates the choice.
-    fn before() -> Self {
-        TerritoryMetric::Moves
-    }
-}
-
-/// Which moves collision avoidance and the `split` deployment rule choose among (`docs/MODEL.md`,
-/// "Collision avoidance").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum AvoidMoves {
-    /// Moves that leave the cell (a move off the grid stays, so it is left out), and of those,
-    /// for avoidance, none into a cell where a teammate is placed; when that leaves no move,
-    /// every allowed move as under `Any`.
-    Leaving,
-    /// Every move not into a wall (the rule before 2026-12-17): at the grid's edge a move off
-    /// the grid, which stays in the cell, can be chosen, so a robot in a corner is held there
-    /// while a teammate is within d_o.
-    Any,
-    /// `Leaving`, and the controller's move that `AvoidReplace::UnlessAway` lets stand must be
-    /// in the same set: a move that points away but off the grid, or onto a teammate within d_o,
-    /// is replaced like any other.
-    Strict,
-}
-
-impl AvoidMoves {
-    /// The rule of runs whose spec predates the choice.
-    fn before() -> Self {
-        AvoidMoves::Any
+    /// Whether avoidance and the split rule pick only moves that leave the cell.
+    pub fn leaving_only(self) -> bool {
+        self == AvoidRule::Marlas
     }
 }
 
@@ -216,12 +184,10 @@ impl AvoidMoves {
 pub enum ActRule {
     /// The most probable allowed move every tick (the paper's deployment).
     Argmax,
-    /// For the first `act_ticks` ticks a draw from the policy (the robot's own seeded stream).
-    Sample,
     /// For the first `act_ticks` ticks, robots that know they share a cell (a teammate's history
     /// of this tick ends on it) take distinct moves: the one with the r-th lowest id among them
     /// takes its policy's (r+1)-th most probable allowed move, and collision avoidance does not
-    /// replace it. The default: it wins on the validation fields (`docs/TRAINING.md`).
+    /// replace it; argmax otherwise.
     Split,
 }
 
@@ -259,11 +225,8 @@ fn one_of(names: &[&str]) -> String {
     }
 }
 
-named_values!(AvoidOn, "avoidance source", Known => "known", Detections => "detections");
-named_values!(TerritoryMetric, "territory metric", Line => "line", Moves => "moves", MovesThenLine => "moves-then-line");
-named_values!(AvoidMoves, "avoidance move set", Leaving => "leaving", Any => "any", Strict => "strict");
-named_values!(AvoidReplace, "avoidance replacement rule", UnlessAway => "unless-away", Always => "always");
-named_values!(ActRule, "deployment rule", Argmax => "argmax", Sample => "sample", Split => "split");
+named_values!(AvoidRule, "avoidance rule", Marlas => "marlas", Paper => "paper");
+named_values!(ActRule, "deployment rule", Argmax => "argmax", Split => "split");
 
 impl Default for ModelConfig {
     fn default() -> Self {
@@ -271,24 +234,15 @@ impl Default for ModelConfig {
             agents: 5,
             horizon: 200,
             comm_radius: 10.0,
-            sense_radius: None,
             history_len: 50,
+            rules: Rules::marlas(),
+            sense_radius: None,
             false_positive: 0.001,
             false_negative: 0.05,
             avoid_radius: 2.0,
-            avoid_on: AvoidOn::Known,
-            avoid_replace: AvoidReplace::UnlessAway,
-            avoid_moves: AvoidMoves::Leaving,
             beta_col: -2.0,
             gamma: 0.9,
             revisit_penalty: -0.1,
-            stall_guard: 8,
-            lookahead_depth: 3,
-            act: ActRule::Split,
-            act_ticks: 20,
-            territory: 0.5,
-            territory_stale: 20,
-            territory_metric: TerritoryMetric::Line,
         }
     }
 }
@@ -353,17 +307,7 @@ impl ModelConfig {
             self.revisit_penalty,
             "a finite number <= 0",
         )?;
-        check(self.stall_guard <= 1000, "stall_guard", self.stall_guard, "between 0 (off) and 1000 ticks")?;
-        check(
-            (1..=5).contains(&self.lookahead_depth),
-            "lookahead_depth",
-            self.lookahead_depth,
-            "between 1 and 5 moves",
-        )?;
-        check(self.act_ticks <= 100_000, "act_ticks", self.act_ticks, "at most 100000 ticks")?;
-        check((0.0..=1.0).contains(&self.territory), "territory", self.territory, "in [0, 1] (1 = off)")?;
-        check(self.territory_stale <= 100_000, "territory_stale", self.territory_stale, "at most 100000 ticks")?;
-        Ok(())
+        self.rules.validate()
     }
 }
 
@@ -454,30 +398,35 @@ mod tests {
 
     #[test]
     fn setting_values_print_as_they_parse_and_a_stranger_is_named() {
-        for a in [ActRule::Argmax, ActRule::Sample, ActRule::Split] {
+        for a in [ActRule::Argmax, ActRule::Split] {
             assert_eq!(a.to_string().parse::<ActRule>(), Ok(a));
-        }
-        for a in [AvoidOn::Known, AvoidOn::Detections] {
-            assert_eq!(a.to_string().parse::<AvoidOn>(), Ok(a));
-        }
-        for a in [AvoidReplace::UnlessAway, AvoidReplace::Always] {
-            assert_eq!(a.to_string().parse::<AvoidReplace>(), Ok(a));
-            // The flag's spelling is the spec's (serde) spelling.
+            // The name's spelling is the spec's (serde) spelling.
             assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
         }
-        for a in [TerritoryMetric::Line, TerritoryMetric::Moves, TerritoryMetric::MovesThenLine] {
-            assert_eq!(a.to_string().parse::<TerritoryMetric>(), Ok(a));
+        for a in [AvoidRule::Marlas, AvoidRule::Paper] {
+            assert_eq!(a.to_string().parse::<AvoidRule>(), Ok(a));
             assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
         }
-        for a in [AvoidMoves::Leaving, AvoidMoves::Any, AvoidMoves::Strict] {
-            assert_eq!(a.to_string().parse::<AvoidMoves>(), Ok(a));
-            assert_eq!(serde_json::to_string(&a).unwrap(), format!("\"{a}\""));
-        }
+        assert_eq!("greedy".parse::<ActRule>(), Err("unknown deployment rule 'greedy': use argmax or split".into()));
+        assert_eq!("x".parse::<AvoidRule>(), Err("unknown avoidance rule 'x': use marlas or paper".into()));
+    }
+
+    #[test]
+    fn the_presets_and_their_names() {
+        assert_eq!(Rules::preset("marlas"), Ok(Rules::default()));
+        let paper = Rules::preset("paper").unwrap();
+        assert_eq!((paper.avoidance, paper.territory, paper.act, paper.stall_guard), (AvoidRule::Paper, 1.0, ActRule::Argmax, 0));
+        assert_eq!(Rules::preset("lab"), Err("unknown rules preset 'lab': use marlas or paper".into()));
         assert_eq!(
-            "greedy".parse::<ActRule>(),
-            Err("unknown deployment rule 'greedy': use argmax, sample or split".into())
+            Rules::marlas().describe(),
+            "avoidance = \"marlas\", territory = 0.5, territory_stale = 20, act = \"split\", act_ticks = 20, stall_guard = 8"
         );
-        assert_eq!("x".parse::<AvoidOn>(), Err("unknown avoidance source 'x': use known or detections".into()));
+        // A [rules] table that names some keys takes the marlas values for the others; a
+        // stranger is refused by name.
+        let some: Rules = serde_json::from_str(r#"{"avoidance": "paper", "territory": 1.0}"#).unwrap();
+        assert_eq!(some, Rules { avoidance: AvoidRule::Paper, territory: 1.0, ..Rules::marlas() });
+        let e = serde_json::from_str::<Rules>(r#"{"avoid_on": "known"}"#).unwrap_err().to_string();
+        assert!(e.contains("unknown field `avoid_on`"), "{e}");
     }
 
     #[test]
@@ -488,15 +437,21 @@ mod tests {
         assert!(matches!(bad.validate(g), Err(ConfigError::OutOfRange { name: "comm_radius", .. })));
         let crowd = ModelConfig { agents: 10, ..ModelConfig::default() };
         assert_eq!(crowd.validate(Grid::new(3, 3)), Err(ConfigError::TooManyRobots { agents: 10, h: 3, w: 3 }));
+        let with = |rules: Rules| ModelConfig { rules, ..ModelConfig::default() };
         for territory in [f64::NAN, -0.1, 1.5, f64::INFINITY] {
-            let bad = ModelConfig { territory, ..ModelConfig::default() };
-            assert!(matches!(bad.validate(g), Err(ConfigError::OutOfRange { name: "territory", .. })), "{territory}");
+            let bad = with(Rules { territory, ..Rules::marlas() });
+            assert!(matches!(bad.validate(g), Err(ConfigError::OutOfRange { name: "rules.territory", .. })), "{territory}");
         }
         for territory in [0.0, 1.0] {
-            ModelConfig { territory, ..ModelConfig::default() }.validate(g).unwrap();
+            with(Rules { territory, ..Rules::marlas() }).validate(g).unwrap();
         }
-        let stale = ModelConfig { territory_stale: 100_001, ..ModelConfig::default() };
-        assert!(matches!(stale.validate(g), Err(ConfigError::OutOfRange { name: "territory_stale", .. })));
+        with(Rules::paper()).validate(g).unwrap();
+        let stale = with(Rules { territory_stale: 100_001, ..Rules::marlas() });
+        assert!(matches!(stale.validate(g), Err(ConfigError::OutOfRange { name: "rules.territory_stale", .. })));
+        let ticks = with(Rules { act_ticks: 100_001, ..Rules::marlas() });
+        assert!(matches!(ticks.validate(g), Err(ConfigError::OutOfRange { name: "rules.act_ticks", .. })));
+        let guard = with(Rules { stall_guard: 1001, ..Rules::marlas() });
+        assert!(matches!(guard.validate(g), Err(ConfigError::OutOfRange { name: "rules.stall_guard", .. })));
     }
 
     #[test]

@@ -71,6 +71,36 @@ impl ControllerKind {
     }
 }
 
+/// The lookahead planner's parameters: the run spec's `[lookahead]` table
+/// (`--set lookahead.depth=4`), carried to every robot in the Setup.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Lookahead {
+    /// Depth d: 8^d move sequences scored per decision, 1 to 5.
+    pub depth: u32,
+}
+
+impl Default for Lookahead {
+    fn default() -> Self {
+        Self { depth: 3 }
+    }
+}
+
+impl Lookahead {
+    /// Refuses a depth the planner cannot afford.
+    pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
+        if (1..=5).contains(&self.depth) {
+            Ok(())
+        } else {
+            Err(crate::config::ConfigError::OutOfRange {
+                name: "lookahead.depth",
+                value: self.depth.to_string(),
+                expected: "between 1 and 5 moves",
+            })
+        }
+    }
+}
+
 impl std::str::FromStr for ControllerKind {
     type Err = UnknownController;
 

@@ -10,6 +10,8 @@ pub mod field;
 pub mod geo;
 pub mod grid;
 pub mod limits;
+pub mod overlay;
+pub mod policy_file;
 pub mod net;
 pub mod protocol;
 pub mod rng;

@@ -179,7 +179,7 @@ pub fn brain_parts(cfg: &ModelConfig, grid: Grid) -> Vec<Part> {
             flags: "--size and --history",
             bytes: mul(&[cfg.history_len as u64 + 5, cells, 4]).saturating_add(sat),
         },
-        Part { what: "sensing disks", flags: "--sense-radius (or --radius) and --size", bytes: mul(&[disk, 16]) },
+        Part { what: "sensing disks", flags: "sense_radius (or --radius) and --size", bytes: mul(&[disk, 16]) },
         Part {
             what: "sensor readings",
             flags: "--horizon and --agents",

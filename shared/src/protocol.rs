@@ -10,7 +10,7 @@ use crate::RobotId;
 use crate::grid::{Cell, Grid};
 
 /// Bumped whenever the encoding of any message changes (golden-byte tests pin it).
-pub const PROTOCOL_VERSION: u16 = 9;
+pub const PROTOCOL_VERSION: u16 = 10;
 
 /// What every payload on the wire is: the version, then the message.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,6 +72,8 @@ pub mod coordinator_to_agent {
         pub starts: Vec<Cell>,
         /// The controller every robot runs (`marlas`, `greedy`, ...).
         pub controller: String,
+        /// The lookahead controller's parameters.
+        pub lookahead: crate::controller::Lookahead,
     }
 
     /// The noisy detections of one teammate inside the observer's sensing disk.
@@ -288,18 +290,18 @@ mod tests {
     fn golden_bytes() {
         // Pin the wire: changing these bytes is a protocol change (bump PROTOCOL_VERSION).
         let act = AgentMsg::Act { robot: 2, tick: 300, action: 5 };
-        assert_eq!(encode(&act), vec![9, 1, 2, 172, 2, 5]);
+        assert_eq!(encode(&act), vec![10, 1, 2, 172, 2, 5]);
         let hist = HistoryMsg {
             sender: 1,
             tick: 2,
             history: CompactHistory::encode(&[Cell::new(1, 1), Cell::new(0, 1), Cell::new(0, 2)]),
         };
-        assert_eq!(encode(&hist), vec![9, 1, 2, 1, 1, 2, 1, 16, 0]);
+        assert_eq!(encode(&hist), vec![10, 1, 2, 1, 1, 2, 1, 16, 0]);
     }
 
     #[test]
     fn golden_bytes_of_a_prior_with_nodata() {
-        // The prior map carries its nodata cells (walls) to every robot (since version 3).
+        // The prior map carries its nodata cells (walls) to every robot.
         use super::coordinator_to_agent::{Observation, WorldMsg};
         let prior = crate::field::Field::with_nodata(1, 2, vec![0.5, 7.0], vec![false, true]).unwrap();
         let obs = WorldMsg::Observe(Observation {
@@ -310,7 +312,7 @@ mod tests {
             estimation: true,
             new_prior: Some(prior),
         });
-        let mut want = vec![9, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
+        let mut want = vec![10, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
         want.extend_from_slice(&0.5f64.to_le_bytes());
         want.extend_from_slice(&0.0f64.to_le_bytes());
         want.extend_from_slice(&[2, 0, 1]);
@@ -319,24 +321,15 @@ mod tests {
     }
 
     #[test]
-    fn the_setup_carries_the_avoidance_and_territory_rules() {
-        // Version 5: the Setup's config holds `avoid_on` and `avoid_replace`; version 6 adds
-        // `territory` and `territory_stale`; version 7 `avoid_moves`; version 8 `territory_metric`;
-        // version 9 the `strict` move set.
+    fn the_setup_carries_the_rules() {
         use super::coordinator_to_agent::{Setup, WorldMsg};
-        use crate::config::{AvoidMoves, AvoidOn, AvoidReplace, ModelConfig, TerritoryMetric};
-        let d = ModelConfig::default;
+        use crate::config::{ActRule, ModelConfig, Rules};
+        let with = |rules: Rules| ModelConfig { rules, ..ModelConfig::default() };
         let configs = [
-            ModelConfig { avoid_on: AvoidOn::Known, avoid_replace: AvoidReplace::UnlessAway, ..d() },
-            ModelConfig { avoid_on: AvoidOn::Detections, avoid_replace: AvoidReplace::Always, ..d() },
-            ModelConfig { avoid_moves: AvoidMoves::Any, ..d() },
-            ModelConfig { avoid_moves: AvoidMoves::Leaving, ..d() },
-            ModelConfig { avoid_moves: AvoidMoves::Strict, ..d() },
-            ModelConfig { territory: 1.0, ..d() },
-            ModelConfig { territory: 0.5, territory_stale: 7, ..d() },
-            ModelConfig { territory: 0.0, ..d() },
-            ModelConfig { territory_metric: TerritoryMetric::Moves, ..d() },
-            ModelConfig { territory_metric: TerritoryMetric::MovesThenLine, ..d() },
+            with(Rules::marlas()),
+            with(Rules::paper()),
+            with(Rules { territory: 0.0, territory_stale: 7, ..Rules::marlas() }),
+            with(Rules { act: ActRule::Argmax, act_ticks: 3, stall_guard: 0, ..Rules::paper() }),
         ];
         for config in configs {
             let setup = Setup {
@@ -345,6 +338,7 @@ mod tests {
                 prior: crate::field::Field::new(2, 2, vec![1.0; 4]).unwrap(),
                 starts: vec![Cell::new(0, 0)],
                 controller: "marlas".into(),
+                lookahead: crate::controller::Lookahead { depth: 2 },
             };
             let msg = WorldMsg::Setup(Box::new(setup));
             assert_eq!(decode::<WorldMsg>(&encode(&msg)).unwrap(), msg);

@@ -75,6 +75,7 @@ fn histories_setups_and_acts() {
         prior: crate::field::Field::zeros(5, 5),
         starts: vec![Cell::new(0, 0), Cell::new(4, 4)],
         controller: "greedy".into(),
+        lookahead: Default::default(),
     };
     assert_eq!(setup(1, &s), Ok(()));
     assert!(setup(2, &s).is_err());

@@ -71,8 +71,8 @@ fn the_lookahead_planner_with_a_non_default_depth() {
             "40",
             "--controller",
             "lookahead",
-            "--lookahead-depth",
-            "2",
+            "--set",
+            "lookahead.depth=2",
             "--start",
             "corner",
         ],
@@ -89,10 +89,21 @@ fn robots_spread_over_three_routers() {
 
 #[test]
 fn the_split_deployment_rule_from_a_shared_corner() {
-    equivalent("eqsplit", &["--agents", "4", "--horizon", "40", "--start", "corner", "--act", "split"], &[]);
+    equivalent("eqsplit", &["--agents", "4", "--horizon", "40", "--start", "corner"], &[]);
 }
 
 #[test]
-fn the_sampled_deployment_rule() {
-    equivalent("eqsample", &["--agents", "3", "--horizon", "40", "--act", "sample", "--act-ticks", "30"], &[]);
+fn the_papers_rules_on_a_policy_that_records_none() {
+    // A format-1 policy file (no recorded rules) runs under the rules asked for, here the paper's.
+    let dir = std::env::temp_dir().join(format!("marlas-eqpaper-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let shipped = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../agent/policies/marlas.bin")).unwrap();
+    let (_, network) = marlas_shared::policy_file::split(&shipped, "marlas.bin").unwrap();
+    let mut v1 = marlas_shared::policy_file::MAGIC.to_vec();
+    v1.extend_from_slice(&1u16.to_le_bytes());
+    v1.extend_from_slice(network);
+    let old = dir.join("v1.bin");
+    std::fs::write(&old, v1).unwrap();
+    let old = old.display().to_string();
+    equivalent("eqpaper", &["--agents", "3", "--horizon", "40", "--rules", "paper", "--policy", &old], &[]);
 }

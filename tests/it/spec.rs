@@ -22,8 +22,8 @@ fn a_runs_spec_toml_re_runs_it_exactly() {
         "5",
         "--controller",
         "lookahead",
-        "--lookahead-depth",
-        "2",
+        "--set",
+        "lookahead.depth=2",
         "--comm-fail-at",
         "30",
     ];

@@ -1,4 +1,4 @@
-//! Depth-d lookahead: the planner a practitioner would try instead of learning (issue 10).
+//! Depth-d lookahead: the planner a practitioner would try instead of learning.
 //!
 //! Each robot, on its own belief map F_hat, scores every sequence of `depth` moves by
 //! sum_k gamma^(k-1) * F_hat(x_k) * free(x_k, k), counting a cell once per sequence (and never the

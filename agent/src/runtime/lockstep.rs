@@ -203,6 +203,9 @@ impl AgentCore {
             Ok(kind) => Controller::with_policy(kind, self.policy.clone()),
             Err(e) => return out.push(Out::Fatal(format!("setup refused: {e}"))),
         };
+        if let Err(e) = controller.check_rules(&setup.config.rules) {
+            return out.push(Out::Fatal(format!("setup refused: {e}")));
+        }
         match Brain::new(self.id, setup, controller, Selection::Argmax) {
             Ok(b) => {
                 self.history_len = setup.config.history_len;

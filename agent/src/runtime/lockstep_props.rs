@@ -102,6 +102,7 @@ fn setup() -> impl Strategy<Value = Setup> {
                 prior,
                 starts,
                 controller: controller.to_string(),
+                lookahead: Default::default(),
             }
         })
 }

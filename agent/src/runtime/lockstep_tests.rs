@@ -15,6 +15,7 @@ fn setup(agents: usize) -> Setup {
         prior: field::by_name("mog", 12, 12, 7).unwrap(),
         starts: (0..agents).map(|i| Cell::new(0, 2 * i as u16)).collect(),
         controller: "greedy".into(),
+        lookahead: Default::default(),
     }
 }
 

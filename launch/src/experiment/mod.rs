@@ -105,7 +105,8 @@ pub struct ExperimentArgs {
 /// A method as the experiments run it.
 #[derive(Debug, Clone)]
 pub enum Method {
-    /// Every robot runs `controller`; `history` overrides l and `stall_guard` the guard's window.
+    /// Every robot runs `controller` (under the rules its policy records); `history` overrides l
+    /// and `stall_guard` the guard's window.
     Brain { label: String, controller: Controller, history: Option<usize>, stall_guard: Option<u32> },
     /// The centralised planner that sees the truth.
     Oracle,
@@ -220,9 +221,13 @@ impl Setting {
         if self.field_per_trial {
             run.field_seed = seed;
         }
-        if let Method::Brain { history, stall_guard, .. } = method {
+        if let Method::Brain { controller, history, stall_guard, .. } = method {
+            // A policy runs under the rules its file records.
+            if let Some(rules) = controller.rules() {
+                run.model.rules = rules.clone();
+            }
             run.model.history_len = history.unwrap_or(run.model.history_len);
-            run.model.stall_guard = stall_guard.unwrap_or(run.model.stall_guard);
+            run.model.rules.stall_guard = stall_guard.unwrap_or(run.model.rules.stall_guard);
         }
         run
     }

@@ -1,10 +1,7 @@
 //! `team-size` (paper Fig. 5 and 6): N = 2, 5, 10, 15, 20 robots on the reef field with its side
 //! scaled by sqrt(N) (26, 40, 57, 69, 80), all starting in the upper-left cell, d_cr = 10,
 //! H = 200. Standard deviation of discounted reward across robots, and coverage.
-//!
-//! Every setting runs the full number of trials: with the support-window teammate filter a brain
-//! step at 80x80 with N = 20 is cheap enough (`scripts/bench-scale.sh`) that the quarter-trial cut of
-//! N = 15 and 20 is no longer needed.
+//! Every setting runs the full number of trials.
 
 use std::path::Path;
 

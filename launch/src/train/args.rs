@@ -227,7 +227,8 @@ fn is_two(n: &usize) -> bool {
 impl TrainArgs {
     pub(super) fn config(&self) -> ModelConfig {
         // Rollouts and validation measure the network alone; the guard is a deployment rule.
-        ModelConfig { stall_guard: 0, ..self.model.clone() }.resolved()
+        let rules = marlas_shared::config::Rules { stall_guard: 0, ..self.model.rules.clone() };
+        ModelConfig { rules, ..self.model.clone() }.resolved()
     }
 
     /// What a checkpoint must have been trained with to be resumed: every flag that changes an

@@ -15,7 +15,7 @@ fn cfg(agents: usize, horizon: u32) -> ModelConfig {
         comm_radius: 5.0,
         sense_radius: Some(5.0),
         history_len: 8,
-        stall_guard: 0,
+        rules: marlas_shared::config::Rules { stall_guard: 0, ..Default::default() },
         ..ModelConfig::default()
     }
 }

@@ -187,6 +187,8 @@ fn initial_state(args: &TrainArgs) -> Result<State> {
     let mut net = Mlp::init(&Mlp::shape_for(inputs), &mut stream(args.seed, Stream::Init));
     if let Some(p) = &args.init {
         net = Mlp::load(p).with_context(|| format!("cannot start from --init {}", p.display()))?;
+        // Trained on here under this run's rules, which its files will record.
+        net.rules = None;
         if net.input_size() != inputs {
             bail!(
                 "--init {} has {} inputs, --features {:?} needs {inputs}",
@@ -358,8 +360,11 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
     bar.finish_and_clear();
     let ck = st.checkpoint(args, args.epochs);
     ck.save(&args.out.join("latest.ckpt"))?;
-    st.best.save(&args.out.join("policy.bin")).context("cannot write policy.bin")?;
-    st.net.save(&args.out.join("final.bin")).context("cannot write final.bin")?;
+    // The files record the rules the network was trained under (its deployment's stall guard
+    // included, though rollouts and validation run without it).
+    let rules = &args.model.rules;
+    st.best.clone().with_rules(rules.clone()).save(&args.out.join("policy.bin")).context("cannot write policy.bin")?;
+    st.net.clone().with_rules(rules.clone()).save(&args.out.join("final.bin")).context("cannot write final.bin")?;
     checkpoint::write_curve(&args.out, &st.curve)?;
     eprintln!(
         "trained {} epochs in {:.1} s; best validation {:.4} at epoch {} -> {}",
