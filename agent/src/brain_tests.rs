@@ -396,10 +396,8 @@ fn a_teammate_claims_only_while_its_last_history_is_fresh() {
     }
     // The claim changes the inputs at both ends, so the ticks tell a fresh teammate from a stale one.
     for (x, fhat, me) in [&seen[2], &seen[3]] {
-        let (claimed, plain) = (
-            territory_inputs(fhat, *me, Some(Cell::new(3, 5)), 0.0),
-            territory_inputs(fhat, *me, None, 0.0),
-        );
+        let (claimed, plain) =
+            (territory_inputs(fhat, *me, Some(Cell::new(3, 5)), 0.0), territory_inputs(fhat, *me, None, 0.0));
         assert_ne!(claimed, plain, "robot at {me}");
         assert!(belief_inputs(x) == claimed || belief_inputs(x) == plain);
     }

@@ -61,7 +61,9 @@ pub enum SpecError {
     Set(#[from] marlas_shared::overlay::SetError),
     #[error(transparent)]
     Policy(#[from] marlas_shared::policy_file::PolicyError),
-    #[error("{policy} was trained under rules {trained}; {by} asks for {asked} (leave the rules out to run it as trained)")]
+    #[error(
+        "{policy} was trained under rules {trained}; {by} asks for {asked} (leave the rules out to run it as trained)"
+    )]
     Rules { policy: String, trained: String, by: String, asked: String },
 }
 

@@ -187,9 +187,14 @@ fn set_overrides_any_key_after_the_spec_and_names_what_it_cannot_set() {
     let file = d.join("a.toml");
     std::fs::write(&file, "agents = 7\ngamma = 0.8\n[rules]\nact = \"argmax\"\n").unwrap();
     let f = file.display().to_string();
-    let s = resolve(&["--spec", &f, "--controller", "greedy", "--set", "gamma=0.5", "--set", "rules.territory=1"]).unwrap();
+    let s =
+        resolve(&["--spec", &f, "--controller", "greedy", "--set", "gamma=0.5", "--set", "rules.territory=1"]).unwrap();
     assert_eq!((s.run.model.agents, s.run.model.gamma), (7, 0.5));
-    let want = marlas_shared::config::Rules { act: marlas_shared::config::ActRule::Argmax, territory: 1.0, ..Default::default() };
+    let want = marlas_shared::config::Rules {
+        act: marlas_shared::config::ActRule::Argmax,
+        territory: 1.0,
+        ..Default::default()
+    };
     assert_eq!(s.run.model.rules, want, "a [rules] table keeps the keys it does not name at their defaults");
     let e = |argv: &[&str]| resolve(argv).unwrap_err().to_string();
     assert!(e(&["--set", "gamma"]).contains("--set gamma: expected KEY=VALUE"));

@@ -7,8 +7,8 @@
 //! t, or the order to stop), then [`World::step`] with the actions that arrived (a missing action
 //! holds the robot in its cell), which moves the robots to their tick t+1 cells and pays rewards.
 
-use marlas_shared::controller::Lookahead;
 use marlas_shared::config::ModelConfig;
+use marlas_shared::controller::Lookahead;
 use marlas_shared::field::{Field, TimeVaryingMog};
 use marlas_shared::grid::Disk;
 use marlas_shared::protocol::coordinator_to_agent::{Detection, Observation, Setup, StopReason, WorldMsg};

@@ -415,7 +415,10 @@ mod tests {
     fn the_presets_and_their_names() {
         assert_eq!(Rules::preset("marlas"), Ok(Rules::default()));
         let paper = Rules::preset("paper").unwrap();
-        assert_eq!((paper.avoidance, paper.territory, paper.act, paper.stall_guard), (AvoidRule::Paper, 1.0, ActRule::Argmax, 0));
+        assert_eq!(
+            (paper.avoidance, paper.territory, paper.act, paper.stall_guard),
+            (AvoidRule::Paper, 1.0, ActRule::Argmax, 0)
+        );
         assert_eq!(Rules::preset("lab"), Err("unknown rules preset 'lab': use marlas or paper".into()));
         assert_eq!(
             Rules::marlas().describe(),
@@ -440,7 +443,10 @@ mod tests {
         let with = |rules: Rules| ModelConfig { rules, ..ModelConfig::default() };
         for territory in [f64::NAN, -0.1, 1.5, f64::INFINITY] {
             let bad = with(Rules { territory, ..Rules::marlas() });
-            assert!(matches!(bad.validate(g), Err(ConfigError::OutOfRange { name: "rules.territory", .. })), "{territory}");
+            assert!(
+                matches!(bad.validate(g), Err(ConfigError::OutOfRange { name: "rules.territory", .. })),
+                "{territory}"
+            );
         }
         for territory in [0.0, 1.0] {
             with(Rules { territory, ..Rules::marlas() }).validate(g).unwrap();

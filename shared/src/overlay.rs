@@ -69,9 +69,10 @@ mod tests {
         let mut t: toml::Table = "seed = 1\n[rules]\nact = \"split\"\n".parse().unwrap();
         let sets = ["seed=4", "rules.territory = 0.7", "rules.act=argmax", "lookahead.depth=2", "fail=[\"2@60\"]"];
         apply(&mut t, &sets.map(String::from)).unwrap();
-        let want: toml::Table = "seed = 4\nfail = [\"2@60\"]\n[rules]\nact = \"argmax\"\nterritory = 0.7\n[lookahead]\ndepth = 2\n"
-            .parse()
-            .unwrap();
+        let want: toml::Table =
+            "seed = 4\nfail = [\"2@60\"]\n[rules]\nact = \"argmax\"\nterritory = 0.7\n[lookahead]\ndepth = 2\n"
+                .parse()
+                .unwrap();
         assert_eq!(t, want);
         // A later override of the same key wins; a quoted string stays a string.
         apply(&mut t, &["seed=5".into(), "seed=\"6\"".into()]).unwrap();

@@ -79,9 +79,7 @@ pub fn split<'a>(bytes: &'a [u8], origin: &str) -> Result<(Header, &'a [u8]), Po
             if header.layout != LAYOUT || header.inputs != INPUTS {
                 return Err(bad(format!(
                     "input layout '{}' with {} inputs; this build runs layout '{LAYOUT}' with {} inputs",
-                    header.layout,
-                    header.inputs,
-                    INPUTS
+                    header.layout, header.inputs, INPUTS
                 )));
             }
             if let Some(r) = &header.rules {
@@ -121,7 +119,10 @@ pub fn read(path: &Path) -> Result<Vec<u8>, PolicyError> {
     let mut bytes = Vec::new();
     file.take(MAX_FILE + 1).read_to_end(&mut bytes).map_err(io)?;
     if bytes.len() as u64 > MAX_FILE {
-        return Err(PolicyError::Format { path: at, problem: format!("larger than the {MAX_FILE} bytes a policy file may have") });
+        return Err(PolicyError::Format {
+            path: at,
+            problem: format!("larger than the {MAX_FILE} bytes a policy file may have"),
+        });
     }
     Ok(bytes)
 }
