@@ -58,7 +58,7 @@ pub enum SpecError {
     #[error("cannot write the run spec: {0}")]
     Write(String),
     #[error(transparent)]
-    Set(#[from] marlas_shared::overlay::SetError),
+    Set(#[from] marlas_shared::overlay::OverlayError),
     #[error(transparent)]
     Policy(#[from] marlas_shared::policy_file::PolicyError),
     #[error(
@@ -118,7 +118,7 @@ impl RunSpec {
         if run.set.iter().any(|s| s.trim_start().starts_with("rules")) {
             asked = Some("--set".into());
         }
-        marlas_shared::overlay::apply(&mut table, &run.set)?;
+        marlas_shared::overlay::set_all(&mut table, &run.set)?;
         table.remove("spec");
         let mut spec = from_table(table, &origin)?;
         spec.run.spec = None;

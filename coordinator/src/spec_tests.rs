@@ -197,7 +197,7 @@ fn set_overrides_any_key_after_the_spec_and_names_what_it_cannot_set() {
     };
     assert_eq!(s.run.model.rules, want, "a [rules] table keeps the keys it does not name at their defaults");
     let e = |argv: &[&str]| resolve(argv).unwrap_err().to_string();
-    assert!(e(&["--set", "gamma"]).contains("--set gamma: expected KEY=VALUE"));
+    assert!(e(&["--set", "gamma"]).contains("--set gamma: expected key=value"));
     let unknown = e(&["--set", "gamm=0.5"]);
     assert!(unknown.contains("the command line: unknown key(s) gamm"), "{unknown}");
     let bad = e(&["--set", "rules.avoid_on=known"]);

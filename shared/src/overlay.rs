@@ -1,92 +1,97 @@
-//! `--set key=value`: the one command-line override of any spec key, run specs and training
-//! specs alike (as Hydra users know it). The key is a spec key, dotted for a key inside a table
-//! (`rules.territory`, `lookahead.depth`); the value is a TOML value (`0.7`, `true`,
-//! `"paper"`, `[1, 2]`), and a bare word that is not one is taken as a string (`act=argmax`).
-//! Whether the key exists is the spec's own check (unknown keys are refused by name).
+//! `--set key=value`: one generic override of a spec's keys from the command line, for the
+//! options that are spec keys only. The value is read as a TOML value (`3`, `0.25`, `true`,
+//! `"x"`, `[1, 2]`) and, when it is not one, taken as a string (`--set act=argmax`); a dotted key
+//! walks into tables (`--set rules.avoidance=paper`), creating the ones that are missing. The
+//! overlay knows no schema: the spec that reads the table afterwards refuses an unknown key by
+//! name, as it refuses one in a file.
 
 use thiserror::Error;
 
-/// An override that cannot be applied.
+/// A `--set` that cannot be applied.
 #[derive(Debug, Error, PartialEq)]
-pub enum SetError {
-    #[error("--set {0}: expected KEY=VALUE, e.g. --set gamma=0.95")]
+pub enum OverlayError {
+    #[error("--set {0}: expected key=value")]
     NoEquals(String),
-    #[error("--set {0}: the key is empty or has an empty part")]
+    #[error("--set {0}: empty key (keys are names separated by '.', e.g. rules.avoidance)")]
     EmptyKey(String),
-    #[error("--set {given}: {key} is {kind}, not a table, so it has no key {part}")]
-    NotATable { given: String, key: String, kind: &'static str, part: String },
+    #[error("--set {assignment}: {key} is not a table of keys (its value is of type {kind})")]
+    NotATable { assignment: String, key: String, kind: &'static str },
 }
 
-/// Parses `key=value` into the key's parts and the value.
-pub fn parse(given: &str) -> Result<(Vec<String>, toml::Value), SetError> {
-    let (key, value) = given.split_once('=').ok_or_else(|| SetError::NoEquals(given.to_string()))?;
-    let parts: Vec<String> = key.trim().split('.').map(|p| p.trim().to_string()).collect();
-    if parts.iter().any(String::is_empty) {
-        return Err(SetError::EmptyKey(given.to_string()));
+/// The key path and the value of one `key=value`.
+pub fn parse(assignment: &str) -> Result<(Vec<String>, toml::Value), OverlayError> {
+    let Some((key, value)) = assignment.split_once('=') else {
+        return Err(OverlayError::NoEquals(assignment.to_string()));
+    };
+    let path: Vec<String> = key.split('.').map(|s| s.trim().to_string()).collect();
+    if path.iter().any(String::is_empty) {
+        return Err(OverlayError::EmptyKey(assignment.to_string()));
     }
     let value = value.trim();
     let parsed = format!("v = {value}").parse::<toml::Table>().ok().and_then(|mut t| t.remove("v"));
-    Ok((parts, parsed.unwrap_or_else(|| toml::Value::String(value.to_string()))))
+    Ok((path, parsed.unwrap_or_else(|| toml::Value::String(value.to_string()))))
 }
 
-/// Applies each `key=value` of `sets` to `table` in turn (a later one wins), making the tables
-/// a dotted key goes through where they are missing.
-pub fn apply(table: &mut toml::Table, sets: &[String]) -> Result<(), SetError> {
-    for given in sets {
-        let (parts, value) = parse(given)?;
-        let (last, path) = parts.split_last().expect("a key has at least one part");
-        let mut at = &mut *table;
-        let mut walked = String::new();
-        for part in path {
-            if !walked.is_empty() {
-                walked.push('.');
+/// Applies one `key=value` to `table`.
+pub fn set(table: &mut toml::Table, assignment: &str) -> Result<(), OverlayError> {
+    let (path, value) = parse(assignment)?;
+    let (last, parents) = path.split_last().expect("split gives at least one segment");
+    let mut at = table;
+    for (depth, key) in parents.iter().enumerate() {
+        let slot = at.entry(key.clone()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        at = match slot {
+            toml::Value::Table(t) => t,
+            other => {
+                return Err(OverlayError::NotATable {
+                    assignment: assignment.to_string(),
+                    key: path[..=depth].join("."),
+                    kind: other.type_str(),
+                });
             }
-            walked.push_str(part);
-            let next = at.entry(part.clone()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-            at = match next {
-                toml::Value::Table(t) => t,
-                other => {
-                    return Err(SetError::NotATable {
-                        given: given.clone(),
-                        key: walked,
-                        kind: other.type_str(),
-                        part: last.clone(),
-                    });
-                }
-            };
-        }
-        at.insert(last.clone(), value);
+        };
     }
+    at.insert(last.clone(), value);
     Ok(())
+}
+
+/// Applies every `key=value` in order (a later one wins).
+pub fn set_all<S: AsRef<str>>(table: &mut toml::Table, assignments: &[S]) -> Result<(), OverlayError> {
+    assignments.iter().try_for_each(|a| set(table, a.as_ref()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn values_are_toml_or_else_strings_and_dotted_keys_reach_into_tables() {
-        let mut t: toml::Table = "seed = 1\n[rules]\nact = \"split\"\n".parse().unwrap();
-        let sets = ["seed=4", "rules.territory = 0.7", "rules.act=argmax", "lookahead.depth=2", "fail=[\"2@60\"]"];
-        apply(&mut t, &sets.map(String::from)).unwrap();
-        let want: toml::Table =
-            "seed = 4\nfail = [\"2@60\"]\n[rules]\nact = \"argmax\"\nterritory = 0.7\n[lookahead]\ndepth = 2\n"
-                .parse()
-                .unwrap();
-        assert_eq!(t, want);
-        // A later override of the same key wins; a quoted string stays a string.
-        apply(&mut t, &["seed=5".into(), "seed=\"6\"".into()]).unwrap();
-        assert_eq!(t["seed"], toml::Value::String("6".into()));
+    fn table(text: &str) -> toml::Table {
+        text.parse().unwrap()
     }
 
     #[test]
-    fn malformed_overrides_are_refused_by_name() {
-        let mut t: toml::Table = "seed = 1".parse().unwrap();
-        let one = |s: &str, t: &mut toml::Table| apply(t, &[s.to_string()]).unwrap_err().to_string();
-        assert_eq!(one("seed", &mut t), "--set seed: expected KEY=VALUE, e.g. --set gamma=0.95");
-        assert_eq!(one("=3", &mut t), "--set =3: the key is empty or has an empty part");
-        assert_eq!(one("rules..act=x", &mut t), "--set rules..act=x: the key is empty or has an empty part");
-        assert_eq!(one("seed.x=1", &mut t), "--set seed.x=1: seed is integer, not a table, so it has no key x");
-        assert_eq!(t, "seed = 1".parse().unwrap(), "a refused override changes nothing it had not reached");
+    fn values_are_toml_and_otherwise_strings() {
+        let mut t = toml::Table::new();
+        set_all(&mut t, &["a=3", "b = 0.25", "c=true", "d=\"x y\"", "e=[1, 2]", "f=argmax", "g=", "h=a=b"]).unwrap();
+        let want = table("a = 3\nb = 0.25\nc = true\nd = \"x y\"\ne = [1, 2]\nf = \"argmax\"\ng = \"\"\nh = \"a=b\"");
+        assert_eq!(t, want);
+    }
+
+    #[test]
+    fn dotted_keys_walk_into_tables_and_a_later_value_wins() {
+        let mut t = table("seed = 1\n[rules]\nterritory = 0.5");
+        set_all(&mut t, &["rules.avoidance=paper", "new.deep.key=2", "seed=4", "seed=5"]).unwrap();
+        assert_eq!(t, table("seed = 5\n[rules]\nterritory = 0.5\navoidance = \"paper\"\n[new.deep]\nkey = 2"));
+    }
+
+    #[test]
+    fn bad_assignments_are_refused_naming_them() {
+        let mut t = table("seed = 1");
+        assert_eq!(set(&mut t, "seed"), Err(OverlayError::NoEquals("seed".into())));
+        assert_eq!(set(&mut t, "=3"), Err(OverlayError::EmptyKey("=3".into())));
+        assert_eq!(set(&mut t, " =3"), Err(OverlayError::EmptyKey(" =3".into())));
+        assert_eq!(set(&mut t, "rules..x=3"), Err(OverlayError::EmptyKey("rules..x=3".into())));
+        let e = set(&mut t, "seed.x=3").unwrap_err();
+        assert_eq!(e, OverlayError::NotATable { assignment: "seed.x=3".into(), key: "seed".into(), kind: "integer" });
+        assert_eq!(e.to_string(), "--set seed.x=3: seed is not a table of keys (its value is of type integer)");
+        assert_eq!(t, table("seed = 1"), "a refused --set changes nothing");
     }
 }

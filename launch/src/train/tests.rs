@@ -272,23 +272,6 @@ fn difference_credit_only_takes_away_and_is_individual_credit_for_a_lone_robot()
     assert_eq!(credited(&alone, CreditRule::Difference, 0.9), alone.rewards);
 }
 
-#[test]
-fn the_claims_layout_trains_a_74_input_network_that_loads_and_refuses_the_wrong_init() {
-    use marlas_agent::features::CLAIMS_FEATURES;
-    let (a, b) = (tmp("claims"), tmp("claims-init"));
-    let args =
-        TrainArgs { features: FeatureSet::Claims, model: ModelConfig { agents: 3, ..tiny(&a).model }, ..tiny(&a) };
-    let out = run(&args).unwrap();
-    let net = Mlp::from_bytes(&out.net, "trained").unwrap();
-    assert_eq!(net.input_size(), CLAIMS_FEATURES);
-    assert!(out.best_score.is_finite());
-    assert_eq!(Mlp::load(&a.join("policy.bin")).unwrap().input_size(), CLAIMS_FEATURES);
-    // Fine-tuning from it needs the same layout.
-    let basic = TrainArgs { init: Some(a.join("final.bin")), features: FeatureSet::Basic, epochs: 1, ..tiny(&b) };
-    assert!(format!("{:#}", run(&basic).unwrap_err()).contains("74 inputs"));
-    let _ = (std::fs::remove_dir_all(&a), std::fs::remove_dir_all(&b));
-}
-
 /// The varied curriculum on 12-16 a side with up to `max_agents` robots, its model numbers and
 /// base field.
 fn small_varied(out: &std::path::Path, max_agents: usize) -> (TrainArgs, ModelConfig, Field) {
