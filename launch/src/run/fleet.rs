@@ -43,6 +43,11 @@ impl Drop for Fleet {
 /// the launcher reports the coordinator as frozen or unreachable.
 pub(super) const COORDINATOR_GRACE: Duration = Duration::from_secs(1);
 
+/// The same before the first tick: on a loaded machine the launcher's own session can drop and
+/// reconnect during startup, which hides the coordinator's token from it for a while; the
+/// coordinator itself waits for its robots this long (its startup deadline).
+pub(super) const STARTUP_GRACE: Duration = Duration::from_secs(30);
+
 /// What the launcher knows of the run's progress and of the coordinator, to tell a robot's
 /// failure from the coordinator's.
 #[derive(Debug, Clone, Copy)]
@@ -63,7 +68,8 @@ impl Watch {
     /// process still runs: it is frozen (SIGSTOP) or unreachable, and the run cannot go on.
     pub(super) fn coordinator_lost(&self, fleet: &Fleet) -> Option<anyhow::Error> {
         let gone = self.world_gone?;
-        if self.ticks_done >= self.horizon || gone.elapsed() < COORDINATOR_GRACE {
+        let grace = if self.ticks_done == 0 { STARTUP_GRACE } else { COORDINATOR_GRACE };
+        if self.ticks_done >= self.horizon || gone.elapsed() < grace {
             return None;
         }
         let pid = fleet.coordinator.as_ref()?.id();
