@@ -370,6 +370,37 @@ impl Brain {
 
     /// Ends the tick: applies the histories, updates the belief map, and chooses the action.
     pub fn decide(&mut self) -> Decision {
+        let tick = self.update();
+        let chosen = self.choose(tick);
+        self.finish(tick, chosen)
+    }
+
+    /// The first half of [`Brain::decide`] for a move chosen outside the brain (the Python
+    /// environment's agents): applies the histories, updates the belief map and fills the
+    /// learned controllers' inputs ([`Brain::features`], read as this brain's controller reads
+    /// them). [`Brain::decide_with`] then ends the tick with the outside move.
+    pub fn prepare(&mut self) {
+        let tick = self.update();
+        self.learned_inputs(tick);
+    }
+
+    /// Ends a tick begun by [`Brain::prepare`] with `chosen` in place of the controller's choice:
+    /// the stall guard, collision avoidance and the wall safety act on it as on the brain's own
+    /// choice (the deployment rule `Rules::act` is the outside chooser's: `chosen` is taken as
+    /// it is).
+    pub fn decide_with(&mut self, chosen: Action) -> Decision {
+        let tick = self.tick.unwrap_or(0);
+        self.finish(tick, chosen)
+    }
+
+    /// The summed teammate beliefs of this tick (the map the teammate inputs read), once the
+    /// tick's decision has begun.
+    pub fn teammate_beliefs(&self) -> Option<&[f32]> {
+        self.tick.and_then(|t| self.map.team_at(t))
+    }
+
+    /// Applies the tick's histories and updates the belief map; returns the tick.
+    fn update(&mut self) -> u32 {
         let tick = self.tick.unwrap_or(0);
         self.inbox.sort_by_key(|(s, _)| *s);
         for (sender, positions) in std::mem::take(&mut self.inbox) {
@@ -388,7 +419,12 @@ impl Brain {
         }
         self.map.close_and_recompute(tick);
         self.split = false;
-        let mut chosen = self.choose(tick);
+        tick
+    }
+
+    /// The rest of the decision on the controller's (or an outside) choice `chosen`: the stall
+    /// guard, collision avoidance and the wall safety.
+    fn finish(&mut self, tick: u32, mut chosen: Action) -> Decision {
         // The stall guard (learned policies only) overrides a policy looping on consumed cells.
         let guarded = self.guard.action(&self.walls, self.map.fhat(), self.own);
         if let Some(a) = guarded {

@@ -402,3 +402,34 @@ fn a_teammate_claims_only_while_its_last_history_is_fresh() {
         assert!(belief_inputs(x) == claimed || belief_inputs(x) == plain);
     }
 }
+
+#[test]
+fn an_outside_choice_of_the_policys_move_decides_as_the_brain_does() {
+    // Robot 0 walks by its own decisions with a teammate detected next to it on some ticks, so
+    // that collision avoidance replaces moves; the brain driven by `prepare` and `decide_with`
+    // with the policy's argmax decides and sees exactly what `decide` does.
+    let mut s = setup(2);
+    s.config.rules = Rules { avoidance: AvoidRule::Paper, act: ActRule::Argmax, ..Rules::marlas() };
+    s.controller = "marlas".into();
+    let net = basic_net();
+    let mut own = Brain::new(0, &s, Controller::Marlas(net.clone()), Selection::Argmax).unwrap();
+    let mut outside = own.clone();
+    let grid = s.prior.grid();
+    let mut me = Cell::new(0, 0);
+    let mut replaced = 0;
+    for t in 0..12 {
+        let mate = grid.step(me, Action::ALL[t as usize % 8]);
+        let o = if t % 3 == 0 { detected(t, me, vec![], 1, mate) } else { obs(t, me, vec![]) };
+        own.observe(&o);
+        outside.observe(&o);
+        let d = own.decide();
+        outside.prepare();
+        assert_eq!(outside.features(), own.features(), "tick {t}");
+        let p = mask_walls(net.probabilities(outside.features()), outside.walls().allowed(me));
+        assert_eq!(outside.decide_with(Action::ALL[argmax(&p)]), d, "tick {t}");
+        replaced += usize::from(!d.from_policy);
+        me = grid.step(me, d.action);
+    }
+    assert!(replaced > 0, "collision avoidance replaced a move");
+    assert!(outside.teammate_beliefs().is_some_and(|b| b.len() == grid.cells()));
+}

@@ -19,5 +19,5 @@ pub use animation::render_gif;
 pub use canvas::Canvas;
 pub use color::{colormap, palette};
 pub use label::compact;
-pub use run::render_run;
+pub use run::{draw_run, render_run};
 pub use tracking::render_tracking;

@@ -73,7 +73,8 @@ pub fn render_run(field: &Field, trajectories: &[Vec<Cell>], title: &str, path: 
     draw_run(field, trajectories, title).save_png(path)
 }
 
-pub(crate) fn draw_run(field: &Field, trajectories: &[Vec<Cell>], title: &str) -> Canvas {
+/// [`render_run`]'s picture as a canvas (RGB pixels), for callers that show it themselves.
+pub fn draw_run(field: &Field, trajectories: &[Vec<Cell>], title: &str) -> Canvas {
     let (mut cv, lay) = draw_field(field, title);
     // Paths first, markers after, so no path hides another robot's start or end.
     for (i, traj) in trajectories.iter().enumerate() {
