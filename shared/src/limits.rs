@@ -33,24 +33,31 @@ pub const MAX_SETTINGS_FILE: u64 = 4 << 20;
 /// that never ends) is refused before its contents are parsed, after reading at most one byte
 /// past the limit.
 pub fn read_settings(path: &std::path::Path) -> std::io::Result<String> {
+    let bytes = read_bounded(path, MAX_SETTINGS_FILE, "a settings file")?;
+    String::from_utf8(bytes)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, format!("the file is not UTF-8 text ({e})")))
+}
+
+/// Reads a file of at most `max` bytes; a larger one (or one that never ends) is refused
+/// (`InvalidData`, naming `what` the file is) after reading at most one byte past the limit.
+pub fn read_bounded(path: &std::path::Path, max: u64, what: &str) -> std::io::Result<Vec<u8>> {
     use std::io::Read;
     let f = std::fs::File::open(path)?;
     let too_big = || {
         std::io::Error::new(
             std::io::ErrorKind::InvalidData,
-            format!("the file holds more than {}, the most a settings file may hold", human(MAX_SETTINGS_FILE)),
+            format!("the file holds more than {}, the most {what} may hold", human(max)),
         )
     };
-    if f.metadata()?.len() > MAX_SETTINGS_FILE {
+    if f.metadata()?.len() > max {
         return Err(too_big());
     }
     let mut bytes = Vec::new();
-    f.take(MAX_SETTINGS_FILE + 1).read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > MAX_SETTINGS_FILE {
+    f.take(max + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max {
         return Err(too_big());
     }
-    String::from_utf8(bytes)
-        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, format!("the file is not UTF-8 text ({e})")))
+    Ok(bytes)
 }
 
 /// Physical memory in bytes (`MemTotal` of `/proc/meminfo`), if it can be read.

@@ -112,19 +112,8 @@ pub fn read_rules(path: &Path) -> Result<Option<Rules>, PolicyError> {
 
 /// The bytes of the policy file at `path`, refusing one over [`MAX_FILE`] before reading it.
 pub fn read(path: &Path) -> Result<Vec<u8>, PolicyError> {
-    use std::io::Read as _;
-    let at = path.display().to_string();
-    let io = |error| PolicyError::Io { path: at.clone(), error };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut bytes = Vec::new();
-    file.take(MAX_FILE + 1).read_to_end(&mut bytes).map_err(io)?;
-    if bytes.len() as u64 > MAX_FILE {
-        return Err(PolicyError::Format {
-            path: at,
-            problem: format!("larger than the {MAX_FILE} bytes a policy file may have"),
-        });
-    }
-    Ok(bytes)
+    crate::limits::read_bounded(path, MAX_FILE, "a policy file")
+        .map_err(|error| PolicyError::Io { path: path.display().to_string(), error })
 }
 
 #[cfg(test)]
@@ -175,5 +164,21 @@ mod tests {
         huge.extend_from_slice(&2u16.to_le_bytes());
         huge.extend_from_slice(&u32::MAX.to_le_bytes());
         assert!(err(&huge).contains("more than the 65536"));
+    }
+
+    #[test]
+    fn a_file_over_the_limit_is_refused_before_it_is_read() {
+        let path = std::env::temp_dir().join(format!("marlas-policy-huge-{}.bin", std::process::id()));
+        let f = std::fs::File::create(&path).unwrap();
+        f.set_len(MAX_FILE + 1).unwrap(); // sparse: nothing written
+        let e = read(&path).unwrap_err().to_string();
+        assert!(
+            e.contains(&path.display().to_string())
+                && e.contains("more than 16.00 MiB, the most a policy file may hold"),
+            "{e}"
+        );
+        f.set_len(MAX_FILE).unwrap();
+        assert_eq!(read(&path).unwrap().len() as u64, MAX_FILE);
+        let _ = std::fs::remove_file(&path);
     }
 }
