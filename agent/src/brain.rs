@@ -21,47 +21,12 @@ use thiserror::Error;
 
 pub use crate::act::{argmax, mask_walls, sample};
 use crate::avoid::{Avoidance, Sightings, avoid, random_allowed};
-use crate::features::{FEATURES, FeatureScratch, MAX_FEATURES};
+pub use crate::controller::{Controller, ControllerError};
+use crate::features::{FEATURES, FeatureScratch};
 use crate::filter::SensorModel;
 use crate::filter::{Disk, Scratch};
 use crate::map::BeliefMap;
-use crate::policy::Mlp;
 use crate::teammates::{Reading, Teammate, checkpoint_interval};
-
-/// How a robot picks its action before collision avoidance: the controller's parameters and,
-/// for the planners, the state one robot keeps between ticks (fresh when a [`Brain`] starts).
-#[derive(Debug, Clone)]
-pub enum Controller {
-    /// The learned MARLAS policy.
-    Marlas(Arc<Mlp>),
-    /// The MARLAS network with its 24 teammate-belief inputs zeroed (and intent inputs zeroed,
-    /// claims inputs as if alone, for those layouts; estimation, histories and the belief map
-    /// unchanged): how much the policy uses the teammate channel.
-    Blind(Arc<Mlp>),
-    /// The paper's "independently trained" baseline: a policy trained as a single robot, run
-    /// without teammate-position estimation; its belief map learns only from the full
-    /// trajectory histories it receives, and its teammate features are zero as in training.
-    Independent(Arc<Mlp>),
-    /// Move to the best-valued neighbouring cell of the belief map (ties broken at random).
-    Greedy,
-    /// A uniform random walk.
-    Random,
-    /// DARP area division planned once from the prior and all starts, then a coverage path of
-    /// the robot's region; greedy once the path is done (`crate::baselines`). The path is
-    /// planned when the brain starts.
-    Darp(Arc<crate::baselines::DarpPlanner>, Option<crate::baselines::PathFollower>),
-    /// Maxima search on the robot's own belief map (`crate::baselines::maxima`).
-    Maxima(crate::baselines::Maxima),
-    /// Depth-d lookahead on the belief map, yielding cells teammates reach first
-    /// (`crate::baselines::lookahead`; d = the Setup's `lookahead.depth`).
-    Lookahead(crate::baselines::lookahead::Scratch),
-}
-
-impl Controller {
-    pub fn name(&self) -> &'static str {
-        self.kind().name()
-    }
-}
 
 /// Stochastic sampling (training) or deployment under the deployment rule `Rules::act`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -106,14 +71,15 @@ pub enum SetupError {
     Darp(#[from] crate::baselines::DarpError),
     #[error("the policy was trained under rules {trained}, but the run asks for {run}")]
     Rules { trained: String, run: String },
+    #[error("the policy network takes {got} inputs; the robot's features are {FEATURES}")]
+    Inputs { got: usize },
 }
 
-/// What the last history of a teammate said: where it was on which tick, and its heading.
+/// What the last history of a teammate said: where it was on which tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Heard {
     tick: u32,
     cell: Cell,
-    velocity: (f32, f32),
 }
 
 /// What the brain chose, with what training needs to learn from it.
@@ -154,15 +120,13 @@ pub struct Brain {
     inbox: Vec<(RobotId, Vec<Cell>)>,
     scratch: Scratch,
     feature_scratch: FeatureScratch,
-    features: [f32; MAX_FEATURES],
-    /// How many of `features` the controller reads (the policy's input width).
-    feature_len: usize,
-    /// Per teammate (same order as `teammates`): the tick, cell and heading of its last history.
+    features: [f32; FEATURES],
+    /// Per teammate (same order as `teammates`): the tick and cell of its last history.
     heard: Vec<Option<Heard>>,
     guard: crate::guard::StallGuard,
     /// This tick's move came from the `split` rule (collision avoidance keeps it).
     split: bool,
-    /// The teammate cells this tick's inputs weigh the map against (territory, claims layout).
+    /// The teammate cells this tick's inputs weigh the map against (territory).
     mates: Vec<Cell>,
 }
 
@@ -204,10 +168,11 @@ impl Brain {
         let own = setup.starts[usize::from(id)];
         controller.start(id, setup)?;
         let independent = matches!(controller, Controller::Independent(_));
-        let feature_len = match &controller {
-            Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => net.input_size(),
-            _ => FEATURES,
-        };
+        if let Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) = &controller
+            && net.input_size() != FEATURES
+        {
+            return Err(SetupError::Inputs { got: net.input_size() });
+        }
         let heard = vec![None; cfg.agents.saturating_sub(1)];
         let learned = matches!(controller, Controller::Marlas(_) | Controller::Blind(_) | Controller::Independent(_));
         let cfg_guard = cfg.rules.stall_guard;
@@ -238,8 +203,7 @@ impl Brain {
             inbox: Vec::new(),
             scratch: Scratch::default(),
             feature_scratch: FeatureScratch::default(),
-            features: [0.0; MAX_FEATURES],
-            feature_len,
+            features: [0.0; FEATURES],
             heard,
             guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
             split: false,
@@ -253,7 +217,7 @@ impl Brain {
 
     /// The features of the last decision (what the policy saw).
     pub fn features(&self) -> &[f32] {
-        &self.features[..self.feature_len]
+        &self.features
     }
 
     /// The robot's cell at the current tick.
@@ -406,8 +370,7 @@ impl Brain {
         for (sender, positions) in std::mem::take(&mut self.inbox) {
             if let Some(k) = self.teammates.iter().position(|m| m.id == sender) {
                 if let Some(&cell) = positions.last() {
-                    let velocity = crate::features::heading(&positions);
-                    self.heard[k] = Some(Heard { tick, cell, velocity });
+                    self.heard[k] = Some(Heard { tick, cell });
                 }
                 self.teammates[k].fix(self.grid, &self.sensor, &mut self.map, tick, &positions, &mut self.scratch);
             }
@@ -497,7 +460,7 @@ impl Brain {
             Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => {
                 let net = Arc::clone(net);
                 self.learned_inputs(tick);
-                let p = mask_walls(net.probabilities(&self.features[..self.feature_len]), self.walls.allowed(self.own));
+                let p = mask_walls(net.probabilities(&self.features), self.walls.allowed(self.own));
                 let k = match self.selection {
                     Selection::Argmax => self.deployed(&p, tick),
                     Selection::Sample => sample(&p, self.rng.random::<f32>()),
@@ -556,96 +519,6 @@ fn greedy(walls: &Walls, fhat: &[f32], own: Cell, rng: &mut Rng) -> Action {
         return Action::N;
     }
     ties[rng.random_range(0..ties.len())]
-}
-
-/// A controller that cannot be built.
-#[derive(Debug, Error)]
-pub enum ControllerError {
-    #[error(transparent)]
-    Unknown(#[from] marlas_shared::controller::UnknownController),
-    #[error(transparent)]
-    Policy(#[from] crate::policy::PolicyError),
-}
-
-impl Controller {
-    /// The controller called `name`; the learned ones use the policy at `policy` or the shipped one.
-    pub fn from_name(name: &str, policy: Option<&std::path::Path>) -> Result<Self, ControllerError> {
-        Self::of(name.parse()?, policy)
-    }
-
-    /// The controller `kind`; the learned ones use the policy at `policy` (read only for them) or
-    /// the shipped one.
-    pub fn of(kind: ControllerKind, policy: Option<&std::path::Path>) -> Result<Self, ControllerError> {
-        let learned =
-            matches!(kind, ControllerKind::Marlas | ControllerKind::MarlasBlind | ControllerKind::Independent);
-        let policy = match policy {
-            Some(p) if learned => Some(Arc::new(Mlp::load(p)?)),
-            _ => None,
-        };
-        Ok(Self::with_policy(kind, policy))
-    }
-
-    /// The controller `kind` with an already-loaded network: the learned ones use `policy` or the
-    /// shipped one (embedded, so this reads no file).
-    pub fn with_policy(kind: ControllerKind, policy: Option<Arc<Mlp>>) -> Self {
-        let net = |shipped: fn() -> Mlp| policy.clone().unwrap_or_else(|| Arc::new(shipped()));
-        match kind {
-            ControllerKind::Marlas => Controller::Marlas(net(crate::policy::shipped)),
-            ControllerKind::MarlasBlind => Controller::Blind(net(crate::policy::shipped)),
-            ControllerKind::Independent => Controller::Independent(net(crate::policy::shipped_independent)),
-            ControllerKind::Greedy => Controller::Greedy,
-            ControllerKind::Random => Controller::Random,
-            ControllerKind::Darp => Controller::Darp(Arc::new(crate::baselines::DarpPlanner::default()), None),
-            ControllerKind::Maxima => Controller::Maxima(Default::default()),
-            ControllerKind::Lookahead => Controller::Lookahead(Default::default()),
-        }
-    }
-
-    /// Fresh per-robot state for robot `id` of this setup: DARP plans its path, the other
-    /// planners start empty.
-    fn start(&mut self, id: RobotId, setup: &Setup) -> Result<(), SetupError> {
-        match self {
-            Controller::Darp(planner, path) => *path = Some(crate::baselines::PathFollower::darp(planner, id, setup)?),
-            Controller::Maxima(m) => *m = Default::default(),
-            Controller::Lookahead(scratch) => *scratch = Default::default(),
-            _ => {}
-        }
-        Ok(())
-    }
-
-    /// The rules its policy file records (none for a baseline or a file that does not say).
-    pub fn rules(&self) -> Option<&marlas_shared::config::Rules> {
-        match self {
-            Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => net.rules.as_ref(),
-            _ => None,
-        }
-    }
-
-    /// Refuses to run a policy under other rules than its file records (the robot process's
-    /// check of the world's Setup; in-process callers may measure a policy under changed rules
-    /// on purpose, e.g. without its stall guard).
-    pub fn check_rules(&self, run: &marlas_shared::config::Rules) -> Result<(), SetupError> {
-        match self.rules() {
-            Some(trained) if trained != run => {
-                Err(SetupError::Rules { trained: trained.describe(), run: run.describe() })
-            }
-            _ => Ok(()),
-        }
-    }
-
-    /// What kind of controller this is.
-    pub fn kind(&self) -> ControllerKind {
-        match self {
-            Controller::Marlas(_) => ControllerKind::Marlas,
-            Controller::Blind(_) => ControllerKind::MarlasBlind,
-            Controller::Independent(_) => ControllerKind::Independent,
-            Controller::Greedy => ControllerKind::Greedy,
-            Controller::Random => ControllerKind::Random,
-            Controller::Darp(..) => ControllerKind::Darp,
-            Controller::Maxima(_) => ControllerKind::Maxima,
-            Controller::Lookahead(_) => ControllerKind::Lookahead,
-        }
-    }
 }
 
 #[cfg(test)]

@@ -222,66 +222,6 @@ fn from_a_corner_the_split_rule_ranks_only_moves_that_leave_it() {
     assert_eq!(cells[3], cells[0], "rank 3 wraps onto rank 0's move");
 }
 
-#[test]
-fn a_claims_network_sees_the_value_it_reaches_first_and_blind_sees_all_of_it() {
-    use crate::features::{CLAIMS_FEATURES, FEATURES, REGIONS, SCALE};
-    let net = Arc::new(crate::policy::Mlp::init(
-        &crate::policy::Mlp::shape_for(CLAIMS_FEATURES),
-        &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init),
-    ));
-    let s = setup(2); // robot 0 at (0, 0), robot 1 at (0, 2), a flat 10x10 field
-    let grid = s.prior.grid();
-    // Three ticks out of range, then tick 3 in range with a history that ends at (3, 5): the
-    // teammate is placed there, not at its start.
-    let run = |controller: Controller| {
-        let mut b = Brain::new(0, &s, controller, Selection::Argmax).unwrap();
-        let mut me = Cell::new(0, 0);
-        for t in 0..3 {
-            b.observe(&obs(t, me, vec![]));
-            me = grid.step(me, b.decide().action);
-        }
-        b.observe(&obs(3, me, vec![1]));
-        let path = [Cell::new(0, 2), Cell::new(1, 3), Cell::new(2, 4), Cell::new(3, 5)];
-        b.receive(&HistoryMsg { sender: 1, tick: 3, history: CompactHistory::encode(&path) }).unwrap();
-        b.decide();
-        assert_eq!(b.features().len(), CLAIMS_FEATURES);
-        (b.features().to_vec(), b.belief_map().to_vec(), me)
-    };
-    let (x, fhat, me) = run(Controller::Marlas(net.clone()));
-    let moves = crate::baselines::chebyshev;
-    let weight = |c: Cell| match moves(me, c).cmp(&moves(Cell::new(3, 5), c)) {
-        std::cmp::Ordering::Less => 1.0,
-        std::cmp::Ordering::Equal => 0.5,
-        std::cmp::Ordering::Greater => 0.0,
-    };
-    let (mut mine, mut total) = (0.0f64, 0.0f64);
-    for (k, &v) in fhat.iter().enumerate() {
-        mine += f64::from(v) * weight(grid.cell_of(k));
-        total += f64::from(v);
-    }
-    assert!(mine > 0.05 * total && mine < 0.95 * total, "both hold part of the field: {mine} of {total}");
-    let share = f64::from(x[FEATURES + REGIONS]);
-    assert!((share - mine / total).abs() < 1e-6, "share {share}, expected {}", mine / total);
-    // Each neighbour input is that cell's claimed value over the scale input (0 off the map).
-    for (i, a) in Action::ALL.iter().enumerate() {
-        let (dr, dc) = a.delta();
-        let (r, c) = (i64::from(me.row) + dr, i64::from(me.col) + dc);
-        let want = if grid.contains(r, c) {
-            let cell = Cell::new(r as u16, c as u16);
-            weight(cell) * f64::from(fhat[grid.index(cell)]) / f64::from(x[SCALE])
-        } else {
-            0.0
-        };
-        assert!(
-            (f64::from(x[FEATURES + i]) - want).abs() < 1e-6,
-            "neighbour {a:?}: {} against {want}",
-            x[FEATURES + i]
-        );
-    }
-    let (blind, _, _) = run(Controller::Blind(net));
-    assert_eq!(blind[FEATURES + REGIONS], 1.0, "blind: as if alone");
-}
-
 /// The belief-map inputs and the scale as `extract` gives them on the map weighted by hand for a
 /// robot at `me` and, if any, one claiming teammate at `mate`.
 fn territory_inputs(fhat: &[f32], me: Cell, mate: Option<Cell>, yielded: f32) -> Vec<f32> {
@@ -369,13 +309,6 @@ fn territory_weights_the_belief_inputs_by_who_reaches_a_cell_first_and_blind_rea
     assert_eq!(belief_inputs(&blind), plain_of(&fhat, me), "blind reads the map as if alone");
     let (independent, fhat, me) = one(Controller::Independent(net), 0.0);
     assert_eq!(belief_inputs(&independent), plain_of(&fhat, me), "independent too");
-    // The claims layout (trained on the plain map) reads it plain too.
-    let claims_net = Arc::new(crate::policy::Mlp::init(
-        &crate::policy::Mlp::shape_for(crate::features::CLAIMS_FEATURES),
-        &mut marlas_shared::rng::stream(1, marlas_shared::rng::Stream::Init),
-    ));
-    let (claims, fhat, me) = one(Controller::Marlas(claims_net), 0.0);
-    assert_eq!(belief_inputs(&claims), plain_of(&fhat, me), "a claims network");
 }
 
 #[test]

@@ -14,27 +14,8 @@
 //! relative to the best direction however much of the field is already consumed, and how much is
 //! left. Input size: 49. `docs/MODEL.md`, "Features".
 //!
-//! The intent layout (73 inputs, chosen by a policy file whose input is 73 wide) appends 24 more:
-//! the number of teammates *predicted* in each of the same regions [`INTENT_LOOK`] ticks ahead,
-//! each teammate moved along the heading of the last history it sent (its mean step over the
-//! last [`HEADING_STEPS`] positions), counted while that history is at most [`INTENT_STALE`]
-//! ticks old. It tells a robot where its linked teammates are going, not only where they are.
-//!
-//! The claims layout (74 inputs) appends to the basic 49 the same 24 regions over the *claimed*
-//! belief map, F_hat where this robot reaches a cell before every teammate (counted half where it
-//! ties), and one more input: the claimed share of the whole map's value ([`claims`]). It tells a
-//! robot which of the value around it is its own to take, the partition a coordinated team
-//! would agree on, from what it already knows.
-
-/// How [`claim`] decides who reaches a cell first: the territory weight uses `Line`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Metric {
-    /// Straight-line (Euclidean) distance, the travel time of a boat not held to the grid;
-    /// equal distances tie.
-    Line,
-    /// Fewest 8-connected moves (Chebyshev distance); equal counts tie.
-    Moves,
-}
+//! The territory weight ([`claim`], `Rules::territory`) reads the belief map weighted by who
+//! reaches each cell first.
 
 use marlas_shared::{Action, Cell, Grid};
 
@@ -44,56 +25,6 @@ pub const REGIONS: usize = 24;
 pub const SCALE: usize = 2 * REGIONS;
 /// Length of the policy's input vector (the basic layout).
 pub const FEATURES: usize = 2 * REGIONS + 1;
-/// Length of the intent layout: the basic 49 plus 24 predicted-teammate counts.
-pub const INTENT_FEATURES: usize = FEATURES + REGIONS;
-/// Length of the claims layout: the basic 49, 24 claimed-value regions and the claimed share.
-pub const CLAIMS_FEATURES: usize = FEATURES + REGIONS + 1;
-/// The longest input any layout has.
-pub const MAX_FEATURES: usize = CLAIMS_FEATURES;
-/// How far ahead the intent features place each teammate, in ticks.
-pub const INTENT_LOOK: u32 = 5;
-/// Positions of a history its heading is measured over.
-pub const HEADING_STEPS: usize = 5;
-/// A history older than this many ticks no longer gives an intent.
-pub const INTENT_STALE: u32 = 20;
-
-/// Fills `out` (24 values) with the number of `points` in each region around `own`.
-pub fn intent(grid: Grid, own: Cell, points: &[Cell], out: &mut [f32]) {
-    out[..REGIONS].fill(0.0);
-    let rects = regions(grid, own);
-    for p in points {
-        let (r, c) = (usize::from(p.row), usize::from(p.col));
-        for (i, q) in rects.iter().enumerate() {
-            if r >= q.r0 && r < q.r1 && c >= q.c0 && c < q.c1 {
-                out[i] += 1.0;
-            }
-        }
-    }
-}
-
-/// Where a teammate last heard at `cell` on tick `heard`, moving `velocity` cells per tick, is
-/// predicted at tick `now + INTENT_LOOK` (clamped to the grid); None once the news is stale.
-pub fn predicted(grid: Grid, cell: Cell, velocity: (f32, f32), heard: u32, now: u32) -> Option<Cell> {
-    let age = now.checked_sub(heard)?;
-    if age > INTENT_STALE {
-        return None;
-    }
-    let k = (age + INTENT_LOOK) as f32;
-    let r = (f32::from(cell.row) + velocity.0 * k).round().clamp(0.0, (grid.h - 1) as f32);
-    let c = (f32::from(cell.col) + velocity.1 * k).round().clamp(0.0, (grid.w - 1) as f32);
-    Some(Cell::new(r as u16, c as u16))
-}
-
-/// The mean step per tick over the last [`HEADING_STEPS`] positions of a history (oldest first).
-pub fn heading(positions: &[Cell]) -> (f32, f32) {
-    let n = positions.len();
-    if n < 2 {
-        return (0.0, 0.0);
-    }
-    let k = (n - 1).min(HEADING_STEPS);
-    let (a, b) = (positions[n - 1 - k], positions[n - 1]);
-    ((f32::from(b.row) - f32::from(a.row)) / k as f32, (f32::from(b.col) - f32::from(a.col)) / k as f32)
-}
 
 /// A half-open rectangle of rows [r0, r1) and columns [c0, c1), already clipped to the map, with
 /// the divisor that turns its sum into the feature's mean.
@@ -148,8 +79,7 @@ fn regions(grid: Grid, own: Cell) -> [Rect; REGIONS] {
 /// would compute it (the same f64 additions in the same order: a running sum along each row, and
 /// the rows' prefixes added top to bottom), so the features are bit for bit those of a full
 /// table (test `corner_sums_equal_the_full_summed_area_table`), but nothing of the grid's size is
-/// written, and the maps' running sums are independent chains the CPU overlaps (two for the basic
-/// layout, one for the claims).
+/// written, and the two maps' running sums are independent chains the CPU overlaps.
 #[derive(Debug, Clone, Default)]
 pub struct Corners {
     rows: Vec<usize>,
@@ -222,9 +152,9 @@ impl Corners {
 #[derive(Debug, Clone, Default)]
 pub struct FeatureScratch {
     corners: Corners,
-    /// Per cell, the least distance key ([`Metric`]) from any teammate ([`claim`]).
+    /// Per cell, the least squared distance from any teammate ([`claim`]).
     nearest: Nearest,
-    /// F_hat weighted by who reaches each cell first ([`claim`]: the claims layout, territory).
+    /// F_hat weighted by who reaches each cell first ([`claim`], the territory weight).
     claimed: Vec<f32>,
 }
 
@@ -259,7 +189,7 @@ pub fn extract_territory(
         return extract(grid, fhat, team, own, scratch, out);
     }
     let FeatureScratch { corners, nearest, claimed } = scratch;
-    claim(grid, fhat, own, teammates, yielded, Metric::Line, nearest, claimed);
+    claim(grid, fhat, own, teammates, yielded, nearest, claimed);
     extract_with(corners, grid, claimed, team, own, out);
 }
 
@@ -283,31 +213,26 @@ fn extract_with(corners: &mut Corners, grid: Grid, fhat: &[f32], team: &[f32], o
 }
 
 /// Fills `out` with F_hat weighted by who reaches each cell first: 1 where this robot at `own`
-/// is nearer under `metric` than every teammate in `teammates` (or none is known), `yielded` where
-/// a teammate is nearer, and halfway between the two on a tie. Distances ignore walls. O(N x
-/// cells). One integer key per cell, on u16 rows where it fits (the move count always; the
-/// squared line on grids whose squared diagonal is at most 65535, sides up to 181) so that the
-/// row loops vectorise best, on i32 rows otherwise.
-#[allow(clippy::too_many_arguments)]
+/// is nearer in straight-line distance than every teammate in `teammates` (or none is known),
+/// `yielded` where a teammate is nearer, and halfway between the two on a tie. Distances ignore
+/// walls. O(N x cells). The key is the squared distance, one integer per cell, on u16 rows where
+/// it fits (grids whose squared diagonal is at most 65535, sides up to 181) so that the row
+/// loops vectorise best, on i32 rows otherwise.
 pub fn claim(
     grid: Grid,
     fhat: &[f32],
     own: Cell,
     teammates: &[Cell],
     yielded: f32,
-    metric: Metric,
     nearest: &mut Nearest,
     out: &mut Vec<f32>,
 ) {
     let (y, Nearest { small, wide }) = (yielded, nearest);
     let (h, w) = (grid.h as u32, grid.w as u32);
-    let line_fits = (h - 1) * (h - 1) + (w - 1) * (w - 1) <= u32::from(u16::MAX);
-    match metric {
-        Metric::Moves => claim_by(grid, fhat, own, teammates, y, |dr: u16, dc| dr.max(dc), small, out),
-        Metric::Line if line_fits => {
-            claim_by(grid, fhat, own, teammates, y, |dr: u16, dc| dr * dr + dc * dc, small, out)
-        }
-        Metric::Line => claim_by(grid, fhat, own, teammates, y, |dr: i32, dc| dr * dr + dc * dc, wide, out),
+    if (h - 1) * (h - 1) + (w - 1) * (w - 1) <= u32::from(u16::MAX) {
+        claim_by(grid, fhat, own, teammates, y, |dr: u16, dc| dr * dr + dc * dc, small, out)
+    } else {
+        claim_by(grid, fhat, own, teammates, y, |dr: i32, dc| dr * dr + dc * dc, wide, out)
     }
 }
 
@@ -341,7 +266,7 @@ impl Key for i32 {
     }
 }
 
-/// [`claim`] with the key inlined into the row loops (one copy per metric and key type).
+/// [`claim`] with the key inlined into the row loops (one copy per key type).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn claim_by<K: Key>(
@@ -385,41 +310,6 @@ fn claim_by<K: Key>(
             *o = f * weight;
         }
     }
-}
-
-/// Fills `out` (25 values) with the claims layout's inputs for a robot at `own`: the 24 regions'
-/// mean claimed value over `fhat`, divided by `scale` (the basic layout's scale input, so a claimed
-/// feature is at most its basic one up to rounding: `scale` is the f32 input, the basic features
-/// divide by its f64 value), then the claimed share of the map's total value.
-///
-/// A cell is claimed when the robot needs fewer moves to reach it than every teammate (weight 1),
-/// as few as the nearest (weight 1/2), or none is known (1). A teammate stands where it was last
-/// known exactly (`Teammate::anchor`: this tick for a linked teammate, the end of its last history
-/// otherwise), whatever the age of that news: the centre of its belief, which a random walk keeps
-/// there (a failed teammate keeps claiming around its last cell). Moves ignore walls. O(N x cells).
-pub fn claims(
-    grid: Grid,
-    fhat: &[f32],
-    own: Cell,
-    teammates: &[Cell],
-    scale: f32,
-    scratch: &mut FeatureScratch,
-    out: &mut [f32],
-) {
-    let FeatureScratch { corners, nearest, claimed } = scratch;
-    claim(grid, fhat, own, teammates, 0.0, Metric::Moves, nearest, claimed);
-    let (mut total, mut mine) = (0.0f64, 0.0f64);
-    for (&f, &m) in fhat.iter().zip(claimed.iter()) {
-        total += f64::from(f);
-        mine += f64::from(m);
-    }
-    let rects = regions(grid, own);
-    corners.build(grid, &rects, [&claimed[..]]);
-    let inv = if scale > 1e-9 { 1.0 / f64::from(scale) } else { 0.0 };
-    for (o, q) in out[..REGIONS].iter_mut().zip(&rects) {
-        *o = (corners.sum(0, q) / q.divisor * inv) as f32;
-    }
-    out[REGIONS] = if total > 1e-12 { (mine / total) as f32 } else { 0.0 };
 }
 
 #[cfg(test)]
@@ -530,39 +420,8 @@ mod corner_tests {
                     assert_eq!(scratch.corners.sum(0, q).to_bits(), full(&sa).to_bits(), "{h}x{w} at {own}");
                     assert_eq!(scratch.corners.sum(1, q).to_bits(), full(&sb).to_bits(), "{h}x{w} at {own}");
                 }
-                // One map alone (the claims layout's build) adds in the same order.
-                scratch.corners.build(g, &rects, [&team[..]]);
-                for q in &rects {
-                    let w1 = w + 1;
-                    let full =
-                        sb[q.r1 * w1 + q.c1] - sb[q.r0 * w1 + q.c1] - sb[q.r1 * w1 + q.c0] + sb[q.r0 * w1 + q.c0];
-                    assert_eq!(scratch.corners.sum(0, q).to_bits(), full.to_bits(), "one map, {h}x{w} at {own}");
-                }
             }
         }
-    }
-}
-
-#[cfg(test)]
-mod intent_tests {
-    use super::*;
-
-    #[test]
-    fn a_teammate_heading_east_is_counted_in_the_east_regions() {
-        let g = Grid::new(30, 30);
-        let history = [Cell::new(10, 4), Cell::new(10, 5), Cell::new(10, 6), Cell::new(10, 7)];
-        assert_eq!(heading(&history), (0.0, 1.0));
-        // Heard this tick at (10, 7): five ticks ahead at (10, 12).
-        assert_eq!(predicted(g, Cell::new(10, 7), (0.0, 1.0), 40, 40), Some(Cell::new(10, 12)));
-        assert_eq!(predicted(g, Cell::new(10, 7), (0.0, 1.0), 40, 43), Some(Cell::new(10, 15)));
-        assert_eq!(predicted(g, Cell::new(10, 7), (0.0, 1.0), 40, 40 + INTENT_STALE + 1), None);
-        assert_eq!(predicted(g, Cell::new(10, 28), (0.0, 1.0), 40, 40), Some(Cell::new(10, 29)), "clamped");
-        let mut out = [9.0f32; REGIONS];
-        // Robot at (10, 10): (10, 12) is two cells east, inside the E ring block (index 8 + 2).
-        intent(g, Cell::new(10, 10), &[Cell::new(10, 12), Cell::new(10, 25)], &mut out);
-        assert_eq!(out[10], 1.0);
-        assert_eq!(out[18], 1.0, "(10, 25) is in the E far region");
-        assert_eq!(out.iter().sum::<f32>(), 2.0);
     }
 }
 
@@ -586,27 +445,17 @@ mod scale_tests {
 }
 
 #[cfg(test)]
-mod claims_tests {
+mod territory_tests {
     use super::*;
-
-    fn claims_of(grid: Grid, fhat: &[f32], own: Cell, mates: &[Cell]) -> ([f32; FEATURES], [f32; REGIONS + 1]) {
-        let team = vec![0.0f32; grid.cells()];
-        let mut scratch = FeatureScratch::default();
-        let mut basic = [0.0; FEATURES];
-        extract(grid, fhat, &team, own, &mut scratch, &mut basic);
-        let mut out = [9.0; REGIONS + 1];
-        claims(grid, fhat, own, mates, basic[SCALE], &mut scratch, &mut out);
-        (basic, out)
-    }
 
     #[test]
     fn claim_weights_own_cells_one_ties_halfway_and_yielded_cells_by_the_weight() {
-        // The row of the next test: columns 0-2 the robot's, 3 a tie, 4-8 the teammate's.
+        // A 1x9 row: columns 0-2 the robot's, 3 a tie, 4-8 the teammate's.
         let g = Grid::new(1, 9);
         let fhat: Vec<f32> = (1..=9).map(|v| v as f32).collect();
         let (mut nearest, mut out) = (Nearest::default(), Vec::new());
         for yielded in [0.0f32, 0.25, 1.0] {
-            claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, Metric::Moves, &mut nearest, &mut out);
+            claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, &mut nearest, &mut out);
             let tie = (1.0 + yielded) / 2.0;
             let want: Vec<f32> = fhat
                 .iter()
@@ -615,104 +464,52 @@ mod claims_tests {
                 .collect();
             assert_eq!(out, want, "yielded {yielded}");
         }
-        // Weight 1 or no teammate: the map itself.
-        claim(g, &fhat, Cell::new(0, 0), &[], 0.0, Metric::Moves, &mut nearest, &mut out);
+        // No teammate: the map itself.
+        claim(g, &fhat, Cell::new(0, 0), &[], 0.0, &mut nearest, &mut out);
         assert_eq!(out, fhat);
     }
 
     #[test]
-    fn the_metric_decides_who_is_nearer_where_moves_and_lines_disagree() {
+    fn the_straight_line_decides_where_move_counts_would_not() {
         // 8x8 of value 1, the robot at (0,0), yielded 0 (so a tie reads 0.5).
         let g = Grid::new(8, 8);
         let fhat = vec![1.0f32; 64];
         let (mut nearest, mut out) = (Nearest::default(), Vec::new());
-        let mut weight = |mate: Cell, metric: Metric, cell: Cell| {
-            claim(g, &fhat, Cell::new(0, 0), &[mate], 0.0, metric, &mut nearest, &mut out);
+        let mut weight = |mate: Cell, cell: Cell| {
+            claim(g, &fhat, Cell::new(0, 0), &[mate], 0.0, &mut nearest, &mut out);
             out[g.index(cell)]
         };
         // (3,3): 3 moves and a line of sqrt(18) from the robot; 4 moves and a line of 4 from a
-        // teammate at (7,3). Moves give it to the robot, the line to the teammate.
-        let (mate, cell) = (Cell::new(7, 3), Cell::new(3, 3));
-        assert_eq!(weight(mate, Metric::Moves, cell), 1.0);
-        assert_eq!(weight(mate, Metric::Line, cell), 0.0);
-        // (4,1) against a teammate at (0,4): 4 moves each, a tie; the line (sqrt(17) against 5)
-        // gives it to the robot.
-        let (mate, cell) = (Cell::new(0, 4), Cell::new(4, 1));
-        assert_eq!(weight(mate, Metric::Moves, cell), 0.5);
-        assert_eq!(weight(mate, Metric::Line, cell), 1.0);
-        // (2,2) against (0,4): 2 moves and sqrt(8) each: a tie under both metrics.
-        for metric in [Metric::Moves, Metric::Line] {
-            assert_eq!(weight(mate, metric, Cell::new(2, 2)), 0.5, "{metric:?}");
-        }
+        // teammate at (7,3): the line gives it to the teammate.
+        assert_eq!(weight(Cell::new(7, 3), Cell::new(3, 3)), 0.0);
+        // (4,1) against a teammate at (0,4): 4 moves each, but a line of sqrt(17) against 5.
+        assert_eq!(weight(Cell::new(0, 4), Cell::new(4, 1)), 1.0);
+        // (2,2) against (0,4): sqrt(8) each, a tie.
+        assert_eq!(weight(Cell::new(0, 4), Cell::new(2, 2)), 0.5);
     }
 
     #[test]
-    fn line_keys_on_wide_rows_split_as_on_narrow_ones() {
-        // A 1x300 row's squared diagonal (299^2) does not fit u16, so `line` takes the i32 rows;
-        // along one row the line orders cells as the move count does (u16 rows), so the two
-        // weightings agree, and both split at the midpoint (column 100 of a robot at 0 and a
-        // teammate at 200 is a tie).
+    fn line_keys_on_wide_rows_split_at_the_midpoint() {
+        // A 1x300 row's squared diagonal (299^2) does not fit u16, so the keys take i32 rows;
+        // column 100 of a robot at 0 and a teammate at 200 is a tie.
         let g = Grid::new(1, 300);
         let fhat: Vec<f32> = (0..300).map(|k| 1.0 + k as f32).collect();
-        let (mut nearest, mut line, mut moves) = (Nearest::default(), Vec::new(), Vec::new());
-        let mates = [Cell::new(0, 200)];
-        claim(g, &fhat, Cell::new(0, 0), &mates, 0.25, Metric::Line, &mut nearest, &mut line);
-        claim(g, &fhat, Cell::new(0, 0), &mates, 0.25, Metric::Moves, &mut nearest, &mut moves);
-        assert!(nearest.small.len() == 300 && nearest.wide.len() == 300, "both key widths were used");
-        assert_eq!(line, moves);
-        assert_eq!((line[99], line[100], line[101]), (fhat[99], fhat[100] * 0.625, fhat[101] * 0.25));
-    }
-
-    #[test]
-    fn a_row_is_split_at_the_midpoint_and_a_tie_counts_half() {
-        // 1x9 row of value 1; the robot at column 0, a teammate at column 6: columns 0-2 are
-        // nearer the robot, 3 is a tie, 4-8 nearer the teammate.
-        let g = Grid::new(1, 9);
-        let (basic, out) = claims_of(g, &[1.0; 9], Cell::new(0, 0), &[Cell::new(0, 6)]);
-        assert_eq!(basic[SCALE], 1.0);
-        assert_eq!(out[2], 1.0, "E neighbour (0, 1) is the robot's");
-        // E ring block: columns 2..=4 of row 0 (the rest is off the map), fixed divisor 9.
-        assert!((out[10] - 1.5 / 9.0).abs() < 1e-6, "{}", out[10]);
-        // E far region: columns 5..9, all nearer the teammate.
-        assert_eq!(out[18], 0.0);
-        assert!((out[REGIONS] - 3.5 / 9.0).abs() < 1e-6, "share {}", out[REGIONS]);
-        // Nothing claimed beyond what the basic layout sees.
-        assert!(out[..REGIONS].iter().zip(&basic[..REGIONS]).all(|(c, b)| c <= b));
-    }
-
-    #[test]
-    fn the_nearest_of_several_teammates_decides_and_value_weights_the_share() {
-        // 5x5, the robot in the centre; teammates at two corners take their corners.
-        let g = Grid::new(5, 5);
-        let mut fhat = vec![1.0f32; 25];
-        fhat[g.index(Cell::new(4, 4))] = 6.0; // a valuable cell next to no teammate
-        let (_, out) = claims_of(g, &fhat, Cell::new(2, 2), &[Cell::new(0, 0), Cell::new(0, 4)]);
-        // Weights worked by hand (moves to the robot against moves to the nearer teammate):
-        // row 0: only (0, 2) ties (2 against 2); row 1: (1, 1) and (1, 3) tie, (1, 2) is the
-        // robot's; row 2: the ends tie; rows 3 and 4 are the robot's.
-        let weights =
-            [[0.0, 0.0, 0.5, 0.0, 0.0], [0.0, 0.5, 1.0, 0.5, 0.0], [0.5, 1.0, 1.0, 1.0, 0.5], [1.0; 5], [1.0; 5]];
-        let claimed: f32 = (0..25).map(|k| weights[k / 5][k % 5] * fhat[k]).sum();
-        assert_eq!(claimed, 21.5);
-        assert!((out[REGIONS] - claimed / 30.0).abs() < 1e-6, "share {}", out[REGIONS]);
-        // S neighbour (3, 2) is claimed whole; the basic scale is the best region's mean.
-        let (basic, _) = claims_of(g, &fhat, Cell::new(2, 2), &[]);
-        assert_eq!(out[4], 1.0 / basic[SCALE]);
-        // N neighbour (1, 2) whole, NW neighbour (1, 1) half.
-        assert_eq!(out[0], 1.0 / basic[SCALE]);
-        assert_eq!(out[7], 0.5 / basic[SCALE]);
-    }
-
-    #[test]
-    fn with_no_teammate_known_everything_is_claimed() {
-        let g = Grid::new(12, 12);
-        let fhat: Vec<f32> = (0..144).map(|k| (k % 7) as f32).collect();
-        let (basic, out) = claims_of(g, &fhat, Cell::new(5, 6), &[]);
-        // Equal up to rounding (the claims divide by the f32 scale input).
-        assert!(out[..REGIONS].iter().zip(&basic[..REGIONS]).all(|(c, b)| (c - b).abs() <= 1e-6 * b.abs().max(1.0)));
-        assert_eq!(out[REGIONS], 1.0);
-        // All consumed: nothing to claim, no NaN.
-        let (_, out) = claims_of(g, &[0.0; 144], Cell::new(5, 6), &[Cell::new(0, 0)]);
-        assert!(out.iter().all(|&x| x == 0.0));
+        let (mut nearest, mut out) = (Nearest::default(), Vec::new());
+        claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 200)], 0.25, &mut nearest, &mut out);
+        assert!(nearest.small.is_empty() && nearest.wide.len() == 300, "the wide rows were used");
+        let want: Vec<f32> = fhat
+            .iter()
+            .enumerate()
+            .map(|(c, &v)| {
+                v * if c < 100 {
+                    1.0
+                } else if c == 100 {
+                    0.625
+                } else {
+                    0.25
+                }
+            })
+            .collect();
+        assert_eq!(out, want);
     }
 }

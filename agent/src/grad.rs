@@ -75,59 +75,6 @@ pub fn imitation_gradient(net: &Mlp, x: ArrayView2<f32>, labels: &[usize], scale
     (loss, backward(net, &inputs, delta))
 }
 
-/// One batch of PPO's clipped objective (Schulman et al. 2017) with an entropy bonus.
-pub struct PpoBatch<'a> {
-    pub x: ArrayView2<'a, f32>,
-    pub actions: &'a [usize],
-    /// log pi_old(a_k | x_k) under the policy that collected the rollouts.
-    pub old_log_prob: &'a [f32],
-    pub advantage: &'a [f32],
-    /// Each row's weight in the loss (1 / batch size for a mean).
-    pub scale: f32,
-    /// The ratio's clip range epsilon.
-    pub clip: f32,
-    /// The entropy bonus coefficient.
-    pub entropy: f32,
-}
-
-/// Loss value and gradient of L = -scale * sum_k [min(rho_k A_k, clip(rho_k, 1 - eps, 1 + eps) A_k)
-/// + entropy * H(pi(. | x_k))], rho_k = pi(a_k | x_k) / pi_old(a_k | x_k).
-pub fn ppo_gradient(net: &Mlp, b: &PpoBatch) -> (f32, Grads) {
-    let (inputs, a) = forward(net, b.x);
-    let mut loss = 0.0f32;
-    let mut delta = a;
-    for (k, mut row) in delta.axis_iter_mut(Axis(0)).enumerate() {
-        softmax_row(row.view_mut());
-        let act = b.actions[k];
-        let adv = b.advantage[k];
-        let rho = (row[act].max(1e-30).ln() - b.old_log_prob[k]).exp();
-        let clipped = rho.clamp(1.0 - b.clip, 1.0 + b.clip);
-        let entropy: f32 = -row.iter().map(|&p| p * p.max(1e-30).ln()).sum::<f32>();
-        loss -= b.scale * ((rho * adv).min(clipped * adv) + b.entropy * entropy);
-        // d(-H)/dz_j = p_j (log p_j + H); the surrogate's gradient is zero where the clip binds.
-        let ent: Vec<f32> = row.iter().map(|&p| b.scale * b.entropy * p * (p.max(1e-30).ln() + entropy)).collect();
-        let active = rho * adv <= clipped * adv;
-        // d(-rho A)/dz = rho A (p - onehot).
-        let g = if active { b.scale * rho * adv } else { 0.0 };
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = g * (*v - if j == act { 1.0 } else { 0.0 }) + ent[j];
-        }
-    }
-    (loss, backward(net, &inputs, delta))
-}
-
-/// log pi(a_k | x_k) for a batch.
-pub fn log_probs(net: &Mlp, x: ArrayView2<f32>, actions: &[usize]) -> Vec<f32> {
-    let (_, mut z) = forward(net, x);
-    z.axis_iter_mut(Axis(0))
-        .enumerate()
-        .map(|(k, mut row)| {
-            softmax_row(row.view_mut());
-            row[actions[k]].max(1e-30).ln()
-        })
-        .collect()
-}
-
 /// The forward pass of a batch: every layer's input, and the logits.
 fn forward(net: &Mlp, x: ArrayView2<f32>) -> (Vec<Array2<f32>>, Array2<f32>) {
     let last = net.layers.len() - 1;
@@ -322,49 +269,6 @@ mod tests {
         // Measured 0.9987 and 0.9991.
         assert!(p0[2] > 0.99, "context 0: {p0:?}");
         assert!(p1[5] > 0.99, "context 1: {p1:?}");
-    }
-
-    #[test]
-    fn ppo_backward_matches_finite_differences() {
-        let mut rng = stream(5, Stream::Init);
-        let net = Mlp::init(&[6, 5, 4, 8], &mut rng);
-        let x = Array2::from_shape_fn((9, 6), |_| rng.random_range(-1.0f32..1.0));
-        let actions: Vec<usize> = (0..9).map(|k| (k * 5) % 8).collect();
-        let advantage: Vec<f32> = (0..9).map(|k| k as f32 * 0.4 - 1.5).collect();
-        // Old probabilities around the current ones, so some ratios leave the clip range.
-        let old: Vec<f32> =
-            log_probs(&net, x.view(), &actions).iter().enumerate().map(|(k, l)| l + (k as f32 - 4.0) * 0.1).collect();
-        let batch = |net: &Mlp| {
-            let b = PpoBatch {
-                x: x.view(),
-                actions: &actions,
-                old_log_prob: &old,
-                advantage: &advantage,
-                scale: 1.0 / 9.0,
-                clip: 0.2,
-                entropy: 0.05,
-            };
-            ppo_gradient(net, &b)
-        };
-        let (_, g) = batch(&net);
-        let h = 1e-3f32;
-        for li in 0..net.layers.len() {
-            for idx in [(0usize, 0usize), (1, 2), (3, 3)] {
-                if idx.0 >= net.layers[li].w.nrows() || idx.1 >= net.layers[li].w.ncols() {
-                    continue;
-                }
-                let mut plus = net.clone();
-                plus.layers[li].w[idx] += h;
-                let mut minus = net.clone();
-                minus.layers[li].w[idx] -= h;
-                let numeric = f64::from(batch(&plus).0 - batch(&minus).0) / (2.0 * f64::from(h));
-                let analytic = f64::from(g.layers[li].w[idx]);
-                assert!(
-                    (numeric - analytic).abs() < 3e-3 + 2e-2 * numeric.abs(),
-                    "layer {li} w{idx:?}: numeric {numeric} analytic {analytic}"
-                );
-            }
-        }
     }
 
     #[test]

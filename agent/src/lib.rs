@@ -9,6 +9,7 @@ pub mod act;
 pub mod avoid;
 pub mod baselines;
 pub mod brain;
+pub mod controller;
 pub mod features;
 pub mod filter;
 pub mod grad;

@@ -51,7 +51,7 @@ pub enum SpecError {
     Io { path: String, error: std::io::Error },
     #[error("{path}: {message}")]
     Parse { path: String, message: String },
-    #[error("{path}: unknown key(s) {keys} (the keys are the flags' names with '_', e.g. field_seed)")]
+    #[error("{path}: unknown key(s) {keys} (the keys are the flags' names with '_', e.g. comm_radius)")]
     Unknown { path: String, keys: String },
     #[error(transparent)]
     Plan(#[from] PlanError),
@@ -79,6 +79,11 @@ impl Typed {
         Self(ids.map(|id| id.as_str().to_string()).collect())
     }
 
+    /// The ids of the flags typed.
+    pub fn ids(&self) -> impl Iterator<Item = &str> {
+        self.0.iter().map(String::as_str)
+    }
+
     /// No flag typed (a struct built in code, not parsed).
     pub fn none() -> Self {
         Self::default()
@@ -96,7 +101,7 @@ impl RunSpec {
         let (mut table, origin) = match &run.spec {
             None => (to_table(&given)?, "the command line".to_string()),
             Some(path) => {
-                let file = read_table(path)?;
+                let file = read_table(path, "run spec")?;
                 if file.contains_key("rules") {
                     asked = Some(format!("run spec {}", path.display()));
                 }
@@ -115,7 +120,7 @@ impl RunSpec {
         if typed.0.contains("rules") {
             asked = Some("--rules".into());
         }
-        if run.set.iter().any(|s| s.trim_start().starts_with("rules")) {
+        if run.set.iter().any(|s| marlas_shared::overlay::parse(s).is_ok_and(|(path, _)| path[0] == "rules")) {
             asked = Some("--set".into());
         }
         marlas_shared::overlay::set_all(&mut table, &run.set)?;
@@ -194,7 +199,7 @@ fn defaults() -> Result<toml::Table, SpecError> {
 /// A spec file's keys over every default.
 fn file_over_defaults(path: &Path) -> Result<toml::Table, SpecError> {
     let mut table = defaults()?;
-    table.extend(read_table(path)?);
+    table.extend(read_table(path, "run spec")?);
     Ok(table)
 }
 
@@ -203,8 +208,9 @@ fn to_table(s: &RunSpec) -> Result<toml::Table, SpecError> {
 }
 
 /// A spec file's keys: TOML, or JSON (a `summary.json`, whose `spec` object is the run's spec).
-fn read_table(path: &Path) -> Result<toml::Table, SpecError> {
-    let at = format!("run spec {}", path.display());
+/// `what` names the file in errors ("run spec", "training spec").
+pub fn read_table(path: &Path, what: &str) -> Result<toml::Table, SpecError> {
+    let at = format!("{what} {}", path.display());
     let text = marlas_shared::limits::read_settings(path).map_err(|error| SpecError::Io { path: at.clone(), error })?;
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
         return json_table(&text).map_err(|message| SpecError::Parse { path: at, message });
@@ -241,15 +247,24 @@ fn json_table(text: &str) -> Result<toml::Table, String> {
     }
 }
 
-/// Deserializes, refusing keys that no field took (flattened structs cannot deny them).
 fn from_table(table: toml::Table, path: &str) -> Result<RunSpec, SpecError> {
+    strict(table, &defaults()?, path)
+}
+
+/// Deserializes a spec table, refusing keys that no field took (flattened structs cannot deny
+/// them) and naming the key whose value does not parse. `base` is every key at its default; `path`
+/// names the spec in errors.
+pub fn strict<T: Serialize + serde::de::DeserializeOwned>(
+    table: toml::Table,
+    base: &toml::Table,
+    path: &str,
+) -> Result<T, SpecError> {
     let keys: BTreeSet<String> = table.keys().cloned().collect();
-    let parse = |t: toml::Table| toml::Value::Table(t).try_into::<RunSpec>();
+    let parse = |t: toml::Table| toml::Value::Table(t).try_into::<T>();
     let spec = match parse(table.clone()) {
         Ok(s) => s,
         Err(e) => {
             // Name the key: the first one that fails on its own over the defaults.
-            let base = defaults()?;
             let culprit = table.iter().find(|&(k, v)| {
                 let mut t = base.clone();
                 t.insert(k.clone(), v.clone());
@@ -262,7 +277,8 @@ fn from_table(table: toml::Table, path: &str) -> Result<RunSpec, SpecError> {
             return Err(SpecError::Parse { path: path.to_string(), message });
         }
     };
-    let known: BTreeSet<String> = to_table(&spec)?.keys().cloned().collect();
+    let known: BTreeSet<String> =
+        toml::Table::try_from(&spec).map_err(|e| SpecError::Write(e.to_string()))?.keys().cloned().collect();
     let unknown: Vec<&str> = keys.difference(&known).map(String::as_str).filter(|k| *k != "spec").collect();
     if !unknown.is_empty() {
         return Err(SpecError::Unknown { path: path.to_string(), keys: unknown.join(", ") });

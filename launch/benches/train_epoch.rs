@@ -8,7 +8,7 @@ use std::time::Instant;
 use marlas_agent::grad::Adam;
 use marlas_agent::policy::Mlp;
 use marlas_launch::train::rollout::rollout;
-use marlas_launch::train::{CreditRule, epoch_gradient};
+use marlas_launch::train::{Credit, epoch_gradient};
 use marlas_shared::config::{ModelConfig, StartRule};
 use marlas_shared::field;
 use marlas_shared::rng::{Stream, stream};
@@ -28,7 +28,7 @@ fn main() {
             (0..m).into_par_iter().map(|i| rollout(&shared, &f, &cfg, &StartRule::Random, 1, epoch, i)).collect();
         roll_s += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let g = epoch_gradient(&net, &rollouts, cfg.gamma, CreditRule::Individual);
+        let g = epoch_gradient(&net, &rollouts, cfg.gamma, Credit::Individual);
         adam.step(&mut net, &g);
         grad_s += t.elapsed().as_secs_f64();
     }

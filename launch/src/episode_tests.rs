@@ -82,24 +82,22 @@ fn learned_policy_beats_a_random_walk() {
     assert!(total[0] > 3.4 * total[1], "marlas {} vs random {}", total[0], total[1]);
 }
 
-/// Approach 6's network (`docs/candidates/dagger-ft-s3.bin`, shipped until approach 9 of
-/// docs/TRAINING.md) alone loops on consumed cells in this episode (one robot on the reef field
-/// from the row start, seed 8, found by `marlas evaluate --rules paper --set rules.stall_guard=8
-/// --methods marlas-noguard,marlas --starts row`); the stall guard takes it
-/// out, and changes nothing in an episode where no robot loops. The file is fixed, so the test
-/// does not move when another network ships.
+/// The shipped network alone (stall guard off) loops on consumed cells in this episode: one robot
+/// on the reef field from the row start, seed 28, found by `marlas evaluate --trials 40 --methods
+/// marlas-noguard` (its `results.csv` lists the trials with a stalled robot). The stall guard takes
+/// it out, and changes nothing in an episode where no robot loops. A retrained network loops
+/// elsewhere or not at all: search again and update the seed.
 #[test]
 fn the_stall_guard_ends_a_networks_loops() {
     use marlas_shared::config::Rules;
-    let net = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/candidates/dagger-ft-s3.bin");
-    let marlas = Controller::from_name("marlas", Some(std::path::Path::new(net))).unwrap();
+    let marlas = Controller::from_name("marlas", None).unwrap();
     let reef = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/andros_reef_lum_50.csv");
     let field = field::load_resampled(std::path::Path::new(reef), 30, 30).unwrap();
-    // Under the paper's rules (argmax, its avoidance and inputs) with the guard, and without.
-    let on = ModelConfig { rules: Rules { stall_guard: 8, ..Rules::paper() }, ..ModelConfig::default() };
-    let off = ModelConfig { rules: Rules::paper(), ..ModelConfig::default() };
-    let (_, stalled_off) = deploy(&marlas, &field, &off, &StartRule::Row, 8).unwrap();
-    let (_, stalled_on) = deploy(&marlas, &field, &on, &StartRule::Row, 8).unwrap();
+    // Under the marlas rules, with the guard (the default) and without.
+    let on = ModelConfig::default();
+    let off = ModelConfig { rules: Rules { stall_guard: 0, ..Rules::marlas() }, ..ModelConfig::default() };
+    let (_, stalled_off) = deploy(&marlas, &field, &off, &StartRule::Row, 28).unwrap();
+    let (_, stalled_on) = deploy(&marlas, &field, &on, &StartRule::Row, 28).unwrap();
     assert_eq!((stalled_off, stalled_on), (1, 0));
     // Seed 0 has no loop: the guard never acts, so the episode is the same.
     let (a, sa) = deploy(&marlas, &field, &off, &StartRule::Row, 0).unwrap();

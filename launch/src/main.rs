@@ -15,7 +15,7 @@ struct Cli {
 enum Command {
     /// Run one episode in one process and write its outputs
     Sim(marlas_launch::sim::SimArgs),
-    /// Train the MARLAS policy with REINFORCE (centralised training, decentralised execution)
+    /// Train a policy: REINFORCE or imitation of the centralised oracle, from a training spec (centralised training, decentralised execution)
     Train(marlas_launch::train::TrainArgs),
     /// Compare controllers on the training setting and the four test fields (quality table)
     Evaluate(marlas_launch::evaluate::EvalArgs),
@@ -52,6 +52,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => a.run.typed = typed,
         #[cfg(feature = "net")]
         Command::Run(a) => a.run.typed = typed,
+        Command::Train(a) => a.typed = typed,
         _ => {}
     }
     let result = match cli.command {
@@ -59,7 +60,7 @@ fn main() -> ExitCode {
             say(&marlas_coordinator::output::table(&s));
             say(&format!("outputs in {}\n", args.out.display()));
         }),
-        Command::Train(args) => marlas_launch::train::run(&args).map(|_| ()),
+        Command::Train(args) => marlas_launch::train::spec::train(&args).map(|_| ()),
         Command::Evaluate(args) => marlas_launch::evaluate::run(&args).map(|_| ()),
         Command::Experiment(args) => marlas_launch::experiment::run(&args).map(|_| ()),
         #[cfg(feature = "net")]

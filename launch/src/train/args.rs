@@ -1,71 +1,54 @@
-//! `marlas train`'s flags, what they mean for the run (the model configuration, the checkpoint
-//! fingerprint, the credit rule), and their checks before any work.
+//! `marlas train`'s settings: the flags, the spec keys (every field here is one, under its own
+//! name, and `train/spec.rs` reads them from a training spec), what they mean for the run (the
+//! model configuration, the checkpoint fingerprint) and their checks before any work.
 
 use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
+use marlas_coordinator::spec::Typed;
 use marlas_shared::config::ModelConfig;
 use marlas_shared::field::{self, Field};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::dagger::DaggerParams;
-use super::ppo;
 
 /// Which reward each robot's return is built from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Credit {
-    /// The team average of the robots' rewards (the paper's centralised reward).
-    Team,
-    /// Each robot's own reward.
+    /// Each robot's own reward (the paper's).
     Individual,
-    /// (1 - s) * own reward + s * team average, s = `--team-share`.
-    Mixed,
     /// Own reward minus what a teammate would have collected from the same cells without this
     /// robot (a difference reward, `train/credit.rs`).
     Difference,
 }
 
 /// What each epoch trains on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Curriculum {
     /// The `--agents` robots from random starts on a `--field`-sized map every epoch.
     Fixed,
-    /// Every epoch draws a team size in [--min-agents, --max-agents], a square map side in
-    /// [--min-side, --max-side], a start rule (random, corner, row) and a field family (mixture
-    /// of 1-12 Gaussians, or a Gray-Scott pattern of seed >= 1, never the test fields' seed 0;
-    /// curved ridges in a `--ridge-share` of epochs).
+    /// Every epoch draws a team size in [2, max_agents], a square map side in [min_side,
+    /// max_side], a start rule (random, corner, row) and a field family (mixture of 1-12
+    /// Gaussians, or a Gray-Scott pattern of seed >= 1, never the test fields' seed 0; curved
+    /// ridges in a `ridge_share` of epochs).
     Varied,
 }
 
-/// The policy's input layout (`marlas_agent::features`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum FeatureSet {
-    /// The 49 inputs: belief-map regions, teammate-belief regions, scale.
-    Basic,
-    /// The 73 inputs: basic plus the regions' counts of teammates predicted along their headings.
-    Intent,
-    /// The 74 inputs: basic plus the regions' value this robot reaches before every teammate.
-    Claims,
-}
-
 /// The policy update.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algo {
     /// The paper's REINFORCE with the per-robot, per-tick mean baseline: one step per epoch.
     Reinforce,
-    /// PPO's clipped surrogate with GAE on that baseline and an entropy bonus (`ppo.rs`).
-    Ppo,
     /// DAgger: imitation of the centralised oracle on the student's own states (`dagger.rs`).
     Dagger,
 }
 
 /// Which validation settings pick the shipped checkpoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Validation {
     /// N = 5 on three 30x30 validation mixtures, row and corner starts, seeds 0-3.
@@ -83,7 +66,7 @@ pub enum Validation {
 }
 
 /// Which field each epoch trains on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FieldMode {
     /// The one training map (the paper's setting).
@@ -92,13 +75,29 @@ pub enum FieldMode {
     Random,
 }
 
-/// Serialised (less the fields marked `skip`, which do not change what an epoch computes), it is
-/// the checkpoint fingerprint: a flag added here is in it without further code.
-#[derive(Debug, Clone, Args, Serialize)]
+/// One training run's settings. The flags users vary are flags; the rest are spec keys only
+/// (`arg(skip)`, set in a training spec or with `--set key=value`). Serialised, the settings are
+/// a spec table (the keys are the field names; `spec`, `set`, `out`, `resume` and `quiet` are the
+/// command line's alone); [`TrainArgs::fingerprint`] is that table less what does not change an
+/// epoch.
+#[derive(Debug, Clone, Args, Serialize, Deserialize)]
 pub struct TrainArgs {
+    /// A training spec (TOML: these settings' keys, [rules], [[stage]] tables run in order;
+    /// docs/TRAINING.md); flags typed on the command line override it in every stage
+    #[arg(long)]
+    #[serde(skip)]
+    pub spec: Option<PathBuf>,
+    /// Set any spec key, e.g. --set ridge_share=0.25 or --set rules.territory=1 (repeatable,
+    /// applied after --spec and the other flags)
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    #[serde(skip)]
+    pub set: Vec<String>,
+    /// The flags typed on the command line, which override `--spec` (set by the binary's main)
+    #[arg(skip)]
+    #[serde(skip)]
+    pub typed: Typed,
     /// Epochs to train (a resumed run may extend them)
     #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(1..))]
-    #[serde(skip)]
     pub epochs: u32,
     /// Adam learning rate
     #[arg(long, default_value_t = 3e-3)]
@@ -106,7 +105,7 @@ pub struct TrainArgs {
     /// Seed for initial weights and every rollout
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Training field: mog (the 30x30 training map) or a .csv/.npy/.png file
+    /// Training field: mog (the 30x30 training map) or a .csv/.npy/.png/GeoTIFF file
     #[arg(long, default_value = "mog")]
     pub field: String,
     /// Fixed field, or a fresh random mixture of Gaussians every epoch
@@ -116,91 +115,62 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 40)]
     pub rollouts: u32,
     /// The model numbers of every rollout and validation (`--agents 1` trains the single-robot
-    /// policy of the independent baseline); the same flags as `marlas sim`. Rollouts sample and
-    /// run without the stall guard (a deployment rule); validation deploys with `--act`.
+    /// policy of the independent baseline); the same flags and keys as `marlas sim`. Rollouts
+    /// sample and run without the stall guard (a deployment rule).
     #[command(flatten)]
-    #[serde(skip)] // in the fingerprint as `config()`, the numbers rollouts run with
+    #[serde(flatten)]
     pub model: ModelConfig,
     /// Reward each robot's return is built from
     #[arg(long, value_enum, default_value_t = Credit::Individual)]
     pub credit: Credit,
-    /// Share of the team average in the mixed credit
-    #[arg(long, default_value_t = 0.5)]
-    pub team_share: f64,
     /// Training distribution
     #[arg(long, value_enum, default_value_t = Curriculum::Fixed)]
     pub curriculum: Curriculum,
-    /// Largest team of the varied curriculum
-    #[arg(long, default_value_t = 10)]
+    /// Largest team of the varied curriculum (2-40)
+    #[arg(skip = 10usize)]
     pub max_agents: usize,
-    /// Smallest team of the varied curriculum
-    #[arg(long, default_value_t = 2)]
-    #[serde(skip_serializing_if = "is_two")] // the fingerprint of a run without it is unchanged
-    pub min_agents: usize,
     /// Smallest map side of the varied curriculum
-    #[arg(long, default_value_t = 20)]
+    #[arg(skip = 20usize)]
     pub min_side: usize,
-    /// Largest map side of the varied curriculum
-    #[arg(long, default_value_t = 40)]
+    /// Largest map side of the varied curriculum (at most 120)
+    #[arg(skip = 40usize)]
     pub max_side: usize,
     /// Share of the varied curriculum's epochs on curved ridges (`marlas_shared::field::ridges`,
-    /// 1-4 arcs) instead of its mixtures and Gray-Scott patterns; 0 draws nothing for it, so a
-    /// run without it is the run before the flag
-    #[arg(long, default_value_t = 0.0)]
-    #[serde(skip_serializing_if = "is_zero")] // the fingerprint of a run without it is unchanged
+    /// 1-4 arcs) instead of its mixtures and Gray-Scott patterns; 0 draws nothing for it
+    #[arg(skip = 0.0)]
     pub ridge_share: f64,
     /// Validation settings that pick the shipped checkpoint
     #[arg(long, value_enum, default_value_t = Validation::Basic)]
     pub validation: Validation,
     /// Folder holding the survey rasters of `--validation families`
     #[arg(long, default_value = "../shared/data")]
-    #[serde(skip)]
     pub data_dir: PathBuf,
-    /// Input layout of the policy
-    #[arg(long, value_enum, default_value_t = FeatureSet::Basic)]
-    pub features: FeatureSet,
-    /// Policy update: the paper's REINFORCE, or PPO (clipped ratio, GAE, entropy bonus)
+    /// Policy update: the paper's REINFORCE, or DAgger imitation of the centralised oracle
     #[arg(long, value_enum, default_value_t = Algo::Reinforce)]
     pub algo: Algo,
-    /// PPO: passes over each epoch's steps
-    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=64))]
-    pub ppo_passes: u32,
-    /// PPO: shuffled minibatches per pass (one Adam step each)
-    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=256))]
-    pub ppo_minibatches: u32,
-    /// PPO: clip range epsilon of the probability ratio
-    #[arg(long, default_value_t = 0.2)]
-    pub clip: f32,
-    /// PPO: entropy bonus coefficient
-    #[arg(long, default_value_t = 0.01)]
-    pub entropy: f32,
-    /// PPO: GAE lambda (1 = REINFORCE's return minus baseline)
-    #[arg(long, default_value_t = 0.95)]
-    pub gae_lambda: f64,
     /// DAgger: probability of executing the teacher's move in epoch 0
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(skip = 1.0)]
     pub beta: f64,
     /// DAgger: beta of epoch e is beta * beta_decay^e
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(skip = 0.5)]
     pub beta_decay: f64,
-    /// DAgger: Adam steps on the aggregated data set per epoch
-    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    /// DAgger: Adam steps on the aggregated data set per epoch (1-10000)
+    #[arg(skip = 50u32)]
     pub dagger_steps: u32,
     /// DAgger: rows per minibatch
-    #[arg(long, default_value_t = 1024)]
+    #[arg(skip = 1024usize)]
     pub dagger_batch: usize,
     /// DAgger: largest aggregated data set in rows (a uniform reservoir sample of all labels)
-    #[arg(long, default_value_t = 200_000)]
+    #[arg(skip = 200_000usize)]
     pub dagger_buffer: usize,
-    /// Start from these weights instead of a random network (fine-tuning, e.g. after DAgger)
+    /// Start from these weights instead of a random network (fine-tuning)
     #[arg(long)]
     pub init: Option<PathBuf>,
     /// Evaluate on the validation fields every this many epochs (the best is shipped)
-    #[arg(long, default_value_t = 5)]
+    #[arg(skip = 5u32)]
     pub eval_every: u32,
     /// Write a checkpoint every this many epochs
-    #[arg(long, default_value_t = 10)]
-    #[serde(skip)]
+    #[arg(skip = 10u32)]
     pub checkpoint_every: u32,
     /// Resume from a checkpoint
     #[arg(long)]
@@ -216,32 +186,36 @@ pub struct TrainArgs {
     pub quiet: bool,
 }
 
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
-}
-
-fn is_two(n: &usize) -> bool {
-    *n == 2
-}
+/// Spec keys that do not change what an epoch computes, left out of the fingerprint.
+const NOT_FINGERPRINTED: [&str; 3] = ["epochs", "data_dir", "checkpoint_every"];
 
 impl TrainArgs {
+    /// Every setting at its default (the defaults live once, in the clap attributes).
+    pub fn defaults() -> Self {
+        use clap::FromArgMatches;
+        let m = Self::augment_args(clap::Command::new("defaults")).get_matches_from(["defaults"]);
+        // No input: the flags' own defaults always parse (tested).
+        Self::from_arg_matches(&m).expect("the flags' defaults parse")
+    }
+
     pub(super) fn config(&self) -> ModelConfig {
         // Rollouts and validation measure the network alone; the guard is a deployment rule.
         let rules = marlas_shared::config::Rules { stall_guard: 0, ..self.model.rules.clone() };
         ModelConfig { rules, ..self.model.clone() }.resolved()
     }
 
-    /// What a checkpoint must have been trained with to be resumed: every flag that changes an
-    /// epoch (not `--epochs`, `--out`, `--resume`, `--checkpoint-every`, `--quiet`) and every
-    /// model number the rollouts use, as one JSON object.
+    /// What a checkpoint must have been trained with to be resumed: every setting that changes
+    /// an epoch (not `epochs`, `out`, `resume`, `checkpoint_every`, `quiet`, `data_dir`), with the
+    /// model numbers the rollouts use under `model`, as one JSON object.
     pub(super) fn fingerprint(&self) -> String {
-        #[derive(Serialize)]
-        struct Fingerprint<'a> {
-            #[serde(flatten)]
-            args: &'a TrainArgs,
-            model: ModelConfig,
+        let mut v = serde_json::to_value(self).expect("train settings serialise");
+        let model = serde_json::to_value(ModelConfig::default()).expect("model serialises");
+        let map = v.as_object_mut().expect("an object");
+        for key in model.as_object().expect("an object").keys().map(String::as_str).chain(NOT_FINGERPRINTED) {
+            map.remove(key);
         }
-        serde_json::to_string(&Fingerprint { args: self, model: self.config() }).expect("train flags serialise")
+        map.insert("model".into(), serde_json::to_value(self.config()).expect("model serialises"));
+        v.to_string()
     }
 
     pub(super) fn dagger(&self) -> DaggerParams {
@@ -254,43 +228,12 @@ impl TrainArgs {
         }
     }
 
-    pub(super) fn ppo(&self) -> ppo::PpoParams {
-        ppo::PpoParams {
-            passes: self.ppo_passes,
-            minibatches: self.ppo_minibatches,
-            clip: self.clip,
-            entropy: self.entropy,
-            lambda: self.gae_lambda,
-        }
-    }
-
     pub(super) fn base_field(&self) -> Result<Field> {
         if self.field == "mog" {
             return Ok(field::training_field());
         }
         let s = field::TRAINING_SIZE;
         Ok(field::load_resampled(std::path::Path::new(&self.field), s, s)?)
-    }
-}
-
-/// The reward each return is built from, with its parameter.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum CreditRule {
-    Individual,
-    Team,
-    /// The share of the team average.
-    Mixed(f64),
-    Difference,
-}
-
-impl TrainArgs {
-    pub(super) fn credit_rule(&self) -> CreditRule {
-        match self.credit {
-            Credit::Individual => CreditRule::Individual,
-            Credit::Team => CreditRule::Team,
-            Credit::Mixed => CreditRule::Mixed(self.team_share),
-            Credit::Difference => CreditRule::Difference,
-        }
     }
 }
 
@@ -302,40 +245,31 @@ pub(super) fn check_args(args: &TrainArgs) -> Result<()> {
     if args.epochs == 0 {
         bail!("--epochs must be at least 1 (0 would write an untrained policy)");
     }
-    if !(0.0..=1.0).contains(&args.team_share) {
-        bail!("--team-share must be between 0 and 1, got {}", args.team_share);
-    }
     if !(0.0..=1.0).contains(&args.ridge_share) {
-        bail!("--ridge-share must be between 0 and 1, got {}", args.ridge_share);
+        bail!("ridge_share must be between 0 and 1, got {}", args.ridge_share);
     }
     if args.curriculum == Curriculum::Varied {
         if args.min_side < 10 || args.min_side > args.max_side || args.max_side > 120 {
-            bail!("--min-side and --max-side must satisfy 10 <= min <= max <= 120");
+            bail!("min_side and max_side must satisfy 10 <= min_side <= max_side <= 120");
         }
         if args.max_agents < 2 || args.max_agents > 40 {
-            bail!("--max-agents must be between 2 and 40");
+            bail!("max_agents must be between 2 and 40, got {}", args.max_agents);
         }
-        if args.min_agents < 2 || args.min_agents > args.max_agents {
-            bail!("--min-agents must be between 2 and --max-agents ({}), got {}", args.max_agents, args.min_agents);
-        }
-    }
-    if !(args.clip.is_finite() && args.clip > 0.0 && args.clip < 1.0) {
-        bail!("--clip must be in (0, 1), got {}", args.clip);
-    }
-    if !(args.entropy.is_finite() && args.entropy >= 0.0) {
-        bail!("--entropy must be a number >= 0, got {}", args.entropy);
-    }
-    if !(0.0..=1.0).contains(&args.gae_lambda) {
-        bail!("--gae-lambda must be between 0 and 1, got {}", args.gae_lambda);
     }
     if !(0.0..=1.0).contains(&args.beta) || !(0.0..=1.0).contains(&args.beta_decay) {
-        bail!("--beta and --beta-decay must be between 0 and 1, got {} and {}", args.beta, args.beta_decay);
+        bail!("beta and beta_decay must be between 0 and 1, got {} and {}", args.beta, args.beta_decay);
+    }
+    if !(1..=10_000).contains(&args.dagger_steps) {
+        bail!("dagger_steps must be between 1 and 10000, got {}", args.dagger_steps);
     }
     if !(1..=65_536).contains(&args.dagger_batch) {
-        bail!("--dagger-batch must be between 1 and 65536, got {}", args.dagger_batch);
+        bail!("dagger_batch must be between 1 and 65536, got {}", args.dagger_batch);
     }
     if !(1..=5_000_000).contains(&args.dagger_buffer) {
-        bail!("--dagger-buffer must be between 1 and 5000000 rows, got {}", args.dagger_buffer);
+        bail!("dagger_buffer must be between 1 and 5000000 rows, got {}", args.dagger_buffer);
+    }
+    if args.eval_every == 0 || args.checkpoint_every == 0 {
+        bail!("eval_every and checkpoint_every must be at least 1");
     }
     if args.algo == Algo::Dagger && args.resume.is_some() {
         bail!("--resume is not supported with --algo dagger (the aggregated data set is not checkpointed)");

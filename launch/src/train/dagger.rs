@@ -12,7 +12,7 @@
 
 use std::sync::Arc;
 
-use marlas_agent::features::MAX_FEATURES;
+use marlas_agent::features::FEATURES;
 use marlas_agent::grad::{Adam, Grads, imitation_gradient};
 use marlas_agent::policy::Mlp;
 use marlas_agent::{Brain, Controller, Decision, Selection};
@@ -120,7 +120,7 @@ impl Buffer {
 /// One labelled state: the student's input and the teacher's move.
 #[derive(Debug, Clone)]
 pub struct Labelled {
-    pub features: [f32; MAX_FEATURES],
+    pub features: [f32; FEATURES],
     pub label: u8,
     /// The student's own choice (before the teacher's override), for the agreement rate.
     pub student: u8,
@@ -146,7 +146,7 @@ pub struct Teacher {
     coin: Rng,
     consumed: Vec<bool>,
     /// This tick's student decisions: (features, action), by robot.
-    pending: Vec<Option<([f32; MAX_FEATURES], u8)>>,
+    pending: Vec<Option<([f32; FEATURES], u8)>>,
     pub samples: Vec<Labelled>,
     pub rewards: Vec<Vec<f64>>,
     pub teacher_moves: u64,
@@ -189,7 +189,7 @@ impl Teacher {
 
 impl Observer for Teacher {
     fn decision(&mut self, robot: RobotId, brain: &Brain, d: &Decision) {
-        let mut features = [0.0; MAX_FEATURES];
+        let mut features = [0.0; FEATURES];
         features[..brain.features().len()].copy_from_slice(brain.features());
         self.pending[usize::from(robot)] = Some((features, d.action.index() as u8));
     }

@@ -1,7 +1,7 @@
 //! `marlas train`: centralised training with decentralised execution (paper section 3). Every
 //! robot runs the same policy on its own beliefs; REINFORCE with the per-robot, per-tick baseline
-//! b_t^i = mean over the M rollouts of G_t^i, and Adam (or PPO, `ppo.rs`, or imitation of the
-//! centralised oracle, `dagger.rs`). Rollouts run in parallel on every core; their seeds derive
+//! b_t^i = mean over the M rollouts of G_t^i, and Adam (or imitation of the centralised oracle,
+//! `dagger.rs`). A training spec (`spec.rs`) may chain stages, each fine-tuning the last. Rollouts run in parallel on every core; their seeds derive
 //! from (run seed, epoch, rollout) and gradients are summed in rollout order, so the same seed
 //! gives the same weights whatever the number of threads.
 
@@ -9,8 +9,8 @@ mod args;
 pub mod checkpoint;
 mod credit;
 pub mod dagger;
-pub mod ppo;
 pub mod rollout;
+pub mod spec;
 pub mod validation;
 
 use std::sync::Arc;
@@ -29,7 +29,7 @@ use rand::Rng as _;
 use rayon::prelude::*;
 
 use args::check_args;
-pub use args::{Algo, Credit, CreditRule, Curriculum, FeatureSet, FieldMode, TrainArgs, Validation};
+pub use args::{Algo, Credit, Curriculum, FieldMode, TrainArgs, Validation};
 use checkpoint::{CHECKPOINT_FORMAT, Checkpoint, CurveRow};
 use rollout::{Rollout, returns, rollout};
 pub use validation::{
@@ -56,8 +56,7 @@ pub fn epoch_setting(args: &TrainArgs, base: &Field, cfg: &ModelConfig, epoch: u
             EpochSetting { cfg: cfg.clone(), field, start: StartRule::Random }
         }
         Curriculum::Varied => {
-            let fewest = args.min_agents.max(2);
-            let agents = rng.random_range(fewest..=args.max_agents.max(fewest));
+            let agents = rng.random_range(2..=args.max_agents.max(2));
             let side = rng.random_range(args.min_side..=args.max_side.max(args.min_side));
             // A row needs 2N - 1 columns; smaller maps take random or corner starts.
             let start = match rng.random_range(0..3u32) {
@@ -65,7 +64,7 @@ pub fn epoch_setting(args: &TrainArgs, base: &Field, cfg: &ModelConfig, epoch: u
                 1 if 2 * agents <= side => StartRule::Row,
                 _ => StartRule::Random,
             };
-            // No draw when the share is 0, so runs from before `--ridge-share` are unchanged.
+            // No draw when the share is 0.
             let field = if args.ridge_share > 0.0 && rng.random_bool(args.ridge_share) {
                 field::ridges(side, side, rng.random_range(1..=4), s)
             } else if rng.random_range(0..4u32) == 0 {
@@ -78,31 +77,17 @@ pub fn epoch_setting(args: &TrainArgs, base: &Field, cfg: &ModelConfig, epoch: u
     }
 }
 
-/// A robot's mixed-credit reward: (1 - share) * its own + share * the team average.
-pub fn mixed_reward(own: f64, team_mean: f64, share: f64) -> f64 {
-    (1.0 - share) * own + share * team_mean
-}
-
 /// Each robot's per-tick reward in `r` under the credit rule (`gamma` discounts the difference
 /// rule's counterfactual visits).
-pub fn credited(r: &Rollout, credit: CreditRule, gamma: f64) -> Vec<Vec<f64>> {
-    let n = r.rewards.len();
-    let h = r.rewards[0].len();
-    let mean: Vec<f64> = (0..h).map(|t| r.rewards.iter().map(|rw| rw[t]).sum::<f64>() / n as f64).collect();
+pub fn credited(r: &Rollout, credit: Credit, gamma: f64) -> Vec<Vec<f64>> {
     match credit {
-        CreditRule::Individual => r.rewards.clone(),
-        CreditRule::Team => vec![mean; n],
-        CreditRule::Mixed(share) => r
-            .rewards
-            .iter()
-            .map(|rw| rw.iter().zip(&mean).map(|(o, m)| mixed_reward(*o, *m, share)).collect())
-            .collect(),
-        CreditRule::Difference => credit::difference(&r.rewards, &r.data, &r.cells, gamma),
+        Credit::Individual => r.rewards.clone(),
+        Credit::Difference => credit::difference(&r.rewards, &r.data, &r.cells, gamma),
     }
 }
 
 /// One epoch's REINFORCE gradient from its rollouts.
-pub fn epoch_gradient(net: &Mlp, rollouts: &[Rollout], gamma: f64, credit: CreditRule) -> Grads {
+pub fn epoch_gradient(net: &Mlp, rollouts: &[Rollout], gamma: f64, credit: Credit) -> Grads {
     let n = rollouts[0].rewards.len();
     let m = rollouts.len();
     // G[m][i][t]
@@ -179,24 +164,12 @@ impl State {
 
 /// The starting state: a fresh seeded network, `--init`'s weights, or a checkpoint to resume.
 fn initial_state(args: &TrainArgs) -> Result<State> {
-    let inputs = match args.features {
-        FeatureSet::Basic => marlas_agent::features::FEATURES,
-        FeatureSet::Intent => marlas_agent::features::INTENT_FEATURES,
-        FeatureSet::Claims => marlas_agent::features::CLAIMS_FEATURES,
-    };
-    let mut net = Mlp::init(&Mlp::shape_for(inputs), &mut stream(args.seed, Stream::Init));
+    let mut net = Mlp::init(&Mlp::shape(), &mut stream(args.seed, Stream::Init));
     if let Some(p) = &args.init {
+        // `Mlp::load` refuses a network of another shape, naming the file.
         net = Mlp::load(p).with_context(|| format!("cannot start from --init {}", p.display()))?;
         // Trained on here under this run's rules, which its files will record.
         net.rules = None;
-        if net.input_size() != inputs {
-            bail!(
-                "--init {} has {} inputs, --features {:?} needs {inputs}",
-                p.display(),
-                net.input_size(),
-                args.features
-            );
-        }
     }
     let adam = Adam::new(&net, args.lr);
     let mut st = State {
@@ -260,13 +233,8 @@ fn train_epoch(
         .map(|m| rollout(&shared, &s.field, &s.cfg, &s.start, args.seed, epoch, m))
         .collect();
     let gamma = s.cfg.gamma;
-    if args.algo == Algo::Ppo {
-        let mut shuffle = stream(args.seed, Stream::Rollout { epoch, index: u32::MAX - 1 });
-        ppo::update(&mut st.net, &mut st.adam, &rollouts, gamma, args.credit_rule(), &args.ppo(), &mut shuffle);
-    } else {
-        let g = epoch_gradient(&st.net, &rollouts, gamma, args.credit_rule());
-        st.adam.step(&mut st.net, &g);
-    }
+    let g = epoch_gradient(&st.net, &rollouts, gamma, args.credit);
+    st.adam.step(&mut st.net, &g);
     let returns = rollouts
         .iter()
         .map(|r| r.rewards.iter().map(|rw| returns(rw, gamma)[0]).sum::<f64>() / s.cfg.agents as f64)
@@ -311,9 +279,8 @@ fn progress_bar(args: &TrainArgs, start_epoch: u32) -> ProgressBar {
     bar
 }
 
-/// Runs training and writes `policy.bin` (best on validation), `final.bin`, checkpoints,
-/// `learning_curve.csv` and `learning_curve.png` to the output folder.
-pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
+/// The checks of one training run before any work, and what it trains and validates on.
+pub(super) fn prepare(args: &TrainArgs) -> Result<(ModelConfig, Field, ValidationSet)> {
     let cfg = args.config();
     let base = args.base_field()?;
     cfg.validate(base.grid()).context("impossible training settings")?;
@@ -325,6 +292,14 @@ pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
             .with_context(|| format!("--field {}", args.field))?;
     }
     let set = ValidationSet::new(args.validation, &args.data_dir, cfg.agents)?;
+    Ok((cfg, base, set))
+}
+
+/// Runs one training run and writes `policy.bin` (best on validation), `final.bin`,
+/// checkpoints, `learning_curve.csv` and `learning_curve.png` to its output folder
+/// (`spec::train` is the command, which may chain several).
+pub fn run(args: &TrainArgs) -> Result<Checkpoint> {
+    let (cfg, base, set) = prepare(args)?;
     let mut st = initial_state(args)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let mut buf = (args.algo == Algo::Dagger).then(|| dagger::Buffer::new(st.net.input_size(), args.dagger_buffer));

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use marlas_agent::features::MAX_FEATURES;
+use marlas_agent::features::FEATURES;
 use marlas_agent::policy::Mlp;
 use marlas_agent::{Brain, Controller, Decision, Selection};
 use marlas_coordinator::plan::FailurePlan;
@@ -24,7 +24,7 @@ pub const NOWHERE: u32 = u32::MAX;
 pub struct Step {
     pub tick: u32,
     /// The policy's input (the first `Mlp::input_size` values are used).
-    pub features: [f32; MAX_FEATURES],
+    pub features: [f32; FEATURES],
     pub action: u8,
 }
 
@@ -66,7 +66,7 @@ impl Observer for Recorder {
     fn decision(&mut self, robot: RobotId, brain: &Brain, d: &Decision) {
         if d.from_policy {
             let tick = self.rewards[usize::from(robot)].len() as u32;
-            let mut features = [0.0; MAX_FEATURES];
+            let mut features = [0.0; FEATURES];
             features[..brain.features().len()].copy_from_slice(brain.features());
             self.steps[usize::from(robot)].push(Step { tick, features, action: d.action.index() as u8 });
         }

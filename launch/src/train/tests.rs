@@ -4,6 +4,9 @@ use super::*;
 
 fn tiny(out: &std::path::Path) -> TrainArgs {
     TrainArgs {
+        spec: None,
+        set: Vec::new(),
+        typed: marlas_coordinator::spec::Typed::none(),
         epochs: 3,
         lr: 3e-3,
         seed: 9,
@@ -12,22 +15,14 @@ fn tiny(out: &std::path::Path) -> TrainArgs {
         rollouts: 4,
         model: ModelConfig { agents: 2, horizon: 15, history_len: 5, ..ModelConfig::default() },
         credit: Credit::Individual,
-        team_share: 0.5,
         curriculum: Curriculum::Fixed,
         max_agents: 10,
-        min_agents: 2,
         min_side: 20,
         max_side: 40,
         ridge_share: 0.0,
         validation: Validation::Basic,
         data_dir: field::shared_data(""),
-        features: FeatureSet::Basic,
         algo: Algo::Reinforce,
-        ppo_passes: 4,
-        ppo_minibatches: 4,
-        clip: 0.2,
-        entropy: 0.01,
-        gae_lambda: 0.95,
         beta: 1.0,
         beta_decay: 0.5,
         dagger_steps: 5,
@@ -67,31 +62,6 @@ fn same_seed_same_weights_on_one_or_two_threads() {
     }
     let csv = std::fs::read_to_string(a.join("learning_curve.csv")).unwrap();
     assert_eq!(csv.lines().count(), 4, "header and three epochs");
-}
-
-#[test]
-fn ppo_gives_the_same_weights_on_one_or_two_threads_and_resumes_exactly() {
-    let (a, b, c) = (tmp("p1"), tmp("p2"), tmp("p3"));
-    let args = TrainArgs { algo: Algo::Ppo, ppo_minibatches: 3, ..tiny(&a) };
-    let one = pool(1).install(|| run(&args)).unwrap();
-    let two = pool(2).install(|| run(&TrainArgs { out: b.clone(), ..args.clone() })).unwrap();
-    assert_eq!(one.net, two.net);
-    let reinforce = run(&TrainArgs { out: c.clone(), ..tiny(&c) }).unwrap();
-    assert_ne!(one.net, reinforce.net, "PPO is another update");
-    let mut first = TrainArgs { out: c.clone(), epochs: 1, ..args.clone() };
-    run(&first).unwrap();
-    first.epochs = 3;
-    first.resume = Some(c.join("checkpoint-0001.ckpt"));
-    assert_eq!(run(&first).unwrap().net, one.net);
-    // A REINFORCE checkpoint does not resume as PPO.
-    let mut wrong = TrainArgs { out: c.clone(), ..args.clone() };
-    wrong.algo = Algo::Reinforce;
-    wrong.resume = Some(c.join("checkpoint-0001.ckpt"));
-    let refusal = format!("{:#}", run(&wrong).unwrap_err());
-    assert!(refusal.contains("other settings") && refusal.contains(r#"algo: "ppo" -> "reinforce""#), "{refusal}");
-    for d in [a, b, c] {
-        let _ = std::fs::remove_dir_all(d);
-    }
 }
 
 #[test]
@@ -139,11 +109,15 @@ fn bad_settings_and_checkpoints_are_refused() {
     a.resume = Some(other.join("latest.ckpt"));
     assert!(e(a).contains("other settings"));
     let mut a = tiny(&d);
-    a.clip = 1.5;
-    assert!(e(a).contains("--clip"));
+    a.dagger_steps = 0;
+    assert!(e(a).contains("dagger_steps"));
     let mut a = tiny(&d);
-    a.gae_lambda = f64::NAN;
-    assert!(e(a).contains("--gae-lambda"));
+    a.eval_every = 0;
+    assert!(e(a).contains("eval_every"));
+    let mut a = tiny(&d);
+    a.init = Some(d.join("corrupt.ckpt"));
+    let refusal = e(a);
+    assert!(refusal.contains("--init") && refusal.contains("corrupt.ckpt"), "{refusal}");
 }
 
 #[test]
@@ -154,9 +128,8 @@ fn the_varied_curriculum_trains_and_resumes_like_the_fixed_one() {
         max_agents: 4,
         min_side: 12,
         max_side: 16,
-        credit: Credit::Mixed,
+        credit: Credit::Difference,
         validation: Validation::Extended,
-        features: FeatureSet::Intent,
         epochs: 2,
         ..tiny(&a)
     };
@@ -175,23 +148,6 @@ fn the_varied_curriculum_trains_and_resumes_like_the_fixed_one() {
     assert_eq!(one.net, two.net);
     assert!(one.best_score.is_finite());
     let _ = (std::fs::remove_dir_all(&a), std::fs::remove_dir_all(&b));
-}
-
-#[test]
-fn mixed_credit_lies_between_individual_and_team() {
-    // Two robots, one tick: robot 0 earns 1, robot 1 nothing.
-    let r = rollout::Rollout {
-        steps: vec![vec![], vec![]],
-        rewards: vec![vec![1.0], vec![0.0]],
-        data: vec![vec![1.0], vec![0.0]],
-        cells: vec![vec![0], vec![1]],
-        discounted_data: 1.0,
-    };
-    let net = Mlp::init(&Mlp::shape(), &mut stream(1, Stream::Init));
-    // No steps: the gradient is zero whatever the credit; the returns are what differs.
-    let g = epoch_gradient(&net, &[r.clone(), r], 0.9, CreditRule::Mixed(0.25));
-    assert!(g.norm() == 0.0);
-    assert_eq!(mixed_reward(1.0, 0.5, 0.25), 0.875);
 }
 
 #[test]
@@ -215,10 +171,11 @@ fn dagger_trains_the_same_on_one_or_two_threads_and_fine_tunes_from_init() {
     let moved: f32 =
         after.layers[0].w.iter().zip(start.layers[0].w.iter()).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
     assert!(moved < 0.01, "one Adam step of lr 3e-3 from the init weights, moved {moved}");
-    let wrong = TrainArgs { features: FeatureSet::Intent, ..tune.clone() };
-    assert!(format!("{:#}", run(&wrong).unwrap_err()).contains("inputs"));
+    let wrong = TrainArgs { init: Some(a.join("latest.ckpt")), ..tune.clone() };
+    let refusal = format!("{:#}", run(&wrong).unwrap_err());
+    assert!(refusal.contains("--init") && refusal.contains("latest.ckpt"), "{refusal}");
     let bad = TrainArgs { beta: 1.5, ..tune };
-    assert!(format!("{:#}", run(&bad).unwrap_err()).contains("--beta"));
+    assert!(format!("{:#}", run(&bad).unwrap_err()).contains("beta"));
     for d in [a, b, c] {
         let _ = std::fs::remove_dir_all(d);
     }
@@ -230,7 +187,8 @@ fn the_fingerprint_holds_every_flag_that_changes_an_epoch_and_no_other() {
     let f = base.fingerprint();
     let changed = |a: TrainArgs| a.fingerprint() != f;
     // Flags that change what an epoch computes, model numbers included.
-    assert!(changed(TrainArgs { team_share: 0.25, ..base.clone() }));
+    assert!(changed(TrainArgs { credit: Credit::Difference, ..base.clone() }));
+    assert!(changed(TrainArgs { ridge_share: 0.25, ..base.clone() }));
     assert!(changed(TrainArgs { dagger_steps: 7, ..base.clone() }));
     assert!(changed(TrainArgs { eval_every: 3, ..base.clone() }));
     let mut radius = base.clone();
@@ -240,7 +198,8 @@ fn the_fingerprint_holds_every_flag_that_changes_an_epoch_and_no_other() {
     assert!(!changed(TrainArgs { epochs: base.epochs + 5, out: "elsewhere".into(), quiet: true, ..base.clone() }));
     let mut resumed = base.clone();
     resumed.resume = Some("x.ckpt".into());
-    resumed.checkpoint_every = 1;
+    resumed.checkpoint_every = 7;
+    resumed.data_dir = "elsewhere".into();
     assert!(!changed(resumed));
     // The refusal names what differs.
     let other = TrainArgs { lr: 0.5, ..base.clone() }.fingerprint();
@@ -259,7 +218,7 @@ fn difference_credit_only_takes_away_and_is_individual_credit_for_a_lone_robot()
     let cfg = |agents| ModelConfig { agents, horizon: 40, history_len: 5, ..ModelConfig::default() };
     // Five robots from one corner on a small map: they cross each other's cells.
     let team = rollout::rollout(&net, &field, &cfg(5), &StartRule::Corner, 2, 0, 0);
-    let (own, diff) = (credited(&team, CreditRule::Individual, 0.9), credited(&team, CreditRule::Difference, 0.9));
+    let (own, diff) = (credited(&team, Credit::Individual, 0.9), credited(&team, Credit::Difference, 0.9));
     let mut lowered = 0;
     for (o, d) in own.iter().flatten().zip(diff.iter().flatten()) {
         assert!(d <= o, "the counterfactual only subtracts: {d} > {o}");
@@ -269,7 +228,7 @@ fn difference_credit_only_takes_away_and_is_individual_credit_for_a_lone_robot()
     // Its cells are the world's: each robot's first cell neighbours the corner.
     assert!(team.cells.iter().all(|c| c.len() == 40 && c[0] < 14));
     let alone = rollout::rollout(&net, &field, &cfg(1), &StartRule::Corner, 2, 0, 0);
-    assert_eq!(credited(&alone, CreditRule::Difference, 0.9), alone.rewards);
+    assert_eq!(credited(&alone, Credit::Difference, 0.9), alone.rewards);
 }
 
 /// The varied curriculum on 12-16 a side with up to `max_agents` robots, its model numbers and
@@ -295,22 +254,18 @@ fn a_ridge_share_trains_on_ridges_and_no_share_leaves_the_curriculum_as_it_was()
         let before = epoch_setting(&args, &base, &cfg, e);
         assert_eq!((before.cfg.agents, before.field.h()), (s.cfg.agents, side));
     }
-    // Without the flag the fingerprint is the one from before it (that nothing is drawn for it is
-    // the next test's).
-    assert!(!args.fingerprint().contains("ridge_share"));
-    assert!(all.fingerprint().contains("\"ridge_share\":1.0"));
     let mut bad = args.clone();
     bad.ridge_share = f64::NAN;
-    assert!(format!("{:#}", run(&bad).unwrap_err()).contains("--ridge-share"));
+    assert!(format!("{:#}", run(&bad).unwrap_err()).contains("ridge_share"));
     let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
-fn at_their_defaults_ridge_share_and_min_agents_draw_what_the_curriculum_drew_before_them() {
+fn without_ridges_the_varied_curriculum_draws_team_side_start_and_field_in_order() {
     let d = tmp("defaults");
     let (args, cfg, base) = small_varied(&d, 6);
     for e in 0..8 {
-        // The varied curriculum's draws as they were before either flag, in order.
+        // The varied curriculum's draws, in order (the shipped recipe depends on them).
         let mut rng = stream(args.seed, Stream::Rollout { epoch: e, index: u32::MAX });
         let s: u64 = rng.random();
         let agents = rng.random_range(2..=6usize);
@@ -327,16 +282,6 @@ fn at_their_defaults_ridge_share_and_min_agents_draw_what_the_curriculum_drew_be
         };
         let got = epoch_setting(&args, &base, &cfg, e);
         assert_eq!((got.cfg.agents, got.start, got.field), (agents, start, field), "epoch {e}");
-    }
-    // --min-agents: teams from it up, refused below 2 or above --max-agents, and in the
-    // fingerprint only when set.
-    let five = TrainArgs { min_agents: 5, ..args.clone() };
-    assert!((0..8).all(|e| epoch_setting(&five, &base, &cfg, e).cfg.agents >= 5));
-    assert!(!args.fingerprint().contains("min_agents"));
-    assert!(five.fingerprint().contains("\"min_agents\":5"));
-    for bad in [1, 7] {
-        let a = TrainArgs { min_agents: bad, ..args.clone() };
-        assert!(format!("{:#}", run(&a).unwrap_err()).contains("--min-agents"), "{bad}");
     }
     let _ = std::fs::remove_dir_all(&d);
 }
