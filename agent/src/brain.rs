@@ -155,9 +155,10 @@ impl Brain {
             return Err(SetupError::StartOnWall(c));
         }
         let every = checkpoint_interval(cfg.history_len, cfg.agents.saturating_sub(1), grid.cells());
+        let mate = |j: RobotId| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len);
         let teammates = (0..cfg.agents as RobotId)
             .filter(|&j| j != id)
-            .map(|j| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len).with_checkpoint_every(every))
+            .map(|j| mate(j).with_checkpoint_every(every).with_forget(cfg.rules.forget))
             .collect();
         let sensor = SensorModel {
             disk: Disk::new(cfg.sense_radius(), grid),
@@ -244,22 +245,15 @@ impl Brain {
     /// Where this robot believes each teammate is: the most likely cell of its filter and that
     /// probability (the debug stream of `marlas watch --robot`).
     pub fn teammate_guesses(&self) -> Vec<(RobotId, Cell, f32)> {
-        let w = self.grid.w;
         self.teammates
             .iter()
             .map(|t| {
-                let (rows, cols) = t.support();
-                // Callable mid-tick, while a normalisation is pending.
-                let (p, scale) = t.belief_unsettled();
-                let mut best = (Cell::new(rows.start as u16, cols.start as u16), 0.0f32);
-                for r in rows {
-                    for c in cols.clone() {
-                        if let Some(v) = p.get(r * w + c).map(|&v| v * scale).filter(|&v| v > best.1) {
-                            best = (Cell::new(r as u16, c as u16), v);
-                        }
-                    }
+                if !t.tracked() {
+                    return (t.id, t.anchor(), 0.0);
                 }
-                (t.id, best.0, best.1)
+                // Callable mid-tick, while a normalisation is pending.
+                let (cell, p) = t.mode();
+                (t.id, cell, p)
             })
             .collect()
     }
@@ -377,9 +371,11 @@ impl Brain {
         }
         let (grid, sensor, scratch) = (self.grid, &self.sensor, &mut self.scratch);
         let slot = self.map.open_tick(tick);
+        let mut unknown = 0;
         for mate in &mut self.teammates {
-            mate.contribute(grid, sensor, tick, slot, scratch);
+            unknown += u32::from(mate.contribute(grid, sensor, tick, slot, scratch));
         }
+        self.map.set_unknown(tick, unknown);
         self.map.close_and_recompute(tick);
         self.split = false;
         tick
@@ -435,7 +431,13 @@ impl Brain {
                     if positions.len() == me {
                         positions.push(self.own);
                     }
-                    positions.push(crate::baselines::maxima::mode(self.grid, mate.belief()));
+                    // A teammate no longer tracked is taken where it was last known.
+                    let at = if mate.tracked() {
+                        crate::baselines::maxima::mode(self.grid, &mate.belief())
+                    } else {
+                        mate.anchor()
+                    };
+                    positions.push(at);
                 }
                 if positions.len() == me {
                     positions.push(self.own);
@@ -445,12 +447,15 @@ impl Brain {
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Lookahead(scratch) => {
+                // Teammates no longer tracked are not planned around.
+                let mates: Vec<(RobotId, Vec<f32>)> =
+                    self.teammates.iter().filter(|m| m.tracked()).map(|m| (m.id, m.belief())).collect();
                 let planned = crate::baselines::lookahead::plan(
                     &self.walls,
                     self.map.fhat(),
                     self.own,
                     self.id,
-                    self.teammates.iter().map(|m| (m.id, m.belief())),
+                    mates.iter().map(|(id, b)| (*id, b.as_slice())),
                     self.lookahead_depth,
                     self.cfg.gamma,
                     scratch,

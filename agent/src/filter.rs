@@ -10,9 +10,9 @@
 //! a cell read as occupied scores (1 - fn) / fp, an empty cell inside the disk fn / (1 - fp), and
 //! every cell outside the disk 1. See `docs/MODEL.md`, "Sensing".
 //!
-//! **Cost follows knowledge.** A belief is stored on the full grid (so consumers read one
-//! row-major slice) but carries its *support*, a bounding box of rows and columns outside which
-//! every cell is exactly 0. A point belief has a 1x1 support; each prediction grows it by one cell
+//! **Cost follows knowledge.** A belief carries its *support*, a bounding box of rows and
+//! columns outside which every cell is exactly 0, and is stored on a *frame*, the support with a
+//! margin (re-made larger as the support grows), so its memory follows the support too. A point belief has a 1x1 support; each prediction grows it by one cell
 //! on every side (clipped to the grid), so a teammate last known t ticks ago costs (2t+1)^2 cells,
 //! not h*w. Sensing never grows it. Every pass (prediction, normalisation, the belief map's sums)
 //! runs on the support only. One filter step ([`Belief::step`]) normalises once, after sensing;
@@ -24,6 +24,10 @@ use std::ops::Range;
 
 pub use marlas_shared::grid::Disk;
 use marlas_shared::{Action, Cell, Grid, Walls};
+
+#[path = "filter_kernels.rs"]
+mod kernels;
+use kernels::{Window, add_lanes, column_pass, combine, frame_index, lane_offset};
 
 /// The sensing disk, noise rates and walls every teammate filter shares.
 #[derive(Debug, Clone)]
@@ -54,56 +58,33 @@ pub struct Scratch {
     pub(crate) replay: Belief,
 }
 
-/// A rectangle of the grid: rows `r0..r1`, columns `c0..c1` (half-open).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-struct Window {
-    r0: usize,
-    r1: usize,
-    c0: usize,
-    c1: usize,
-}
-
-impl Window {
-    fn cell(grid: Grid, cell: Cell) -> Self {
-        let (r, c) = (usize::from(cell.row), usize::from(cell.col));
-        debug_assert!(r < grid.h && c < grid.w);
-        Self { r0: r, r1: r + 1, c0: c, c1: c + 1 }
-    }
-
-    fn full(grid: Grid) -> Self {
-        Self { r0: 0, r1: grid.h, c0: 0, c1: grid.w }
-    }
-
-    /// Grown by `k` cells on every side, clipped to the grid.
-    fn grown(self, grid: Grid, k: usize) -> Self {
-        Self {
-            r0: self.r0.saturating_sub(k),
-            r1: (self.r1 + k).min(grid.h),
-            c0: self.c0.saturating_sub(k),
-            c1: (self.c1 + k).min(grid.w),
-        }
-    }
-
-    fn cells(self) -> usize {
-        (self.r1 - self.r0) * (self.c1 - self.c0)
-    }
-}
-
 /// A belief over one teammate's cell: non-negative, summing to 1, zero outside its support.
+///
+/// Stored on a *frame*, a rectangle of the grid that holds the support with a margin, so a
+/// belief costs memory for the cells it covers, not for the grid. Cells of the frame outside the
+/// support are exactly 0, and so is every cell outside the frame.
 #[derive(Debug, Clone, Default)]
 pub struct Belief {
+    /// The frame's values, row-major, as wide as the frame.
     p: Vec<f32>,
+    /// The grid's height and width.
+    h: usize,
     w: usize,
+    frame: Window,
     support: Window,
     /// A normalisation factor not yet applied to the support ([`Belief::step_deferred`]): the
     /// belief is `p * pending` until [`Belief::settle`] or [`Belief::settle_into`] applies it.
     pending: Option<f32>,
 }
 
+/// Cells a new frame extends beyond what it must hold, on every side: a spreading belief is
+/// moved to a larger frame every few predictions, not every one.
+const FRAME_MARGIN: usize = 8;
+
 impl PartialEq for Belief {
-    /// Equal as distributions (the support box is bookkeeping).
+    /// Equal as distributions (the support box and the frame are bookkeeping).
     fn eq(&self, other: &Self) -> bool {
-        self.p == other.p
+        (self.h, self.w) == (other.h, other.w) && self.dense() == other.dense()
     }
 }
 
@@ -132,20 +113,59 @@ impl Belief {
         if s.r0 >= s.r1 {
             s = Window::default();
         }
-        Self { p, w: grid.w, support: s, pending: None }
+        Self { p, h: grid.h, w: grid.w, frame: Window::full(grid), support: s, pending: None }
     }
 
-    /// The probabilities, one per cell, row-major over the whole grid.
-    pub fn p(&self) -> &[f32] {
+    /// The index in `p` of cell (r, c), which the frame holds.
+    fn at(&self, r: usize, c: usize) -> usize {
+        frame_index(self.frame, r, c)
+    }
+
+    /// The index in `p` of the grid's cell index `k`, when the frame holds it.
+    fn local(&self, k: usize) -> Option<usize> {
+        let (r, c) = (k / self.w, k % self.w);
+        let f = self.frame;
+        (r >= f.r0 && r < f.r1 && c >= f.c0 && c < f.c1).then(|| self.at(r, c))
+    }
+
+    /// Row `r` of the support, as a range of `p`.
+    fn row(&self, r: usize) -> Range<usize> {
+        let k = self.at(r, self.support.c0);
+        k..k + (self.support.c1 - self.support.c0)
+    }
+
+    /// The probabilities, row-major over the whole grid (a copy; empty for a belief never set).
+    pub fn p(&self) -> Vec<f32> {
         debug_assert!(self.pending.is_none(), "reading an unnormalised belief");
-        &self.p
+        self.dense()
     }
 
-    /// The stored values and the factor they are still to be multiplied by (1 once settled):
-    /// a reader between a deferred step and its settling computes `value * factor`, which is the
-    /// settled value bit for bit.
-    pub fn unsettled(&self) -> (&[f32], f32) {
-        (&self.p, self.pending.unwrap_or(1.0))
+    fn dense(&self) -> Vec<f32> {
+        let mut out = vec![0.0; self.h * self.w];
+        let f = self.frame;
+        let fw = f.c1 - f.c0;
+        for r in f.r0..f.r1 {
+            let k = self.at(r, f.c0);
+            out[r * self.w + f.c0..r * self.w + f.c1].copy_from_slice(&self.p[k..k + fw]);
+        }
+        out
+    }
+
+    /// The most likely cell and its probability at any point of a tick: the first (row-major)
+    /// of the support's largest values, its pending normalisation applied (the settled value bit
+    /// for bit); the support's first cell with 0 when nothing in it is positive.
+    pub fn mode_unsettled(&self) -> (Cell, f32) {
+        let s = self.support;
+        let scale = self.pending.unwrap_or(1.0);
+        let mut best = (Cell::new(s.r0 as u16, s.c0 as u16), 0.0f32);
+        for r in s.r0..s.r1 {
+            for (i, &v) in self.p[self.row(r)].iter().enumerate() {
+                if v * scale > best.1 {
+                    best = (Cell::new(r as u16, (s.c0 + i) as u16), v * scale);
+                }
+            }
+        }
+        best
     }
 
     /// Rows and columns (clipped to the grid) outside which the belief is exactly 0.
@@ -159,61 +179,99 @@ impl Belief {
         self.support.cells()
     }
 
-    /// All mass on `cell`; reuses the storage, clearing only the old support.
-    pub fn collapse(&mut self, grid: Grid, cell: Cell) {
-        if self.p.len() != grid.cells() || self.w != grid.w {
-            self.p = vec![0.0; grid.cells()];
-            self.w = grid.w;
-        } else {
-            self.clear_support();
+    /// Cells the belief holds storage for.
+    pub fn stored_cells(&self) -> usize {
+        self.p.len()
+    }
+
+    /// Makes the frame hold `need` (which holds the support), moving the belief to a new frame
+    /// with a margin when it does not.
+    fn reserve(&mut self, grid: Grid, need: Window) {
+        let f = self.frame;
+        let holds = f.r0 <= need.r0 && f.r1 >= need.r1 && f.c0 <= need.c0 && f.c1 >= need.c1;
+        if holds && (self.h, self.w) == (grid.h, grid.w) && self.p.len() == f.cells() {
+            return;
         }
-        self.support = Window::cell(grid, cell);
+        let frame = need.grown(grid, FRAME_MARGIN);
+        let mut p = vec![0.0; frame.cells()];
+        if (self.h, self.w) == (grid.h, grid.w) && self.p.len() == f.cells() {
+            let s = self.support;
+            for r in s.r0..s.r1 {
+                let to = frame_index(frame, r, s.c0);
+                p[to..to + (s.c1 - s.c0)].copy_from_slice(&self.p[self.row(r)]);
+            }
+        }
+        self.p = p;
+        self.frame = frame;
+        (self.h, self.w) = (grid.h, grid.w);
+    }
+
+    /// All mass on `cell`; reuses the storage when the frame holds the cell, clearing only the
+    /// old support.
+    pub fn collapse(&mut self, grid: Grid, cell: Cell) {
+        let at = Window::cell(grid, cell);
+        let f = self.frame;
+        let holds = f.r0 <= at.r0 && f.r1 >= at.r1 && f.c0 <= at.c0 && f.c1 >= at.c1;
+        if holds && (self.h, self.w) == (grid.h, grid.w) && self.p.len() == f.cells() {
+            self.clear_support();
+        } else {
+            self.support = Window::default();
+            self.p = Vec::new();
+            self.reserve(grid, at);
+        }
+        self.support = at;
         self.pending = None;
-        self.p[grid.index(cell)] = 1.0;
+        let k = self.at(at.r0, at.c0);
+        self.p[k] = 1.0;
     }
 
     fn clear_support(&mut self) {
-        let (s, w) = (self.support, self.w);
-        for r in s.r0..s.r1 {
-            self.p[r * w + s.c0..r * w + s.c1].fill(0.0);
+        for r in self.support.r0..self.support.r1 {
+            let range = self.row(r);
+            self.p[range].fill(0.0);
         }
     }
 
     /// Copies the support into `into` (reusing its allocation); the belief must be settled.
     pub fn save(&self, into: &mut Snapshot) {
         debug_assert!(self.pending.is_none(), "saving an unnormalised belief");
-        let (s, w) = (self.support, self.w);
+        let s = self.support;
         into.support = s;
         into.values.clear();
         for r in s.r0..s.r1 {
-            into.values.extend_from_slice(&self.p[r * w + s.c0..r * w + s.c1]);
+            into.values.extend_from_slice(&self.p[self.row(r)]);
         }
     }
 
     /// Becomes the belief `from` was saved from (on `grid`).
     pub fn restore(&mut self, grid: Grid, from: &Snapshot) {
-        if self.p.len() != grid.cells() || self.w != grid.w {
-            self.p = vec![0.0; grid.cells()];
-            self.w = grid.w;
-        } else {
+        if (self.h, self.w) == (grid.h, grid.w) && self.p.len() == self.frame.cells() {
             self.clear_support();
+        } else {
+            self.p = Vec::new();
         }
-        let (s, w) = (from.support, grid.w);
+        self.support = Window::default();
+        let s = from.support;
+        if s.cells() == 0 {
+            self.reserve(grid, Window::default());
+        } else {
+            self.reserve(grid, s);
+        }
         let width = s.c1 - s.c0;
         for (i, r) in (s.r0..s.r1).enumerate() {
-            self.p[r * w + s.c0..r * w + s.c1].copy_from_slice(&from.values[i * width..(i + 1) * width]);
+            let k = self.at(r, s.c0);
+            self.p[k..k + width].copy_from_slice(&from.values[i * width..(i + 1) * width]);
         }
         self.support = s;
         self.pending = None;
     }
 
-    /// Calls `f(first index, values)` for each row of the support.
+    /// Calls `f(first index, values)` for each row of the support (indices of the grid).
     pub fn for_each_row(&self, mut f: impl FnMut(usize, &[f32])) {
         debug_assert!(self.pending.is_none(), "reading an unnormalised belief");
         let (s, w) = (self.support, self.w);
         for r in s.r0..s.r1 {
-            let k = r * w + s.c0;
-            f(k, &self.p[k..k + s.c1 - s.c0]);
+            f(r * w + s.c0, &self.p[self.row(r)]);
         }
     }
 
@@ -256,6 +314,7 @@ impl Belief {
     ) {
         self.settle();
         let total = if predict && grid.cells() > 1 && self.support.cells() > 0 {
+            self.reserve(grid, self.support.grown(grid, 2));
             self.predict_and_sense(grid, sensor, own, detected, scratch)
         } else {
             self.sense(grid, sensor, own, detected, scratch);
@@ -267,9 +326,9 @@ impl Belief {
     /// Applies a pending normalisation.
     pub fn settle(&mut self) {
         if let Some(inv) = self.pending.take() {
-            let (s, w) = (self.support, self.w);
-            for r in s.r0..s.r1 {
-                self.p[r * w + s.c0..r * w + s.c1].iter_mut().for_each(|v| *v *= inv);
+            for r in self.support.r0..self.support.r1 {
+                let range = self.row(r);
+                self.p[range].iter_mut().for_each(|v| *v *= inv);
             }
         }
     }
@@ -289,7 +348,8 @@ impl Belief {
         let inv = self.pending.take();
         let (s, w) = (self.support, self.w);
         for r in s.r0..s.r1 {
-            let row = &mut self.p[r * w + s.c0..r * w + s.c1];
+            let range = self.row(r);
+            let row = &mut self.p[range];
             if let Some(inv) = inv {
                 row.iter_mut().for_each(|v| *v *= inv);
             }
@@ -308,21 +368,31 @@ impl Belief {
     /// 8-point form (the walls break the separable passes); about 8 additions per cell.
     pub fn action_update_walls(&mut self, walls: &Walls, scratch: &mut Scratch) {
         let grid = walls.grid();
-        let out = &mut scratch.rows;
-        out.clear();
-        out.resize(grid.cells(), 0.0);
-        for (k, &m) in self.p.iter().enumerate() {
-            if m == 0.0 {
-                continue;
+        if self.support.cells() > 0 {
+            // A move changes a cell by at most one row and one column.
+            let out = self.support.grown(grid, 1);
+            self.reserve(grid, out);
+            let f = self.frame;
+            let buf = &mut scratch.rows;
+            buf.clear();
+            buf.resize(self.p.len(), 0.0);
+            let s = self.support;
+            for r in s.r0..s.r1 {
+                for c in s.c0..s.c1 {
+                    let m = self.p[self.at(r, c)];
+                    if m == 0.0 {
+                        continue;
+                    }
+                    let from = Cell::new(r as u16, c as u16);
+                    for a in Action::ALL {
+                        let to = walls.step(from, a);
+                        buf[frame_index(f, usize::from(to.row), usize::from(to.col))] += m * 0.125;
+                    }
+                }
             }
-            let c = grid.cell_of(k);
-            for a in Action::ALL {
-                out[grid.index(walls.step(c, a))] += m * 0.125;
-            }
+            self.p.copy_from_slice(buf);
+            self.support = out;
         }
-        self.p.copy_from_slice(out);
-        // A move changes a cell by at most one row and one column.
-        self.support = self.support.grown(grid, 1);
         self.normalise(grid);
     }
 
@@ -348,7 +418,8 @@ impl Belief {
         let out = self.support.grown(grid, 1);
         // The column pass reads one row above and below every output row.
         let read = out.grown(grid, 1);
-        let p = &mut self.p;
+        self.reserve(grid, read);
+        let f = self.frame;
         let rows = &mut scratch.rows;
         if rows.len() < h * w {
             rows.resize(h * w, 0.0);
@@ -356,21 +427,8 @@ impl Belief {
         // Column pass (along each row) on the output columns: each source sends 1 to c-1, c,
         // c+1, clamped. Sources outside the support are 0.
         for r in read.r0..read.r1 {
-            let src = &p[r * w..(r + 1) * w];
-            let dst = &mut rows[r * w..(r + 1) * w];
-            if w == 1 {
-                dst[0] = 3.0 * src[0];
-                continue;
-            }
-            if out.c0 == 0 {
-                dst[0] = 2.0 * src[0] + src[1];
-            }
-            for c in out.c0.max(1)..out.c1.min(w - 1) {
-                dst[c] = src[c - 1] + src[c] + src[c + 1];
-            }
-            if out.c1 == w {
-                dst[w - 1] = src[w - 2] + 2.0 * src[w - 1];
-            }
+            let k = frame_index(f, r, f.c0);
+            column_pass(&self.p[k..k + (f.c1 - f.c0)], f.c0, w, &mut rows[r * w..(r + 1) * w], out);
         }
         // Row pass: mass from row r-1 moving down, from row r, and from row r+1 moving up; at an
         // edge the clamped row receives its own mass twice. Then remove the stay term, divide by 8.
@@ -381,7 +439,8 @@ impl Belief {
             let mid = &rows[r * w + a..r * w + b];
             let above = &rows[up * w + a..up * w + b];
             let below = &rows[down * w + a..down * w + b];
-            let dst = &mut p[r * w + a..r * w + b];
+            let k = frame_index(f, r, a);
+            let dst = &mut self.p[k..k + (b - a)];
             for (((d, &m), &u), &l) in dst.iter_mut().zip(mid).zip(above).zip(below) {
                 *d = (m + u + l - *d) * eighth;
             }
@@ -393,7 +452,8 @@ impl Belief {
     /// returning the sum of the result as [`Belief::sum`] computes it. Each cell gets exactly
     /// the operations of `predict`, then `sense`, then `sum`, in the same order, so the result
     /// is bit for bit theirs (test `fused_step_equals_the_separate_passes_bit_for_bit`); the
-    /// column pass runs one row ahead in a 3-row buffer, so the sweep stays in cache.
+    /// column pass runs one row ahead in a 3-row buffer, so the sweep stays in cache. The frame
+    /// must hold the support grown by 2.
     fn predict_and_sense(
         &mut self,
         grid: Grid,
@@ -406,6 +466,8 @@ impl Belief {
         let out = self.support.grown(grid, 1);
         let read = out.grown(grid, 1);
         let (a, b) = (out.c0, out.c1);
+        let f = self.frame;
+        let fw = f.c1 - f.c0;
         let (hit, miss) = sensor.ratios();
         let Scratch { rows, saved, spans, .. } = scratch;
         rows.resize(3 * w, 0.0);
@@ -416,7 +478,8 @@ impl Belief {
                 spans[r - out.r0] = from.max(a)..(to + 1).min(b).max(from.max(a));
             }
         });
-        // Detections in the disk, in the order `sense` applies them (saved value, then hit).
+        // Detections in the disk, in the order `sense` applies them (saved value, then hit), by
+        // grid index.
         saved.clear();
         for &cell in detected {
             if grid.contains(i64::from(cell.row), i64::from(cell.col)) && sensor.disk.covers(own, cell) {
@@ -426,53 +489,70 @@ impl Belief {
         let eighth = 1.0f32 / 8.0;
         let mut acc = [0.0f32; 8];
         let p = &mut self.p;
+        let src = |r: usize| -> Range<usize> {
+            let k = frame_index(f, r, f.c0);
+            k..k + fw
+        };
         for r in read.r0..(out.r0 + 1).min(read.r1) {
-            column_pass(&p[r * w..(r + 1) * w], &mut rows[(r % 3) * w..(r % 3 + 1) * w], out);
+            column_pass(&p[src(r)], f.c0, w, &mut rows[(r % 3) * w..(r % 3 + 1) * w], out);
         }
         for r in out.r0..out.r1 {
             if r + 1 < read.r1 {
                 let next = r + 1;
-                column_pass(&p[next * w..(next + 1) * w], &mut rows[(next % 3) * w..(next % 3 + 1) * w], out);
+                column_pass(&p[src(next)], f.c0, w, &mut rows[(next % 3) * w..(next % 3 + 1) * w], out);
             }
             let (up, down) = (r.saturating_sub(1), (r + 1).min(h - 1));
             let mid = &rows[(r % 3) * w + a..(r % 3) * w + b];
             let above = &rows[(up % 3) * w + a..(up % 3) * w + b];
             let below = &rows[(down % 3) * w + a..(down % 3) * w + b];
-            let dst = &mut p[r * w + a..r * w + b];
+            let base = frame_index(f, r, a);
+            let dst = &mut p[base..base + (b - a)];
             for (((d, &m), &u), &l) in dst.iter_mut().zip(mid).zip(above).zip(below) {
                 *d = (m + u + l - *d) * eighth;
             }
             let in_row = (r * w + a)..(r * w + b);
             for (k, v) in saved.iter_mut().filter(|(k, _)| in_row.contains(k)) {
-                *v = p[*k];
+                *v = p[base + (*k - in_row.start)];
             }
             let span = spans[r - out.r0].clone();
-            p[r * w + span.start..r * w + span.end].iter_mut().for_each(|v| *v *= miss);
-            for &(k, v) in saved.iter().filter(|(k, _)| in_row.contains(k)) {
-                p[k] = v * hit;
+            if !span.is_empty() {
+                p[base + (span.start - a)..base + (span.end - a)].iter_mut().for_each(|v| *v *= miss);
             }
-            add_lanes(&mut acc, lane_offset(out, w, r), &p[r * w + a..r * w + b]);
+            for &(k, v) in saved.iter().filter(|(k, _)| in_row.contains(k)) {
+                p[base + (k - in_row.start)] = v * hit;
+            }
+            add_lanes(&mut acc, lane_offset(out, w, r), &p[base..base + (b - a)]);
         }
         self.support = out;
         combine(&acc)
     }
 
     /// Multiplies the cells of the disk around `own` by their likelihood ratios (unnormalised).
+    /// Cells outside the frame are 0 and stay so.
     fn sense(&mut self, grid: Grid, sensor: &SensorModel, own: Cell, detected: &[Cell], scratch: &mut Scratch) {
         let (hit, miss) = sensor.ratios();
         let saved = &mut scratch.saved;
         saved.clear();
         for &cell in detected {
             // Detections outside the disk cannot happen; ignore rather than trust them.
-            if grid.contains(i64::from(cell.row), i64::from(cell.col)) && sensor.disk.covers(own, cell) {
-                let k = grid.index(cell);
-                saved.push((k, self.p[k]));
+            if grid.contains(i64::from(cell.row), i64::from(cell.col))
+                && sensor.disk.covers(own, cell)
+                && let Some(i) = self.local(grid.index(cell))
+            {
+                saved.push((i, self.p[i]));
             }
         }
+        let f = self.frame;
         let p = &mut self.p;
-        sensor.disk.for_each(grid, own, |k| p[k] *= miss);
-        for &(k, v) in saved.iter() {
-            p[k] = v * hit;
+        sensor.disk.for_each_span(grid, own, |r, from, to| {
+            let (c0, c1) = (from.max(f.c0), (to + 1).min(f.c1));
+            if r >= f.r0 && r < f.r1 && c0 < c1 {
+                let k = frame_index(f, r, c0);
+                p[k..k + (c1 - c0)].iter_mut().for_each(|v| *v *= miss);
+            }
+        });
+        for &(i, v) in saved.iter() {
+            p[i] = v * hit;
         }
     }
 
@@ -490,7 +570,9 @@ impl Belief {
         if total > 0.0 && total.is_finite() {
             self.pending = Some(1.0 / total);
         } else {
-            self.p.fill(1.0 / grid.cells() as f32);
+            self.p = vec![1.0 / grid.cells() as f32; grid.cells()];
+            (self.h, self.w) = (grid.h, grid.w);
+            self.frame = Window::full(grid);
             self.support = Window::full(grid);
             self.pending = None;
         }
@@ -503,55 +585,10 @@ impl Belief {
         let mut acc = [0.0f32; 8];
         let (s, w) = (self.support, self.w);
         for r in s.r0..s.r1 {
-            add_lanes(&mut acc, lane_offset(s, w, r), &self.p[r * w + s.c0..r * w + s.c1]);
+            add_lanes(&mut acc, lane_offset(s, w, r), &self.p[self.row(r)]);
         }
         combine(&acc)
     }
-}
-
-/// The lane of the first cell of row `r` of support `s` in [`Belief::sum`].
-fn lane_offset(s: Window, w: usize, r: usize) -> usize {
-    if s.c0 == 0 && s.c1 == w { ((r - s.r0) * w) % 8 } else { 0 }
-}
-
-/// Adds `xs` to the lanes, the first value to lane `first`, the next to the next lane, cyclically.
-fn add_lanes(acc: &mut [f32; 8], first: usize, xs: &[f32]) {
-    let head = ((8 - first) % 8).min(xs.len());
-    for (a, &v) in acc[first..].iter_mut().zip(&xs[..head]) {
-        *a += v;
-    }
-    let mut chunks = xs[head..].chunks_exact(8);
-    for ch in &mut chunks {
-        for (a, &v) in acc.iter_mut().zip(ch) {
-            *a += v;
-        }
-    }
-    for (a, &v) in acc.iter_mut().zip(chunks.remainder()) {
-        *a += v;
-    }
-}
-
-/// One row's column pass of the prediction on the output columns of `out`: each source sends
-/// 1 to c-1, c and c+1, clamped (sources outside the support are 0).
-fn column_pass(src: &[f32], dst: &mut [f32], out: Window) {
-    let w = src.len();
-    if w == 1 {
-        dst[0] = 3.0 * src[0];
-        return;
-    }
-    if out.c0 == 0 {
-        dst[0] = 2.0 * src[0] + src[1];
-    }
-    for c in out.c0.max(1)..out.c1.min(w - 1) {
-        dst[c] = src[c - 1] + src[c] + src[c + 1];
-    }
-    if out.c1 == w {
-        dst[w - 1] = src[w - 2] + 2.0 * src[w - 1];
-    }
-}
-
-fn combine(acc: &[f32; 8]) -> f32 {
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
 }
 
 #[cfg(test)]

@@ -145,9 +145,9 @@ fn compare_with_reference(h: usize, w: usize, radius: f64, seed: u64) -> f64 {
             old.action_update(g, &mut rs);
         }
         old.sensor_update(g, &sensor, own, &detected, &mut rs);
-        assert!(zero_outside_support(g, &new, new.p()), "{h}x{w} seed {seed} tick {t}: mass outside support");
+        assert!(zero_outside_support(g, &new, &new.p()), "{h}x{w} seed {seed} tick {t}: mass outside support");
         assert!(zero_outside_support(g, &new, &old.p), "{h}x{w} seed {seed} tick {t}: support too small");
-        worst = worst.max(l1(new.p(), &old.p));
+        worst = worst.max(l1(&new.p(), &old.p));
         if rng.random::<f64>() < 0.03 {
             new.collapse(g, mate);
             old.collapse(g, mate);
@@ -244,8 +244,8 @@ fn fused_step_equals_the_separate_passes_bit_for_bit() {
             fused.settle_into(&mut slot);
             separate_step(&mut separate, g, &sensor, own, &detected, &mut s2);
             let bits = |p: &[f32]| p.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(fused.p()), bits(separate.p()), "{h}x{w} tick {t}");
-            assert_eq!(bits(&slot), bits(separate.p()), "{h}x{w} tick {t}: the slot holds the belief");
+            assert_eq!(bits(&fused.p()), bits(&separate.p()), "{h}x{w} tick {t}");
+            assert_eq!(bits(&slot), bits(&separate.p()), "{h}x{w} tick {t}: the slot holds the belief");
             assert_eq!(fused.support(), separate.support());
             if rng.random::<f64>() < 0.05 {
                 let c = cell(&mut rng);
@@ -254,4 +254,28 @@ fn fused_step_equals_the_separate_passes_bit_for_bit() {
             }
         }
     }
+}
+
+#[test]
+fn a_belief_is_stored_on_a_frame_around_its_support() {
+    let g = Grid::new(200, 300);
+    let sensor =
+        SensorModel { disk: Disk::new(3.0, g), false_positive: 0.001, false_negative: 0.05, walls: Walls::none(g) };
+    let mut s = Scratch::default();
+    let mut b = Belief::point(g, Cell::new(100, 150));
+    let margin = |b: &Belief| {
+        let (rows, cols) = b.support();
+        (rows.len() + 2 * (FRAME_MARGIN + 2)) * (cols.len() + 2 * (FRAME_MARGIN + 2))
+    };
+    for t in 0..30 {
+        b.step(g, &sensor, t > 0, Cell::new(0, 0), &[], &mut s);
+        assert!(b.stored_cells() <= margin(&b), "tick {t}: {} cells stored", b.stored_cells());
+    }
+    // 29 predictions from an interior cell: a 59x59 support, nowhere near the 60 000 cells.
+    assert_eq!(b.support_cells(), 59 * 59);
+    assert!((sum(&b) - 1.0).abs() < 1e-5);
+    // A collapse far away moves the belief to a small frame there.
+    b.collapse(g, Cell::new(5, 5));
+    assert!(b.stored_cells() <= (1 + 2 * FRAME_MARGIN).pow(2), "{}", b.stored_cells());
+    assert_eq!(b.p()[g.index(Cell::new(5, 5))], 1.0);
 }

@@ -16,6 +16,12 @@
 //! l / `checkpoint_every` + 1 checkpoints per teammate, whose interval [`checkpoint_interval`]
 //! picks from a memory budget. A history that corrects no tick still in the window replays
 //! nothing.
+//!
+//! Bounded tracking (`Rules::forget`): a teammate not heard from for more than `forget` ticks is
+//! no longer tracked. Its belief's storage is freed, it takes no readings, and it contributes the
+//! unknown prior (uniform over the passable cells, counted by the belief map) until its next
+//! history, which corrects the untracked ticks in the window by taking one unknown share out,
+//! the tracked ones by replay as before, and tracks it again from its true cell.
 
 use std::collections::VecDeque;
 use std::ops::Range;
@@ -70,6 +76,10 @@ pub struct Teammate {
     estimating: bool,
     /// The newest reading is not yet applied to the live belief (`observe` to `contribute`).
     unstepped: bool,
+    /// Ticks without a history after which the teammate is no longer tracked (0 = never).
+    forget_after: u32,
+    /// The first tick it was not tracked, while it is not.
+    untracked_since: Option<u32>,
 }
 
 impl Teammate {
@@ -89,7 +99,20 @@ impl Teammate {
             checkpoint_every: window.div_ceil(2),
             estimating: true,
             unstepped: false,
+            forget_after: 0,
+            untracked_since: None,
         }
+    }
+
+    /// Stops tracking after `ticks` ticks without a history (0: tracked always, exactly).
+    pub fn with_forget(mut self, ticks: u32) -> Self {
+        self.forget_after = ticks;
+        self
+    }
+
+    /// Whether the teammate is tracked (its belief is a filter's, not the unknown prior).
+    pub fn tracked(&self) -> bool {
+        self.untracked_since.is_none()
     }
 
     /// Checkpoints every `ticks` ticks instead (at least 1; `u32::MAX` never).
@@ -98,17 +121,21 @@ impl Teammate {
         self
     }
 
-    /// The live belief: one probability per cell, row-major over the whole grid, as of the last
-    /// `contribute` (in `Brain::decide`); mid-tick readers use [`Teammate::belief_unsettled`].
-    pub fn belief(&self) -> &[f32] {
+    /// The live belief: one probability per cell, row-major over the whole grid (a copy), as
+    /// of the last `contribute` (in `Brain::decide`). Empty while the teammate is not tracked.
+    pub fn belief(&self) -> Vec<f32> {
         self.belief.p()
     }
 
-    /// The live belief at any point of a tick: values and the factor still to apply to them (1
-    /// once settled; see [`Belief::unsettled`]). Between `observe` and `contribute` it is the
-    /// previous tick's belief.
-    pub fn belief_unsettled(&self) -> (&[f32], f32) {
-        self.belief.unsettled()
+    /// The live belief's most likely cell and its probability, at any point of a tick (between
+    /// `observe` and `contribute`, the previous tick's; see [`Belief::mode_unsettled`]).
+    pub fn mode(&self) -> (Cell, f32) {
+        self.belief.mode_unsettled()
+    }
+
+    /// Cells the live belief holds storage for (its frame; 0 while not tracked).
+    pub fn stored_cells(&self) -> usize {
+        self.belief.stored_cells()
     }
 
     /// Rows and columns (clipped to the grid) outside which [`Teammate::belief`] is exactly 0.
@@ -127,6 +154,9 @@ impl Teammate {
     /// added to the belief map) follows its first while the belief is still in cache.
     pub fn observe(&mut self, reading: Reading) {
         self.estimating = reading.estimation;
+        if !self.tracked() {
+            return;
+        }
         self.unstepped = true;
         self.readings.push_back(reading);
     }
@@ -144,12 +174,44 @@ impl Teammate {
                 self.readings.pop_front();
             }
         }
+        // Untracked since before the window: no tracked tick is left to correct.
+        if self.untracked_since.is_some_and(|d| d <= oldest_needed) {
+            self.readings = VecDeque::new();
+            self.checkpoints = VecDeque::new();
+            self.spare = Vec::new();
+        }
+    }
+
+    /// Stops tracking at `tick`: this tick's reading is not applied, the belief's storage freed.
+    fn stop_tracking(&mut self, tick: u32) {
+        if self.readings.back().is_some_and(|r| r.tick == tick) {
+            self.readings.pop_back();
+        }
+        self.belief = Belief::default();
+        self.unstepped = false;
+        self.untracked_since = Some(tick);
     }
 
     /// Advances the live belief with this tick's reading (unless a fix this tick replaced it) and
     /// adds its contribution for `tick` to the belief map's open slot. [`Teammate::belief`] is
-    /// settled from here until the next `observe`.
-    pub fn contribute(&mut self, grid: Grid, sensor: &SensorModel, tick: u32, slot: &mut [f32], scratch: &mut Scratch) {
+    /// settled from here until the next `observe`. Returns true when the contribution is the
+    /// unknown prior (not tracked, estimating), which the caller counts for the belief map
+    /// ([`BeliefMap::set_unknown`]).
+    pub fn contribute(
+        &mut self,
+        grid: Grid,
+        sensor: &SensorModel,
+        tick: u32,
+        slot: &mut [f32],
+        scratch: &mut Scratch,
+    ) -> bool {
+        if self.tracked() && self.forget_after > 0 && tick.saturating_sub(self.anchor_tick) > self.forget_after {
+            self.stop_tracking(tick);
+        }
+        if !self.tracked() {
+            self.forget(tick);
+            return self.estimating;
+        }
         if std::mem::take(&mut self.unstepped) {
             self.step(grid, sensor, tick, scratch);
         }
@@ -163,6 +225,7 @@ impl Teammate {
             self.belief.settle();
         }
         self.checkpoint(tick);
+        false
     }
 
     /// The live filter step with the newest reading (of `tick`); its normalisation is left
@@ -210,6 +273,13 @@ impl Teammate {
         let window = self.window;
         if let Some(need) = self.readings.iter().map(|r| r.tick).find(|&t| corrects(map, window, first_tick, now, t)) {
             self.replay(grid, sensor, map, need, now, positions, scratch);
+        }
+        if let Some(since) = self.untracked_since.take() {
+            for t in since.max(first_tick)..now {
+                if corrects(map, window, first_tick, now, t) {
+                    map.correct_unknown(t, positions[(t - first_tick) as usize]);
+                }
+            }
         }
         self.belief.collapse(grid, last);
         self.anchor_tick = now;
@@ -339,12 +409,65 @@ mod tests {
             assert_eq!(map.fhat()[g.index(Cell::new(4, c))], 0.0);
         }
         for t in 1..=3u32 {
-            let slot = map.team_at(t).unwrap();
+            let slot = map.team_of(t).unwrap();
             let total: f32 = slot.iter().sum();
             assert!((total - 1.0).abs() < 1e-4, "tick {t} sums to {total}");
             assert!((slot[g.index(Cell::new(4, 4 + t as u16))] - 1.0).abs() < 1e-4);
         }
         assert!((map.fhat()[g.index(Cell::new(3, 3))] - 1.0).abs() < 1e-4);
+        assert_eq!(mate.belief()[g.index(Cell::new(4, 8))], 1.0);
+    }
+
+    #[test]
+    fn an_untracked_teammate_is_the_unknown_prior_until_its_history_corrects_it() {
+        let (g, l) = (Grid::new(9, 9), 6usize);
+        let sensor = SensorModel {
+            disk: Disk::new(1.0, g),
+            false_positive: 0.001,
+            false_negative: 0.05,
+            walls: marlas_shared::Walls::none(g),
+        };
+        let mut s = Scratch::default();
+        let mut map = BeliefMap::new(&Field::new(9, 9, vec![1.0; 81]).unwrap(), l);
+        let mut mate = Teammate::new(1, g, Cell::new(4, 4), l).with_forget(3);
+        let me = Cell::new(0, 0);
+        let mut step = |mate: &mut Teammate, map: &mut BeliefMap, t: u32, fix: Option<&[Cell]>| {
+            mate.observe(Reading { tick: t, own: me, detected: vec![], estimation: true });
+            if let Some(path) = fix {
+                mate.fix(g, &sensor, map, t, path, &mut s);
+            }
+            let unknown = mate.contribute(g, &sensor, t, map.open_tick(t), &mut s);
+            map.set_unknown(t, u32::from(unknown));
+            map.close_and_recompute(t);
+            unknown
+        };
+        // Tracked at ticks 0-3 (3 ticks since the start), unknown from tick 4 on.
+        for t in 0..=3 {
+            assert!(!step(&mut mate, &mut map, t, None), "tick {t}");
+            assert!(mate.tracked());
+        }
+        for t in 4..=6 {
+            assert!(step(&mut mate, &mut map, t, None), "tick {t}");
+            assert!(!mate.tracked() && mate.belief().is_empty());
+            // One teammate spread uniformly: 1/81 on every cell, its mass 1.
+            let team = map.team_at(t).unwrap();
+            assert!(team.iter().all(|&v| (v - 1.0 / 81.0).abs() < 1e-9));
+        }
+        // The window (l = 6) holds ticks 1-6: three tracked beliefs and three unknown shares.
+        let far = g.index(Cell::new(8, 8));
+        assert!((map.fhat()[far] - (1.0 - 3.0 / 81.0)).abs() < 1e-6, "{}", map.fhat()[far]);
+        // Tick 7: a history of 6 positions (ticks 2-7) along row 4 from (4,4).
+        let path: Vec<Cell> = (4..=9).map(|c| Cell::new(4, c.min(8))).collect();
+        assert!(!step(&mut mate, &mut map, 7, Some(&path)));
+        assert!(mate.tracked());
+        for t in 2..=6u32 {
+            let team = map.team_of(t).unwrap();
+            let total: f32 = team.iter().sum();
+            assert!((total - 1.0).abs() < 1e-4, "tick {t} sums to {total}");
+            assert!((team[g.index(path[(t - 2) as usize])] - 1.0).abs() < 1e-4, "tick {t}");
+        }
+        // No unknown share is left in the window: the far cell keeps its value.
+        assert!((map.fhat()[far] - 1.0).abs() < 1e-4, "{}", map.fhat()[far]);
         assert_eq!(mate.belief()[g.index(Cell::new(4, 8))], 1.0);
     }
 
@@ -377,7 +500,7 @@ mod tests {
             map.close_tick(t);
             map.recompute();
         }
-        let slots = (111..=120).map(|t| map.team_at(t).unwrap().to_vec()).collect();
+        let slots = (111..=120).map(|t| map.team_of(t).unwrap()).collect();
         (map.fhat().to_vec(), slots, kept)
     }
 

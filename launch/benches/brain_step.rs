@@ -6,7 +6,8 @@
 //! was before the tick, and the fastest copy counts: on a busy machine a step that the scheduler
 //! interrupts would otherwise show up as a slow step, and p99 would measure the machine's load.
 //! `BENCH_REPEAT=1` times each step once; `BENCH_ONLY=30` or `BENCH_ONLY=80` runs one setting;
-//! `BENCH_TERRITORY=1` runs the paper's inputs instead of the default territory weight. The
+//! `BENCH_TERRITORY=1` runs the paper's inputs instead of the default territory weight,
+//! `BENCH_FORGET=T` sets bounded teammate tracking (`rules.forget`; 0 = exact). The
 //! episodes themselves run once, untimed. The copy made just before each timed step also evicts
 //! from cache whatever else a brain holds (checkpoints), so memory held costs here.
 
@@ -43,6 +44,9 @@ fn bench(h: usize, agents: usize, history: usize, episodes: u64, repeat: usize) 
     let mut cfg = ModelConfig { agents, history_len: history, ..ModelConfig::default() };
     if let Some(w) = std::env::var("BENCH_TERRITORY").ok().and_then(|v| v.parse().ok()) {
         cfg.rules.territory = w;
+    }
+    if let Some(t) = std::env::var("BENCH_FORGET").ok().and_then(|v| v.parse().ok()) {
+        cfg.rules.forget = t;
     }
     let controller = Controller::from_name("marlas", None).expect("shipped policy");
     let mut samples: Vec<f64> = Vec::new();

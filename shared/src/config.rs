@@ -87,6 +87,11 @@ pub struct Rules {
     /// value in its belief, over at most half as many distinct cells, heads for the nearest
     /// valued cell (a deployment rule; training rollouts run without it).
     pub stall_guard: u32,
+    /// Bounded teammate tracking, 0 = off (every teammate tracked exactly, the paper's): a
+    /// teammate not heard from (no history, the start counting as one) for more than `forget`
+    /// ticks is no longer tracked: its belief becomes the unknown prior, uniform over the
+    /// passable cells, until its next history. Applies to every controller's brain.
+    pub forget: u32,
 }
 
 impl Default for Rules {
@@ -108,13 +113,21 @@ impl Rules {
             act: ActRule::Split,
             act_ticks: 20,
             stall_guard: 8,
+            forget: 0,
         }
     }
 
     /// The paper's rules: its collision avoidance, its inputs (no territory weight), argmax
-    /// deployment, no stall guard.
+    /// deployment, no stall guard, every teammate tracked exactly.
     pub fn paper() -> Self {
-        Self { avoidance: AvoidRule::Paper, territory: 1.0, act: ActRule::Argmax, stall_guard: 0, ..Self::marlas() }
+        Self {
+            avoidance: AvoidRule::Paper,
+            territory: 1.0,
+            act: ActRule::Argmax,
+            stall_guard: 0,
+            forget: 0,
+            ..Self::marlas()
+        }
     }
 
     /// The preset called `name` (`--rules`).
@@ -130,8 +143,15 @@ impl Rules {
     /// messages that compare two sets of rules.
     pub fn describe(&self) -> String {
         format!(
-            "avoidance = \"{}\", territory = {}, territory_stale = {}, act = \"{}\", act_ticks = {}, stall_guard = {}",
-            self.avoidance, self.territory, self.territory_stale, self.act, self.act_ticks, self.stall_guard
+            "avoidance = \"{}\", territory = {}, territory_stale = {}, act = \"{}\", act_ticks = {}, stall_guard = {}, \
+             forget = {}",
+            self.avoidance,
+            self.territory,
+            self.territory_stale,
+            self.act,
+            self.act_ticks,
+            self.stall_guard,
+            self.forget
         )
     }
 
@@ -140,7 +160,8 @@ impl Rules {
         check((0.0..=1.0).contains(&self.territory), "rules.territory", self.territory, "in [0, 1] (1 = off)")?;
         check(self.territory_stale <= 100_000, "rules.territory_stale", self.territory_stale, "at most 100000 ticks")?;
         check(self.act_ticks <= 100_000, "rules.act_ticks", self.act_ticks, "at most 100000 ticks")?;
-        check(self.stall_guard <= 1000, "rules.stall_guard", self.stall_guard, "between 0 (off) and 1000 ticks")
+        check(self.stall_guard <= 1000, "rules.stall_guard", self.stall_guard, "between 0 (off) and 1000 ticks")?;
+        check(self.forget <= 100_000, "rules.forget", self.forget, "between 0 (off) and 100000 ticks")
     }
 }
 
@@ -422,7 +443,8 @@ mod tests {
         assert_eq!(Rules::preset("lab"), Err("unknown rules preset 'lab': use marlas or paper".into()));
         assert_eq!(
             Rules::marlas().describe(),
-            "avoidance = \"marlas\", territory = 0.5, territory_stale = 20, act = \"split\", act_ticks = 20, stall_guard = 8"
+            "avoidance = \"marlas\", territory = 0.5, territory_stale = 20, act = \"split\", act_ticks = 20, stall_guard = 8, \
+             forget = 0"
         );
         // A [rules] table that names some keys takes the marlas values for the others; a
         // stranger is refused by name.
@@ -458,6 +480,8 @@ mod tests {
         assert!(matches!(ticks.validate(g), Err(ConfigError::OutOfRange { name: "rules.act_ticks", .. })));
         let guard = with(Rules { stall_guard: 1001, ..Rules::marlas() });
         assert!(matches!(guard.validate(g), Err(ConfigError::OutOfRange { name: "rules.stall_guard", .. })));
+        let forget = with(Rules { forget: 100_001, ..Rules::marlas() });
+        assert!(matches!(forget.validate(g), Err(ConfigError::OutOfRange { name: "rules.forget", .. })));
     }
 
     #[test]
