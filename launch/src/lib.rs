@@ -3,7 +3,7 @@
 //! confidence intervals) and, with the `net` feature, `run`, which launches the coordinator and
 //! agent processes, and `watch`. Without it the crate links no network stack.
 
-pub mod chart;
+pub use marlas_coordinator::plot::chart;
 pub mod episode;
 pub mod evaluate;
 pub mod experiment;

@@ -1,12 +1,14 @@
-//! Dependency-free drawing of the run picture (`run.png`), its animation (`run.gif`) and the
-//! tracking picture (`tracking.png`).
-//!
-//! Text uses an embedded bitmap font, so rendering needs no font files and works the same in
-//! FROM-scratch containers and CI. The experiment and training charts are drawn with plotters
-//! in `marlas` (`launch/src/chart/`); ARCHITECTURE.md says why the run picture stays here.
+//! Every picture MARLAS draws, with one palette and one PNG encoder: the run picture
+//! (`run.png`), its animation (`run.gif`) and the tracking picture (`tracking.png`), drawn by a
+//! small rasteriser with an embedded bitmap font; and the experiment and training charts
+//! ([`chart`], with plotters, feature `charts`). No font files are read, so drawing works the
+//! same in FROM-scratch containers and CI; ARCHITECTURE.md says why the run picture is not
+//! drawn with plotters.
 
 mod animation;
 mod canvas;
+#[cfg(feature = "charts")]
+pub mod chart;
 mod color;
 mod font;
 mod label;

@@ -1,11 +1,11 @@
 //! Experiment and training charts (line charts with spread bands, grouped bar charts with error
 //! bars), drawn with `plotters` into an RGB buffer and written as PNG.
 //!
-//! Text uses DejaVu Sans embedded in the binary (`launch/assets/fonts/`, licence beside it),
+//! Text uses DejaVu Sans embedded in the binary (`coordinator/assets/fonts/`, licence beside it),
 //! registered with plotters' `ab_glyph` font table, so drawing needs no system fonts and works
 //! the same in FROM-scratch containers and CI. The buffer is encoded with the `png` crate at
 //! fixed settings, so the same inputs give the same bytes for a pinned plotters version.
-//! (`run.png` and `run.gif` are drawn by `marlas_coordinator::plot`: see ARCHITECTURE.md.)
+//! Behind the crate's `charts` feature (on in `marlas`, off in the world's container binary).
 
 mod bar;
 mod line;
@@ -49,7 +49,7 @@ pub struct Bars {
     pub upper: Vec<Vec<f64>>,
 }
 
-const DEJAVU_SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+const DEJAVU_SANS: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 /// The family name every text style below asks for; the embedded font is registered under it.
 const FONT: &str = "sans-serif";
 const TITLE_PX: u32 = 26;
@@ -73,7 +73,7 @@ fn ensure_font() -> Result<()> {
 
 /// The series colours: the same categorical palette as the run pictures' robots.
 fn colour(i: usize) -> RGBColor {
-    let [r, g, b] = marlas_coordinator::plot::palette(i);
+    let [r, g, b] = super::palette(i);
     RGBColor(r, g, b)
 }
 
@@ -203,13 +203,13 @@ fn frame<'a, 'b>(
         .bold_line_style(GRID)
         .axis_style(INK)
         .y_labels(6)
-        .y_label_formatter(&|v| marlas_coordinator::plot::compact(*v))
+        .y_label_formatter(&|v| super::compact(*v))
         .label_style(font(TICK_PX))
         .axis_desc_style(font(LABEL_PX))
         .x_desc(x_label)
         .y_desc(y_label);
     if x_ticks {
-        mesh.x_labels(6).x_label_formatter(&|v| marlas_coordinator::plot::compact(*v));
+        mesh.x_labels(6).x_label_formatter(&|v| super::compact(*v));
     } else {
         mesh.disable_x_mesh().x_labels(0);
     }
