@@ -13,7 +13,7 @@
 //! credit. Individual credit pays a robot in full for winning a race to a cell a teammate was
 //! about to take; the difference reward pays it only the time it saved, so it rewards going
 //! where no teammate is going (Wolpert and Tumer's difference rewards, with the common
-//! approximation that the others' paths stay as they were; `docs/TRAINING.md`, approach 9).
+//! approximation that the others' paths stay as they were; `docs/TRAINING.md`, "What training does").
 
 use super::rollout::NOWHERE;
 
