@@ -11,6 +11,7 @@ mod failures;
 mod foreign;
 mod missions;
 mod outputs;
+mod python;
 mod routers;
 mod security;
 mod spec;
