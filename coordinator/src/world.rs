@@ -57,6 +57,7 @@ pub struct TickRecord {
     pub links: usize,
     pub active: usize,
     pub missed: Vec<RobotId>,
+    /// Pairs of robots sharing a cell after the move, at least one of them active.
     pub collisions: usize,
 }
 
@@ -330,7 +331,6 @@ impl World {
         }
         let mut data = vec![0.0; n];
         let mut reward = vec![0.0; n];
-        let mut collisions = 0;
         for i in 0..n {
             self.trajectories[i].push(self.positions[i]);
             if self.status[i] != Status::Active {
@@ -339,7 +339,6 @@ impl World {
             }
             let k = self.grid.index(self.positions[i]);
             let others = f64::from(all_in[k] - 1);
-            collisions += all_in[k] as usize - 1;
             if self.consumed[k] {
                 reward[i] = self.cfg.revisit_penalty;
             } else {
@@ -352,6 +351,17 @@ impl World {
         for i in 0..n {
             if self.status[i] == Status::Active {
                 self.consumed[self.grid.index(self.positions[i])] = true;
+            }
+        }
+        // Pairs of robots sharing a cell, at least one of them active (a failed robot is an
+        // obstacle its teammates pay for meeting, as the rewards above have it).
+        let pairs = |m: u32| (m as usize * m.saturating_sub(1) as usize) / 2;
+        let mut collisions = 0;
+        for i in 0..n {
+            let k = self.grid.index(self.positions[i]);
+            if active_in[k] > 0 {
+                collisions += pairs(all_in[k]) - pairs(all_in[k] - active_in[k]);
+                active_in[k] = 0; // this cell is counted
             }
         }
         let collected: f64 = data.iter().sum();
@@ -368,7 +378,7 @@ impl World {
             links: self.links.iter().map(Vec::len).sum(),
             active: self.status.iter().filter(|s| **s == Status::Active).count(),
             missed,
-            collisions: collisions / 2,
+            collisions,
         }
     }
 

@@ -118,6 +118,7 @@ fn a_failed_robot_collects_nothing_but_still_occupies_its_cell() {
     assert_eq!(w.positions(), &[Cell::new(0, 1), Cell::new(0, 1)]);
     assert_eq!(r.data, vec![0.0, 0.0]);
     assert_eq!(r.reward, vec![-0.1 - 2.0, 0.0]);
+    assert_eq!(r.collisions, 1, "the meeting is counted as it is paid for");
     assert_eq!(r.active, 1);
     assert_eq!(w.status()[1], Status::Failed(0));
     // Failed robots get no message.
