@@ -5,7 +5,9 @@
 //! Startup: load the policy file (`--policy`), subscribe to this robot's world key, its history
 //! key and every liveliness token of the run, then declare this robot's own token (the
 //! coordinator sends the setup when it sees the token, so the subscriptions already exist when
-//! it arrives).
+//! it arrives). A session that has seen neither the coordinator's token nor the setup
+//! [`JOIN_WAIT`] after it opened (then twice that, ...) is closed and a new one joins, within
+//! the startup deadline.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -109,13 +111,45 @@ pub async fn run(args: AgentArgs) -> Result<Outcome, AgentError> {
         .zenoh_config(Defaults { mode: Mode::Client, endpoint: net::DEFAULT_ENDPOINT, connect_timeout: startup })
         .map_err(|source| AgentError::Net { id, source })?;
     authenticate(&mut config, &args)?;
-    let session = zenoh::open(config).await.map_err(|e| AgentError::Open { id, message: e.to_string() })?;
-    let result = drive(&session, &args, policy, startup).await.map_err(|e| match e {
-        DriveError::Zenoh(e) => zerr(e),
-        DriveError::Agent(a) => a,
-    });
-    net::close_bounded(session, Duration::from_millis(500)).await;
-    result
+    let mut first_open = None;
+    for attempt in 0..MAX_JOINS {
+        let session = zenoh::open(config.clone()).await.map_err(|e| AgentError::Open { id, message: e.to_string() })?;
+        // The startup deadline counts from the first session: joining again does not extend it.
+        let until = *first_open.get_or_insert_with(|| tokio::time::Instant::now() + startup);
+        let rejoin = Some(tokio::time::Instant::now() + JOIN_WAIT * 2u32.pow(attempt))
+            .filter(|t| *t < until && attempt + 1 < MAX_JOINS);
+        let result = drive(&session, &args, policy.clone(), Startup { until, limit: startup, rejoin }).await;
+        net::close_bounded(session, Duration::from_millis(500)).await;
+        match result {
+            Ok(outcome) => return Ok(outcome),
+            Err(DriveError::Zenoh(e)) => return Err(zerr(e)),
+            Err(DriveError::Agent(a)) => return Err(a),
+            Err(DriveError::Rejoin) => tracing::warn!(
+                robot = id,
+                attempt,
+                "no word from the coordinator {} s after joining: joining again with a new session",
+                (JOIN_WAIT * 2u32.pow(attempt)).as_secs()
+            ),
+        }
+    }
+    Err(AgentError::StartupTimeout { id, run, secs: startup.as_secs() })
+}
+
+/// How long a robot waits, after its session opened, to see the coordinator's token or get its
+/// setup before it closes the session and joins again with a new one; the wait doubles each
+/// time, within the startup deadline. On a loaded machine the router sometimes never answers a
+/// new session's declarations (its token never reaches the coordinator); a new session is a new
+/// face there.
+pub const JOIN_WAIT: Duration = Duration::from_secs(5);
+/// At most this many sessions per robot before the run starts.
+const MAX_JOINS: u32 = 4;
+
+/// The startup's bounds for one session: the deadline for the setup, its length (for the
+/// message), and when to give up on this session and join again.
+struct Startup {
+    until: tokio::time::Instant,
+    limit: Duration,
+    rejoin: Option<tokio::time::Instant>,
 }
 
 /// With credentials (`--credentials` or `$MARLAS_CREDENTIALS`): this robot connects as
@@ -141,6 +175,8 @@ fn authenticate(config: &mut zenoh::Config, args: &AgentArgs) -> Result<(), Agen
 enum DriveError {
     Zenoh(zenoh::Error),
     Agent(AgentError),
+    /// Nothing from the coordinator in time on this session: join again with a new one.
+    Rejoin,
 }
 
 impl From<zenoh::Error> for DriveError {
@@ -254,7 +290,7 @@ async fn drive(
     session: &zenoh::Session,
     args: &AgentArgs,
     policy: Option<Arc<Mlp>>,
-    startup: Duration,
+    startup: Startup,
 ) -> Result<Outcome, DriveError> {
     let (id, run) = (args.id, args.run.as_str());
     let (tx, mut rx) = mpsc::unbounded_channel();
@@ -292,7 +328,7 @@ async fn drive(
         teammates: BTreeMap::new(),
         token: Some(session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?),
     };
-    let startup_deadline = tokio::time::Instant::now() + startup;
+    let startup_deadline = startup.until;
     let mut core = AgentCore::new(id, policy, Duration::from_millis(args.history_wait_ms))
         .with_coordinator_grace(Duration::from_millis(args.coordinator_grace_ms))
         .with_startup_deadline(startup_deadline.into_std())
@@ -321,8 +357,10 @@ async fn drive(
             _ = tokio::time::sleep_until(coordinator.unwrap_or(startup_deadline)), if coordinator.is_some() => {
                 core.on_coordinator_timeout(Instant::now(), &mut out);
             }
+            _ = tokio::time::sleep_until(startup.rejoin.unwrap_or(startup_deadline)),
+                if startup.rejoin.is_some() && !core.has_setup() && !core.world_seen() => return Err(DriveError::Rejoin),
             _ = tokio::time::sleep_until(startup_deadline), if !core.has_setup() => {
-                let secs = startup.as_secs();
+                let secs = startup.limit.as_secs();
                 return Err(DriveError::Agent(AgentError::StartupTimeout { id, run: run.to_string(), secs }));
             }
             _ = sigterm.recv() => return Ok(Outcome::Signal("SIGTERM")),

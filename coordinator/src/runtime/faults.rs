@@ -134,6 +134,29 @@ impl Faults {
         out
     }
 
+    /// Whether a lost robot (not a planned kill) is connected (`alive`): the end of the run waits
+    /// for it to leave, telling it again, so a robot resumed near the end hears it has failed.
+    pub fn lost_connected(&self, alive: &[bool]) -> bool {
+        (0..self.lost.len()).any(|i| self.lost[i] && !self.killed[i] && alive.get(i) == Some(&true))
+    }
+
+    /// When [`Self::due_for_stop`] next has a robot to tell again: [`RETELL`] after the earliest
+    /// last telling of a lost robot that is connected (a robot is told at once when it is lost
+    /// connected or comes back, so each of them has one).
+    pub fn next_retell(&self, alive: &[bool]) -> Option<Instant> {
+        (0..self.lost.len())
+            .filter(|&i| self.lost[i] && !self.killed[i] && alive.get(i) == Some(&true))
+            .filter_map(|i| self.told[i].map(|t| t + RETELL))
+            .min()
+    }
+
+    /// Robot `i` was told `Stop(Failed)` at `now` (by the end of the run).
+    pub fn told(&mut self, i: RobotId, now: Instant) {
+        if let Some(t) = self.told.get_mut(usize::from(i)) {
+            *t = Some(now);
+        }
+    }
+
     /// A lost robot's token came back: tell it at once.
     pub fn rejoined(&mut self, i: RobotId) -> bool {
         let r = usize::from(i);
@@ -206,5 +229,25 @@ mod tests {
         assert!(f.rejoined(1));
         assert_eq!(f.due_for_stop(&[true, true], t0 + RETELL), vec![1], "a rejoin is told at once");
         assert!(!f.rejoined(0));
+    }
+
+    #[test]
+    fn the_next_retell_is_due_for_the_lost_robots_that_are_connected() {
+        let mut f = Faults::new(3, &plan(), false, 3);
+        let t0 = Instant::now();
+        assert!(!f.lost_connected(&[true; 3]));
+        assert_eq!(f.next_retell(&[true; 3]), None);
+        f.token_gone(2, 4, true);
+        assert!(!f.lost_connected(&[true, true, false]), "robot 2 is not connected");
+        assert!(f.lost_connected(&[true; 3]));
+        f.told(2, t0);
+        assert_eq!(f.next_retell(&[true; 3]), Some(t0 + RETELL));
+        assert_eq!(f.next_retell(&[true, true, false]), None, "not connected: nobody to tell");
+        assert_eq!(f.due_for_stop(&[true; 3], t0 + RETELL), vec![2]);
+        assert_eq!(f.next_retell(&[true; 3]), Some(t0 + 2 * RETELL));
+        assert!(f.withhold(1, 5, &WorldMsg::Stop(StopReason::Failed)));
+        f.token_gone(1, 6, false);
+        f.told(1, t0);
+        assert_eq!(f.next_retell(&[false, true, false]), None, "a planned kill is not told again");
     }
 }

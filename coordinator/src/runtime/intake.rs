@@ -132,6 +132,12 @@ pub struct RuntimeReport {
     pub deadline_millis: u64,
     /// From opening the session to every robot ready.
     pub startup_seconds: f64,
+    /// Setups sent during the startup (one per robot and connection unless a robot was slow to
+    /// answer), and the size of one.
+    pub setups_sent: u64,
+    pub setup_bytes: u64,
+    /// Robots' tokens that vanished before the start (a session dropped and reconnecting).
+    pub left_before_start: u64,
     /// From the first observation to the last step.
     pub ticks_seconds: f64,
     pub ticks_per_second: f64,

@@ -5,9 +5,11 @@
 //! bytes and sleeps until [`CoordinatorCore::deadline`], so this file is where the runtime's
 //! rules live and are tested (`lockstep_tests.rs`):
 //!
-//! - startup: a robot whose token appears is sent the setup, again every [`RESEND`] until it
-//!   is Ready; a robot whose token goes before the start (a dropped session) is waited for
-//!   again, and one not ready by the startup deadline is marked failed (cause `startup`) while
+//! - startup: a robot whose token appears is sent the setup once; only if it has not answered
+//!   Ready [`RESEND_FIRST`] later is it sent again, then after twice that, at most
+//!   [`SETUP_SENDS`] times per connection (a setup is a few hundred kilobytes on a large grid,
+//!   and a robot on a loaded machine takes seconds to build its brain and answer); a robot whose
+//!   token goes before the start (a dropped session) is waited for again, and one not ready by the startup deadline is marked failed (cause `startup`) while
 //!   the rest start; with `strict`, a robot leaving or not ready in time aborts the run, as
 //!   does a Ready from another build or no robot ready at all;
 //! - ticks: each live robot gets its message of [`World::messages`]; the actions of this tick
@@ -15,7 +17,10 @@
 //!   misses it holds its cell); a stale or future act, a second act, a Ready after the start
 //!   are counted and dropped; lost robots are handled by [`Faults`];
 //! - the end: the robots still running are told `Stop(Finished)`, the failed ones still
-//!   connected `Stop(Failed)`, and the run waits up to [`FINISH_WAIT`] for them to report and go.
+//!   connected `Stop(Failed)`, and the run waits up to [`FINISH_WAIT`] for them to report and go;
+//!   a lost robot that is connected then (one resumed from a freeze near the end) is told again
+//!   every [`super::faults::RETELL`] and waited for too, so it hears it failed before the
+//!   coordinator's token goes.
 //!
 //! At most one tick is applied per call: when a tick has no robot to wait for, the core is due
 //! at once ([`CoordinatorCore::deadline`] is in the past), so the adapter gets to look at its
@@ -36,9 +41,13 @@ use super::intake::{self, Intake, Lost, RuntimeReport, TickTimes};
 use crate::plan::{FailureKind, FailurePlan};
 use crate::world::{TickRecord, World};
 
-/// How often the setup is repeated to a connected robot that has not answered Ready (a setup
-/// can overtake the robot's subscription).
-pub const RESEND: Duration = Duration::from_millis(500);
+/// How long after sending the setup to a connected robot the coordinator sends it again if the
+/// robot has not answered Ready (the robot subscribes before it declares its token, so this is
+/// only a safety net); the wait doubles after each send.
+pub const RESEND_FIRST: Duration = Duration::from_secs(2);
+/// How many times the setup is sent to one robot per connection (its token appearing again, a
+/// session that dropped and reconnected, starts the count again).
+pub const SETUP_SENDS: u32 = 4;
 /// How long the end of the run waits for the robots to report their stats and leave.
 pub const FINISH_WAIT: Duration = Duration::from_secs(3);
 
@@ -93,9 +102,36 @@ pub enum Out {
 
 struct Startup {
     until: Instant,
-    next_resend: Instant,
-    sent: Vec<Option<Instant>>,
+    /// Per robot: whether it was sent the setup on its present connection, how many times, and
+    /// when to send it again if it is still not ready.
+    sent: Vec<bool>,
+    sends: Vec<u32>,
+    resend_at: Vec<Option<Instant>>,
     ready: Vec<bool>,
+}
+
+impl Startup {
+    /// Robot `i` is sent the setup now (once more on this connection).
+    fn send(&mut self, i: usize, now: Instant, report: &mut RuntimeReport, out: &mut Vec<Out>) {
+        out.push(Out::Setup(i as RobotId));
+        report.setups_sent += 1;
+        self.sent[i] = true;
+        self.sends[i] += 1;
+        self.resend_at[i] =
+            (self.sends[i] < SETUP_SENDS).then(|| now + RESEND_FIRST * 2u32.pow(self.sends[i].saturating_sub(1)));
+    }
+
+    /// Robot `i`'s connection is gone: nothing sent on the next one yet.
+    fn forget(&mut self, i: usize) {
+        self.sent[i] = false;
+        self.sends[i] = 0;
+        self.resend_at[i] = None;
+        self.ready[i] = false;
+    }
+
+    fn next_resend(&self) -> Option<Instant> {
+        (0..self.sent.len()).filter(|&i| !self.ready[i]).filter_map(|i| self.resend_at[i]).min()
+    }
 }
 
 struct Tick {
@@ -205,14 +241,15 @@ impl CoordinatorCore {
         self.opened = Some(opened);
         let mut st = Startup {
             until: now + Duration::from_millis(self.s.startup_timeout_ms),
-            next_resend: now + RESEND,
-            sent: vec![None; self.n],
+            sent: vec![false; self.n],
+            sends: vec![0; self.n],
+            resend_at: vec![None; self.n],
             ready: vec![false; self.n],
         };
-        for (i, sent) in st.sent.iter_mut().enumerate() {
+        self.report.setup_bytes = self.setup.len() as u64;
+        for i in 0..self.n {
             if self.alive[i] {
-                out.push(Out::Setup(i as RobotId));
-                *sent = Some(now);
+                st.send(i, now, &mut self.report, out);
             }
         }
         self.phase = Phase::Startup(st);
@@ -223,10 +260,12 @@ impl CoordinatorCore {
     pub fn deadline(&self) -> Option<Instant> {
         match &self.phase {
             Phase::Idle | Phase::Over => None,
-            Phase::Startup(st) => Some(st.until.min(st.next_resend)),
+            Phase::Startup(st) => Some(st.next_resend().map_or(st.until, |t| t.min(st.until))),
             Phase::Ticking(tk) if !tk.waiting.contains(&true) => Some(tk.started),
             Phase::Ticking(tk) => Some(tk.until),
-            Phase::Finishing { until, .. } => Some(*until),
+            Phase::Finishing { until, .. } => {
+                Some(self.faults.next_retell(&self.alive).map_or(*until, |t| t.min(*until)))
+            }
         }
     }
 
@@ -264,16 +303,11 @@ impl CoordinatorCore {
     pub fn on_deadline(&mut self, now: Instant, out: &mut Vec<Out>) {
         let r = match &mut self.phase {
             Phase::Startup(st) if now >= st.until => self.startup_deadline(now, out),
-            Phase::Startup(st) if now >= st.next_resend => {
-                st.next_resend += RESEND;
-                if st.next_resend <= now {
-                    st.next_resend = now + RESEND;
-                }
+            Phase::Startup(st) => {
                 for i in 0..self.n {
-                    let stale = st.sent[i].is_some_and(|t| now.duration_since(t) > RESEND);
-                    if stale && !st.ready[i] && self.alive[i] {
-                        out.push(Out::Setup(i as RobotId));
-                        st.sent[i] = Some(now);
+                    let due = st.resend_at[i].is_some_and(|t| now >= t);
+                    if due && !st.ready[i] && self.alive[i] {
+                        st.send(i, now, &mut self.report, out);
                     }
                 }
                 Ok(())
@@ -284,6 +318,10 @@ impl CoordinatorCore {
                 tracing::warn!("some robots did not report and leave within 3 s of the stop");
                 self.phase = Phase::Over;
                 out.push(Out::Finished);
+                Ok(())
+            }
+            Phase::Finishing { .. } => {
+                self.retell_failed(now, out);
                 Ok(())
             }
             _ => Ok(()),
@@ -310,7 +348,7 @@ impl CoordinatorCore {
     }
 
     /// After every event: a fatal error aborts; while finishing, the run ends once every robot
-    /// told to stop has reported and left.
+    /// told to stop has reported and left, and no lost robot is connected any more.
     fn settle(&mut self, r: Result<(), Fatal>, out: &mut Vec<Out>) {
         if let Err(f) = r {
             self.abort(out);
@@ -318,7 +356,8 @@ impl CoordinatorCore {
         }
         if let Phase::Finishing { told, .. } = &self.phase {
             let stats = &self.report.agent_stats;
-            if told.iter().all(|i| !self.alive[usize::from(*i)] && stats.contains_key(i)) {
+            let left = told.iter().all(|i| !self.alive[usize::from(*i)] && stats.contains_key(i));
+            if left && !self.faults.lost_connected(&self.alive) {
                 self.phase = Phase::Over;
                 out.push(Out::Finished);
             }
@@ -369,12 +408,11 @@ impl CoordinatorCore {
 
     fn joined(&mut self, i: RobotId, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
         match &mut self.phase {
-            Phase::Startup(st) if st.sent[usize::from(i)].is_none() => {
+            Phase::Startup(st) if !st.sent[usize::from(i)] => {
                 tracing::info!(robot = i, "robot connected");
-                out.push(Out::Setup(i));
-                st.sent[usize::from(i)] = Some(now);
+                st.send(usize::from(i), now, &mut self.report, out);
             }
-            Phase::Ticking(_) if self.faults.rejoined(i) => {
+            Phase::Ticking(_) | Phase::Finishing { .. } if self.faults.rejoined(i) => {
                 tracing::info!(robot = i, "a lost robot is back: telling it that it failed");
                 self.retell_failed(now, out);
             }
@@ -390,8 +428,8 @@ impl CoordinatorCore {
                 // Its session dropped (a refused handshake, a lease missed on a loaded machine):
                 // its session reconnects by itself, and it gets the setup again when it is back.
                 tracing::warn!(robot = i, "robot left before the run started; waiting for it to come back");
-                st.sent[usize::from(i)] = None;
-                st.ready[usize::from(i)] = false;
+                st.forget(usize::from(i));
+                self.report.left_before_start += 1;
                 Ok(())
             }
             Phase::Ticking(tk) => {
@@ -405,7 +443,7 @@ impl CoordinatorCore {
 
     fn intake(&mut self, m: Intake, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
         match (&mut self.phase, m) {
-            (Phase::Startup(st), Intake::Ready { robot, build }) if st.sent[usize::from(robot)].is_some() => {
+            (Phase::Startup(st), Intake::Ready { robot, build }) if st.sent[usize::from(robot)] => {
                 if build != marlas_shared::build_id() {
                     return Err(Fatal::WrongBuild { robot, build });
                 }
@@ -550,6 +588,7 @@ impl CoordinatorCore {
                 told.push(i);
             } else {
                 out.push(Out::Send(i, WorldMsg::Stop(StopReason::Failed)));
+                self.faults.told(i, now);
             }
         }
         self.phase = Phase::Finishing { until: now + FINISH_WAIT, told };

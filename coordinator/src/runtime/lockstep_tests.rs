@@ -140,24 +140,34 @@ fn a_ready_before_the_setup_was_sent_does_not_count() {
 }
 
 #[test]
-fn the_setup_is_sent_again_until_the_robot_is_ready() {
+fn the_setup_is_sent_once_and_again_only_to_a_robot_slow_to_answer_with_a_growing_wait() {
     let t0 = Instant::now();
-    let mut core = core_with(2, 5, &FailurePlan::default(), true);
+    let long = Settings { startup_timeout_ms: 60_000, ..settings(true) };
+    let mut core = CoordinatorCore::new(world(2, 5, &FailurePlan::default()), &FailurePlan::default(), long);
     let mut out = Vec::new();
     core.start(t0, t0, &mut out);
     core.on_alive(&token(0), true, t0, &mut out);
     core.on_alive(&token(1), true, t0, &mut out);
     core.on_act(&net::act(RUN, 0), &ready(0), t0, &mut out);
+    assert_eq!(core.report().setups_sent, 2);
+    assert_eq!(core.report().setup_bytes, core.setup_bytes().len() as u64);
     out.clear();
-    assert_eq!(core.deadline(), Some(t0 + RESEND));
-    core.on_deadline(t0 + RESEND / 2, &mut out);
-    core.on_deadline(t0 + RESEND, &mut out);
-    assert!(out.is_empty(), "not yet stale: {out:?}");
-    assert_eq!(core.deadline(), Some(t0 + 2 * RESEND));
-    core.on_deadline(t0 + 2 * RESEND, &mut out);
-    assert!(matches!(out[..], [Out::Setup(1)]), "only the robot not ready: {out:?}");
-    out.clear();
-    core.on_alive(&token(1), false, t0 + 2 * RESEND, &mut out);
+    assert_eq!(core.deadline(), Some(t0 + RESEND_FIRST));
+    core.on_deadline(t0 + RESEND_FIRST / 2, &mut out);
+    assert!(out.is_empty(), "not yet: {out:?}");
+    let mut at = t0;
+    let mut wait = RESEND_FIRST;
+    for _ in 1..SETUP_SENDS {
+        at += wait;
+        assert_eq!(core.deadline(), Some(at));
+        core.on_deadline(at, &mut out);
+        assert!(matches!(out[..], [Out::Setup(1)]), "only the robot not ready: {out:?}");
+        out.clear();
+        wait *= 2;
+    }
+    assert_eq!(core.report().setups_sent, 1 + u64::from(SETUP_SENDS));
+    assert_eq!(core.deadline(), Some(t0 + Duration::from_millis(60_000)), "no more sends on this connection");
+    core.on_alive(&token(1), false, at, &mut out);
     assert_eq!(fatal(&out), Some(&Fatal::LeftBeforeStart(1)), "--strict: leaving before the start aborts");
     assert_eq!(stops(&out), vec![(0, StopReason::Aborted)], "the robots connected are told");
     assert!(core.is_over());
@@ -219,11 +229,13 @@ fn a_robot_that_leaves_before_the_start_is_waited_for_and_set_up_again() {
     core.on_alive(&token(1), false, t0, &mut out);
     core.on_act(&net::act(RUN, 0), &ready(0), t0, &mut out);
     assert!(fatal(&out).is_none() && observed(&out).is_empty(), "robot 1 is gone, so not ready: {out:?}");
-    core.on_alive(&token(1), true, t0 + RESEND, &mut out);
+    assert_eq!(core.deadline(), Some(t0 + Duration::from_millis(5000)), "no setup for a robot that is gone");
+    core.on_alive(&token(1), true, t0 + RESEND_FIRST, &mut out);
     assert!(matches!(out[..], [Out::Setup(1)]), "back: it gets the setup again: {out:?}");
-    core.on_act(&net::act(RUN, 1), &ready(1), t0 + RESEND, &mut out);
+    core.on_act(&net::act(RUN, 1), &ready(1), t0 + RESEND_FIRST, &mut out);
     assert_eq!(observed(&out), vec![(0, 0), (1, 0)]);
     assert!(core.report().robots_lost.is_empty());
+    assert_eq!((core.report().setups_sent, core.report().left_before_start), (3, 1));
 }
 
 #[test]
@@ -498,7 +510,7 @@ fn at_the_horizon_the_robots_are_told_and_the_run_waits_for_their_stats_and_exit
     assert_eq!(stops(&out), vec![(0, StopReason::Finished), (1, StopReason::Finished), (2, StopReason::Failed)]);
     assert!(!out.iter().any(|o| matches!(o, Out::Finished)));
     assert!((core.report().ticks_seconds - 0.04).abs() < 1e-9);
-    assert_eq!(core.deadline(), Some(later + FINISH_WAIT));
+    assert_eq!(core.deadline(), Some(later + RETELL), "the failed robot is told again while it stays");
     let stats = |i: RobotId| serde_json::to_vec(&net::AgentStats { robot: i, ..Default::default() }).unwrap();
     let mut out = Vec::new();
     core.on_stats(&net::stats(RUN, 0), &stats(0), &mut out);
@@ -508,9 +520,62 @@ fn at_the_horizon_the_robots_are_told_and_the_run_waits_for_their_stats_and_exit
     core.on_shutdown("SIGTERM".into(), &mut out);
     assert!(out.is_empty(), "a stop while finishing is ignored");
     core.on_stats(&net::stats(RUN, 1), &stats(1), &mut out);
+    assert!(out.is_empty(), "the failed robot 2 is still connected: {out:?}");
+    assert_eq!(core.deadline(), Some(later + RETELL), "it is told again");
+    core.on_deadline(later + RETELL, &mut out);
+    assert_eq!(stops(&out), vec![(2, StopReason::Failed)]);
+    out.clear();
+    core.on_alive(&token(2), false, later + RETELL, &mut out);
     assert!(matches!(out[..], [Out::Finished]), "{out:?}");
     assert!(core.is_over());
     assert_eq!(core.report().agent_stats.len(), 2);
+}
+
+#[test]
+fn a_lost_robot_resumed_while_the_run_finishes_is_told_it_failed_before_the_run_ends() {
+    let t0 = Instant::now();
+    let (mut core, _) = running(2, 1, &FailurePlan::default(), false, t0);
+    let mut out = Vec::new();
+    core.on_alive(&token(1), false, t0, &mut out);
+    assert_eq!(ticks(&out).len(), 0, "robot 0 has not acted yet");
+    out.extend(all_act(&mut core, &[0], 0, t0));
+    assert_eq!(stops(&out), vec![(0, StopReason::Finished)], "robot 1 is frozen: nobody to tell");
+    let stats = serde_json::to_vec(&net::AgentStats { robot: 0, ..Default::default() }).unwrap();
+    let mut out = Vec::new();
+    core.on_stats(&net::stats(RUN, 0), &stats, &mut out);
+    // Robot 1 resumes (its session reconnects) before robot 0 has left.
+    let back = t0 + Duration::from_millis(30);
+    core.on_alive(&token(1), true, back, &mut out);
+    assert_eq!(stops(&out), vec![(1, StopReason::Failed)], "told at once");
+    out.clear();
+    core.on_alive(&token(0), false, back, &mut out);
+    assert!(out.is_empty(), "the run waits for robot 1 to leave: {out:?}");
+    assert_eq!(core.deadline(), Some(back + RETELL));
+    core.on_deadline(back + RETELL / 2, &mut out);
+    assert!(out.is_empty(), "not again so soon: {out:?}");
+    core.on_deadline(back + RETELL, &mut out);
+    assert_eq!(stops(&out), vec![(1, StopReason::Failed)], "told again");
+    out.clear();
+    core.on_alive(&token(1), false, back + RETELL, &mut out);
+    assert!(matches!(out[..], [Out::Finished]), "{out:?}");
+    let lost = &core.report().robots_lost;
+    assert_eq!(lost.iter().map(|l| (l.robot, l.tick, l.cause)).collect::<Vec<_>>(), vec![(1, 0, "token")]);
+
+    // One that never leaves holds the end no longer than the wait.
+    let (mut core, _) = running(2, 1, &FailurePlan::default(), false, t0);
+    let mut out = Vec::new();
+    core.on_alive(&token(1), false, t0, &mut out);
+    out.extend(all_act(&mut core, &[0], 0, t0));
+    core.on_stats(&net::stats(RUN, 0), &stats, &mut out);
+    core.on_alive(&token(1), true, t0, &mut out);
+    core.on_alive(&token(0), false, t0, &mut out);
+    let mut now = t0;
+    while !core.is_over() {
+        now = core.deadline().expect("due");
+        assert!(now <= t0 + FINISH_WAIT, "bounded by the wait");
+        core.on_deadline(now, &mut out);
+    }
+    assert_eq!(now, t0 + FINISH_WAIT);
 }
 
 #[test]

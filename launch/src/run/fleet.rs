@@ -48,6 +48,11 @@ pub(super) const COORDINATOR_GRACE: Duration = Duration::from_secs(1);
 /// coordinator itself waits for its robots this long (its startup deadline).
 pub(super) const STARTUP_GRACE: Duration = Duration::from_secs(30);
 
+/// How long robots still running after the coordinator finished well get to leave before they
+/// are killed: less than the robots' own grace for a vanished coordinator (`marlas-agent
+/// --coordinator-grace-ms`, 1500), after which a robot gives up with an error.
+pub(super) const LEAVE_AFTER_END: Duration = Duration::from_millis(500);
+
 /// What the launcher knows of the run's progress and of the coordinator, to tell a robot's
 /// failure from the coordinator's.
 #[derive(Debug, Clone, Copy)]

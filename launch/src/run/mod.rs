@@ -25,7 +25,7 @@ use marlas_shared::net::{self, ConnectArgs, Defaults, Member, Mode};
 use marlas_shared::{RobotId, auth};
 
 pub use self::fleet::{Fleet, process_alive};
-use self::fleet::{Watch, describe, kill_frozen, reap_agents};
+use self::fleet::{LEAVE_AFTER_END, Watch, describe, kill_frozen, reap_agents};
 
 mod fleet;
 
@@ -359,10 +359,13 @@ impl Watcher {
 }
 
 /// After a run that ended well: the coordinator has told every robot to stop and seen them
-/// leave; reap them. A robot still frozen (SIGSTOP) will not leave: it goes at once.
+/// leave; reap them. A robot still frozen (SIGSTOP) will not leave: it goes at once. One still
+/// running [`LEAVE_AFTER_END`] later is killed (by the caller): no world is left to tell it
+/// anything, and one resumed from a freeze just as the run ended would otherwise wait out its
+/// grace for the vanished coordinator and exit with an error.
 async fn reap_remaining(fleet: &mut Fleet, killed: &[bool], watch: &Watch) {
     let mut poll = tokio::time::interval(Duration::from_millis(25));
-    let until = Instant::now() + Duration::from_secs(3);
+    let until = Instant::now() + LEAVE_AFTER_END;
     let done = Watch { strict: false, ..*watch };
     while fleet.agents.iter().any(Option::is_some) && Instant::now() < until {
         reap_agents(fleet, killed, &done);
