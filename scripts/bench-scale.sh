@@ -12,6 +12,8 @@
 #                                       # before/after: each setting also with the other build's
 #                                       # binaries, runs interleaved (same machine load)
 #   NO_BUILD=1 BIN=target/release/marlas scripts/bench-scale.sh   # use a built binary
+#   FLAGS="--seed 3" scripts/bench-scale.sh                          # more flags for every run
+#   MARLAS_FLAGS="--policy other.bin" scripts/bench-scale.sh         # more flags for MARLAS's runs
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ -n "${NO_BUILD:-}" ] || cargo build --release -p marlas-launch --bin marlas --quiet
@@ -48,7 +50,8 @@ best() {
 row() {
     local label=$1 exe=$2
     shift 2
-    read -r m m_cpu m_rss <<<"$(best "$exe" "$@" --controller marlas)"
+    read -r -a mflags <<<"${MARLAS_FLAGS:-}"
+    read -r m m_cpu m_rss <<<"$(best "$exe" "$@" --controller marlas "${mflags[@]}")"
     read -r i i_cpu i_rss <<<"$(best "$exe" "$@" --controller independent)"
     printf '%-14s %-6s %5s %9.2f %9.2f %6.2fx %9s %9s %6.2fx %10s %9s\n' "$setting_label" "$label" "$repeat" \
         "$(awk -v ns="$m" 'BEGIN { print ns / 1e9 }')" "$(awk -v ns="$i" 'BEGIN { print ns / 1e9 }')" \
@@ -61,7 +64,8 @@ printf '%-14s %-6s %5s %9s %9s %7s %9s %9s %7s %10s %9s\n' setting build runs ma
 for setting in ${SETTINGS:-"40 80x80" "100 180x180"}; do
     read -r n size <<<"$setting"
     setting_label="N=$n $size"
-    flags=(--field "$reef" --size "$size" --agents "$n" --start corner --horizon 200)
+    read -r -a extra <<<"${FLAGS:-}"
+    flags=(--field "$reef" --size "$size" --agents "$n" --start corner --horizon 200 "${extra[@]}")
     [ -z "$base" ] || row before "$base" "${flags[@]}"
     row this "$bin" "${flags[@]}"
 done

@@ -113,7 +113,7 @@ impl Rules {
             act: ActRule::Split,
             act_ticks: 20,
             stall_guard: 8,
-            forget: 0,
+            forget: 25,
         }
     }
 
@@ -444,7 +444,7 @@ mod tests {
         assert_eq!(
             Rules::marlas().describe(),
             "avoidance = \"marlas\", territory = 0.5, territory_stale = 20, act = \"split\", act_ticks = 20, stall_guard = 8, \
-             forget = 0"
+             forget = 25"
         );
         // A [rules] table that names some keys takes the marlas values for the others; a
         // stranger is refused by name.
