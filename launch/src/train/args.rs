@@ -116,7 +116,7 @@ pub struct TrainArgs {
     pub rollouts: u32,
     /// The model numbers of every rollout and validation (`--agents 1` trains the single-robot
     /// policy of the independent baseline); the same flags and keys as `marlas sim`. Rollouts
-    /// sample and run without the stall guard (a deployment rule).
+    /// sample and run without the stall guard and with exact teammate beliefs (deployment rules).
     #[command(flatten)]
     #[serde(flatten)]
     pub model: ModelConfig,
@@ -199,8 +199,9 @@ impl TrainArgs {
     }
 
     pub(super) fn config(&self) -> ModelConfig {
-        // Rollouts and validation measure the network alone; the guard is a deployment rule.
-        let rules = marlas_shared::config::Rules { stall_guard: 0, ..self.model.rules.clone() };
+        // Rollouts and validation measure the network alone on exact teammate beliefs: the stall
+        // guard and bounded tracking (`forget`) are deployment rules, recorded in the files.
+        let rules = marlas_shared::config::Rules { stall_guard: 0, forget: 0, ..self.model.rules.clone() };
         ModelConfig { rules, ..self.model.clone() }.resolved()
     }
 

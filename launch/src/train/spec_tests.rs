@@ -70,7 +70,12 @@ fn the_shipped_recipe_is_the_three_stages_that_made_marlas_bin() {
         assert_eq!(s.model, marlas_shared::config::ModelConfig { rules: s.model.rules.clone(), ..d.model.clone() });
         assert_eq!((s.field.as_str(), s.field_mode, s.eval_every, s.dagger_steps), ("mog", d.field_mode, 5, 50));
     }
-    // The shipped file records the last stage's rules, so it runs as trained.
+    // Training runs without the two deployment rules (the stall guard, bounded tracking)...
+    for s in &stages {
+        assert_eq!((s.config().rules.stall_guard, s.config().rules.forget), (0, 0));
+    }
+    assert_eq!((s3.model.rules.stall_guard, s3.model.rules.forget), (8, 25));
+    // ...and the shipped file records the last stage's rules, which its runs deploy.
     let recorded = marlas_shared::policy_file::read_rules(Path::new(&repo("agent/policies/marlas.bin"))).unwrap();
     assert_eq!(recorded, Some(s3.model.rules.clone()));
 }
