@@ -231,7 +231,28 @@ struct Outlets<'a> {
     token: Option<zenoh::liveliness::LivelinessToken>,
 }
 
-impl Outlets<'_> {
+impl<'a> Outlets<'a> {
+    /// The robot's publishers and its liveliness token on `session`.
+    async fn declare(session: &'a zenoh::Session, args: &'a AgentArgs) -> Result<Self, DriveError> {
+        let (run, id) = (args.run.as_str(), args.id);
+        let beliefs = match args.debug_beliefs {
+            true => {
+                Some(session.declare_publisher(net::belief(run, id)).congestion_control(CongestionControl::Drop).await?)
+            }
+            false => None,
+        };
+        Ok(Self {
+            session,
+            run,
+            id,
+            peer: args.net.mode == Some(Mode::Peer),
+            act: session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?,
+            beliefs,
+            teammates: BTreeMap::new(),
+            token: Some(session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?),
+        })
+    }
+
     /// Carries out one output of the core; `Some` ends the run.
     async fn carry(
         &mut self,
@@ -313,21 +334,7 @@ async fn drive(
         let _ = alive_tx.send(Event::Alive(key, put));
     })
     .await?;
-    let mut outlets = Outlets {
-        session,
-        run,
-        id,
-        peer: args.net.mode == Some(Mode::Peer),
-        act: session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?,
-        beliefs: match args.debug_beliefs {
-            true => {
-                Some(session.declare_publisher(net::belief(run, id)).congestion_control(CongestionControl::Drop).await?)
-            }
-            false => None,
-        },
-        teammates: BTreeMap::new(),
-        token: Some(session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?),
-    };
+    let mut outlets = Outlets::declare(session, args).await?;
     let startup_deadline = startup.until;
     let mut core = AgentCore::new(id, policy, Duration::from_millis(args.history_wait_ms))
         .with_coordinator_grace(Duration::from_millis(args.coordinator_grace_ms))

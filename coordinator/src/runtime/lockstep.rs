@@ -40,6 +40,10 @@ use super::faults::{Faults, Verdict};
 use super::intake::{self, Intake, Lost, RuntimeReport, TickTimes};
 use crate::plan::{FailureKind, FailurePlan};
 use crate::world::{TickRecord, World};
+use startup::Startup;
+
+#[path = "lockstep_startup.rs"]
+mod startup;
 
 /// How long after sending the setup to a connected robot the coordinator sends it again if the
 /// robot has not answered Ready (the robot subscribes before it declares its token, so this is
@@ -98,40 +102,6 @@ pub enum Out {
     Finished,
     /// The run cannot go on; the robots still connected were told `Stop(Aborted)` just before.
     Abort(Fatal),
-}
-
-struct Startup {
-    until: Instant,
-    /// Per robot: whether it was sent the setup on its present connection, how many times, and
-    /// when to send it again if it is still not ready.
-    sent: Vec<bool>,
-    sends: Vec<u32>,
-    resend_at: Vec<Option<Instant>>,
-    ready: Vec<bool>,
-}
-
-impl Startup {
-    /// Robot `i` is sent the setup now (once more on this connection).
-    fn send(&mut self, i: usize, now: Instant, report: &mut RuntimeReport, out: &mut Vec<Out>) {
-        out.push(Out::Setup(i as RobotId));
-        report.setups_sent += 1;
-        self.sent[i] = true;
-        self.sends[i] += 1;
-        self.resend_at[i] =
-            (self.sends[i] < SETUP_SENDS).then(|| now + RESEND_FIRST * 2u32.pow(self.sends[i].saturating_sub(1)));
-    }
-
-    /// Robot `i`'s connection is gone: nothing sent on the next one yet.
-    fn forget(&mut self, i: usize) {
-        self.sent[i] = false;
-        self.sends[i] = 0;
-        self.resend_at[i] = None;
-        self.ready[i] = false;
-    }
-
-    fn next_resend(&self) -> Option<Instant> {
-        (0..self.sent.len()).filter(|&i| !self.ready[i]).filter_map(|i| self.resend_at[i]).min()
-    }
 }
 
 struct Tick {
