@@ -6,7 +6,7 @@
 #
 #   scripts/bench-scale.sh              # N = 40 on 80x80 and N = 100 on 180x180, best of 3
 #   REPEAT=1 scripts/bench-scale.sh     # one run each
-#   SETTINGS="20 80x80" scripts/bench-scale.sh
+#   SETTINGS="20 80x80" scripts/bench-scale.sh          # settings "N HxW", comma-separated
 #   NO_BRAIN=1 scripts/bench-scale.sh   # skip the brain-step benchmark
 #   BASE=/path/to/old/marlas BASE_BENCH=/path/to/old/brain_step scripts/bench-scale.sh
 #                                       # before/after: each setting also with the other build's
@@ -36,7 +36,8 @@ best() {
     for _ in $(seq "$repeat"); do
         local t0 t1
         t0=$(now)
-        /usr/bin/time -f '%M %U %S' -o "$out/rss" "$exe" sim "$@" --out "$out/sim" >/dev/null
+        /usr/bin/time -f '%M %U %S' -o "$out/rss" "$exe" sim "$@" --out "$out/sim" >/dev/null ||
+            { echo "bench-scale: failed: $exe sim $*" >&2; return 1; }
         t1=$(now)
         ns=$((t1 - t0))
         if [ "$b" -eq 0 ] || [ "$ns" -lt "$b" ]; then
@@ -51,8 +52,11 @@ row() {
     local label=$1 exe=$2
     shift 2
     read -r -a mflags <<<"${MARLAS_FLAGS:-}"
-    read -r m m_cpu m_rss <<<"$(best "$exe" "$@" --controller marlas "${mflags[@]}")"
-    read -r i i_cpu i_rss <<<"$(best "$exe" "$@" --controller independent)"
+    local mb ib
+    mb=$(best "$exe" "$@" --controller marlas "${mflags[@]}")
+    ib=$(best "$exe" "$@" --controller independent)
+    read -r m m_cpu m_rss <<<"$mb"
+    read -r i i_cpu i_rss <<<"$ib"
     printf '%-14s %-6s %5s %9.2f %9.2f %6.2fx %9s %9s %6.2fx %10s %9s\n' "$setting_label" "$label" "$repeat" \
         "$(awk -v ns="$m" 'BEGIN { print ns / 1e9 }')" "$(awk -v ns="$i" 'BEGIN { print ns / 1e9 }')" \
         "$(awk -v a="$m" -v b="$i" 'BEGIN { print a / b }')" "$m_cpu" "$i_cpu" \
@@ -61,7 +65,8 @@ row() {
 
 printf '%-14s %-6s %5s %9s %9s %7s %9s %9s %7s %10s %9s\n' setting build runs marlas_s indep_s ratio \
     marlas_cpu indep_cpu cpu_rat marlas_MiB indep_MiB
-for setting in ${SETTINGS:-"40 80x80" "100 180x180"}; do
+IFS=, read -r -a settings <<<"${SETTINGS:-40 80x80,100 180x180}"
+for setting in "${settings[@]}"; do
     read -r n size <<<"$setting"
     setting_label="N=$n $size"
     read -r -a extra <<<"${FLAGS:-}"
@@ -69,8 +74,8 @@ for setting in ${SETTINGS:-"40 80x80" "100 180x180"}; do
     [ -z "$base" ] || row before "$base" "${flags[@]}"
     row this "$bin" "${flags[@]}"
 done
-echo "ratio is marlas_s / indep_s, cpu_rat the same in CPU seconds (targets: <= 2.5x at N=40 80x80;"
-echo "marlas_s <= 60 at N=100 180x180)."
+echo "ratio is marlas_s / indep_s, cpu_rat the same in CPU seconds (targets: <= 2x at N=40 80x80;"
+echo "marlas_s <= 30 at N=100 180x180)."
 if [ -z "${NO_BRAIN:-}" ]; then
     if [ -n "${BASE_BENCH:-}" ]; then
         echo "before:"
