@@ -128,6 +128,8 @@ pub struct Brain {
     split: bool,
     /// The teammate cells this tick's inputs weigh the map against (territory).
     mates: Vec<Cell>,
+    /// The decision-time search's buffers (`Rules::search`).
+    search: crate::baselines::lookahead::Scratch,
 }
 
 impl Brain {
@@ -209,6 +211,7 @@ impl Brain {
             guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
             split: false,
             mates: Vec::new(),
+            search: Default::default(),
         })
     }
 
@@ -447,9 +450,7 @@ impl Brain {
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Lookahead(scratch) => {
-                // Teammates no longer tracked are not planned around.
-                let mates: Vec<(RobotId, Vec<f32>)> =
-                    self.teammates.iter().filter(|m| m.tracked()).map(|m| (m.id, m.belief())).collect();
+                let mates = tracked_beliefs(&self.teammates);
                 let planned = crate::baselines::lookahead::plan(
                     &self.walls,
                     self.map.fhat(),
@@ -464,8 +465,12 @@ impl Brain {
             }
             Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => {
                 let net = Arc::clone(net);
+                let search = matches!(self.controller, Controller::Marlas(_)) && self.cfg.rules.search > 0.0;
                 self.learned_inputs(tick);
-                let p = mask_walls(net.probabilities(&self.features), self.walls.allowed(self.own));
+                let mut p = mask_walls(net.probabilities(&self.features), self.walls.allowed(self.own));
+                if search {
+                    p = self.searched(&p);
+                }
                 let k = match self.selection {
                     Selection::Argmax => self.deployed(&p, tick),
                     Selection::Sample => sample(&p, self.rng.random::<f32>()),
@@ -473,6 +478,22 @@ impl Brain {
                 Action::ALL[k]
             }
         }
+    }
+
+    /// The decision-time search (`Rules::search`) on the masked probabilities `p`.
+    fn searched(&mut self, p: &[f32; 8]) -> [f32; 8] {
+        let mates = tracked_beliefs(&self.teammates);
+        let values = crate::baselines::lookahead::first_values(
+            &self.walls,
+            self.map.fhat(),
+            self.own,
+            self.id,
+            mates.iter().map(|(id, b)| (*id, b.as_slice())),
+            self.cfg.rules.search_depth,
+            self.cfg.gamma,
+            &mut self.search,
+        );
+        crate::search::reweight(p, &values, self.cfg.rules.search)
     }
 
     /// The deployment rule (`Rules::act`) on the masked probabilities `p`.
@@ -497,6 +518,11 @@ impl Brain {
             }
         }
     }
+}
+
+/// The beliefs of the teammates still tracked (the planners do not plan around the others).
+fn tracked_beliefs(teammates: &[Teammate]) -> Vec<(RobotId, Vec<f32>)> {
+    teammates.iter().filter(|m| m.tracked()).map(|m| (m.id, m.belief())).collect()
 }
 
 /// The best-valued neighbouring cell of the belief map, ties broken at random; neighbours off

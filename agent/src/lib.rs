@@ -17,6 +17,7 @@ pub mod guard;
 pub mod map;
 pub mod policy;
 pub mod runtime;
+pub mod search;
 pub mod teammates;
 
 pub use brain::{Brain, Controller, ControllerError, ControllerKind, Decision, Selection};

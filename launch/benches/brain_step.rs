@@ -7,7 +7,8 @@
 //! interrupts would otherwise show up as a slow step, and p99 would measure the machine's load.
 //! `BENCH_REPEAT=1` times each step once; `BENCH_ONLY=30` or `BENCH_ONLY=80` runs one setting;
 //! `BENCH_TERRITORY=1` runs the paper's inputs instead of the default territory weight,
-//! `BENCH_FORGET=T` sets bounded teammate tracking (`rules.forget`; 0 = exact). The
+//! `BENCH_FORGET=T` sets bounded teammate tracking (`rules.forget`; 0 = exact), `BENCH_SEARCH=L`
+//! the decision-time search's weight (`rules.search`; 0 = the network alone). The
 //! episodes themselves run once, untimed. The copy made just before each timed step also evicts
 //! from cache whatever else a brain holds (checkpoints), so memory held costs here.
 
@@ -47,6 +48,9 @@ fn bench(h: usize, agents: usize, history: usize, episodes: u64, repeat: usize) 
     }
     if let Some(t) = std::env::var("BENCH_FORGET").ok().and_then(|v| v.parse().ok()) {
         cfg.rules.forget = t;
+    }
+    if let Some(l) = std::env::var("BENCH_SEARCH").ok().and_then(|v| v.parse().ok()) {
+        cfg.rules.search = l;
     }
     let controller = Controller::from_name("marlas", None).expect("shipped policy");
     let mut samples: Vec<f64> = Vec::new();

@@ -113,7 +113,8 @@ pub struct EvalArgs {
     #[arg(long, value_enum)]
     pub validation: Option<crate::train::Validation>,
     /// The method `--validation` scores (`marlas-blind` or `independent` show, on validation
-    /// fields, what the teammate channel is worth)
+    /// fields, what the teammate channel is worth; a planner such as `lookahead` is scored on the
+    /// same settings and seeds)
     #[arg(long, value_enum, default_value = "marlas", requires = "validation")]
     pub validation_method: EvalMethod,
     /// With --validation: also score this policy file as the same method on the same seeds and
@@ -313,12 +314,9 @@ fn write(args: &EvalArgs, trials: &[Trial], fields: &[(String, FieldRef)]) -> Re
 /// guard off) and the deployment rule.
 fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     let m = args.validation_method;
-    if !matches!(m.kind(), ControllerKind::Marlas | ControllerKind::MarlasBlind | ControllerKind::Independent) {
-        bail!(
-            "--validation-method {}: only the learned methods (marlas, marlas-blind, independent) have a \
-             validation score",
-            m.label()
-        );
+    let learned = matches!(m.kind(), ControllerKind::Marlas | ControllerKind::MarlasBlind | ControllerKind::Independent);
+    if args.against.is_some() && !learned {
+        bail!("--against compares two policy files: --validation-method {} has none", m.label());
     }
     let c = Controller::of(m.kind(), policy_of(args, m.kind()))?;
     let cfg = network_alone(&c, &args.model);

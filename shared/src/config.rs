@@ -92,6 +92,13 @@ pub struct Rules {
     /// ticks is no longer tracked: its belief becomes the unknown prior, uniform over the
     /// passable cells, until its next history. Applies to every controller's brain.
     pub forget: u32,
+    /// Decision-time search, 0 = off (the network alone, the paper's): the MARLAS policy's log
+    /// probability of each move plus `search` times the value of the best `search_depth`-move
+    /// sequence starting with it on the robot's own belief map (the lookahead planner's score,
+    /// yielding cells teammates reach first), as a share of the best move's value.
+    pub search: f64,
+    /// The depth of the sequences `search` scores (1 to 5).
+    pub search_depth: u32,
 }
 
 impl Default for Rules {
@@ -114,6 +121,8 @@ impl Rules {
             act_ticks: 20,
             stall_guard: 8,
             forget: 25,
+            search: 0.0,
+            search_depth: 3,
         }
     }
 
@@ -126,6 +135,7 @@ impl Rules {
             act: ActRule::Argmax,
             stall_guard: 0,
             forget: 0,
+            search: 0.0,
             ..Self::marlas()
         }
     }
@@ -144,14 +154,16 @@ impl Rules {
     pub fn describe(&self) -> String {
         format!(
             "avoidance = \"{}\", territory = {}, territory_stale = {}, act = \"{}\", act_ticks = {}, stall_guard = {}, \
-             forget = {}",
+             forget = {}, search = {}, search_depth = {}",
             self.avoidance,
             self.territory,
             self.territory_stale,
             self.act,
             self.act_ticks,
             self.stall_guard,
-            self.forget
+            self.forget,
+            self.search,
+            self.search_depth
         )
     }
 
@@ -161,7 +173,9 @@ impl Rules {
         check(self.territory_stale <= 100_000, "rules.territory_stale", self.territory_stale, "at most 100000 ticks")?;
         check(self.act_ticks <= 100_000, "rules.act_ticks", self.act_ticks, "at most 100000 ticks")?;
         check(self.stall_guard <= 1000, "rules.stall_guard", self.stall_guard, "between 0 (off) and 1000 ticks")?;
-        check(self.forget <= 100_000, "rules.forget", self.forget, "between 0 (off) and 100000 ticks")
+        check(self.forget <= 100_000, "rules.forget", self.forget, "between 0 (off) and 100000 ticks")?;
+        check((0.0..=100.0).contains(&self.search), "rules.search", self.search, "in [0, 100] (0 = off)")?;
+        check((1..=5).contains(&self.search_depth), "rules.search_depth", self.search_depth, "between 1 and 5")
     }
 }
 
@@ -444,7 +458,7 @@ mod tests {
         assert_eq!(
             Rules::marlas().describe(),
             "avoidance = \"marlas\", territory = 0.5, territory_stale = 20, act = \"split\", act_ticks = 20, stall_guard = 8, \
-             forget = 25"
+             forget = 25, search = 0, search_depth = 3"
         );
         // A [rules] table that names some keys takes the marlas values for the others; a
         // stranger is refused by name.

@@ -66,11 +66,14 @@ fn validation_scores_the_method_it_is_given() {
     assert!(!bad.status.success());
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains("nobody") && err.contains("--validation-method"), "{err}");
-    // A planner has no validation score, and the method means nothing without --validation.
-    let greedy =
-        bin("marlas").args(["evaluate", "--validation", "basic", "--validation-method", "greedy"]).output().unwrap();
+    // A planner is scored on the same settings but has no policy file to compare, and the
+    // method means nothing without --validation.
+    let greedy = bin("marlas")
+        .args(["evaluate", "--validation", "basic", "--validation-method", "greedy", "--against", "x.bin"])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&greedy.stderr);
-    assert!(!greedy.status.success() && err.contains("only the learned methods"), "{err}");
+    assert!(!greedy.status.success() && err.contains("--against compares two policy files"), "{err}");
     let alone = bin("marlas").args(["evaluate", "--validation-method", "marlas-blind"]).output().unwrap();
     let err = String::from_utf8_lossy(&alone.stderr);
     assert!(!alone.status.success() && err.contains("--validation"), "{err}");

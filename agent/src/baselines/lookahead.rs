@@ -84,11 +84,59 @@ pub fn plan<'a>(
     gamma: f64,
     scratch: &mut Scratch,
 ) -> Option<Action> {
+    let found = search(walls, fhat, own, me, mates, depth, gamma, scratch);
+    let max = fhat.iter().copied().fold(0.0f32, f32::max);
+    if found.best > 1e-6 * f64::from(max) {
+        return found.first;
+    }
+    let target = crate::guard::nearest_value(walls.grid(), fhat, own)?;
+    walls.toward(own, target)
+}
+
+/// Per first move (in `Action::ALL` order), the score of the best depth-`depth` sequence that
+/// starts with it, as [`plan`] scores sequences; minus infinity for a first move into a wall.
+#[allow(clippy::too_many_arguments)]
+pub fn first_values<'a>(
+    walls: &Walls,
+    fhat: &[f32],
+    own: Cell,
+    me: RobotId,
+    mates: impl Iterator<Item = (RobotId, &'a [f32])>,
+    depth: u32,
+    gamma: f64,
+    scratch: &mut Scratch,
+) -> [f64; 8] {
+    search(walls, fhat, own, me, mates, depth, gamma, scratch).values
+}
+
+/// Every sequence of `depth` moves from `own`, scored; first moves in the order of
+/// `Action::ALL` rotated by the robot's id.
+#[allow(clippy::too_many_arguments)]
+fn search<'a, 's>(
+    walls: &'s Walls,
+    fhat: &'s [f32],
+    own: Cell,
+    me: RobotId,
+    mates: impl Iterator<Item = (RobotId, &'a [f32])>,
+    depth: u32,
+    gamma: f64,
+    scratch: &'s mut Scratch,
+) -> Search<'s> {
     let grid = walls.grid();
     let d = depth.clamp(1, MAX_DEPTH) as usize;
     let win = Window::around(grid, own, 2 * d);
     free_map(walls, &win, me, mates, d, scratch);
-    let mut search = Search { walls, fhat, win, own, gamma, free: &scratch.free, best: f64::NEG_INFINITY, first: None };
+    let mut search = Search {
+        walls,
+        fhat,
+        win,
+        own,
+        gamma,
+        free: &scratch.free,
+        best: f64::NEG_INFINITY,
+        first: None,
+        values: [f64::NEG_INFINITY; 8],
+    };
     let rotation = usize::from(me) % 8;
     let mut path = Vec::with_capacity(d);
     for i in 0..8 {
@@ -97,12 +145,7 @@ pub fn plan<'a>(
             search.descend(a, own, 1, d, 0.0, &mut path, a);
         }
     }
-    let max = fhat.iter().copied().fold(0.0f32, f32::max);
-    if search.best > 1e-6 * f64::from(max) {
-        return search.first;
-    }
-    let target = crate::guard::nearest_value(grid, fhat, own)?;
-    walls.toward(own, target)
+    search
 }
 
 /// Fills `scratch.free` with free(x, k) for k = 1..=d over the window.
@@ -174,6 +217,8 @@ struct Search<'a> {
     free: &'a [f64],
     best: f64,
     first: Option<Action>,
+    /// The best score per first move, by its index in `Action::ALL`.
+    values: [f64; 8],
 }
 
 impl Search<'_> {
@@ -190,6 +235,8 @@ impl Search<'_> {
         };
         let score = score + gain;
         if k == d {
+            let v = &mut self.values[first.index()];
+            *v = v.max(score);
             // Strictly better only: the first sequence met (in rotated order) wins ties.
             if score > self.best + 1e-12 {
                 self.best = score;

@@ -87,6 +87,10 @@ pub struct ExperimentArgs {
     /// .png or GeoTIFF, resampled to 30x30, nodata cells are walls)
     #[arg(long = "field")]
     pub fields: Vec<PathBuf>,
+    /// Where the robots of `team-size` start: corner (all in the upper-left cell, the paper's),
+    /// random (cells drawn from the trial's seed) or row
+    #[arg(long, default_value = "corner", value_parser = ["corner", "random", "row"])]
+    pub start: String,
     /// MARLAS policy (default: the shipped one)
     #[arg(long)]
     pub policy: Option<PathBuf>,

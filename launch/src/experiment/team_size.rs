@@ -1,6 +1,7 @@
 //! `team-size` (paper Fig. 5 and 6): N = 2, 5, 10, 15, 20 robots on the reef field with its side
-//! scaled by sqrt(N) (26, 40, 57, 69, 80), all starting in the upper-left cell, d_cr = 10,
-//! H = 200. Standard deviation of discounted reward across robots, and coverage.
+//! scaled by sqrt(N) (26, 40, 57, 69, 80), all starting in the upper-left cell (`--start
+//! corner`, the paper's; `random` or `row` spread them out), d_cr = 10, H = 200. Standard
+//! deviation of discounted reward across robots, and coverage.
 //! Every setting runs the full number of trials.
 
 use std::path::Path;
@@ -38,7 +39,7 @@ pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
                 n as f64,
                 ctx.reef(side),
                 cfg,
-                "corner",
+                &ctx.args.start,
                 FailurePlan::default(),
             )
             .trials(ctx.trials()))
@@ -50,8 +51,13 @@ pub fn run(ctx: &Ctx, dir: &Path, methods: &[Method], settings: &[Setting]) -> R
     let rows: Vec<_> = run_all("team-size", methods, settings, false)?.into_iter().map(|(r, _)| r).collect();
     report::write_rows(dir, "team-size", &rows)?;
     let note = format!(
-        "Reef field scaled with sqrt(N), robots from the upper-left cell, d_cr = 10, H = {}; {} trials per \
-         setting and method. Coverage = collected / sum of the N*H best cell values.",
+        "Reef field scaled with sqrt(N), robots from {}, d_cr = 10, H = {}; {} trials per setting and method. \
+         Coverage = collected / sum of the N*H best cell values.",
+        match ctx.args.start.as_str() {
+            "corner" => "the upper-left cell",
+            "row" => "a row along the top edge",
+            _ => "random cells drawn from each trial's seed",
+        },
         settings[0].cfg().horizon,
         ctx.trials(),
     );

@@ -15,7 +15,42 @@ fn args(name: &str, out: &Path) -> ExperimentArgs {
         distributed: false,
         distributed_trials: 2,
         fields: Vec::new(),
+        start: "corner".into(),
     }
+}
+
+/// `team-size --start`: the paper's corner puts every robot in one cell; random spreads them
+/// over distinct cells that change with the trial's seed.
+#[test]
+fn team_size_starts_where_it_is_told() {
+    let out = tmp("ts");
+    let mut a = args("team-size", &out);
+    a.quick = false;
+    let starts = |a: &ExperimentArgs, seed: u64| -> Vec<Vec<marlas_shared::Cell>> {
+        let ctx = Ctx {
+            args: a,
+            marlas: Controller::from_name("marlas", None).unwrap(),
+            independent: Controller::from_name("independent", None).unwrap(),
+        };
+        let (methods, settings) = plan(&ctx, "team-size").unwrap();
+        settings
+            .iter()
+            .map(|s| marlas_coordinator::scenario::Scenario::from_args(&s.trial_run(&methods[0], seed)).unwrap().starts)
+            .collect()
+    };
+    let corner = starts(&a, 0);
+    assert_eq!(corner.iter().map(Vec::len).collect::<Vec<_>>(), [2, 5, 10, 15, 20]);
+    assert!(corner.iter().flatten().all(|&c| c == marlas_shared::Cell::new(0, 0)), "{corner:?}");
+    a.start = "random".into();
+    let (random, other) = (starts(&a, 0), starts(&a, 1));
+    for (cells, again) in random.iter().zip(&other) {
+        let mut distinct = cells.clone();
+        distinct.sort_by_key(|c| (c.row, c.col));
+        distinct.dedup();
+        assert_eq!(distinct.len(), cells.len(), "{cells:?}");
+        assert_ne!(cells, again, "the same random starts for two seeds");
+    }
+    assert_eq!(random.iter().map(Vec::len).collect::<Vec<_>>(), [2, 5, 10, 15, 20]);
 }
 
 /// `compare --field`: a user's own files (one not in shared/data, one GeoTIFF with nodata) in

@@ -63,6 +63,9 @@ pub enum Validation {
     /// 0), three ridge fields (`marlas_shared::field::ridges`) and two survey rasters with
     /// nodata walls (`lux_elev_wgs84.tif`, `meuse_rd.tif` in `--data-dir`).
     Families,
+    /// Large teams spread out: N = 10 on a 57x57 and N = 20 on two 80x80 validation mixtures
+    /// (seeds 1008; 1007 and 1009), from random starts, the settings where a team starts apart.
+    Spread,
 }
 
 /// Which field each epoch trains on.
@@ -200,8 +203,9 @@ impl TrainArgs {
 
     pub(super) fn config(&self) -> ModelConfig {
         // Rollouts and validation measure the network alone on exact teammate beliefs: the stall
-        // guard and bounded tracking (`forget`) are deployment rules, recorded in the files.
-        let rules = marlas_shared::config::Rules { stall_guard: 0, forget: 0, ..self.model.rules.clone() };
+        // guard, bounded tracking (`forget`) and decision-time search are deployment rules,
+        // recorded in the files.
+        let rules = marlas_shared::config::Rules { stall_guard: 0, forget: 0, search: 0.0, ..self.model.rules.clone() };
         ModelConfig { rules, ..self.model.clone() }.resolved()
     }
 

@@ -72,7 +72,7 @@ fn the_shipped_recipe_is_the_three_stages_that_made_marlas_bin() {
     }
     // Training runs without the two deployment rules (the stall guard, bounded tracking)...
     for s in &stages {
-        assert_eq!((s.config().rules.stall_guard, s.config().rules.forget), (0, 0));
+        assert_eq!((s.config().rules.stall_guard, s.config().rules.forget, s.config().rules.search), (0, 0, 0.0));
     }
     assert_eq!((s3.model.rules.stall_guard, s3.model.rules.forget), (8, 25));
     // ...and the shipped file records the last stage's rules, which its runs deploy.

@@ -81,7 +81,9 @@ pub fn validate(controller: &Controller, cfg: &ModelConfig) -> f64 {
 /// team reward divided by its team size so both sizes weigh alike. Large adds N = 15 on a 69x69
 /// mixture (seed 1006) and N = 20 on an 80x80 mixture (seed 1007), from the corner, scaled alike.
 /// Families adds N = 5 on 30x30 from every start on three Gray-Scott patterns, three ridge
-/// fields and two survey rasters (`ValidationSet::new`).
+/// fields and two survey rasters (`ValidationSet::new`). Spread is on its own: N = 10 on a
+/// 57x57 mixture (seed 1008) and N = 20 on two 80x80 mixtures (seeds 1007, 1009), from random
+/// starts, scaled alike.
 pub fn validate_with(controller: &Controller, cfg: &ModelConfig, set: &ValidationSet) -> f64 {
     let cases = cases(cfg, set, 4);
     let scores: Vec<f64> =
@@ -179,7 +181,7 @@ fn cases(cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Vec<Case> {
     let mut cases: Vec<Case> = Vec::new();
     let rules: &[StartRule] = match v {
         Validation::Basic => &[StartRule::Row, StartRule::Corner],
-        Validation::Extended | Validation::Large | Validation::Families => {
+        Validation::Extended | Validation::Large | Validation::Families | Validation::Spread => {
             &[StartRule::Row, StartRule::Corner, StartRule::Random]
         }
     };
@@ -190,20 +192,27 @@ fn cases(cfg: &ModelConfig, set: &ValidationSet, seeds: u64) -> Vec<Case> {
             }
         }
     };
-    let mixtures: Vec<(&str, Field)> = validation_fields().into_iter().map(|f| ("mixtures N=5", f)).collect();
-    every_start(&mut cases, &mixtures);
-    let mut corner = |agents: usize, side: usize, seed: u64, g: &'static str| {
+    if v != Validation::Spread {
+        let mixtures: Vec<(&str, Field)> = validation_fields().into_iter().map(|f| ("mixtures N=5", f)).collect();
+        every_start(&mut cases, &mixtures);
+    }
+    let mut mixture = |agents: usize, side: usize, seed: u64, start: StartRule, g: &'static str| {
         let c = ModelConfig { agents, ..cfg.clone() };
         let f = field::mixture_of_gaussians(side, side, field::TRAINING_COMPONENTS, seed);
-        cases.extend((0..seeds).map(|s| (f.clone(), c.clone(), StartRule::Corner, s, g)));
+        cases.extend((0..seeds).map(|s| (f.clone(), c.clone(), start.clone(), s, g)));
     };
-    if v != Validation::Basic {
-        corner(10, 45, 1004, "mixtures N=10 45x45");
-        corner(10, 45, 1005, "mixtures N=10 45x45");
+    if matches!(v, Validation::Extended | Validation::Large | Validation::Families) {
+        mixture(10, 45, 1004, StartRule::Corner, "mixtures N=10 45x45");
+        mixture(10, 45, 1005, StartRule::Corner, "mixtures N=10 45x45");
     }
     if matches!(v, Validation::Large | Validation::Families) {
-        corner(15, 69, 1006, "mixtures N=15 69x69");
-        corner(20, 80, 1007, "mixtures N=20 80x80");
+        mixture(15, 69, 1006, StartRule::Corner, "mixtures N=15 69x69");
+        mixture(20, 80, 1007, StartRule::Corner, "mixtures N=20 80x80");
+    }
+    if v == Validation::Spread {
+        mixture(10, 57, 1008, StartRule::Random, "random N=10 57x57");
+        mixture(20, 80, 1007, StartRule::Random, "random N=20 80x80");
+        mixture(20, 80, 1009, StartRule::Random, "random N=20 80x80");
     }
     every_start(&mut cases, &set.families);
     cases
@@ -229,6 +238,21 @@ mod tests {
             sizes(Validation::Extended),
             sizes(Validation::Large),
             sizes(Validation::Families),
+        );
+        // Spread is its own: large teams from random starts, nothing else.
+        let set = ValidationSet::new(Validation::Spread, &data, 5).unwrap();
+        let spread: Vec<_> = cases(&cfg, &set, 2).iter().map(|(f, c, r, _, g)| (c.agents, f.grid().h, r.clone(), *g)).collect();
+        let random = |n, side, g| (n, side, StartRule::Random, g);
+        assert_eq!(
+            spread,
+            [
+                random(10, 57, "random N=10 57x57"),
+                random(10, 57, "random N=10 57x57"),
+                random(20, 80, "random N=20 80x80"),
+                random(20, 80, "random N=20 80x80"),
+                random(20, 80, "random N=20 80x80"),
+                random(20, 80, "random N=20 80x80")
+            ]
         );
         assert_eq!(basic.len(), 3 * 2 * 2);
         assert_eq!(extended.len(), 3 * 3 * 2 + 2 * 2);
