@@ -450,7 +450,7 @@ impl Brain {
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Lookahead(scratch) => {
-                let mates = tracked_beliefs(&self.teammates);
+                let mates = tracked_beliefs(&self.teammates, self.own, self.lookahead_depth);
                 let planned = crate::baselines::lookahead::plan(
                     &self.walls,
                     self.map.fhat(),
@@ -482,7 +482,7 @@ impl Brain {
 
     /// The decision-time search (`Rules::search`) on the masked probabilities `p`.
     fn searched(&mut self, p: &[f32; 8]) -> [f32; 8] {
-        let mates = tracked_beliefs(&self.teammates);
+        let mates = tracked_beliefs(&self.teammates, self.own, self.cfg.rules.search_depth);
         let values = crate::baselines::lookahead::first_values(
             &self.walls,
             self.map.fhat(),
@@ -520,9 +520,24 @@ impl Brain {
     }
 }
 
-/// The beliefs of the teammates still tracked (the planners do not plan around the others).
-fn tracked_beliefs(teammates: &[Teammate]) -> Vec<(RobotId, Vec<f32>)> {
-    teammates.iter().filter(|m| m.tracked()).map(|m| (m.id, m.belief())).collect()
+/// The beliefs of the teammates still tracked (the planners do not plan around the others) that
+/// a depth-`depth` plan from `own` can meet: a belief that is 0 on every cell within `2 depth`
+/// moves adds nothing to the plan (`crate::baselines::lookahead`), so it is not copied.
+fn tracked_beliefs(teammates: &[Teammate], own: Cell, depth: u32) -> Vec<(RobotId, Vec<f32>)> {
+    let reach = 2 * depth.clamp(1, crate::baselines::lookahead::MAX_DEPTH) as usize;
+    let near = |at: u16, span: std::ops::Range<usize>| {
+        let at = usize::from(at);
+        span.start <= at + reach && at < span.end + reach
+    };
+    teammates
+        .iter()
+        .filter(|m| m.tracked())
+        .filter(|m| {
+            let (rows, cols) = m.support();
+            near(own.row, rows) && near(own.col, cols)
+        })
+        .map(|m| (m.id, m.belief()))
+        .collect()
 }
 
 /// The best-valued neighbouring cell of the belief map, ties broken at random; neighbours off
