@@ -467,21 +467,21 @@ impl Brain {
                 let net = Arc::clone(net);
                 let search = matches!(self.controller, Controller::Marlas(_)) && self.cfg.rules.search > 0.0;
                 self.learned_inputs(tick);
-                let mut p = mask_walls(net.probabilities(&self.features), self.walls.allowed(self.own));
-                if search {
-                    p = self.searched(&p);
-                }
+                let p = mask_walls(net.probabilities(&self.features), self.walls.allowed(self.own));
                 let k = match self.selection {
-                    Selection::Argmax => self.deployed(&p, tick),
-                    Selection::Sample => sample(&p, self.rng.random::<f32>()),
+                    Selection::Argmax => self.deployed(&p, tick, search),
+                    Selection::Sample => sample(&self.searched(&p, search), self.rng.random::<f32>()),
                 };
                 Action::ALL[k]
             }
         }
     }
 
-    /// The decision-time search (`Rules::search`) on the masked probabilities `p`.
-    fn searched(&mut self, p: &[f32; 8]) -> [f32; 8] {
+    /// The decision-time search (`Rules::search`) on the masked probabilities `p`, if `on`.
+    fn searched(&mut self, p: &[f32; 8], on: bool) -> [f32; 8] {
+        if !on {
+            return *p;
+        }
         let mates = tracked_beliefs(&self.teammates, self.own, self.cfg.rules.search_depth);
         let values = crate::baselines::lookahead::first_values(
             &self.walls,
@@ -493,21 +493,28 @@ impl Brain {
             self.cfg.gamma,
             &mut self.search,
         );
-        crate::search::reweight(p, &values, self.cfg.rules.search)
+        // The most a sequence could score: the map's best value on every step.
+        // The most a sequence could score: the map's best value on every step.
+        let best = f64::from(self.map.fhat().iter().copied().fold(0.0f32, f32::max));
+        let depth = self.cfg.rules.search_depth.clamp(1, crate::baselines::lookahead::MAX_DEPTH);
+        let scale = best * (0..depth).map(|k| self.cfg.gamma.powi(k as i32)).sum::<f64>();
+        crate::search::reweight(p, &values, self.cfg.rules.search, scale)
     }
 
     /// The deployment rule (`Rules::act`) on the masked probabilities `p`.
-    fn deployed(&mut self, p: &[f32; 8], tick: u32) -> usize {
+    /// The ranked moves of a robot sharing its cell read the network's own `p`; every other
+    /// decision reads it after the decision-time search if `search`.
+    fn deployed(&mut self, p: &[f32; 8], tick: u32, search: bool) -> usize {
         if tick >= self.cfg.rules.act_ticks {
-            return argmax(p);
+            return argmax(&self.searched(p, search));
         }
         match self.cfg.rules.act {
-            ActRule::Argmax => argmax(p),
+            ActRule::Argmax => argmax(&self.searched(p, search)),
             ActRule::Split => {
                 // Teammates whose history of this tick ends on this robot's cell.
                 let here = |h: &Option<Heard>| h.is_some_and(|h| h.tick == tick && h.cell == self.own);
                 if !self.heard.iter().any(here) {
-                    return argmax(p);
+                    return argmax(&self.searched(p, search));
                 }
                 let rank = self.heard.iter().zip(&self.teammates).filter(|(h, m)| m.id < self.id && here(h)).count();
                 self.split = true;
