@@ -176,7 +176,6 @@ impl Brain {
         {
             return Err(SetupError::Inputs { got: net.input_size() });
         }
-        let heard = vec![None; cfg.agents.saturating_sub(1)];
         let learned = matches!(controller, Controller::Marlas(_) | Controller::Blind(_) | Controller::Independent(_));
         let cfg_guard = cfg.rules.stall_guard;
         // The independent baseline exchanges full histories (capped at what the compact encoding
@@ -195,6 +194,7 @@ impl Brain {
             lookahead_depth: setup.lookahead.depth,
             rng: stream(setup.run_seed, Stream::Robot(id)),
             sensor,
+            heard: vec![None; cfg.agents.saturating_sub(1)],
             cfg,
             controller,
             selection,
@@ -207,7 +207,6 @@ impl Brain {
             scratch: Scratch::default(),
             feature_scratch: FeatureScratch::default(),
             features: [0.0; FEATURES],
-            heard,
             guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
             split: false,
             mates: Vec::new(),

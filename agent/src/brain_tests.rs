@@ -342,7 +342,8 @@ fn an_outside_choice_of_the_policys_move_decides_as_the_brain_does() {
     // that collision avoidance replaces moves; the brain driven by `prepare` and `decide_with`
     // with the policy's argmax decides and sees exactly what `decide` does.
     let mut s = setup(2);
-    s.config.rules = Rules { avoidance: AvoidRule::Paper, act: ActRule::Argmax, ..Rules::marlas() };
+    // The network alone (no decision-time search): the outside chooser takes its argmax.
+    s.config.rules = Rules { avoidance: AvoidRule::Paper, act: ActRule::Argmax, search: 0.0, ..Rules::marlas() };
     s.controller = "marlas".into();
     let net = basic_net();
     let mut own = Brain::new(0, &s, Controller::Marlas(net.clone()), Selection::Argmax).unwrap();

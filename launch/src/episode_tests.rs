@@ -93,9 +93,10 @@ fn the_stall_guard_ends_a_networks_loops() {
     let marlas = Controller::from_name("marlas", None).unwrap();
     let reef = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/andros_reef_lum_50.csv");
     let field = field::load_resampled(std::path::Path::new(reef), 30, 30).unwrap();
-    // Under the marlas rules with exact tracking (the loop was found with it; bounded tracking
-    // takes another path here), with the guard (the default) and without.
-    let exact = Rules { forget: 0, ..Rules::marlas() };
+    // Under the marlas rules with exact tracking and the network alone (the loop was found so;
+    // bounded tracking and the decision-time search take other paths here), with the guard (the
+    // default) and without.
+    let exact = Rules { forget: 0, search: 0.0, ..Rules::marlas() };
     let on = ModelConfig { rules: exact.clone(), ..ModelConfig::default() };
     let off = ModelConfig { rules: Rules { stall_guard: 0, ..exact }, ..ModelConfig::default() };
     let (_, stalled_off) = deploy(&marlas, &field, &off, &StartRule::Row, 28).unwrap();

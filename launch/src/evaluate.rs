@@ -314,7 +314,8 @@ fn write(args: &EvalArgs, trials: &[Trial], fields: &[(String, FieldRef)]) -> Re
 /// guard off) and the deployment rule.
 fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     let m = args.validation_method;
-    let learned = matches!(m.kind(), ControllerKind::Marlas | ControllerKind::MarlasBlind | ControllerKind::Independent);
+    let learned =
+        matches!(m.kind(), ControllerKind::Marlas | ControllerKind::MarlasBlind | ControllerKind::Independent);
     if args.against.is_some() && !learned {
         bail!("--against compares two policy files: --validation-method {} has none", m.label());
     }

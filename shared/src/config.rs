@@ -95,7 +95,7 @@ pub struct Rules {
     /// Decision-time search, 0 = off (the network alone, the paper's): the MARLAS policy's log
     /// probability of each move plus `search` times the value of the best `search_depth`-move
     /// sequence starting with it on the robot's own belief map (the lookahead planner's score,
-    /// yielding cells teammates reach first), as a share of the best move's value.
+    /// yielding cells teammates reach first), as a share of the most such a sequence could score.
     pub search: f64,
     /// The depth of the sequences `search` scores (1 to 5).
     pub search_depth: u32,
@@ -121,13 +121,13 @@ impl Rules {
             act_ticks: 20,
             stall_guard: 8,
             forget: 25,
-            search: 0.0,
+            search: 30.0,
             search_depth: 3,
         }
     }
 
     /// The paper's rules: its collision avoidance, its inputs (no territory weight), argmax
-    /// deployment, no stall guard, every teammate tracked exactly.
+    /// deployment, no stall guard, every teammate tracked exactly, the network alone (no search).
     pub fn paper() -> Self {
         Self {
             avoidance: AvoidRule::Paper,
@@ -458,7 +458,7 @@ mod tests {
         assert_eq!(
             Rules::marlas().describe(),
             "avoidance = \"marlas\", territory = 0.5, territory_stale = 20, act = \"split\", act_ticks = 20, stall_guard = 8, \
-             forget = 25, search = 0, search_depth = 3"
+             forget = 25, search = 30, search_depth = 3"
         );
         // A [rules] table that names some keys takes the marlas values for the others; a
         // stranger is refused by name.

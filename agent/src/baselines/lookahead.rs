@@ -276,6 +276,24 @@ mod tests {
     }
 
     #[test]
+    fn first_values_score_each_first_move_as_plan_scores_sequences() {
+        let g = Grid::new(12, 12);
+        let mut f = flat(g, 0.0);
+        f[g.index(Cell::new(5, 6))] = 1.0; // one step east
+        f[g.index(Cell::new(5, 3))] = 0.5; // two steps west
+        let walls = Walls::none(g);
+        let own = Cell::new(5, 5);
+        let v = first_values(&walls, &f, own, 0, std::iter::empty(), 2, 0.9, &mut Scratch::default());
+        // East collects 1 at once; west collects 0.5 one step later; the others reach one of them
+        // on the second step at best.
+        assert!((v[Action::E.index()] - 1.0).abs() < 1e-12, "{v:?}");
+        assert!((v[Action::W.index()] - 0.45).abs() < 1e-12, "{v:?}");
+        assert!((v[Action::NE.index()] - 0.9).abs() < 1e-12, "{v:?}");
+        let planned = plan(&walls, &f, own, 0, std::iter::empty(), 2, 0.9, &mut Scratch::default());
+        assert_eq!(planned, Some(Action::E));
+    }
+
+    #[test]
     fn yields_cells_a_teammate_reaches_first() {
         let g = Grid::new(12, 12);
         let mut f = flat(g, 0.0);

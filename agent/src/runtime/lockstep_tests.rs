@@ -304,9 +304,12 @@ fn a_setup_over_the_memory_limit_is_refused_before_allocating() {
 #[test]
 fn the_core_runs_the_network_it_is_handed() {
     let actions = |policy: Option<Arc<Mlp>>| {
+        let recorded = policy.as_ref().and_then(|p| p.rules.clone());
         let mut core = AgentCore::new(0, policy, Duration::from_secs(1));
         let mut out = Vec::new();
-        let s = Setup { controller: "marlas".into(), starts: vec![Cell::new(6, 6)], ..setup(1) };
+        let mut s = Setup { controller: "marlas".into(), starts: vec![Cell::new(6, 6)], ..setup(1) };
+        // The run's rules are the ones the handed network records (the core refuses others).
+        s.config.rules = recorded.unwrap_or_default();
         let grid = s.prior.grid();
         let t0 = Instant::now();
         core.on_world(&encode(&WorldMsg::Setup(Box::new(s))), t0, &mut out);
@@ -326,7 +329,9 @@ fn the_core_runs_the_network_it_is_handed() {
     assert_eq!(shipped.len(), 10);
     assert_eq!(actions(Some(Arc::new(crate::policy::shipped()))), shipped);
     for preferred in [0u8, 5] {
-        let mut net = crate::policy::shipped();
+        // The network alone: the decision-time search would weigh the planner in.
+        let alone = marlas_shared::config::Rules { search: 0.0, ..Default::default() };
+        let mut net = crate::policy::shipped().with_rules(alone);
         let last = net.layers.last_mut().unwrap();
         last.w.fill(0.0);
         last.b.fill(0.0);

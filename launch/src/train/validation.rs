@@ -241,7 +241,8 @@ mod tests {
         );
         // Spread is its own: large teams from random starts, nothing else.
         let set = ValidationSet::new(Validation::Spread, &data, 5).unwrap();
-        let spread: Vec<_> = cases(&cfg, &set, 2).iter().map(|(f, c, r, _, g)| (c.agents, f.grid().h, r.clone(), *g)).collect();
+        let spread: Vec<_> =
+            cases(&cfg, &set, 2).iter().map(|(f, c, r, _, g)| (c.agents, f.grid().h, r.clone(), *g)).collect();
         let random = |n, side, g| (n, side, StartRule::Random, g);
         assert_eq!(
             spread,
