@@ -17,15 +17,21 @@ use super::{Ctx, Method, Setting, run_all};
 /// (N, map side): side = round(18 sqrt(N)), the paper's 26 for 2, 40 for 5 and 80 for 20.
 pub const SIZES: [(usize, usize); 5] = [(2, 26), (5, 40), (10, 57), (15, 69), (20, 80)];
 
+/// The methods; DARP only from the corner: from spread-out starts at N = 20 its area division
+/// does not always converge (a disconnected region), which would end the experiment.
 pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
-    Ok(vec![
+    let mut methods = vec![
         ctx.brain("marlas", ControllerKind::Marlas, None)?,
         ctx.brain("independent", ControllerKind::Independent, None)?,
         ctx.brain("lookahead", ControllerKind::Lookahead, None)?,
         ctx.brain("greedy", ControllerKind::Greedy, None)?,
         ctx.brain("darp", ControllerKind::Darp, None)?,
         ctx.brain("maxima", ControllerKind::Maxima, None)?,
-    ])
+    ];
+    if ctx.args.start != "corner" {
+        methods.retain(|m| m.label() != "darp");
+    }
+    Ok(methods)
 }
 
 pub fn settings(ctx: &Ctx) -> Result<Vec<Setting>> {
