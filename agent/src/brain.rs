@@ -128,6 +128,8 @@ pub struct Brain {
     split: bool,
     /// The teammate cells this tick's inputs weigh the map against (territory).
     mates: Vec<Cell>,
+    /// The decision-time search's buffers (`Rules::search`).
+    search: crate::baselines::lookahead::Scratch,
 }
 
 impl Brain {
@@ -174,7 +176,6 @@ impl Brain {
         {
             return Err(SetupError::Inputs { got: net.input_size() });
         }
-        let heard = vec![None; cfg.agents.saturating_sub(1)];
         let learned = matches!(controller, Controller::Marlas(_) | Controller::Blind(_) | Controller::Independent(_));
         let cfg_guard = cfg.rules.stall_guard;
         // The independent baseline exchanges full histories (capped at what the compact encoding
@@ -193,6 +194,7 @@ impl Brain {
             lookahead_depth: setup.lookahead.depth,
             rng: stream(setup.run_seed, Stream::Robot(id)),
             sensor,
+            heard: vec![None; cfg.agents.saturating_sub(1)],
             cfg,
             controller,
             selection,
@@ -205,10 +207,10 @@ impl Brain {
             scratch: Scratch::default(),
             feature_scratch: FeatureScratch::default(),
             features: [0.0; FEATURES],
-            heard,
             guard: crate::guard::StallGuard::new(if learned { cfg_guard } else { 0 }),
             split: false,
             mates: Vec::new(),
+            search: Default::default(),
         })
     }
 
@@ -447,9 +449,7 @@ impl Brain {
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Lookahead(scratch) => {
-                // Teammates no longer tracked are not planned around.
-                let mates: Vec<(RobotId, Vec<f32>)> =
-                    self.teammates.iter().filter(|m| m.tracked()).map(|m| (m.id, m.belief())).collect();
+                let mates = tracked_beliefs(&self.teammates, self.own, self.lookahead_depth);
                 let planned = crate::baselines::lookahead::plan(
                     &self.walls,
                     self.map.fhat(),
@@ -464,29 +464,56 @@ impl Brain {
             }
             Controller::Marlas(net) | Controller::Blind(net) | Controller::Independent(net) => {
                 let net = Arc::clone(net);
+                let search = matches!(self.controller, Controller::Marlas(_)) && self.cfg.rules.search > 0.0;
                 self.learned_inputs(tick);
                 let p = mask_walls(net.probabilities(&self.features), self.walls.allowed(self.own));
                 let k = match self.selection {
-                    Selection::Argmax => self.deployed(&p, tick),
-                    Selection::Sample => sample(&p, self.rng.random::<f32>()),
+                    Selection::Argmax => self.deployed(&p, tick, search),
+                    Selection::Sample => sample(&self.searched(&p, search), self.rng.random::<f32>()),
                 };
                 Action::ALL[k]
             }
         }
     }
 
+    /// The decision-time search (`Rules::search`) on the masked probabilities `p`, if `on`.
+    fn searched(&mut self, p: &[f32; 8], on: bool) -> [f32; 8] {
+        if !on {
+            return *p;
+        }
+        let mates = tracked_beliefs(&self.teammates, self.own, self.cfg.rules.search_depth);
+        let values = crate::baselines::lookahead::first_values(
+            &self.walls,
+            self.map.fhat(),
+            self.own,
+            self.id,
+            mates.iter().map(|(id, b)| (*id, b.as_slice())),
+            self.cfg.rules.search_depth,
+            self.cfg.gamma,
+            &mut self.search,
+        );
+        // The most a sequence could score: the map's best value on every step.
+        // The most a sequence could score: the map's best value on every step.
+        let best = f64::from(self.map.fhat().iter().copied().fold(0.0f32, f32::max));
+        let depth = self.cfg.rules.search_depth.clamp(1, crate::baselines::lookahead::MAX_DEPTH);
+        let scale = best * (0..depth).map(|k| self.cfg.gamma.powi(k as i32)).sum::<f64>();
+        crate::search::reweight(p, &values, self.cfg.rules.search, scale)
+    }
+
     /// The deployment rule (`Rules::act`) on the masked probabilities `p`.
-    fn deployed(&mut self, p: &[f32; 8], tick: u32) -> usize {
+    /// The ranked moves of a robot sharing its cell read the network's own `p`; every other
+    /// decision reads it after the decision-time search if `search`.
+    fn deployed(&mut self, p: &[f32; 8], tick: u32, search: bool) -> usize {
         if tick >= self.cfg.rules.act_ticks {
-            return argmax(p);
+            return argmax(&self.searched(p, search));
         }
         match self.cfg.rules.act {
-            ActRule::Argmax => argmax(p),
+            ActRule::Argmax => argmax(&self.searched(p, search)),
             ActRule::Split => {
                 // Teammates whose history of this tick ends on this robot's cell.
                 let here = |h: &Option<Heard>| h.is_some_and(|h| h.tick == tick && h.cell == self.own);
                 if !self.heard.iter().any(here) {
-                    return argmax(p);
+                    return argmax(&self.searched(p, search));
                 }
                 let rank = self.heard.iter().zip(&self.teammates).filter(|(h, m)| m.id < self.id && here(h)).count();
                 self.split = true;
@@ -497,6 +524,26 @@ impl Brain {
             }
         }
     }
+}
+
+/// The beliefs of the teammates still tracked (the planners do not plan around the others) that
+/// a depth-`depth` plan from `own` can meet: a belief that is 0 on every cell within `2 depth`
+/// moves adds nothing to the plan (`crate::baselines::lookahead`), so it is not copied.
+fn tracked_beliefs(teammates: &[Teammate], own: Cell, depth: u32) -> Vec<(RobotId, Vec<f32>)> {
+    let reach = 2 * depth.clamp(1, crate::baselines::lookahead::MAX_DEPTH) as usize;
+    let near = |at: u16, span: std::ops::Range<usize>| {
+        let at = usize::from(at);
+        span.start <= at + reach && at < span.end + reach
+    };
+    teammates
+        .iter()
+        .filter(|m| m.tracked())
+        .filter(|m| {
+            let (rows, cols) = m.support();
+            near(own.row, rows) && near(own.col, cols)
+        })
+        .map(|m| (m.id, m.belief()))
+        .collect()
 }
 
 /// The best-valued neighbouring cell of the belief map, ties broken at random; neighbours off

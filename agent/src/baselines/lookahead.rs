@@ -84,11 +84,59 @@ pub fn plan<'a>(
     gamma: f64,
     scratch: &mut Scratch,
 ) -> Option<Action> {
+    let found = search(walls, fhat, own, me, mates, depth, gamma, scratch);
+    let max = fhat.iter().copied().fold(0.0f32, f32::max);
+    if found.best > 1e-6 * f64::from(max) {
+        return found.first;
+    }
+    let target = crate::guard::nearest_value(walls.grid(), fhat, own)?;
+    walls.toward(own, target)
+}
+
+/// Per first move (in `Action::ALL` order), the score of the best depth-`depth` sequence that
+/// starts with it, as [`plan`] scores sequences; minus infinity for a first move into a wall.
+#[allow(clippy::too_many_arguments)]
+pub fn first_values<'a>(
+    walls: &Walls,
+    fhat: &[f32],
+    own: Cell,
+    me: RobotId,
+    mates: impl Iterator<Item = (RobotId, &'a [f32])>,
+    depth: u32,
+    gamma: f64,
+    scratch: &mut Scratch,
+) -> [f64; 8] {
+    search(walls, fhat, own, me, mates, depth, gamma, scratch).values
+}
+
+/// Every sequence of `depth` moves from `own`, scored; first moves in the order of
+/// `Action::ALL` rotated by the robot's id.
+#[allow(clippy::too_many_arguments)]
+fn search<'a, 's>(
+    walls: &'s Walls,
+    fhat: &'s [f32],
+    own: Cell,
+    me: RobotId,
+    mates: impl Iterator<Item = (RobotId, &'a [f32])>,
+    depth: u32,
+    gamma: f64,
+    scratch: &'s mut Scratch,
+) -> Search<'s> {
     let grid = walls.grid();
     let d = depth.clamp(1, MAX_DEPTH) as usize;
     let win = Window::around(grid, own, 2 * d);
     free_map(walls, &win, me, mates, d, scratch);
-    let mut search = Search { walls, fhat, win, own, gamma, free: &scratch.free, best: f64::NEG_INFINITY, first: None };
+    let mut search = Search {
+        walls,
+        fhat,
+        win,
+        own,
+        gamma,
+        free: &scratch.free,
+        best: f64::NEG_INFINITY,
+        first: None,
+        values: [f64::NEG_INFINITY; 8],
+    };
     let rotation = usize::from(me) % 8;
     let mut path = Vec::with_capacity(d);
     for i in 0..8 {
@@ -97,12 +145,7 @@ pub fn plan<'a>(
             search.descend(a, own, 1, d, 0.0, &mut path, a);
         }
     }
-    let max = fhat.iter().copied().fold(0.0f32, f32::max);
-    if search.best > 1e-6 * f64::from(max) {
-        return search.first;
-    }
-    let target = crate::guard::nearest_value(grid, fhat, own)?;
-    walls.toward(own, target)
+    search
 }
 
 /// Fills `scratch.free` with free(x, k) for k = 1..=d over the window.
@@ -174,6 +217,8 @@ struct Search<'a> {
     free: &'a [f64],
     best: f64,
     first: Option<Action>,
+    /// The best score per first move, by its index in `Action::ALL`.
+    values: [f64; 8],
 }
 
 impl Search<'_> {
@@ -190,6 +235,8 @@ impl Search<'_> {
         };
         let score = score + gain;
         if k == d {
+            let v = &mut self.values[first.index()];
+            *v = v.max(score);
             // Strictly better only: the first sequence met (in rotated order) wins ties.
             if score > self.best + 1e-12 {
                 self.best = score;
@@ -226,6 +273,24 @@ mod tests {
         // Depth 1 sees only the neighbour.
         let a = plan(&Walls::none(g), &f, Cell::new(5, 5), 0, std::iter::empty(), 1, 0.9, &mut Scratch::default());
         assert_eq!(a, Some(Action::W));
+    }
+
+    #[test]
+    fn first_values_score_each_first_move_as_plan_scores_sequences() {
+        let g = Grid::new(12, 12);
+        let mut f = flat(g, 0.0);
+        f[g.index(Cell::new(5, 6))] = 1.0; // one step east
+        f[g.index(Cell::new(5, 3))] = 0.5; // two steps west
+        let walls = Walls::none(g);
+        let own = Cell::new(5, 5);
+        let v = first_values(&walls, &f, own, 0, std::iter::empty(), 2, 0.9, &mut Scratch::default());
+        // East collects 1 at once; west collects 0.5 one step later; the others reach one of them
+        // on the second step at best.
+        assert!((v[Action::E.index()] - 1.0).abs() < 1e-12, "{v:?}");
+        assert!((v[Action::W.index()] - 0.45).abs() < 1e-12, "{v:?}");
+        assert!((v[Action::NE.index()] - 0.9).abs() < 1e-12, "{v:?}");
+        let planned = plan(&walls, &f, own, 0, std::iter::empty(), 2, 0.9, &mut Scratch::default());
+        assert_eq!(planned, Some(Action::E));
     }
 
     #[test]
