@@ -100,11 +100,12 @@ def test_sim_gives_the_summary_of_marlas_sim(tmp_path, run_marlas):
     ids=["cshape", "lux-walls-failure"],
 )
 def test_stepping_the_env_with_the_policys_moves_reproduces_marlas_sim(tmp_path, run_marlas, flags):
-    # The shipped policy under rules that deploy it by argmax (its file records the `split`
-    # start rule, which ranks the policy's probabilities): an outside policy's argmax is then
-    # exactly the robots' own choice.
+    # The shipped policy under rules that deploy it by argmax and without the decision-time
+    # search (its file records the `split` start rule, which ranks the policy's probabilities, and
+    # `search`, which re-weights them): an outside policy's argmax is then exactly the robots' own
+    # choice.
     policy = marlas.load_policy(SHIPPED)
-    policy.rules = dict(policy.rules, act="argmax")
+    policy.rules = dict(policy.rules, act="argmax", search=0)
     path = tmp_path / "argmax.bin"
     marlas.save_policy(path, policy)
     flags = [str(shared_data(f[1:])) if f.startswith("@") else f for f in flags]
