@@ -74,8 +74,7 @@ pub fn split<'a>(bytes: &'a [u8], origin: &str) -> Result<(Header, &'a [u8]), Po
             let Some(text) = bytes.get(14..14 + len) else {
                 return Err(bad(format!("truncated: the file ends inside its {len}-byte header")));
             };
-            let header: Header =
-                serde_json::from_slice(text).map_err(|e| bad(format!("header is not a policy header: {e}")))?;
+            let header = parse_header(text).map_err(|e| bad(format!("header is not a policy header: {e}")))?;
             if header.layout != LAYOUT || header.inputs != INPUTS {
                 return Err(bad(format!(
                     "input layout '{}' with {} inputs; this build runs layout '{LAYOUT}' with {} inputs",
@@ -89,6 +88,22 @@ pub fn split<'a>(bytes: &'a [u8], origin: &str) -> Result<(Header, &'a [u8]), Po
         }
         v => Err(bad(format!("format version {v}, this build reads versions 1 and {FORMAT_VERSION}"))),
     }
+}
+
+/// Rules added after the format and off in a file that does not record them: such a file was
+/// written before the rule existed, so it runs as it was trained and selected, without it.
+pub const OFF_WHEN_UNRECORDED: [&str; 2] = ["forget", "search"];
+
+/// A version-2 header; a recorded rules table's keys left out take the marlas values, except
+/// [`OFF_WHEN_UNRECORDED`], which are off (0).
+fn parse_header(text: &[u8]) -> Result<Header, serde_json::Error> {
+    let mut value: serde_json::Value = serde_json::from_slice(text)?;
+    if let Some(rules) = value.get_mut("rules").and_then(serde_json::Value::as_object_mut) {
+        for key in OFF_WHEN_UNRECORDED {
+            rules.entry(key).or_insert(serde_json::Value::from(0));
+        }
+    }
+    serde_json::from_value(value)
 }
 
 /// A version-2 file of `network` (the layers, as [`split`] returns them) with `rules`.
@@ -133,6 +148,27 @@ mod tests {
         assert_eq!((h.rules, h.layout.as_str(), rest), (None, LAYOUT, &net[..]));
         let (h, _) = split(&join(None, &net), "p.bin").unwrap();
         assert_eq!(h.rules, None);
+    }
+
+    #[test]
+    fn rules_a_file_does_not_record_run_off_and_the_others_as_recorded() {
+        let header = |rules: &str| {
+            let text = format!(r#"{{"layout":"basic","inputs":49,"rules":{rules}}}"#);
+            let mut out = MAGIC.to_vec();
+            out.extend_from_slice(&2u16.to_le_bytes());
+            out.extend_from_slice(&(text.len() as u32).to_le_bytes());
+            out.extend_from_slice(text.as_bytes());
+            split(&out, "p.bin").unwrap().0.rules.unwrap()
+        };
+        // Written before bounded tracking and the search existed: both off, the rest as recorded.
+        let old = header(r#"{"avoidance":"marlas","territory":0.5,"act":"split","stall_guard":8}"#);
+        assert_eq!((old.forget, old.search), (0, 0.0));
+        assert_eq!((old.territory, old.stall_guard, old.search_depth), (0.5, 8, Rules::marlas().search_depth));
+        // A key left out that is not one of them takes the marlas value.
+        assert_eq!(header(r#"{"forget":25,"search":30}"#), Rules::marlas());
+        // What a file records wins.
+        let recorded = header(r#"{"forget":10,"search":4.5}"#);
+        assert_eq!((recorded.forget, recorded.search), (10, 4.5));
     }
 
     #[test]
