@@ -22,20 +22,25 @@ use serde::Serialize;
 use crate::experiment::{self, FieldRef, Method, Setting};
 use crate::stats::mean_ci;
 
-/// A method `marlas evaluate` compares: a controller, or the shipped network without its guard.
-/// Its names on the command line are the controllers' own, plus `marlas-noguard`.
+/// A method `marlas evaluate` compares: a controller, or the MARLAS policy without one of its
+/// deployment rules. Its names on the command line are the controllers' own, plus
+/// `marlas-noguard` and `marlas-nosearch`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EvalMethod {
     /// A controller as deployed.
     Controller(ControllerKind),
-    /// The MARLAS policy with the stall guard off (the network alone).
+    /// The MARLAS policy with the stall guard off.
     MarlasNoguard,
+    /// The MARLAS policy without its decision-time search: the network alone.
+    MarlasNosearch,
 }
 
-/// Every method, in the order `--help` lists them: the controllers, `marlas-noguard` after `marlas`.
+/// Every method, in the order `--help` lists them: the controllers, `marlas-noguard` and
+/// `marlas-nosearch` after `marlas`.
 static METHODS: std::sync::LazyLock<Vec<EvalMethod>> = std::sync::LazyLock::new(|| {
     let mut all: Vec<EvalMethod> = ControllerKind::ALL.into_iter().map(EvalMethod::Controller).collect();
     all.insert(1, EvalMethod::MarlasNoguard);
+    all.insert(2, EvalMethod::MarlasNosearch);
     all
 });
 
@@ -48,8 +53,11 @@ impl ValueEnum for EvalMethod {
         match self {
             EvalMethod::Controller(k) => k.to_possible_value(),
             EvalMethod::MarlasNoguard => Some(
-                clap::builder::PossibleValue::new("marlas-noguard")
-                    .help("The MARLAS policy with the stall guard off (the network alone)"),
+                clap::builder::PossibleValue::new("marlas-noguard").help("The MARLAS policy with the stall guard off"),
+            ),
+            EvalMethod::MarlasNosearch => Some(
+                clap::builder::PossibleValue::new("marlas-nosearch")
+                    .help("The MARLAS policy without its decision-time search (rules.search = 0): the network alone"),
             ),
         }
     }
@@ -60,13 +68,17 @@ impl EvalMethod {
     pub fn kind(self) -> ControllerKind {
         match self {
             EvalMethod::Controller(k) => k,
-            EvalMethod::MarlasNoguard => ControllerKind::Marlas,
+            EvalMethod::MarlasNoguard | EvalMethod::MarlasNosearch => ControllerKind::Marlas,
         }
     }
 
     /// The method's name in tables.
     pub fn label(self) -> &'static str {
-        if self == EvalMethod::MarlasNoguard { "marlas-noguard" } else { self.kind().name() }
+        match self {
+            EvalMethod::Controller(k) => k.name(),
+            EvalMethod::MarlasNoguard => "marlas-noguard",
+            EvalMethod::MarlasNosearch => "marlas-nosearch",
+        }
     }
 }
 
@@ -81,8 +93,9 @@ pub struct EvalArgs {
     /// Independent-baseline policy (default: the shipped one)
     #[arg(long)]
     pub independent_policy: Option<PathBuf>,
-    /// Methods to compare (`marlas-noguard`: the shipped network with the stall guard off;
-    /// `marlas-blind`: the shipped network with its teammate-belief inputs zeroed)
+    /// Methods to compare (`marlas-noguard`: the MARLAS policy with the stall guard off;
+    /// `marlas-nosearch`: without its decision-time search; `marlas-blind`: the network with its
+    /// teammate-belief inputs zeroed)
     #[arg(
         long,
         value_enum,
@@ -226,15 +239,17 @@ struct GroupScore<'a> {
     score: Shown<f64>,
 }
 
-/// The methods of an evaluation, by name: `marlas-noguard` is the shipped network with the stall
-/// guard off, so one table shows what the guard changes.
+/// The methods of an evaluation, by name: `marlas-noguard` and `marlas-nosearch` are the MARLAS
+/// policy with its stall guard or its decision-time search off, so one table shows what each
+/// changes.
 fn methods(args: &EvalArgs) -> Result<Vec<Method>> {
     args.methods
         .iter()
         .map(|&m| {
             let controller = Controller::of(m.kind(), policy_of(args, m.kind()))?;
             let stall_guard = (m == EvalMethod::MarlasNoguard).then_some(0);
-            Ok(Method::Brain { label: m.label().to_string(), controller, history: None, stall_guard })
+            let search = (m == EvalMethod::MarlasNosearch).then_some(0.0);
+            Ok(Method::Brain { label: m.label().to_string(), controller, history: None, stall_guard, search })
         })
         .collect()
 }
@@ -474,6 +489,44 @@ mod tests {
         std::fs::write(d.join("bad.csv"), "1,2\n3\n").unwrap();
         let e = format!("{:#}", fields_for(Path::new("/nowhere"), &[d.join("bad.csv")]).unwrap_err());
         assert!(e.contains("--field") && e.contains("bad.csv") && e.contains("ragged"), "{e}");
+    }
+
+    /// `marlas-nosearch` runs the MARLAS policy as a file recording `search = 0` runs (the network
+    /// alone), and `marlas-noguard` with the guard off; every other rule as the file records.
+    #[test]
+    fn the_nosearch_method_is_the_network_alone() {
+        use std::sync::Arc;
+        let argv = ["evaluate", "--methods", "marlas,marlas-nosearch,marlas-noguard"];
+        let args = <EvalArgs as clap::FromArgMatches>::from_arg_matches(
+            &<EvalArgs as clap::Args>::augment_args(clap::Command::new("x")).get_matches_from(argv),
+        )
+        .unwrap();
+        let mut alone = marlas_agent::policy::shipped();
+        let shipped_rules = alone.rules.clone().expect("the shipped file records its rules");
+        assert!(shipped_rules.search > 0.0, "the shipped rules search");
+        alone.rules = Some(marlas_shared::config::Rules { search: 0.0, ..shipped_rules.clone() });
+        let mut all = methods(&args).unwrap();
+        all.push(Method::Brain {
+            label: "file".into(),
+            controller: Controller::with_policy(ControllerKind::Marlas, Some(Arc::new(alone))),
+            history: None,
+            stall_guard: None,
+            search: None,
+        });
+        let cfg = ModelConfig { agents: 4, horizon: 40, ..ModelConfig::default() };
+        let setting =
+            Setting::new("c", 0.0, FieldRef::generated("cshape", 0, (30, 30)), cfg, "random", FailurePlan::default());
+        let rules: Vec<_> = all.iter().map(|m| setting.trial_run(m, 3).model.rules).collect();
+        assert_eq!(rules[0], shipped_rules);
+        assert_eq!(rules[1], marlas_shared::config::Rules { search: 0.0, ..shipped_rules.clone() });
+        assert_eq!(rules[2], marlas_shared::config::Rules { stall_guard: 0, ..shipped_rules.clone() });
+        assert_eq!(rules[3], rules[1]);
+        let rows = experiment::run_all("t", &all, &[setting.trials(2)], false).unwrap();
+        let reward = |label: &str| -> Vec<f64> {
+            rows.iter().filter(|(r, _)| r.method == label).map(|(r, _)| r.summary.discounted_reward).collect()
+        };
+        assert_eq!(reward("marlas-nosearch"), reward("file"));
+        assert_ne!(reward("marlas-nosearch"), reward("marlas"), "the search changes these episodes");
     }
 
     /// `--against`: differences worked by hand, the ratio of geometric means, every group.

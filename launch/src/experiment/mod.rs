@@ -109,9 +109,15 @@ pub struct ExperimentArgs {
 /// A method as the experiments run it.
 #[derive(Debug, Clone)]
 pub enum Method {
-    /// Every robot runs `controller` (under the rules its policy records); `history` overrides l
-    /// and `stall_guard` the guard's window.
-    Brain { label: String, controller: Controller, history: Option<usize>, stall_guard: Option<u32> },
+    /// Every robot runs `controller` (under the rules its policy records); `history` overrides l,
+    /// `stall_guard` the guard's window and `search` the decision-time search's weight.
+    Brain {
+        label: String,
+        controller: Controller,
+        history: Option<usize>,
+        stall_guard: Option<u32>,
+        search: Option<f64>,
+    },
     /// The centralised planner that sees the truth.
     Oracle,
 }
@@ -225,13 +231,14 @@ impl Setting {
         if self.field_per_trial {
             run.field_seed = seed;
         }
-        if let Method::Brain { controller, history, stall_guard, .. } = method {
+        if let Method::Brain { controller, history, stall_guard, search, .. } = method {
             // A policy runs under the rules its file records.
             if let Some(rules) = controller.rules() {
                 run.model.rules = rules.clone();
             }
             run.model.history_len = history.unwrap_or(run.model.history_len);
             run.model.rules.stall_guard = stall_guard.unwrap_or(run.model.rules.stall_guard);
+            run.model.rules.search = search.unwrap_or(run.model.rules.search);
         }
         run
     }
@@ -365,7 +372,7 @@ impl Ctx<'_> {
             ControllerKind::Independent => self.independent.clone(),
             other => Controller::of(other, None)?,
         };
-        Ok(Method::Brain { label: label.to_string(), controller, history, stall_guard: None })
+        Ok(Method::Brain { label: label.to_string(), controller, history, stall_guard: None, search: None })
     }
     /// The reef field at `side`x`side`, as the paper's scaling experiments use.
     pub fn reef(&self, side: usize) -> FieldRef {
