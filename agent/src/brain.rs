@@ -492,11 +492,8 @@ impl Brain {
             self.cfg.gamma,
             &mut self.search,
         );
-        // The most a sequence could score: the map's best value on every step.
-        // The most a sequence could score: the map's best value on every step.
         let best = f64::from(self.map.fhat().iter().copied().fold(0.0f32, f32::max));
-        let depth = self.cfg.rules.search_depth.clamp(1, crate::baselines::lookahead::MAX_DEPTH);
-        let scale = best * (0..depth).map(|k| self.cfg.gamma.powi(k as i32)).sum::<f64>();
+        let scale = crate::search::value_cap(best, self.cfg.gamma, self.cfg.rules.search_depth);
         crate::search::reweight(p, &values, self.cfg.rules.search, scale)
     }
 

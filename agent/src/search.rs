@@ -10,18 +10,24 @@
 //! the neighbourhood is poor against the map's best the planner pulls little and the network,
 //! which sees the whole map at coarse resolutions, leads.
 
+/// The most a sequence of `depth` moves could score on a map whose best value is `best`: that
+/// value on every step, discounted by `gamma` (the depth clamped as the planner clamps it).
+pub fn value_cap(best: f64, gamma: f64, depth: u32) -> f64 {
+    let depth = depth.clamp(1, crate::baselines::lookahead::MAX_DEPTH);
+    best * (0..depth).map(|k| gamma.powi(k as i32)).sum::<f64>()
+}
+
 /// The probabilities `p` (walls already masked) re-weighted by the per-move values `v` (minus
 /// infinity for a move the planner does not take: it gets no bonus) at weight `lambda`, each
 /// value as a share of `scale` (at most the best value any sequence could score).
 pub fn reweight(p: &[f32; 8], v: &[f64; 8], lambda: f64, scale: f64) -> [f32; 8] {
-    let max = scale;
-    if lambda <= 0.0 || max <= 1e-12 {
+    if lambda <= 0.0 || scale <= 1e-12 {
         return *p;
     }
     let mut score = [f64::NEG_INFINITY; 8];
     for k in 0..8 {
         if p[k] > 0.0 {
-            let bonus = if v[k].is_finite() { v[k].max(0.0) / max } else { 0.0 };
+            let bonus = if v[k].is_finite() { v[k].max(0.0) / scale } else { 0.0 };
             score[k] = f64::from(p[k]).ln() + lambda * bonus;
         }
     }
@@ -63,5 +69,12 @@ mod tests {
         w[0] = f64::NEG_INFINITY;
         let q = reweight(&p, &w, 2.0, 2.0);
         assert!(q[0] > 0.0 && q[0] < q[2]);
+    }
+
+    #[test]
+    fn the_cap_is_the_best_value_on_every_discounted_step() {
+        assert!((value_cap(2.0, 0.9, 3) - 2.0 * (1.0 + 0.9 + 0.81)).abs() < 1e-12);
+        assert_eq!(value_cap(2.0, 0.9, 0), 2.0, "depth 0 plans one move, as the planner does");
+        assert_eq!(value_cap(1.0, 1.0, 99), crate::baselines::lookahead::MAX_DEPTH as f64);
     }
 }

@@ -392,6 +392,9 @@ pub fn run(args: &ExperimentArgs) -> Result<Vec<PathBuf>> {
     if !args.fields.is_empty() && !names.contains(&"compare") {
         bail!("--field applies to the compare experiment (and `marlas evaluate`), not to {}", names[0]);
     }
+    if args.start != "corner" && !names.contains(&"team-size") {
+        bail!("--start applies to the team-size experiment, not to {}", names[0]);
+    }
     if args.distributed && !cfg!(feature = "net") {
         bail!("--distributed runs trials through `marlas run`, and this marlas was built without it (feature `net`)");
     }

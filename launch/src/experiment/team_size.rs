@@ -25,12 +25,11 @@ pub fn methods(ctx: &Ctx) -> Result<Vec<Method>> {
         ctx.brain("independent", ControllerKind::Independent, None)?,
         ctx.brain("lookahead", ControllerKind::Lookahead, None)?,
         ctx.brain("greedy", ControllerKind::Greedy, None)?,
-        ctx.brain("darp", ControllerKind::Darp, None)?,
-        ctx.brain("maxima", ControllerKind::Maxima, None)?,
     ];
-    if ctx.args.start != "corner" {
-        methods.retain(|m| m.label() != "darp");
+    if ctx.args.start == "corner" {
+        methods.push(ctx.brain("darp", ControllerKind::Darp, None)?);
     }
+    methods.push(ctx.brain("maxima", ControllerKind::Maxima, None)?);
     Ok(methods)
 }
 

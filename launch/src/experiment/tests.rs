@@ -51,6 +51,10 @@ fn team_size_starts_where_it_is_told() {
         assert_ne!(cells, again, "the same random starts for two seeds");
     }
     assert_eq!(random.iter().map(Vec::len).collect::<Vec<_>>(), [2, 5, 10, 15, 20]);
+    // Where it does not apply, the flag is refused rather than ignored.
+    let mut bad = args("radius", &out.join("r"));
+    bad.start = "random".into();
+    assert!(run(&bad).unwrap_err().to_string().contains("--start applies to the team-size experiment"));
 }
 
 /// `compare --field`: a user's own files (one not in shared/data, one GeoTIFF with nodata) in
