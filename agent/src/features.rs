@@ -191,7 +191,15 @@ pub fn extract_territory(
     let FeatureScratch { corners, nearest, claimed } = scratch;
     claim(grid, fhat, own, teammates, yielded, nearest, claimed);
     extract_with(corners, grid, claimed, team, own, out);
+    if grid.cells() > KEEP_CLAIM_CELLS {
+        // Two full grids per robot: on a large survey area they are given back after every
+        // decision (hundreds of brains in one process would otherwise hold them all).
+        (*nearest, *claimed) = (Nearest::default(), Vec::new());
+    }
 }
+
+/// The largest grid whose territory scratch a robot keeps between decisions (128x128).
+const KEEP_CLAIM_CELLS: usize = 128 * 128;
 
 fn extract_with(corners: &mut Corners, grid: Grid, fhat: &[f32], team: &[f32], own: Cell, out: &mut [f32; FEATURES]) {
     let rects = regions(grid, own);

@@ -60,26 +60,36 @@ impl Tiles {
         (&mut self.values[at..at + TILE * TILE], (r % TILE) * TILE + c % TILE)
     }
 
-    /// Stores `full` (a full-grid slot): its tiles that hold a non-zero.
+    /// Stores `full` (a full-grid slot): its tiles that hold a non-zero. The storage is sized
+    /// to them exactly, not grown by doubling (at a few hundred robots the slack of l full-grid
+    /// slots is gigabytes), and given back when it is over twice what the slot holds.
     fn store(&mut self, grid: Grid, full: &[f32]) {
         self.clear(grid);
         let tw = Self::tiles_wide(grid);
-        for tr in 0..grid.h.div_ceil(TILE) {
-            let rows = tr * TILE..((tr + 1) * TILE).min(grid.h);
-            for tc in 0..tw {
-                let cols = tc * TILE..((tc + 1) * TILE).min(grid.w);
-                let any = rows
-                    .clone()
-                    .any(|r| full[r * grid.w + cols.start..r * grid.w + cols.end].iter().any(|&v| v != 0.0));
-                if !any {
-                    continue;
-                }
-                let (tile, _) = self.tile_mut(grid, rows.start, cols.start);
-                for r in rows.clone() {
-                    let from = (r % TILE) * TILE;
-                    tile[from..from + cols.len()]
-                        .copy_from_slice(&full[r * grid.w + cols.start..r * grid.w + cols.end]);
-                }
+        let rows_of = |t: usize| (t / tw) * TILE..((t / tw + 1) * TILE).min(grid.h);
+        let cols_of = |t: usize| (t % tw) * TILE..((t % tw + 1) * TILE).min(grid.w);
+        let mut stored = 0;
+        for (t, at) in self.index.iter_mut().enumerate() {
+            let cols = cols_of(t);
+            if rows_of(t).any(|r| full[r * grid.w + cols.start..r * grid.w + cols.end].iter().any(|&v| v != 0.0)) {
+                *at = stored;
+                stored += 1;
+            }
+        }
+        let need = stored as usize * TILE * TILE;
+        if self.values.capacity() > 2 * need {
+            self.values = Vec::new();
+        }
+        self.values.reserve_exact(need);
+        self.values.resize(need, 0.0);
+        for (t, &at) in self.index.iter().enumerate() {
+            if at == ABSENT {
+                continue;
+            }
+            let (cols, tile) = (cols_of(t), &mut self.values[at as usize * TILE * TILE..][..TILE * TILE]);
+            for r in rows_of(t) {
+                let from = (r % TILE) * TILE;
+                tile[from..from + cols.len()].copy_from_slice(&full[r * grid.w + cols.start..r * grid.w + cols.end]);
             }
         }
     }
@@ -418,6 +428,24 @@ mod tests {
 
     fn flat(h: usize, w: usize) -> Field {
         Field::new(h, w, vec![1.0; h * w]).unwrap()
+    }
+
+    #[test]
+    fn a_slot_holds_storage_for_its_tiles_only() {
+        // 40x40 is 3x3 tiles. A full slot, then one tile's worth, then full again.
+        let g = Grid::new(40, 40);
+        let mut t = Tiles::default();
+        t.store(g, &vec![0.5; g.cells()]);
+        assert_eq!((t.values.len(), t.values.capacity()), (9 * TILE * TILE, 9 * TILE * TILE));
+        let mut one = vec![0.0; g.cells()];
+        one[g.index(Cell::new(20, 20))] = 1.0;
+        t.store(g, &one);
+        assert_eq!(t.values.len(), TILE * TILE);
+        assert!(t.values.capacity() <= 2 * TILE * TILE, "given back: {}", t.values.capacity());
+        assert_eq!(t.dense(g), one);
+        t.store(g, &vec![0.5; g.cells()]);
+        assert_eq!(t.values.capacity(), 9 * TILE * TILE);
+        assert_eq!(t.dense(g), vec![0.5; g.cells()]);
     }
 
     #[test]

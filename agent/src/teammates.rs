@@ -237,10 +237,15 @@ impl Teammate {
     }
 
     /// Saves the (settled) live belief every `checkpoint_every` ticks since the anchor, then
-    /// drops what no replay can need.
+    /// drops what no replay can need. Under bounded tracking no checkpoint is saved from
+    /// `forget` ticks since the anchor on: the teammate is dropped at the next tick unless a
+    /// history comes then, and that one replay starts from the previous checkpoint (or the
+    /// anchor), at most `forget + 1` ticks. At a few hundred robots these last checkpoints,
+    /// one per teammate, were a third of the memory.
     fn checkpoint(&mut self, tick: u32) {
         let since = tick.saturating_sub(self.anchor_tick);
-        if since > 0 && since.is_multiple_of(self.checkpoint_every) {
+        let dropped_next = self.forget_after > 0 && since >= self.forget_after;
+        if since > 0 && since.is_multiple_of(self.checkpoint_every) && !dropped_next {
             let mut snap = self.spare.pop().unwrap_or_default();
             self.belief.save(&mut snap);
             self.checkpoints.push_back((tick, snap));
@@ -513,6 +518,53 @@ mod tests {
             assert_eq!(s, slots, "checkpoints every {every}: a corrected slot differs");
             assert!(kept < 40 && kept_all > 120, "memory: {kept} entries with checkpoints, {kept_all} without");
         }
+    }
+
+    /// Under bounded tracking (forget 8) a teammate seen from the start and fixed at tick
+    /// `fix_at`: the belief map's slots after the fix, and the most checkpoints it held.
+    fn forgetful_fix(checkpoint_every: u32, fix_at: u32) -> (Vec<Vec<f32>>, usize) {
+        let (g, l, forget) = (Grid::new(30, 30), 10usize, 8u32);
+        let sensor = SensorModel {
+            disk: Disk::new(3.0, g),
+            false_positive: 0.001,
+            false_negative: 0.05,
+            walls: marlas_shared::Walls::none(g),
+        };
+        let mut s = Scratch::default();
+        let prior = Field::new(30, 30, vec![1.0; 900]).unwrap();
+        let mut map = BeliefMap::new(&prior, l);
+        let mut mate =
+            Teammate::new(1, g, Cell::new(15, 15), l).with_checkpoint_every(checkpoint_every).with_forget(forget);
+        let mut most = 0;
+        for t in 0..=fix_at {
+            let me = Cell::new(5, (t % 30) as u16);
+            let detected = if t % 5 == 3 { vec![Cell::new(6, (t % 30) as u16)] } else { vec![] };
+            mate.observe(Reading { tick: t, own: me, detected, estimation: true });
+            if t == fix_at {
+                // One position: only tick fix_at is corrected, replayed from the newest
+                // checkpoint before it.
+                mate.fix(g, &sensor, &mut map, t, &[Cell::new(15, 12)], &mut s);
+            }
+            mate.contribute(g, &sensor, t, map.open_tick(t), &mut s);
+            most = most.max(mate.checkpoints.len());
+            map.close_tick(t);
+        }
+        assert!(mate.tracked(), "fixed at tick {fix_at}, within forget + 1");
+        ((fix_at + 1 - l as u32..=fix_at).map(|t| map.team_of(t).unwrap()).collect(), most)
+    }
+
+    #[test]
+    fn under_forget_the_last_checkpoint_is_not_saved_and_the_replay_is_the_same() {
+        // A fix at forget + 1 (the last tick it can come) replays from the checkpoint at tick 4
+        // or from the anchor, not from one at tick 8 = forget; the result is the full
+        // replay's, bit for bit.
+        let (full, none) = forgetful_fix(u32::MAX, 9);
+        assert_eq!(none, 0);
+        let (slots, most) = forgetful_fix(4, 9);
+        assert_eq!(slots, full, "a corrected slot differs");
+        assert_eq!(most, 1, "only the checkpoint at tick 4: none at tick 8 = forget");
+        let (slots, most) = forgetful_fix(8, 9);
+        assert_eq!((slots, most), (full, 0), "a checkpoint at forget is never saved");
     }
 
     #[test]
