@@ -61,10 +61,10 @@ fi
 if wants 500; then
     echo "-- N=500 300x300 in process (mixture field, random starts, H = 200)"
     t0=$(date +%s%N)
-    # The memory estimate is a worst case of exact tracking (about 96 GiB); the run's peak is about
-    # 11 GiB (docs/PERFORMANCE.md), so the limit is raised: MAX_MEMORY=... sets it.
+    # The memory estimate keeps l full-grid belief-map slots per robot (15.4 GiB); the run's peak
+    # is about 8 GiB (docs/PERFORMANCE.md), so the limit is raised: MAX_MEMORY=... sets it.
     /usr/bin/time -f '%M %U %S' -o "$out/t500" timeout 3600 "$bin/marlas" sim --size 300x300 --agents 500 \
-        --start random --horizon 200 --max-memory "${MAX_MEMORY:-100G}" "${policy[@]}" --out "$out/s500" >/dev/null
+        --start random --horizon 200 --max-memory "${MAX_MEMORY:-20G}" "${policy[@]}" --out "$out/s500" >/dev/null
     read -r rss u s <"$out/t500"
     printf '  sim wall %s s, CPU %.1f s, peak RSS %.0f MiB\n' "$(secs $(($(date +%s%N) - t0)))" \
         "$(awk -v u="$u" -v s="$s" 'BEGIN { print u + s }')" "$(awk -v k="$rss" 'BEGIN { print k / 1024 }')"

@@ -2,9 +2,10 @@
 //! allocated, and refused with a message naming the flags to change when it exceeds the limit.
 //!
 //! Memory (`--max-memory`, default half the physical memory from `/proc/meminfo`, or 4 GiB where
-//! that cannot be read) covers, per robot, the teammate filters ((N-1) grids), the belief map (l + 4
-//! grids), the sensing-disk scratch and, in the worst case of no contact for the whole horizon,
-//! every teammate's sensor readings; for the world, its grids, the trajectories, the pair-wise
+//! that cannot be read) covers, per robot, the teammate filters ((N-1) grids; under bounded
+//! tracking, `rules.forget` = T, (N-1) squares of the side a belief reaches in T + 1 ticks), the
+//! belief map (l + 4 grids), the sensing-disk scratch and, in the worst case of no contact for
+//! the whole horizon (or for T + 1 + l ticks), every teammate's sensor readings; for the world, its grids, the trajectories, the pair-wise
 //! overlap sets and the run picture. `marlas sim` and `marlas run` hold the world and all N brains
 //! on one machine, so they check the sum; an agent checks its own brain when its setup arrives.
 //! Output (`--max-output`, default 1 GiB) is the size of `ticks.jsonl` and `trajectories.csv`.
@@ -179,8 +180,20 @@ pub fn brain_parts(cfg: &ModelConfig, grid: Grid) -> Vec<Part> {
     let disk = (Disk::new(cfg.sense_radius(), grid).len() as u64).min(cells);
     let fp_cells = (disk as f64 * cfg.false_positive).ceil() as u64 + 1;
     let sat = mul(&[grid.h as u64 + 1, grid.w as u64 + 1, 8]);
+    // Under bounded tracking (rules.forget = T) a tracked teammate was heard from at most T + 1
+    // ticks ago, so its belief spreads over at most a (2T + 3)-cell square, stored on a frame
+    // with a margin (20 cells in all); its readings span at most T + 1 + l ticks.
+    let forget = u64::from(cfg.rules.forget);
+    let (per_mate, read_ticks) = match forget {
+        0 => (cells, u64::from(cfg.horizon) + 1),
+        t => ((2 * t + 23).pow(2).min(cells), (t + 1 + cfg.history_len as u64).min(u64::from(cfg.horizon) + 1)),
+    };
     vec![
-        Part { what: "teammate filters", flags: "--agents and --size", bytes: mul(&[mates + 2, cells, 4]) },
+        Part {
+            what: "teammate filters",
+            flags: "--agents, --size and rules.forget",
+            bytes: mul(&[mates + 2, per_mate, 4]),
+        },
         Part {
             what: "belief maps",
             flags: "--size and --history",
@@ -190,7 +203,7 @@ pub fn brain_parts(cfg: &ModelConfig, grid: Grid) -> Vec<Part> {
         Part {
             what: "sensor readings",
             flags: "--horizon and --agents",
-            bytes: mul(&[mates, u64::from(cfg.horizon) + 1, 40 + 4 * fp_cells]),
+            bytes: mul(&[mates, read_ticks, 40 + 4 * fp_cells]),
         },
     ]
 }
@@ -288,5 +301,22 @@ mod tests {
         let big = ModelConfig { agents: 500, ..cfg };
         let e = run_estimate(&big, g).check(1 << 30).unwrap_err().to_string();
         assert!(e.contains("more than --max-memory 1.00 GiB") && e.contains("--agents"), "{e}");
+    }
+
+    #[test]
+    fn bounded_tracking_bounds_the_filters_not_the_belief_map() {
+        // N = 500 on 300x300 from random starts peaks at 7.9 GiB (docs/PERFORMANCE.md).
+        let g = Grid::new(300, 300);
+        let cfg = ModelConfig { agents: 500, ..ModelConfig::default() };
+        assert_eq!(cfg.rules.forget, 25);
+        let exact = ModelConfig { rules: crate::config::Rules { forget: 0, ..cfg.rules.clone() }, ..cfg.clone() };
+        let (bounded, full) = (run_estimate(&cfg, g).total(), run_estimate(&exact, g).total());
+        assert!(bounded > 8 * GIB && bounded < 20 * GIB, "{}", human(bounded));
+        assert!(full > 90 * GIB, "{}", human(full));
+        let filters = |c: &ModelConfig| brain_parts(c, g)[0].bytes;
+        assert_eq!(filters(&cfg), 501 * 73 * 73 * 4);
+        assert_eq!(filters(&exact), 501 * 90_000 * 4);
+        // On a small grid a belief's square is the grid.
+        assert_eq!(brain_parts(&cfg, Grid::new(30, 30))[0].bytes, brain_parts(&exact, Grid::new(30, 30))[0].bytes);
     }
 }
