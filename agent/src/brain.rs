@@ -449,7 +449,7 @@ impl Brain {
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Lookahead(scratch) => {
-                let mates = tracked_beliefs(&self.teammates, self.own, self.lookahead_depth);
+                let mates = tracked_beliefs(&self.teammates, self.grid, self.own, self.lookahead_depth);
                 let planned = crate::baselines::lookahead::plan(
                     &self.walls,
                     self.map.fhat(),
@@ -481,7 +481,7 @@ impl Brain {
         if !on {
             return *p;
         }
-        let mates = tracked_beliefs(&self.teammates, self.own, self.cfg.rules.search_depth);
+        let mates = tracked_beliefs(&self.teammates, self.grid, self.own, self.cfg.rules.search_depth);
         let values = crate::baselines::lookahead::first_values(
             &self.walls,
             self.map.fhat(),
@@ -524,22 +524,28 @@ impl Brain {
 }
 
 /// The beliefs of the teammates still tracked (the planners do not plan around the others) that
-/// a depth-`depth` plan from `own` can meet: a belief that is 0 on every cell within `2 depth`
-/// moves adds nothing to the plan (`crate::baselines::lookahead`), so it is not copied.
-fn tracked_beliefs(teammates: &[Teammate], own: Cell, depth: u32) -> Vec<(RobotId, Vec<f32>)> {
+/// a depth-`depth` plan from `own` can meet, each on the plan's window
+/// ([`crate::baselines::lookahead::window`]): a belief that is 0 on every cell within `2 depth`
+/// moves adds nothing to the plan, so it is not copied.
+fn tracked_beliefs(teammates: &[Teammate], grid: Grid, own: Cell, depth: u32) -> Vec<(RobotId, Vec<f32>)> {
     let reach = 2 * depth.clamp(1, crate::baselines::lookahead::MAX_DEPTH) as usize;
     let near = |at: u16, span: std::ops::Range<usize>| {
         let at = usize::from(at);
         span.start <= at + reach && at < span.end + reach
     };
+    let (rows, cols) = crate::baselines::lookahead::window(grid, own, depth);
     teammates
         .iter()
         .filter(|m| m.tracked())
         .filter(|m| {
-            let (rows, cols) = m.support();
-            near(own.row, rows) && near(own.col, cols)
+            let (r, c) = m.support();
+            near(own.row, r) && near(own.col, c)
         })
-        .map(|m| (m.id, m.belief()))
+        .map(|m| {
+            let mut b = Vec::new();
+            m.belief_on(rows.clone(), cols.clone(), &mut b);
+            (m.id, b)
+        })
         .collect()
 }
 

@@ -279,3 +279,26 @@ fn a_belief_is_stored_on_a_frame_around_its_support() {
     assert!(b.stored_cells() <= (1 + 2 * FRAME_MARGIN).pow(2), "{}", b.stored_cells());
     assert_eq!(b.p()[g.index(Cell::new(5, 5))], 1.0);
 }
+
+#[test]
+fn a_window_of_a_belief_is_the_full_copy_there() {
+    let g = Grid::new(40, 30);
+    let mut p = vec![0.0f32; g.cells()];
+    for (k, v) in p.iter_mut().enumerate() {
+        let (r, c) = (k / g.w, k % g.w);
+        if (10..20).contains(&r) && (5..12).contains(&c) {
+            *v = (1 + r * 31 + c) as f32;
+        }
+    }
+    let b = Belief::from_probabilities(g, p.clone());
+    let mut out = Vec::new();
+    // Inside the frame, across its edge, and wholly outside it.
+    for (rows, cols) in [(12..16, 6..9), (0..40, 0..30), (15..25, 10..20), (30..40, 20..30), (0..3, 0..3)] {
+        b.window_into(rows.clone(), cols.clone(), &mut out);
+        let want: Vec<f32> =
+            rows.clone().flat_map(|r| cols.clone().map(move |c| (r, c))).map(|(r, c)| p[r * g.w + c]).collect();
+        assert_eq!(out, want, "rows {rows:?} cols {cols:?}");
+    }
+    Belief::default().window_into(0..2, 0..2, &mut out);
+    assert_eq!(out, vec![0.0; 4]);
+}

@@ -127,6 +127,12 @@ impl Teammate {
         self.belief.p()
     }
 
+    /// The live belief on the cells `rows` x `cols`, row-major, into `out` (see
+    /// [`Teammate::belief`]; all 0 while not tracked).
+    pub fn belief_on(&self, rows: Range<usize>, cols: Range<usize>, out: &mut Vec<f32>) {
+        self.belief.window_into(rows, cols, out);
+    }
+
     /// The live belief's most likely cell and its probability, at any point of a tick (between
     /// `observe` and `contribute`, the previous tick's; see [`Belief::mode_unsettled`]).
     pub fn mode(&self) -> (Cell, f32) {

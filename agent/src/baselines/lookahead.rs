@@ -69,8 +69,15 @@ impl Window {
     }
 }
 
+/// The cells whose teammate beliefs a depth-`depth` plan from `own` reads (rows, columns): those
+/// within `2 depth` of it. The planners take each teammate's belief on them, row-major.
+pub fn window(grid: Grid, own: Cell, depth: u32) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+    let w = Window::around(grid, own, 2 * depth.clamp(1, MAX_DEPTH) as usize);
+    (w.r0..w.r1, w.c0..w.c1)
+}
+
 /// The first move of the best depth-`depth` sequence for robot `me` at `own`, given its belief
-/// map and its teammates' beliefs (id, full-grid belief). Moves follow the world's rule
+/// map and its teammates' beliefs (id, belief on [`window`]). Moves follow the world's rule
 /// (`Walls::step`: into a nodata cell means staying), and a first move into a wall is never
 /// chosen. None only on a fully consumed map (or no reachable value).
 #[allow(clippy::too_many_arguments)]
@@ -157,21 +164,15 @@ fn free_map<'a>(
     d: usize,
     s: &mut Scratch,
 ) {
-    let grid = walls.grid();
     let n = win.cells();
     s.free.clear();
     s.free.resize(d * n, 1.0);
     for (id, belief) in mates {
+        debug_assert_eq!(belief.len(), n, "a teammate's belief on the window");
         s.q.clear();
+        s.q.extend(belief.iter().map(|&v| f64::from(v)));
         s.q.resize(n, 0.0);
-        let mut mass = 0.0;
-        for r in win.r0..win.r1 {
-            for c in win.c0..win.c1 {
-                let v = f64::from(belief[r * grid.w + c]);
-                s.q[(r - win.r0) * win.width() + (c - win.c0)] = v;
-                mass += v;
-            }
-        }
+        let mass: f64 = s.q.iter().fold(0.0, |m, &v| m + v);
         if mass < 1e-9 {
             continue;
         }
@@ -305,6 +306,9 @@ mod tests {
         let east = |a: Option<Action>| a.map(|a| a.delta().1);
         let alone = plan(&Walls::none(g), &f, Cell::new(5, 5), 1, std::iter::empty(), 2, 0.9, &mut Scratch::default());
         assert_eq!(east(alone), Some(1));
+        let (rows, cols) = window(g, Cell::new(5, 5), 2);
+        let mate: Vec<f32> =
+            rows.flat_map(|r| cols.clone().map(move |c| (r, c))).map(|(r, c)| mate[r * g.w + c]).collect();
         let mates = [(0u16, &mate[..])];
         let a = plan(
             &Walls::none(g),
@@ -376,13 +380,20 @@ mod tests {
         let g = Grid::new(25, 25);
         let own = Cell::new(12, 12);
         let win = Window::around(g, own, 6);
+        let (rows, cols) = window(g, own, 3);
+        assert_eq!((rows.clone(), cols.clone()), (win.r0..win.r1, win.c0..win.c1));
+        let local = |full: &[f32]| -> Vec<f32> {
+            rows.clone().flat_map(|r| cols.clone().map(move |c| (r, c))).map(|(r, c)| full[r * g.w + c]).collect()
+        };
         let mut far = flat(g, 0.0);
         far[g.index(Cell::new(0, 0))] = 1.0;
+        let far = local(&far);
         let mut s = Scratch::default();
         free_map(&Walls::none(g), &win, 1, [(0u16, &far[..])].into_iter(), 3, &mut s);
         assert!(s.free.iter().all(|&v| v == 1.0));
         let mut near = flat(g, 0.0);
         near[g.index(Cell::new(12, 14))] = 1.0;
+        let near = local(&near);
         free_map(&Walls::none(g), &win, 1, [(0u16, &near[..])].into_iter(), 3, &mut s);
         let n = win.cells();
         let x = win.local(Cell::new(12, 13)).unwrap();
