@@ -134,26 +134,6 @@ impl Belief {
         k..k + (self.support.c1 - self.support.c0)
     }
 
-    /// The probabilities of the cells in `rows` x `cols`, row-major, into `out` (cleared first;
-    /// 0 outside the frame): what [`Belief::p`] holds there, without the whole grid's copy.
-    pub fn window_into(&self, rows: Range<usize>, cols: Range<usize>, out: &mut Vec<f32>) {
-        debug_assert!(self.pending.is_none(), "reading an unnormalised belief");
-        out.clear();
-        out.resize(rows.len() * cols.len(), 0.0);
-        let f = self.frame;
-        if self.p.len() != f.cells() {
-            return;
-        }
-        let (c0, c1) = (cols.start.max(f.c0), cols.end.min(f.c1));
-        for r in rows.start.max(f.r0)..rows.end.min(f.r1) {
-            if c0 >= c1 {
-                break;
-            }
-            let (k, to) = (self.at(r, c0), (r - rows.start) * cols.len() + (c0 - cols.start));
-            out[to..to + (c1 - c0)].copy_from_slice(&self.p[k..k + (c1 - c0)]);
-        }
-    }
-
     /// The probabilities, row-major over the whole grid (a copy; empty for a belief never set).
     pub fn p(&self) -> Vec<f32> {
         debug_assert!(self.pending.is_none(), "reading an unnormalised belief");

@@ -1,5 +1,7 @@
 //! The filter's rectangles and the loops its passes share: frame indexing, the 8-lane sums and
-//! the prediction's column pass (`crate::filter`).
+//! the prediction's column pass (`crate::filter`); a belief read on a window of the grid.
+
+use std::ops::Range;
 
 use marlas_shared::{Cell, Grid};
 
@@ -92,4 +94,26 @@ pub(super) fn column_pass(src: &[f32], c0: usize, w: usize, dst: &mut [f32], out
 
 pub(super) fn combine(acc: &[f32; 8]) -> f32 {
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
+}
+
+impl super::Belief {
+    /// The probabilities of the cells in `rows` x `cols`, row-major, into `out` (cleared first;
+    /// 0 outside the frame): what [`super::Belief::p`] holds there, without the whole grid's copy.
+    pub fn window_into(&self, rows: Range<usize>, cols: Range<usize>, out: &mut Vec<f32>) {
+        debug_assert!(self.pending.is_none(), "reading an unnormalised belief");
+        out.clear();
+        out.resize(rows.len() * cols.len(), 0.0);
+        let f = self.frame;
+        if self.p.len() != f.cells() {
+            return;
+        }
+        let (c0, c1) = (cols.start.max(f.c0), cols.end.min(f.c1));
+        for r in rows.start.max(f.r0)..rows.end.min(f.r1) {
+            if c0 >= c1 {
+                break;
+            }
+            let (k, to) = (self.at(r, c0), (r - rows.start) * cols.len() + (c0 - cols.start));
+            out[to..to + (c1 - c0)].copy_from_slice(&self.p[k..k + (c1 - c0)]);
+        }
+    }
 }
