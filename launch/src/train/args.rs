@@ -129,9 +129,6 @@ pub struct TrainArgs {
     /// Training distribution
     #[arg(long, value_enum, default_value_t = Curriculum::Fixed)]
     pub curriculum: Curriculum,
-    /// Smallest team of the varied curriculum (2 to max_agents; 2 draws what it always drew)
-    #[arg(skip = 2usize)]
-    pub min_agents: usize,
     /// Largest team of the varied curriculum (2-40)
     #[arg(skip = 10usize)]
     pub max_agents: usize,
@@ -145,10 +142,6 @@ pub struct TrainArgs {
     /// 1-4 arcs) instead of its mixtures and Gray-Scott patterns; 0 draws nothing for it
     #[arg(skip = 0.0)]
     pub ridge_share: f64,
-    /// Share of the varied curriculum's epochs that start from random cells; the others draw
-    /// corner, row or random as before. 0 draws nothing for it
-    #[arg(skip = 0.0)]
-    pub random_start_share: f64,
     /// Validation settings that pick the shipped checkpoint
     #[arg(long, value_enum, default_value_t = Validation::Basic)]
     pub validation: Validation,
@@ -260,18 +253,12 @@ pub(super) fn check_args(args: &TrainArgs) -> Result<()> {
     if !(0.0..=1.0).contains(&args.ridge_share) {
         bail!("ridge_share must be between 0 and 1, got {}", args.ridge_share);
     }
-    if !(0.0..=1.0).contains(&args.random_start_share) {
-        bail!("random_start_share must be between 0 and 1, got {}", args.random_start_share);
-    }
     if args.curriculum == Curriculum::Varied {
         if args.min_side < 10 || args.min_side > args.max_side || args.max_side > 120 {
             bail!("min_side and max_side must satisfy 10 <= min_side <= max_side <= 120");
         }
         if args.max_agents < 2 || args.max_agents > 40 {
             bail!("max_agents must be between 2 and 40, got {}", args.max_agents);
-        }
-        if args.min_agents < 2 || args.min_agents > args.max_agents {
-            bail!("min_agents must be between 2 and max_agents ({}), got {}", args.max_agents, args.min_agents);
         }
     }
     if !(0.0..=1.0).contains(&args.beta) || !(0.0..=1.0).contains(&args.beta_decay) {

@@ -56,19 +56,13 @@ pub fn epoch_setting(args: &TrainArgs, base: &Field, cfg: &ModelConfig, epoch: u
             EpochSetting { cfg: cfg.clone(), field, start: StartRule::Random }
         }
         Curriculum::Varied => {
-            let max_agents = args.max_agents.max(2);
-            let agents = rng.random_range(args.min_agents.clamp(2, max_agents)..=max_agents);
+            let agents = rng.random_range(2..=args.max_agents.max(2));
             let side = rng.random_range(args.min_side..=args.max_side.max(args.min_side));
-            // A row needs 2N - 1 columns; smaller maps take random or corner starts. No draw for
-            // the random-start share when it is 0.
-            let start = if args.random_start_share > 0.0 && rng.random_bool(args.random_start_share) {
-                StartRule::Random
-            } else {
-                match rng.random_range(0..3u32) {
-                    0 => StartRule::Corner,
-                    1 if 2 * agents <= side => StartRule::Row,
-                    _ => StartRule::Random,
-                }
+            // A row needs 2N - 1 columns; smaller maps take random or corner starts.
+            let start = match rng.random_range(0..3u32) {
+                0 => StartRule::Corner,
+                1 if 2 * agents <= side => StartRule::Row,
+                _ => StartRule::Random,
             };
             // No draw when the share is 0.
             let field = if args.ridge_share > 0.0 && rng.random_bool(args.ridge_share) {

@@ -16,12 +16,10 @@ fn tiny(out: &std::path::Path) -> TrainArgs {
         model: ModelConfig { agents: 2, horizon: 15, history_len: 5, ..ModelConfig::default() },
         credit: Credit::Individual,
         curriculum: Curriculum::Fixed,
-        min_agents: 2,
         max_agents: 10,
         min_side: 20,
         max_side: 40,
         ridge_share: 0.0,
-        random_start_share: 0.0,
         validation: Validation::Basic,
         data_dir: field::shared_data(""),
         algo: Algo::Reinforce,
@@ -284,34 +282,6 @@ fn without_ridges_the_varied_curriculum_draws_team_side_start_and_field_in_order
         };
         let got = epoch_setting(&args, &base, &cfg, e);
         assert_eq!((got.cfg.agents, got.start, got.field), (agents, start, field), "epoch {e}");
-    }
-    let _ = std::fs::remove_dir_all(&d);
-}
-
-#[test]
-fn min_agents_and_a_random_start_share_weight_the_curriculum_and_leave_it_alone_at_their_defaults() {
-    let d = tmp("spread-share");
-    let (args, cfg, base) = small_varied(&d, 6);
-    // At their defaults (2 and 0) the draws are the curriculum's before them.
-    assert_eq!((args.min_agents, args.random_start_share), (2, 0.0));
-    let spread = TrainArgs { min_agents: 5, random_start_share: 1.0, ..args.clone() };
-    let mut starts = std::collections::BTreeSet::new();
-    for e in 0..12 {
-        let s = epoch_setting(&spread, &base, &cfg, e);
-        assert!((5..=6).contains(&s.cfg.agents), "epoch {e}: {} robots", s.cfg.agents);
-        assert_eq!(s.start, StartRule::Random, "epoch {e}");
-        starts.insert(format!("{:?}", epoch_setting(&args, &base, &cfg, e).start));
-    }
-    assert!(starts.len() > 1, "without the share the epochs draw several start rules: {starts:?}");
-    let half = TrainArgs { random_start_share: 0.5, ..args.clone() };
-    let random = (0..40).filter(|&e| epoch_setting(&half, &base, &cfg, e).start == StartRule::Random).count();
-    assert!((20..40).contains(&random), "{random} of 40 epochs from random starts at share 0.5");
-    for (key, bad) in [
-        ("random_start_share", TrainArgs { random_start_share: 1.5, ..args.clone() }),
-        ("min_agents", TrainArgs { min_agents: 7, ..args.clone() }),
-        ("min_agents", TrainArgs { min_agents: 1, ..args.clone() }),
-    ] {
-        assert!(format!("{:#}", run(&bad).unwrap_err()).contains(key), "{key}");
     }
     let _ = std::fs::remove_dir_all(&d);
 }
