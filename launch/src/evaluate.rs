@@ -325,8 +325,8 @@ fn write(args: &EvalArgs, trials: &[Trial], fields: &[(String, FieldRef)]) -> Re
 }
 
 /// `--validation`: the training score (seeds 0-3) and the mean with its 95% CI over `--trials`
-/// seeds of `--validation-method` (the MARLAS policy by default) with the network alone (stall
-/// guard off) and the deployment rule.
+/// seeds of `--validation-method` (the MARLAS policy by default) with the stall guard off and
+/// the other rules as deployed (`marlas-nosearch`: the search off too).
 fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     let m = args.validation_method;
     let learned =
@@ -335,13 +335,14 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
         bail!("--against compares two policy files: --validation-method {} has none", m.label());
     }
     let c = Controller::of(m.kind(), policy_of(args, m.kind()))?;
-    let cfg = network_alone(&c, &args.model);
+    let cfg = validation_model(&c, &args.model, m);
     cfg.validate(marlas_shared::Grid::new(30, 30)).context("impossible validation settings")?;
     let set = crate::train::ValidationSet::new(v, &args.data_dir, cfg.agents)?;
     // One pass over the seeds: the training score is seeds 0-3 of it.
     let all = crate::train::validate_detail(&c, &cfg, &set, args.trials.max(4));
     let score = all.training_score();
-    println!("validation ({v:?}, {}, network alone, act {}): {score:.4}", m.label(), cfg.rules.act);
+    let (act, search) = (cfg.rules.act, cfg.rules.search);
+    println!("validation ({v:?}, {}, stall guard off, act {act}, search {search}): {score:.4}", m.label());
     let detail = all.first(args.trials as usize);
     let (mean, ci) = mean_ci(&detail.per_seed);
     println!("over {} seeds: {mean:.4} ± {ci:.4} (95% CI)", args.trials);
@@ -365,17 +366,19 @@ fn validation(args: &EvalArgs, v: crate::train::Validation) -> Result<()> {
     csv_rows::write(&args.out.join("validation_groups.csv"), rows)?;
     if let Some(other) = &args.against {
         let b = Controller::of(m.kind(), Some(other.as_path()))?;
-        let base = crate::train::validate_detail(&b, &network_alone(&b, &args.model), &set, args.trials);
+        let base = crate::train::validate_detail(&b, &validation_model(&b, &args.model, m), &set, args.trials);
         print!("{}", paired(&detail, &base, &other.display().to_string()));
     }
     Ok(())
 }
 
-/// The model numbers `c` is validated under: the rules its policy file records (else those of
-/// `model`), without the stall guard (the network alone).
-fn network_alone(c: &Controller, model: &ModelConfig) -> ModelConfig {
+/// The model numbers `c` is validated under as method `m`: the rules its policy file records
+/// (else those of `model`), without the stall guard (as training selects), and without the
+/// decision-time search for `marlas-nosearch`.
+fn validation_model(c: &Controller, model: &ModelConfig, m: EvalMethod) -> ModelConfig {
     let rules = c.rules().cloned().unwrap_or_else(|| model.rules.clone());
-    ModelConfig { rules: marlas_shared::config::Rules { stall_guard: 0, ..rules }, ..model.clone() }
+    let search = if m == EvalMethod::MarlasNosearch { 0.0 } else { rules.search };
+    ModelConfig { rules: marlas_shared::config::Rules { stall_guard: 0, search, ..rules }, ..model.clone() }
 }
 
 /// `--against`: the paired per-seed differences of `a` minus `b` (same seeds, same settings),
@@ -489,6 +492,20 @@ mod tests {
         std::fs::write(d.join("bad.csv"), "1,2\n3\n").unwrap();
         let e = format!("{:#}", fields_for(Path::new("/nowhere"), &[d.join("bad.csv")]).unwrap_err());
         assert!(e.contains("--field") && e.contains("bad.csv") && e.contains("ragged"), "{e}");
+    }
+
+    /// `--validation --validation-method marlas-nosearch` validates the network alone; `marlas`
+    /// with its search; both without the stall guard, as training selects.
+    #[test]
+    fn validation_runs_the_method_it_names() {
+        let c = Controller::of(ControllerKind::Marlas, None).unwrap();
+        let shipped = c.rules().cloned().expect("the shipped file records its rules");
+        let model = ModelConfig::default();
+        let with = validation_model(&c, &model, EvalMethod::Marlas).rules;
+        let alone = validation_model(&c, &model, EvalMethod::MarlasNosearch).rules;
+        assert_eq!(with, marlas_shared::config::Rules { stall_guard: 0, ..shipped.clone() });
+        assert_eq!(alone, marlas_shared::config::Rules { stall_guard: 0, search: 0.0, ..shipped });
+        assert!(with.search > 0.0);
     }
 
     /// `marlas-nosearch` runs the MARLAS policy as a file recording `search = 0` runs (the network

@@ -271,7 +271,10 @@ impl<'a> Outlets<'a> {
             }
             Out::Act { tick, action } => {
                 self.act.put(encode(&AgentMsg::Act { robot: id, tick, action })).await?;
-                if let (Some(p), Some(frame)) = (&self.beliefs, core.belief_frame(tick)) {
+                // The belief frame (a pass over the grid) only when the debug stream is on.
+                if let Some(p) = &self.beliefs
+                    && let Some(frame) = core.belief_frame(tick)
+                {
                     p.put(encode(&frame)).await?;
                 }
             }
