@@ -378,7 +378,7 @@ mod tests {
         let size = e(&["--size", "3000x3000", "--max-memory", "8G"]);
         assert!(size.contains("this run needs about") && size.contains("more than --max-memory 8.00 GiB"), "{size}");
         assert!(size.contains("mostly belief maps") && size.contains("lower --size and --history"), "{size}");
-        let agents = e(&["--agents", "500", "--max-memory", "2G"]);
+        let agents = e(&["--agents", "500", "--max-memory", "1G"]);
         assert!(agents.contains("--agents") && agents.contains("GiB"), "{agents}");
         let horizon = e(&["--horizon", "10000000"]);
         assert!(horizon.contains("lower --horizon and --agents"), "{horizon}");

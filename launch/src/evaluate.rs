@@ -501,7 +501,7 @@ mod tests {
         let c = Controller::of(ControllerKind::Marlas, None).unwrap();
         let shipped = c.rules().cloned().expect("the shipped file records its rules");
         let model = ModelConfig::default();
-        let with = validation_model(&c, &model, EvalMethod::Marlas).rules;
+        let with = validation_model(&c, &model, EvalMethod::Controller(ControllerKind::Marlas)).rules;
         let alone = validation_model(&c, &model, EvalMethod::MarlasNosearch).rules;
         assert_eq!(with, marlas_shared::config::Rules { stall_guard: 0, ..shipped.clone() });
         assert_eq!(alone, marlas_shared::config::Rules { stall_guard: 0, search: 0.0, ..shipped });

@@ -15,7 +15,7 @@ fn scores(method: &str, dir: &std::path::Path) -> Vec<f64> {
         Duration::from_secs(300),
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains(&format!("(Basic, {method}, network alone")), "{stdout}");
+    assert!(stdout.contains(&format!("(Basic, {method}, stall guard off, act ")), "{stdout}");
     assert!(stdout.contains("over 2 seeds:"), "{stdout}");
     assert!(stdout.contains("geometric mean over the settings:"), "{stdout}");
     let csv = std::fs::read_to_string(dir.join("validation.csv")).unwrap();
@@ -61,6 +61,9 @@ fn validation_scores_the_method_it_is_given() {
     assert!(marlas.iter().chain(&blind).all(|s| s.is_finite() && *s > 0.0), "{marlas:?} {blind:?}");
     // The same network without its teammate inputs decides otherwise on these seeds.
     assert_ne!(marlas, blind, "marlas-blind scored as marlas");
+    // Without the decision-time search: the network alone, another score.
+    let alone = scores("marlas-nosearch", &dir.join("nosearch"));
+    assert_ne!(marlas, alone, "marlas-nosearch scored as marlas");
     let bad =
         bin("marlas").args(["evaluate", "--validation", "basic", "--validation-method", "nobody"]).output().unwrap();
     assert!(!bad.status.success());
