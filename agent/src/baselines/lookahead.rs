@@ -32,6 +32,8 @@ pub struct Scratch {
     q: Vec<f64>,
     next: Vec<f64>,
     cum: Vec<f64>,
+    /// The window's move table ([`moves`]).
+    moves: Vec<u32>,
 }
 
 /// A rectangle of the grid, rows [r0, r1) and columns [c0, c1).
@@ -167,6 +169,7 @@ fn free_map<'a>(
     let n = win.cells();
     s.free.clear();
     s.free.resize(d * n, 1.0);
+    let mut made = false;
     for (id, belief) in mates {
         debug_assert_eq!(belief.len(), n, "a teammate's belief on the window");
         s.q.clear();
@@ -176,10 +179,13 @@ fn free_map<'a>(
         if mass < 1e-9 {
             continue;
         }
+        if !std::mem::replace(&mut made, true) {
+            moves(walls, win, &mut s.moves);
+        }
         s.cum.clear();
         s.cum.resize(n, 0.0);
         for k in 1..=d {
-            step(walls, win, &s.q, &mut s.next);
+            step(&s.moves, &s.q, &mut s.next);
             std::mem::swap(&mut s.q, &mut s.next);
             for x in 0..n {
                 // first_j(x, k): at x before step k, or at step k with the lower id.
@@ -191,19 +197,32 @@ fn free_map<'a>(
     }
 }
 
-/// One random-walk step inside the window under the world's move rule (clamping, walls); mass
-/// leaving the window is dropped (it cannot come back to a candidate cell in time).
-fn step(walls: &Walls, win: &Window, q: &[f64], out: &mut Vec<f64>) {
+/// Where each move leads from each cell of the window under the world's move rule (clamping,
+/// walls): `to[8 x + a]` is the window index reached by action `a` from window cell `x`, or
+/// [`OUTSIDE`]. Made once per decision and shared by every teammate's prediction.
+fn moves(walls: &Walls, win: &Window, to: &mut Vec<u32>) {
+    to.clear();
+    for x in 0..win.cells() {
+        let cell = Cell::new((win.r0 + x / win.width()) as u16, (win.c0 + x % win.width()) as u16);
+        to.extend(Action::ALL.iter().map(|&a| win.local(walls.step(cell, a)).map_or(OUTSIDE, |y| y as u32)));
+    }
+}
+
+/// A move that leaves the window ([`moves`]).
+const OUTSIDE: u32 = u32::MAX;
+
+/// One random-walk step inside the window by the move table `to` ([`moves`]); mass leaving the
+/// window is dropped (it cannot come back to a candidate cell in time).
+fn step(to: &[u32], q: &[f64], out: &mut Vec<f64>) {
     out.clear();
     out.resize(q.len(), 0.0);
     for (x, &m) in q.iter().enumerate() {
         if m == 0.0 {
             continue;
         }
-        let cell = Cell::new((win.r0 + x / win.width()) as u16, (win.c0 + x % win.width()) as u16);
-        for a in Action::ALL {
-            if let Some(y) = win.local(walls.step(cell, a)) {
-                out[y] += m / 8.0;
+        for &y in &to[8 * x..8 * x + 8] {
+            if y != OUTSIDE {
+                out[y as usize] += m / 8.0;
             }
         }
     }
