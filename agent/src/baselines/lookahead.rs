@@ -134,14 +134,17 @@ fn search<'a, 's>(
     let grid = walls.grid();
     let d = depth.clamp(1, MAX_DEPTH) as usize;
     let win = Window::around(grid, own, 2 * d);
-    free_map(walls, &win, me, mates, d, scratch);
+    moves(walls, &win, &mut scratch.moves);
+    free_map(&win, me, mates, d, scratch);
+    let own_at = win.local(own).expect("the window is centred on the robot") as u32;
     let mut search = Search {
-        walls,
+        grid,
         fhat,
         win,
-        own,
+        own: own_at,
         gamma,
         free: &scratch.free,
+        moves: &scratch.moves,
         best: f64::NEG_INFINITY,
         first: None,
         values: [f64::NEG_INFINITY; 8],
@@ -151,7 +154,7 @@ fn search<'a, 's>(
     for i in 0..8 {
         let a = Action::ALL[(i + rotation) % 8];
         if walls.allows(own, a) {
-            search.descend(a, own, 1, d, 0.0, &mut path, a);
+            search.descend(a, own_at, 1, d, 0.0, &mut path, a);
         }
     }
     search
@@ -159,7 +162,6 @@ fn search<'a, 's>(
 
 /// Fills `scratch.free` with free(x, k) for k = 1..=d over the window.
 fn free_map<'a>(
-    walls: &Walls,
     win: &Window,
     me: RobotId,
     mates: impl Iterator<Item = (RobotId, &'a [f32])>,
@@ -169,7 +171,6 @@ fn free_map<'a>(
     let n = win.cells();
     s.free.clear();
     s.free.resize(d * n, 1.0);
-    let mut made = false;
     for (id, belief) in mates {
         debug_assert_eq!(belief.len(), n, "a teammate's belief on the window");
         s.q.clear();
@@ -178,9 +179,6 @@ fn free_map<'a>(
         let mass: f64 = s.q.iter().fold(0.0, |m, &v| m + v);
         if mass < 1e-9 {
             continue;
-        }
-        if !std::mem::replace(&mut made, true) {
-            moves(walls, win, &mut s.moves);
         }
         s.cum.clear();
         s.cum.resize(n, 0.0);
@@ -229,12 +227,15 @@ fn step(to: &[u32], q: &[f64], out: &mut Vec<f64>) {
 }
 
 struct Search<'a> {
-    walls: &'a Walls,
+    grid: Grid,
     fhat: &'a [f32],
     win: Window,
-    own: Cell,
+    /// The robot's cell, as a window index.
+    own: u32,
     gamma: f64,
     free: &'a [f64],
+    /// The window's move table ([`moves`]).
+    moves: &'a [u32],
     best: f64,
     first: Option<Action>,
     /// The best score per first move, by its index in `Action::ALL`.
@@ -242,16 +243,20 @@ struct Search<'a> {
 }
 
 impl Search<'_> {
+    /// Scores the sequences that continue with `a` from window cell `from` at step `k`. Every
+    /// cell within `depth` moves of the robot lies in the window (it spans 2 depth).
     #[allow(clippy::too_many_arguments)]
-    fn descend(&mut self, a: Action, from: Cell, k: usize, d: usize, score: f64, path: &mut Vec<Cell>, first: Action) {
-        let to = self.walls.step(from, a);
+    fn descend(&mut self, a: Action, from: u32, k: usize, d: usize, score: f64, path: &mut Vec<u32>, first: Action) {
+        let to = self.moves[8 * from as usize + a.index()];
+        debug_assert_ne!(to, OUTSIDE, "a cell within depth moves of the robot is in its window");
         let fresh = to != self.own && !path.contains(&to);
-        let gain = match (fresh, self.win.local(to)) {
-            (true, Some(x)) => {
-                let v = f64::from(self.fhat[self.walls.grid().index(to)]);
-                self.gamma.powi(k as i32 - 1) * v * self.free[(k - 1) * self.win.cells() + x]
-            }
-            _ => 0.0,
+        let gain = if fresh && to != OUTSIDE {
+            let x = to as usize;
+            let (r, c) = (self.win.r0 + x / self.win.width(), self.win.c0 + x % self.win.width());
+            let v = f64::from(self.fhat[r * self.grid.w + c]);
+            self.gamma.powi(k as i32 - 1) * v * self.free[(k - 1) * self.win.cells() + x]
+        } else {
+            0.0
         };
         let score = score + gain;
         if k == d {
@@ -408,12 +413,13 @@ mod tests {
         far[g.index(Cell::new(0, 0))] = 1.0;
         let far = local(&far);
         let mut s = Scratch::default();
-        free_map(&Walls::none(g), &win, 1, [(0u16, &far[..])].into_iter(), 3, &mut s);
+        moves(&Walls::none(g), &win, &mut s.moves);
+        free_map(&win, 1, [(0u16, &far[..])].into_iter(), 3, &mut s);
         assert!(s.free.iter().all(|&v| v == 1.0));
         let mut near = flat(g, 0.0);
         near[g.index(Cell::new(12, 14))] = 1.0;
         let near = local(&near);
-        free_map(&Walls::none(g), &win, 1, [(0u16, &near[..])].into_iter(), 3, &mut s);
+        free_map(&win, 1, [(0u16, &near[..])].into_iter(), 3, &mut s);
         let n = win.cells();
         let x = win.local(Cell::new(12, 13)).unwrap();
         // Lower id: at (12, 13) at step 1 with probability 1/8.
