@@ -141,13 +141,8 @@ impl Belief {
     }
 
     fn dense(&self) -> Vec<f32> {
-        let mut out = vec![0.0; self.h * self.w];
-        let f = self.frame;
-        let fw = f.c1 - f.c0;
-        for r in f.r0..f.r1 {
-            let k = self.at(r, f.c0);
-            out[r * self.w + f.c0..r * self.w + f.c1].copy_from_slice(&self.p[k..k + fw]);
-        }
+        let mut out = Vec::new();
+        self.copy_window(0..self.h, 0..self.w, &mut out);
         out
     }
 

@@ -101,6 +101,11 @@ impl super::Belief {
     /// 0 outside the frame): what [`super::Belief::p`] holds there, without the whole grid's copy.
     pub fn window_into(&self, rows: Range<usize>, cols: Range<usize>, out: &mut Vec<f32>) {
         debug_assert!(self.pending.is_none(), "reading an unnormalised belief");
+        self.copy_window(rows, cols, out);
+    }
+
+    /// [`Self::window_into`] without the check that the belief is settled (the stored values).
+    pub(super) fn copy_window(&self, rows: Range<usize>, cols: Range<usize>, out: &mut Vec<f32>) {
         out.clear();
         out.resize(rows.len() * cols.len(), 0.0);
         let f = self.frame;

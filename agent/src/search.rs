@@ -35,7 +35,7 @@ pub fn reweight(p: &[f32; 8], v: &[f64; 8], lambda: f64, scale: f64) -> [f32; 8]
     if !top.is_finite() {
         return *p;
     }
-    let e: Vec<f64> = score.iter().map(|&s| if s.is_finite() { (s - top).exp() } else { 0.0 }).collect();
+    let e = score.map(|s| if s.is_finite() { (s - top).exp() } else { 0.0 });
     let total: f64 = e.iter().sum();
     let mut out = [0.0f32; 8];
     for k in 0..8 {

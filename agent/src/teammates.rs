@@ -482,18 +482,23 @@ mod tests {
         assert_eq!(mate.belief()[g.index(Cell::new(4, 8))], 1.0);
     }
 
-    /// A long absence, then a history: the belief map after the fix, and the teammate's memory.
-    fn absence_then_fix(checkpoint_every: u32) -> (Vec<f32>, Vec<Vec<f32>>, usize) {
-        let (g, l) = (Grid::new(30, 30), 10usize);
+    /// A 30x30 flat prior with a window of `l` ticks, a sensing disk of radius 3 and the
+    /// filter's scratch.
+    fn flat_30(g: Grid, l: usize) -> (SensorModel, BeliefMap, Scratch) {
         let sensor = SensorModel {
             disk: Disk::new(3.0, g),
             false_positive: 0.001,
             false_negative: 0.05,
             walls: marlas_shared::Walls::none(g),
         };
-        let mut s = Scratch::default();
         let prior = Field::new(30, 30, vec![1.0; 900]).unwrap();
-        let mut map = BeliefMap::new(&prior, l);
+        (sensor, BeliefMap::new(&prior, l), Scratch::default())
+    }
+
+    /// A long absence, then a history: the belief map after the fix, and the teammate's memory.
+    fn absence_then_fix(checkpoint_every: u32) -> (Vec<f32>, Vec<Vec<f32>>, usize) {
+        let (g, l) = (Grid::new(30, 30), 10usize);
+        let (sensor, mut map, mut s) = flat_30(g, l);
         let mut mate = Teammate::new(1, g, Cell::new(15, 15), l).with_checkpoint_every(checkpoint_every);
         let mut kept = 0;
         for t in 0..=120u32 {
@@ -530,15 +535,7 @@ mod tests {
     /// `fix_at`: the belief map's slots after the fix, and the most checkpoints it held.
     fn forgetful_fix(checkpoint_every: u32, fix_at: u32) -> (Vec<Vec<f32>>, usize) {
         let (g, l, forget) = (Grid::new(30, 30), 10usize, 8u32);
-        let sensor = SensorModel {
-            disk: Disk::new(3.0, g),
-            false_positive: 0.001,
-            false_negative: 0.05,
-            walls: marlas_shared::Walls::none(g),
-        };
-        let mut s = Scratch::default();
-        let prior = Field::new(30, 30, vec![1.0; 900]).unwrap();
-        let mut map = BeliefMap::new(&prior, l);
+        let (sensor, mut map, mut s) = flat_30(g, l);
         let mut mate =
             Teammate::new(1, g, Cell::new(15, 15), l).with_checkpoint_every(checkpoint_every).with_forget(forget);
         let mut most = 0;
