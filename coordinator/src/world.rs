@@ -158,6 +158,11 @@ impl World {
         &self.consumed
     }
     /// Each robot's teammates linked in the current tick.
+    /// The history length l of the run's model.
+    pub fn history_len(&self) -> usize {
+        self.cfg.history_len
+    }
+
     pub fn links(&self) -> &[Vec<RobotId>] {
         &self.links
     }

@@ -63,7 +63,8 @@ pub fn run(
                         outbox.push((o.links.clone(), h));
                     }
                 }
-                WorldMsg::Setup(_) => {}
+                // The world's deliveries of histories are the loop below here.
+                WorldMsg::Setup(_) | WorldMsg::Heard(_) => {}
             }
         }
         for (links, h) in &outbox {

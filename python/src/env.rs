@@ -364,7 +364,7 @@ impl Episode {
                         outbox.push((o.links, h));
                     }
                 }
-                WorldMsg::Setup(_) => {}
+                WorldMsg::Setup(_) | WorldMsg::Heard(_) => {}
             }
         }
         for (links, h) in &outbox {

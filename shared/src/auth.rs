@@ -10,9 +10,9 @@
 //! connection against them); a robot needs only its own line.
 //!
 //! The router's rules ([`acl_json`]) deny by default. Robot i may publish only on its own keys
-//! (`agent/i/act`, `agent/i/stats`, histories it sends, `agent/*/history/i`), declare only its
-//! own token `alive/i`, and receive only what is addressed to it (`world/i`,
-//! `agent/i/history/*`) and the run's tokens. The launcher may only receive the metrics and the
+//! (`agent/i/act`, `agent/i/stats`, its history `agent/i/history`), declare only its own token
+//! `alive/i`, and receive only what is addressed to it (`world/i`, which carries the teammates'
+//! histories the world delivers) and the run's tokens. The launcher may only receive the metrics and the
 //! coordinator's token; the watcher only the metrics, the view, the robots' beliefs and the
 //! coordinator's token: it may publish nothing and declare no token. The coordinator's own messages (setup, observations, stop, metrics) come
 //! from the router's session, which no client can impersonate.
@@ -288,21 +288,11 @@ pub fn acl_json_linked(run: &str, agents: usize, links: &Links) -> String {
             ids[0].clone(),
             "ingress",
             &["put", "delete"],
-            vec![net::act(run, i), net::stats(run, i), net::belief(run, i), format!("{r}/agent/*/history/{i}")],
+            vec![net::act(run, i), net::stats(run, i), net::belief(run, i), net::history(run, i)],
         ));
-        rules.push(rule(
-            ids[1].clone(),
-            "ingress",
-            &["declare_subscriber"],
-            vec![net::world_to(run, i), net::history_to_me(run, i)],
-        ));
+        rules.push(rule(ids[1].clone(), "ingress", &["declare_subscriber"], vec![net::world_to(run, i)]));
         rules.push(rule(ids[2].clone(), "ingress", &["liveliness_token"], vec![net::alive(run, Member::Robot(i))]));
-        rules.push(rule(
-            ids[3].clone(),
-            "egress",
-            &["put", "delete"],
-            vec![net::world_to(run, i), net::history_to_me(run, i)],
-        ));
+        rules.push(rule(ids[3].clone(), "egress", &["put", "delete"], vec![net::world_to(run, i)]));
         rules.push(rule(format!("{user}-see"), "egress", &["declare_subscriber"], vec![format!("{r}/agent/**")]));
         subjects.push(serde_json::json!({ "id": user, "usernames": [user] }));
         let mut all: Vec<String> = ids.to_vec();

@@ -11,7 +11,7 @@
 //! |-----------------------------------|-------------------------|-------------------------|
 //! | `marlas/<run>/world/<id>`         | `WorldMsg` (postcard)   | coordinator -> robot id |
 //! | `marlas/<run>/agent/<id>/act`     | `AgentMsg` (postcard)   | robot id -> coordinator |
-//! | `marlas/<run>/agent/<to>/history/<from>` | `HistoryMsg` (postcard) | teammate `from` -> `to` |
+//! | `marlas/<run>/agent/<id>/history` | `HistoryMsg` (postcard) | robot id -> coordinator, which delivers it to the linked teammates in their `WorldMsg::Heard` |
 //! | `marlas/<run>/agent/<id>/stats`   | [`AgentStats`] (JSON)   | robot id -> coordinator |
 //! | `marlas/<run>/alive/<id>`         | liveliness token        | robot id                |
 //! | `marlas/<run>/alive/world`        | liveliness token        | coordinator             |
@@ -85,25 +85,17 @@ pub fn all_acts(run: &str) -> String {
     format!("{ROOT}/{run}/agent/*/act")
 }
 
-/// `marlas/<run>/agent/<to>/history/<from>`: robot `from`'s history for robot `to`; a sender
-/// puts its history on such a key for each teammate the world linked it with this tick. The
-/// sender's id in the key lets the router's access control keep robot `from` the only one to
-/// publish there (see [`crate::auth`]), and the receiver drops a payload naming another sender.
-pub fn history(run: &str, to: RobotId, from: RobotId) -> String {
-    format!("{ROOT}/{run}/agent/{to}/history/{from}")
+/// `marlas/<run>/agent/<id>/history`: robot `id`'s history, put once a tick for the world,
+/// which hands it to the teammates it links the robot with (`WorldMsg::Heard` on their world
+/// keys). Only robot `id` may publish there and only the coordinator may subscribe (see
+/// [`crate::auth`]); the coordinator drops a payload naming another sender.
+pub fn history(run: &str, from: RobotId) -> String {
+    format!("{ROOT}/{run}/agent/{from}/history")
 }
 
-/// `marlas/<run>/agent/<to>/history/*`: every history addressed to robot `to`.
-pub fn history_to_me(run: &str, to: RobotId) -> String {
-    format!("{ROOT}/{run}/agent/{to}/history/*")
-}
-
-/// `(to, from)` of a key `marlas/<run>/agent/<to>/history/<from>` (None for any other key).
-pub fn parse_history_key(run: &str, key: &str) -> Option<(RobotId, RobotId)> {
-    let rest = key.strip_prefix(&run_root(run))?.strip_prefix("/agent/")?;
-    let (to, rest) = rest.split_once('/')?;
-    let from = rest.strip_prefix("history/")?;
-    Some((parse_id(to)?, parse_id(from)?))
+/// `marlas/<run>/agent/*/history`: what the coordinator subscribes to.
+pub fn all_histories(run: &str) -> String {
+    format!("{ROOT}/{run}/agent/*/history")
 }
 
 /// `marlas/<run>/agent/<id>/stats`: robot `id`'s [`AgentStats`], sent once as it stops.
@@ -220,7 +212,7 @@ pub struct AgentStats {
     pub histories_sent: u64,
     pub history_bytes_sent: u64,
     pub histories_accepted: u64,
-    /// Ticks decided without every linked teammate's history (deadline or a teammate gone).
+    /// Ticks decided without every linked teammate's history (one lost or late).
     pub histories_missing: u64,
     /// Payloads refused, by reason.
     pub dropped: Counts,
@@ -274,10 +266,10 @@ mod tests {
     fn keys_are_namespaced_and_parse_back() {
         assert_eq!(world_to("r1", 3), "marlas/r1/world/3");
         assert_eq!(act("r1", 3), "marlas/r1/agent/3/act");
-        assert_eq!(history("r1", 0, 2), "marlas/r1/agent/0/history/2");
-        assert_eq!(parse_history_key("r1", &history("r1", 0, 2)), Some((0, 2)));
-        assert_eq!(parse_history_key("r1", "marlas/r1/agent/0/history"), None);
-        assert_eq!(parse_history_key("r1", "marlas/r1/agent/0/history/02"), None);
+        assert_eq!(history("r1", 2), "marlas/r1/agent/2/history");
+        assert_eq!(parse_agent_key("r1", &history("r1", 2), "history"), Some(2));
+        assert_eq!(parse_agent_key("r1", "marlas/r1/agent/0/history/1", "history"), None);
+        assert_eq!(parse_agent_key("r1", "marlas/r1/agent/02/history", "history"), None);
         assert_eq!(alive("r1", Member::World), "marlas/r1/alive/world");
         assert_eq!(metrics("r1"), "marlas/r1/metrics");
         assert_eq!(parse_alive("r1", &alive("r1", Member::Robot(7))), Some(Member::Robot(7)));

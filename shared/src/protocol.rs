@@ -10,7 +10,7 @@ use crate::RobotId;
 use crate::grid::{Cell, Grid};
 
 /// Bumped whenever the encoding of any message changes (golden-byte tests pin it).
-pub const PROTOCOL_VERSION: u16 = 10;
+pub const PROTOCOL_VERSION: u16 = 11;
 
 /// What every payload on the wire is: the version, then the message.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -110,11 +110,22 @@ pub mod coordinator_to_agent {
         Aborted,
     }
 
+    /// The histories the world delivers to a robot for one tick: those of every teammate it
+    /// linked the robot with that sent one in time, sorted by sender. The world is the radio
+    /// channel: a robot sends its history once a tick, and the world hands it to the teammates
+    /// within range, one message per receiver.
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    pub struct Heard {
+        pub tick: u32,
+        pub histories: Vec<super::agent_to_agent::HistoryMsg>,
+    }
+
     #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
     pub enum WorldMsg {
         Setup(Box<Setup>),
         Observe(Observation),
         Stop(StopReason),
+        Heard(Heard),
     }
 }
 
@@ -136,7 +147,8 @@ pub mod agent_to_coordinator {
 pub mod agent_to_agent {
     use super::*;
 
-    /// A robot's last positions, sent to the teammates the world links it with.
+    /// A robot's last positions, sent once a tick to the world, which delivers it to the
+    /// teammates it links the robot with ([`super::coordinator_to_agent::Heard`]).
     #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
     pub struct HistoryMsg {
         pub sender: RobotId,
@@ -243,6 +255,7 @@ fn get_bits(buf: &[u8], bit: usize) -> u8 {
 mod tests {
     use super::agent_to_agent::HistoryMsg;
     use super::agent_to_coordinator::AgentMsg;
+    use super::coordinator_to_agent::{Heard, WorldMsg};
     use super::*;
 
     fn walk() -> Vec<Cell> {
@@ -290,13 +303,15 @@ mod tests {
     fn golden_bytes() {
         // Pin the wire: changing these bytes is a protocol change (bump PROTOCOL_VERSION).
         let act = AgentMsg::Act { robot: 2, tick: 300, action: 5 };
-        assert_eq!(encode(&act), vec![10, 1, 2, 172, 2, 5]);
+        assert_eq!(encode(&act), vec![11, 1, 2, 172, 2, 5]);
         let hist = HistoryMsg {
             sender: 1,
             tick: 2,
             history: CompactHistory::encode(&[Cell::new(1, 1), Cell::new(0, 1), Cell::new(0, 2)]),
         };
-        assert_eq!(encode(&hist), vec![10, 1, 2, 1, 1, 2, 1, 16, 0]);
+        assert_eq!(encode(&hist), vec![11, 1, 2, 1, 1, 2, 1, 16, 0]);
+        let heard = WorldMsg::Heard(Heard { tick: 2, histories: vec![hist] });
+        assert_eq!(encode(&heard), vec![11, 3, 2, 1, 1, 2, 1, 1, 2, 1, 16, 0]);
     }
 
     #[test]
@@ -312,7 +327,7 @@ mod tests {
             estimation: true,
             new_prior: Some(prior),
         });
-        let mut want = vec![10, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
+        let mut want = vec![11, 1, 0, 0, 0, 0, 0, 1, 1, 1, 2, 2];
         want.extend_from_slice(&0.5f64.to_le_bytes());
         want.extend_from_slice(&0.0f64.to_le_bytes());
         want.extend_from_slice(&[2, 0, 1]);

@@ -188,7 +188,8 @@ pub fn history(run: &RunView, msg: &HistoryMsg) -> Result<(), Invalid> {
     history_size(&msg.history)
 }
 
-fn history_size(h: &CompactHistory) -> Result<(), Invalid> {
+/// A history encoding with exactly the bytes its moves need.
+pub fn history_size(h: &CompactHistory) -> Result<(), Invalid> {
     let moves = usize::from(h.moves);
     let (need, stay_need) = ((moves * 3).div_ceil(8), moves.div_ceil(8));
     if h.codes.len() != need || !(h.stays.is_empty() || h.stays.len() == stay_need) {

@@ -8,7 +8,7 @@ use std::time::Duration;
 use marlas_shared::net::{self, Member};
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
 use marlas_shared::protocol::agent_to_coordinator::AgentMsg;
-use marlas_shared::protocol::coordinator_to_agent::{Observation, WorldMsg};
+use marlas_shared::protocol::coordinator_to_agent::{Heard, Observation, WorldMsg};
 use marlas_shared::protocol::{CompactHistory, PROTOCOL_VERSION, encode};
 use marlas_shared::{Cell, RobotId};
 
@@ -32,7 +32,10 @@ fn flood(run: &str) -> Vec<(String, Vec<u8>)> {
         let other = (id + 1) % N;
         let act = AgentMsg::Act { robot: other, tick: 5, action: 1 };
         let hist = HistoryMsg { sender: 40 + id, tick: 5, history: CompactHistory::encode(&[Cell::new(0, 0)]) };
-        let own = HistoryMsg { sender: id, ..hist.clone() };
+        // Its own sender, for a tick the run never reaches (with access control off, any
+        // client may put on any key: what it puts for the tick in progress is that robot's).
+        let own = HistoryMsg { sender: id, tick: 1_000_000, ..hist.clone() };
+        let heard = WorldMsg::Heard(Heard { tick: 1_000_000, histories: vec![own.clone()] });
         let obs = WorldMsg::Observe(Observation {
             tick: 1_000_000,
             own: Cell::new(0, 0),
@@ -47,10 +50,11 @@ fn flood(run: &str) -> Vec<(String, Vec<u8>)> {
             (net::act(run, id), wrong_version(encode(&act))),
             (net::act(run, id), encode(&act)),
             (net::act(run, id), encode(&AgentMsg::Ready { robot: other, build: marlas_shared::build_id() })),
-            (net::history(run, id, other), garbage.clone()),
-            (net::history(run, id, other), wrong_version(encode(&hist))),
-            (net::history(run, id, 40 + id), encode(&hist)),
-            (net::history(run, id, id), encode(&own)),
+            (net::history(run, id), garbage.clone()),
+            (net::history(run, id), wrong_version(encode(&hist))),
+            (net::history(run, id), encode(&hist)),
+            (net::history(run, id), encode(&own)),
+            (net::world_to(run, id), encode(&heard)),
             (net::world_to(run, id), garbage.clone()),
             (net::world_to(run, id), wrong_version(encode(&obs))),
             (net::world_to(run, id), encode(&obs)),
@@ -118,11 +122,20 @@ fn garbage_wrong_versions_and_forged_ids_change_nothing() {
     assert_same_files(&s, &r, &["trajectories.csv", "summary.json", "ticks.jsonl"]);
     let report = json(&r.join("runtime.json"));
     let dropped = &report["dropped"];
-    for reason in ["undecodable", "wrong_version", "forged_robot", "unknown_robot", "foreign_token"] {
+    for reason in [
+        "undecodable",
+        "wrong_version",
+        "forged_robot",
+        "unknown_robot",
+        "foreign_token",
+        "forged_sender",
+        "wrong_tick_history",
+        "foreign_key",
+    ] {
         assert!(dropped[reason].as_u64().unwrap_or(0) > 0, "{reason}: {dropped}");
     }
     let agents = &report["agents_dropped"];
-    for reason in ["undecodable", "wrong_version", "unknown_sender"] {
+    for reason in ["undecodable", "wrong_version", "wrong_tick_heard"] {
         assert!(agents[reason].as_u64().unwrap_or(0) > 0, "{reason}: {agents}");
     }
     assert!(

@@ -75,6 +75,7 @@ fn the_router_refuses_strangers_and_keeps_each_robot_to_its_own_keys() {
         let (spied3, _s3) = count(&spy, net::world_to(&name, 3)).await;
         let (metrics, _s4) = count(&spy, net::metrics(&name)).await;
         let (acts, _s5) = count(&spy, format!("{}/agent/*/act", net::run_root(&name))).await;
+        let (histories, _s6) = count(&spy, net::all_histories(&name)).await;
         let _fake3 = attacker.liveliness().declare_token(net::alive(&name, Member::Robot(3))).await.unwrap();
         let _fake7 = attacker.liveliness().declare_token(net::alive(&name, Member::Robot(7))).await.unwrap();
         for _ in 0..20 {
@@ -84,6 +85,8 @@ fn the_router_refuses_strangers_and_keeps_each_robot_to_its_own_keys() {
             let act = AgentMsg::Act { robot: 3, tick: 0, action: 1 };
             attacker.put(net::act(&name, 3), encode(&act)).await.unwrap();
             attacker.put(net::metrics(&name), br#"{"tick": 5}"#.to_vec()).await.unwrap();
+            let h = HistoryMsg { sender: 3, tick: 0, history: CompactHistory::encode(&[Cell::new(0, 0)]) };
+            robot3.put(net::history(&name, 3), encode(&h)).await.unwrap();
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
         let seen = tokens.lock().unwrap().clone();
@@ -99,6 +102,7 @@ fn the_router_refuses_strangers_and_keeps_each_robot_to_its_own_keys() {
         tokio::time::sleep(Duration::from_millis(300)).await;
         let got = (*spied.lock().unwrap(), *spied3.lock().unwrap(), *metrics.lock().unwrap(), *acts.lock().unwrap());
         assert_eq!(got, (0, 0, 0, 0), "robot 2 read world, metrics or act messages not addressed to it");
+        assert_eq!(*histories.lock().unwrap(), 0, "robot 2 read robot 3's history: only the world may");
     });
 }
 
@@ -134,9 +138,10 @@ fn a_run_with_robot_2s_credentials_attacking_throughout_equals_sim() {
             for to in 0..N {
                 attacker.put(net::world_to(&name, to), encode(&WorldMsg::Stop(StopReason::Finished))).await.unwrap();
                 let h = HistoryMsg { sender: 3, tick, history: CompactHistory::encode(&[Cell::new(0, 0)]) };
-                attacker.put(net::history(&name, to, 3), encode(&h)).await.unwrap();
-                // On its own key, but naming robot 3 as the sender: dropped by the receiver.
-                attacker.put(net::history(&name, to, 2), encode(&h)).await.unwrap();
+                // Robot 3's key: refused by the router.
+                attacker.put(net::history(&name, 3), encode(&h)).await.unwrap();
+                // On its own key, but naming robot 3 as the sender: dropped by the world.
+                attacker.put(net::history(&name, 2), encode(&h)).await.unwrap();
             }
             for a in [AgentMsg::Act { robot: 3, tick, action: 0 }, AgentMsg::Ready { robot: 3, build: 0 }] {
                 attacker.put(net::act(&name, 3), encode(&a)).await.unwrap();
@@ -162,18 +167,20 @@ fn a_run_with_robot_2s_credentials_attacking_throughout_equals_sim() {
     for reason in ["forged_robot", "foreign_token", "ready_after_start", "wrong_tick_act", "unexpected_act"] {
         assert!(report["dropped"][reason].is_null(), "{reason} reached the coordinator: {}", report["dropped"]);
     }
+    assert!(report["dropped"]["forged_sender"].as_u64().unwrap_or(0) > 0, "{}", report["dropped"]);
     let agents = &report["agents_dropped"];
-    assert!(agents["forged_sender"].as_u64().unwrap_or(0) > 0, "{agents}");
-    for reason in ["wrong_tick_observation", "setup_after_start", "duplicate_history", "not_linked"] {
+    for reason in ["wrong_tick_observation", "setup_after_start", "duplicate_history", "not_linked", "wrong_tick_heard"]
+    {
         assert!(agents[reason].is_null(), "{reason}: an attack reached a robot: {agents}");
     }
 }
 
-/// Robot 2's credentials flood every teammate's `history/2` key with off-grid histories for the
-/// next tick (34 a tick, more than the 32 slots all senders once shared): the teammates keep
-/// every honest history, decide no tick without one, and the run equals `marlas sim`.
+/// Robot 2's credentials flood robot 2's history key with off-grid histories for the tick in
+/// progress and the next one (68 a tick): the world refuses them before any teammate sees one,
+/// robot 2's own history still takes its slot, no robot decides a tick without a history, and
+/// the run equals `marlas sim`.
 #[test]
-fn a_flood_of_early_histories_under_robot_2s_key_leaves_its_teammates_theirs() {
+fn a_flood_under_robot_2s_key_leaves_its_teammates_robot_2s_history() {
     const N: RobotId = 4;
     let flags = ["--agents", "4", "--horizon", "60", "--seed", "3"];
     let dir = out_dir("earlyflood");
@@ -203,12 +210,10 @@ fn a_flood_of_early_histories_under_robot_2s_key_leaves_its_teammates_theirs() {
         let mut floods = 0u32;
         while !matches!(procs.0[0].try_wait(), Ok(Some(_))) {
             let Ok(Some(tick)) = tokio::time::timeout(Duration::from_millis(50), rx.recv()).await else { continue };
-            for to in (0..N).filter(|&j| j != 2) {
-                for k in 0..34u16 {
-                    let off = CompactHistory::encode(&[Cell::new(9000 + k, 9000)]);
-                    let h = HistoryMsg { sender: 2, tick: tick + 1, history: off };
-                    attacker.put(net::history(&name, to, 2), encode(&h)).await.unwrap();
-                }
+            for k in 0..68u16 {
+                let off = CompactHistory::encode(&[Cell::new(9000 + k, 9000)]);
+                let h = HistoryMsg { sender: 2, tick: tick + u32::from(k % 2), history: off };
+                attacker.put(net::history(&name, 2), encode(&h)).await.unwrap();
             }
             floods += 1;
             assert!(floods < 1000, "the run did not finish");
@@ -221,9 +226,11 @@ fn a_flood_of_early_histories_under_robot_2s_key_leaves_its_teammates_theirs() {
     assert!(floods >= 30, "the attacker flooded only {floods} ticks: the test would prove little");
     assert_same_files(&s, &r, &["trajectories.csv", "summary.json", "ticks.jsonl"]);
     let report = json(&r.join("runtime.json"));
+    let dropped = &report["dropped"];
+    assert!(dropped["malformed_history"].as_u64().unwrap_or(0) > 0, "the flood never arrived: {dropped}");
+    assert!(dropped["wrong_tick_history"].as_u64().unwrap_or(0) > 0, "{dropped}");
     let agents = &report["agents_dropped"];
-    assert!(agents["malformed_history"].as_u64().unwrap_or(0) > 0, "the flood never arrived: {agents}");
-    assert!(agents["early_buffer_full"].is_null(), "{agents}");
+    assert!(agents["malformed_history"].is_null(), "a forged history reached a robot: {agents}");
     for (robot, stats) in report["agent_stats"].as_object().unwrap() {
         assert_eq!(stats["histories_missing"], 0, "robot {robot} decided a tick without a history: {stats}");
     }

@@ -118,11 +118,7 @@ fn the_watch_user_can_publish_nothing() {
         let watch = session_as(&ep, Some((&uw, &pw)), 5000).await.expect("the watch user connects");
         let got = Arc::new(Mutex::new(Vec::<String>::new()));
         let mut subs = Vec::new();
-        for (s, key) in [
-            (&robot3, net::world_to(&name, 3)),
-            (&robot3, net::history_to_me(&name, 3)),
-            (&launcher, net::metrics(&name)),
-        ] {
+        for (s, key) in [(&robot3, net::world_to(&name, 3)), (&launcher, net::metrics(&name))] {
             let g = got.clone();
             subs.push(
                 s.declare_subscriber(key)
@@ -135,7 +131,7 @@ fn the_watch_user_can_publish_nothing() {
         let _fake = watch.liveliness().declare_token(net::alive(&name, Member::Robot(3))).await.unwrap();
         for _ in 0..20 {
             watch.put(net::world_to(&name, 3), encode(&WorldMsg::Stop(StopReason::Aborted))).await.unwrap();
-            watch.put(net::history(&name, 3, 1), vec![1, 2, 3]).await.unwrap();
+            watch.put(net::history(&name, 1), vec![1, 2, 3]).await.unwrap();
             watch.put(net::act(&name, 3), encode(&AgentMsg::Ready { robot: 3, build: 0 })).await.unwrap();
             watch.put(net::metrics(&name), br#"{"tick": 5}"#.to_vec()).await.unwrap();
             watch.put(net::view(&name), vec![0, 0]).await.unwrap();
@@ -146,5 +142,6 @@ fn the_watch_user_can_publish_nothing() {
         assert_eq!(*tokens.lock().unwrap(), vec![net::alive(&name, Member::World)], "the watch user declared a token");
     });
     let report = dir.join("runtime.json");
-    assert!(!report.exists() || !std::fs::read_to_string(&report).unwrap().contains("act_before_start"));
+    let text = std::fs::read_to_string(&report).unwrap_or_default();
+    assert!(!text.contains("act_before_start") && !text.contains("history_out_of_tick"), "{text}");
 }

@@ -8,22 +8,22 @@
 //!   observation only for the next tick, 0, 1, 2, ... with none skipped, its cell on the grid and
 //!   one move from the last, its links and detections naming real teammates; a history only
 //!   from a real teammate); a setup whose memory estimate exceeds the robot's limit is refused;
-//! - a history is used only for the tick in progress, from a linked teammate, once; one for the
-//!   next tick (a teammate may observe before us) is checked as far as it can be before its
-//!   observation (sender, encoding, cells on the grid, length) and waits in a buffer that holds
-//!   one per sender, so a sender that floods fills only its own slot; anything else is counted
+//! - the robot puts its own history once a tick; the world, which is the radio channel, hands
+//!   it to the teammates it linked the robot with, and hands this robot its linked teammates'
+//!   histories in one `Heard` message (`coordinator/src/runtime/relay.rs`); a history in it is
+//!   used only for the tick in progress, from a linked teammate, once; anything else is counted
 //!   and dropped;
-//! - the robot decides when every linked teammate's history has arrived or that teammate's
-//!   liveliness token is gone, or when the history deadline passes, and always before it
-//!   observes the following tick (so the brain never skips a `decide`).
+//! - the robot decides when its `Heard` arrives (at once with no link), or when the history
+//!   deadline passes without it, and always before it observes the following tick (so the brain
+//!   never skips a `decide`).
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use marlas_shared::net::{AgentStats, Member, bump, decode_reason};
 use marlas_shared::protocol::agent_to_agent::HistoryMsg;
-use marlas_shared::protocol::coordinator_to_agent::{Observation, Setup, StopReason, WorldMsg};
+use marlas_shared::protocol::coordinator_to_agent::{Heard, Observation, Setup, StopReason, WorldMsg};
 use marlas_shared::protocol::{decode, encode};
 use marlas_shared::validate::{self, Invalid, RunView};
 use marlas_shared::{Cell, RobotId, limits};
@@ -36,8 +36,9 @@ use crate::policy::Mlp;
 pub enum Out {
     /// Tell the coordinator this robot has its setup.
     Ready,
-    /// Put these encoded `HistoryMsg` bytes on each listed teammate's history key.
-    History { to: Vec<RobotId>, bytes: Vec<u8> },
+    /// Put these encoded `HistoryMsg` bytes on this robot's history key, for the world to hand
+    /// to the teammates it linked the robot with.
+    History(Vec<u8>),
     /// Send the action (an index into `Action::ALL`) for `tick`.
     Act { tick: u32, action: u8 },
     /// The world ordered a stop.
@@ -62,12 +63,6 @@ pub struct AgentCore {
     brain: Option<Brain>,
     next_tick: u32,
     pending: Option<Pending>,
-    /// Histories for the next tick that came before its observation: the first valid one of
-    /// each sender.
-    early: BTreeMap<RobotId, HistoryMsg>,
-    /// The setup's history length l (what a teammate's history may hold).
-    history_len: usize,
-    gone: BTreeSet<RobotId>,
     world_seen: bool,
     /// Since when the coordinator's token is gone, and how long to wait for it to come back.
     world_gone: Option<Instant>,
@@ -85,9 +80,6 @@ pub struct AgentCore {
 /// How many refusals of one kind are logged as warnings before the rest go to debug level.
 const WARN_FIRST: u64 = 10;
 
-/// How many senders' early histories are kept before the setup says who the teammates are.
-const EARLY_SENDERS_BEFORE_SETUP: usize = 256;
-
 impl AgentCore {
     /// Robot `id`; the learned controllers run `policy` (already loaded; None: the shipped
     /// network), whichever the setup names.
@@ -99,9 +91,6 @@ impl AgentCore {
             brain: None,
             next_tick: 0,
             pending: None,
-            early: BTreeMap::new(),
-            history_len: 0,
-            gone: BTreeSet::new(),
             world_seen: false,
             world_gone: None,
             coordinator_grace: Duration::ZERO,
@@ -178,6 +167,7 @@ impl AgentCore {
             WorldMsg::Setup(setup) => self.on_setup(&setup, out),
             WorldMsg::Observe(obs) => self.on_observe(obs, now, out),
             WorldMsg::Stop(reason) => out.push(Out::Stop(reason)),
+            WorldMsg::Heard(heard) => self.on_heard(&heard, out),
         }
     }
 
@@ -208,7 +198,6 @@ impl AgentCore {
         }
         match Brain::new(self.id, setup, controller, Selection::Argmax) {
             Ok(b) => {
-                self.history_len = setup.config.history_len;
                 self.view = Some(RunView::new(self.id, setup.prior.grid(), &setup.config));
                 self.last = setup.starts[usize::from(self.id)];
                 self.brain = Some(b);
@@ -233,86 +222,41 @@ impl AgentCore {
         let brain = self.brain.as_mut().expect("checked above");
         if let Some(h) = brain.observe(&obs) {
             let bytes = encode(&h);
-            self.stats.histories_sent += obs.links.len() as u64;
-            self.stats.history_bytes_sent += (bytes.len() * obs.links.len()) as u64;
-            out.push(Out::History { to: obs.links.clone(), bytes });
+            self.stats.histories_sent += 1;
+            self.stats.history_bytes_sent += bytes.len() as u64;
+            out.push(Out::History(bytes));
         }
         self.next_tick = obs.tick + 1;
         self.last = obs.own;
         self.pending =
             Some(Pending { tick: obs.tick, links: obs.links, got: BTreeSet::new(), deadline: now + self.history_wait });
-        for msg in std::mem::take(&mut self.early).into_values() {
-            if msg.tick == obs.tick {
-                self.accept(&msg);
-            } else {
-                bump(&mut self.stats.dropped, "wrong_tick_history");
-            }
-        }
-        self.finish_if_complete(out);
-    }
-
-    /// A payload on this robot's history key.
-    pub fn on_history(&mut self, bytes: &[u8], out: &mut Vec<Out>) {
-        let msg = match decode::<HistoryMsg>(bytes) {
-            Ok(m) => m,
-            Err(e) => {
-                tracing::debug!(robot = self.id, error = %e, "history payload dropped");
-                return bump(&mut self.stats.dropped, decode_reason(&e));
-            }
-        };
-        let checked = match &self.view {
-            Some(view) => validate::history(view, &msg),
-            // Before the setup the team is unknown: only the robot itself is surely no sender.
-            None if msg.sender == self.id => Err(Invalid::Sender { sender: msg.sender, agents: 0 }),
-            None => Ok(()),
-        };
-        if let Err(e) = checked {
-            return self.refuse("history", &e);
-        }
-        match &self.pending {
-            Some(p) if p.tick == msg.tick => {
-                self.accept(&msg);
-                self.finish_if_complete(out);
-            }
-            _ if msg.tick == self.next_tick => self.buffer_early(msg),
-            _ => bump(&mut self.stats.dropped, "wrong_tick_history"),
+        // With no link there is nothing to hear this tick.
+        if self.pending.as_ref().is_some_and(|p| p.links.is_empty()) {
+            self.decide(out);
         }
     }
 
-    /// Keeps a history for the next tick until its observation: checked first (cells on the
-    /// grid, no longer than l or the ticks elapsed; the link and the brain's own checks wait for
-    /// the observation), then the first of each sender is kept and the rest are counted.
-    fn buffer_early(&mut self, msg: HistoryMsg) {
-        if let Some(view) = &self.view {
-            let reason = match msg.history.decode(view.grid) {
-                Err(_) => Some("malformed_history"),
-                Ok(p) if p.len() > self.history_len || p.len() > msg.tick as usize + 1 => Some("history_too_long"),
-                Ok(_) => None,
-            };
-            if let Some(reason) = reason {
-                return bump(&mut self.stats.dropped, reason);
+    /// The world's delivery of the linked teammates' histories for a tick: each is checked and
+    /// used, then the robot decides (the world sends one per tick, with what arrived in time).
+    fn on_heard(&mut self, heard: &Heard, out: &mut Vec<Out>) {
+        if self.pending.as_ref().is_none_or(|p| p.tick != heard.tick) {
+            return bump(&mut self.stats.dropped, "wrong_tick_heard");
+        }
+        let Some(view) = &self.view else { return };
+        let (mut ok, mut refused) = (Vec::new(), Vec::new());
+        for msg in &heard.histories {
+            match validate::history(view, msg) {
+                Ok(()) => ok.push(msg),
+                Err(e) => refused.push(e),
             }
         }
-        if self.early.contains_key(&msg.sender) {
-            bump(&mut self.stats.dropped, "duplicate_history");
-        } else if self.view.is_none() && self.early.len() >= EARLY_SENDERS_BEFORE_SETUP {
-            bump(&mut self.stats.dropped, "early_buffer_full");
-        } else {
-            self.early.insert(msg.sender, msg);
+        for e in &refused {
+            self.refuse("history", e);
         }
-    }
-
-    /// A payload that came on key `marlas/<run>/agent/<to>/history/<from>` (`key`: the parsed
-    /// `(to, from)`): used only if it is addressed to this robot and names `from` as its sender,
-    /// the one robot the router lets publish on that key.
-    pub fn on_history_from(&mut self, key: Option<(RobotId, RobotId)>, bytes: &[u8], out: &mut Vec<Out>) {
-        let Some((_, from)) = key.filter(|(to, _)| *to == self.id) else {
-            return bump(&mut self.stats.dropped, "foreign_key");
-        };
-        match decode::<HistoryMsg>(bytes) {
-            Ok(m) if m.sender != from => bump(&mut self.stats.dropped, "forged_sender"),
-            _ => self.on_history(bytes, out),
+        for msg in ok {
+            self.accept(msg);
         }
+        self.decide(out);
     }
 
     fn accept(&mut self, msg: &HistoryMsg) {
@@ -342,15 +286,8 @@ impl AgentCore {
                 out.push(Out::Fatal("the coordinator disappeared".into()));
             }
             Member::World => self.world_gone = self.world_gone.or(Some(now)),
-            Member::Robot(j) if j == self.id => {}
-            Member::Robot(j) => {
-                if alive {
-                    self.gone.remove(&j);
-                } else {
-                    self.gone.insert(j);
-                    self.finish_if_complete(out);
-                }
-            }
+            // Teammates come and go through the world: it stops waiting for a lost one.
+            Member::Robot(_) => {}
         }
     }
 
@@ -380,14 +317,6 @@ impl AgentCore {
     /// The history deadline passed: decide with what arrived.
     pub fn on_deadline(&mut self, now: Instant, out: &mut Vec<Out>) {
         if self.pending.as_ref().is_some_and(|p| now >= p.deadline) {
-            self.decide(out);
-        }
-    }
-
-    fn finish_if_complete(&mut self, out: &mut Vec<Out>) {
-        let complete =
-            self.pending.as_ref().is_some_and(|p| p.links.iter().all(|l| p.got.contains(l) || self.gone.contains(l)));
-        if complete {
             self.decide(out);
         }
     }

@@ -147,6 +147,8 @@ fn world_msg() -> impl Strategy<Value = WorldMsg> {
         1 => setup().prop_map(|s| WorldMsg::Setup(Box::new(s))),
         6 => observation().prop_map(WorldMsg::Observe),
         1 => stop.prop_map(WorldMsg::Stop),
+        2 => (tick(), proptest::collection::vec(history(), 0..4))
+            .prop_map(|(tick, histories)| WorldMsg::Heard(Heard { tick, histories })),
     ]
 }
 
@@ -200,7 +202,14 @@ fn walk(grid: Grid, start: Cell, moves: &[u8]) -> Vec<Cell> {
 fn feed(core: &mut AgentCore, input: Input, now: &mut Instant, out: &mut Vec<Out>) -> u64 {
     match input {
         Input::Raw { world: true, bytes } => core.on_world(&bytes, *now, out),
-        Input::Raw { world: false, bytes } => core.on_history(&bytes, out),
+        Input::Raw { world: false, bytes } => {
+            // Bytes that decode as a world message around a history that does not.
+            let mut framed = encode(&WorldMsg::Heard(Heard { tick: core.next_tick, histories: vec![] }));
+            framed.pop();
+            framed.push(1);
+            framed.extend(bytes);
+            core.on_world(&framed, *now, out)
+        }
         Input::World(m) => core.on_world(&encode(&m), *now, out),
         Input::Next { step, detections, links, estimation, prior } => {
             let obs = Observation {
@@ -213,13 +222,16 @@ fn feed(core: &mut AgentCore, input: Input, now: &mut Instant, out: &mut Vec<Out
             };
             core.on_world(&encode(&WorldMsg::Observe(obs)), *now, out);
         }
-        Input::History(h) => core.on_history(&encode(&h), out),
+        Input::History(h) => {
+            core.on_world(&encode(&WorldMsg::Heard(Heard { tick: h.tick, histories: vec![h] })), *now, out)
+        }
         Input::HistoryNow { sender, start, moves } => {
             let grid = core.view.as_ref().map_or(Grid::new(6, 7), |v| v.grid);
             let start = if grid.contains(i64::from(start.row), i64::from(start.col)) { start } else { Cell::new(0, 0) };
             let tick = core.pending.as_ref().map_or(core.next_tick, |p| p.tick);
             let history = CompactHistory::encode(&walk(grid, start, &moves));
-            core.on_history(&encode(&HistoryMsg { sender, tick, history }), out);
+            let histories = vec![HistoryMsg { sender, tick, history }];
+            core.on_world(&encode(&WorldMsg::Heard(Heard { tick, histories })), *now, out);
         }
         Input::Alive(who, up) => core.on_alive(who.map_or(Member::World, Member::Robot), up, *now, out),
         Input::Deadline(ms) => {
@@ -242,9 +254,13 @@ fn check(core: &AgentCore, out: &[Out], last_act: &mut Option<u32>) -> Result<()
                 prop_assert!(*tick < view.horizon);
                 *last_act = Some(*tick);
             }
-            Out::History { to, .. } => {
-                let view = core.view.as_ref().expect("histories only after a setup");
-                prop_assert!(to.iter().all(|&j| j != view.me && usize::from(j) < view.agents), "history to {to:?}");
+            Out::History(bytes) => {
+                prop_assert!(core.view.is_some(), "histories only after a setup");
+                let h = marlas_shared::protocol::decode::<HistoryMsg>(bytes).expect("its own encoding");
+                prop_assert!(
+                    h.sender == core.id
+                        && Some(h.tick) == core.pending.as_ref().map(|p| p.tick).or(core.next_tick.checked_sub(1))
+                );
             }
             Out::Ready | Out::Stop(_) | Out::Fatal(_) => {}
         }

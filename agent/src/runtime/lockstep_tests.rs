@@ -23,8 +23,14 @@ fn obs(tick: u32, own: Cell, links: Vec<RobotId>) -> Vec<u8> {
     encode(&WorldMsg::Observe(Observation { tick, own, detections: vec![], links, estimation: true, new_prior: None }))
 }
 
-fn history(sender: RobotId, tick: u32, at: Cell) -> Vec<u8> {
-    encode(&HistoryMsg { sender, tick, history: CompactHistory::encode(&[at]) })
+fn history_msg(sender: RobotId, tick: u32, at: Cell) -> HistoryMsg {
+    HistoryMsg { sender, tick, history: CompactHistory::encode(&[at]) }
+}
+
+/// The world's delivery for `tick` of one-cell histories from `(sender, cell)`.
+fn heard(tick: u32, from: &[(RobotId, Cell)]) -> Vec<u8> {
+    let histories = from.iter().map(|&(s, at)| history_msg(s, tick, at)).collect();
+    encode(&WorldMsg::Heard(Heard { tick, histories }))
 }
 
 fn ready_core(agents: usize) -> AgentCore {
@@ -45,65 +51,57 @@ fn acts(out: &[Out]) -> Vec<u32> {
 }
 
 #[test]
-fn waits_for_exactly_the_linked_teammates() {
+fn puts_its_history_once_and_decides_when_the_worlds_delivery_arrives() {
     let mut core = ready_core(3);
     let mut out = Vec::new();
+    core.on_world(&heard(0, &[(1, Cell::new(0, 2))]), Instant::now(), &mut out);
+    assert_eq!(core.stats().dropped["wrong_tick_heard"], 1, "before its observation");
     core.on_world(&obs(0, Cell::new(0, 0), vec![1, 2]), Instant::now(), &mut out);
-    assert!(matches!(&out[0], Out::History { to, .. } if to == &vec![1, 2]));
+    assert!(matches!(&out[..], [Out::History(_)]), "{out:?}");
     assert!(acts(&out).is_empty());
-    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
-    assert!(acts(&out).is_empty());
-    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
-    core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
+    core.on_world(&heard(0, &[(1, Cell::new(0, 2)), (2, Cell::new(0, 4))]), Instant::now(), &mut out);
     assert_eq!(acts(&out), vec![0]);
-    assert_eq!(core.stats().dropped["duplicate_history"], 1);
-    core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
-    assert_eq!(core.stats().dropped["wrong_tick_history"], 1, "tick 0 is over");
+    assert_eq!((core.stats().histories_sent, core.stats().histories_accepted), (1, 2));
+    core.on_world(&heard(0, &[(1, Cell::new(0, 2))]), Instant::now(), &mut out);
+    assert_eq!(core.stats().dropped["wrong_tick_heard"], 2, "tick 0 is over");
+    out.clear();
+    core.on_world(&obs(1, Cell::new(0, 0), vec![]), Instant::now(), &mut out);
+    assert!(matches!(&out[..], [Out::Act { tick: 1, .. }]), "no link: nothing to put, nothing to wait for: {out:?}");
 }
 
 #[test]
-fn early_histories_wait_for_their_tick_and_others_are_dropped() {
+fn not_linked_duplicated_garbage_and_wrong_versions_are_counted() {
     let mut core = ready_core(3);
     let mut out = Vec::new();
-    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
-    core.on_history(&history(2, 5, Cell::new(0, 4)), &mut out);
-    core.on_history(&history(0, 0, Cell::new(0, 4)), &mut out);
-    core.on_history(&history(9, 0, Cell::new(0, 4)), &mut out);
-    core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
-    assert_eq!(acts(&out), vec![0], "the buffered history completes tick 0");
-    let d = &core.stats().dropped;
-    assert_eq!(d["wrong_tick_history"], 1);
-    assert_eq!(d["unknown_sender"], 2);
-}
-
-#[test]
-fn not_linked_garbage_and_wrong_versions_are_counted() {
-    let mut core = ready_core(3);
-    let mut out = Vec::new();
-    core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
-    core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
-    core.on_history(&[marlas_shared::protocol::PROTOCOL_VERSION as u8, 200, 200], &mut out);
-    let mut v = history(1, 0, Cell::new(0, 2));
+    core.on_world(&[marlas_shared::protocol::PROTOCOL_VERSION as u8, 200, 200], Instant::now(), &mut out);
+    let mut v = obs(0, Cell::new(0, 0), vec![1]);
     v[0] = marlas_shared::protocol::PROTOCOL_VERSION as u8 + 1; // a version this build does not speak
-    core.on_history(&v, &mut out);
+    core.on_world(&v, Instant::now(), &mut out);
     core.on_world(&[0xff; 3], Instant::now(), &mut out);
+    core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
+    core.on_world(
+        &heard(0, &[(1, Cell::new(0, 2)), (1, Cell::new(0, 2)), (2, Cell::new(0, 4))]),
+        Instant::now(),
+        &mut out,
+    );
+    assert_eq!(acts(&out), vec![0], "the linked teammate's history is used");
     core.on_world(&obs(4, Cell::new(0, 0), vec![]), Instant::now(), &mut out);
-    assert!(acts(&out).is_empty());
     let d = &core.stats().dropped;
-    assert_eq!(d["not_linked"], 1);
+    assert_eq!((d["not_linked"], d["duplicate_history"]), (1, 1));
     assert_eq!(d["undecodable"], 2);
     assert_eq!(d["wrong_version"], 1);
     assert_eq!(d["wrong_tick_observation"], 1);
+    assert_eq!(core.stats().histories_accepted, 1);
 }
 
 #[test]
-fn a_gone_teammate_or_the_deadline_ends_the_wait() {
+fn the_deadline_ends_the_wait_and_a_partial_delivery_is_used() {
     let mut core = ready_core(3);
     let mut out = Vec::new();
     let t0 = Instant::now();
     core.on_world(&obs(0, Cell::new(0, 0), vec![1, 2]), t0, &mut out);
     core.on_alive(Member::Robot(1), false, t0, &mut out);
-    assert!(acts(&out).is_empty());
+    assert!(acts(&out).is_empty(), "a teammate's token going is the world's to handle");
     core.on_deadline(t0, &mut out);
     assert!(acts(&out).is_empty(), "not yet due");
     core.on_deadline(t0 + Duration::from_secs(2), &mut out);
@@ -111,8 +109,9 @@ fn a_gone_teammate_or_the_deadline_ends_the_wait() {
     assert_eq!(core.stats().histories_missing, 1);
     out.clear();
     core.on_world(&obs(1, Cell::new(0, 0), vec![1, 2]), t0, &mut out);
-    core.on_alive(Member::Robot(2), false, t0, &mut out);
+    core.on_world(&heard(1, &[(2, Cell::new(0, 4))]), t0, &mut out);
     assert_eq!(acts(&out), vec![1]);
+    assert_eq!(core.stats().histories_missing, 2);
 }
 
 #[test]
@@ -196,20 +195,6 @@ fn before_the_first_tick_the_coordinator_is_waited_for_until_the_startup_deadlin
 }
 
 #[test]
-fn a_history_must_come_on_its_senders_key_addressed_to_us() {
-    let mut core = ready_core(3);
-    let mut out = Vec::new();
-    core.on_world(&obs(0, Cell::new(0, 0), vec![1]), Instant::now(), &mut out);
-    core.on_history_from(Some((0, 2)), &history(1, 0, Cell::new(0, 2)), &mut out);
-    core.on_history_from(Some((1, 1)), &history(1, 0, Cell::new(0, 2)), &mut out);
-    core.on_history_from(None, &history(1, 0, Cell::new(0, 2)), &mut out);
-    assert!(acts(&out).is_empty(), "none of those counts");
-    assert_eq!((core.stats().dropped["forged_sender"], core.stats().dropped["foreign_key"]), (1, 2));
-    core.on_history_from(Some((0, 1)), &history(1, 0, Cell::new(0, 2)), &mut out);
-    assert_eq!(acts(&out), vec![0]);
-}
-
-#[test]
 fn the_belief_frame_has_the_map_and_every_teammate() {
     let mut core = AgentCore::new(0, None, Duration::from_secs(1));
     assert!(core.belief_frame(0).is_none(), "no brain before the setup");
@@ -258,8 +243,8 @@ fn forged_observations_are_counted_and_dropped() {
     assert_eq!(core.stats().dropped.values().sum::<u64>(), forged.len() as u64);
     // The world's own observation still gets through, and the next must be one move away.
     core.on_world(&observe(0, Cell::new(0, 0), det(1, Cell::new(0, 2)), vec![1]), now, &mut out);
-    assert!(matches!(&out[0], Out::History { to, .. } if to == &vec![1]));
-    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
+    assert!(matches!(&out[..], [Out::History(_)]), "{out:?}");
+    core.on_world(&heard(0, &[(1, Cell::new(0, 2))]), now, &mut out);
     assert_eq!(acts(&out), vec![0]);
     core.on_world(&observe(1, Cell::new(2, 0), vec![], vec![]), now, &mut out);
     assert_eq!(core.stats().dropped["own_cell_teleport"], 2);
@@ -277,11 +262,12 @@ fn forged_histories_are_counted_and_dropped() {
         tick: 0,
         history: CompactHistory { start: Cell::new(0, 2), moves: 0, codes: vec![0; 4096], stays: vec![] },
     };
-    core.on_history(&encode(&padded), &mut out);
-    core.on_history(&history(3, 0, Cell::new(0, 2)), &mut out);
-    assert!(acts(&out).is_empty());
+    let forged = vec![padded, history_msg(3, 0, Cell::new(0, 2)), history_msg(0, 0, Cell::new(0, 2))];
+    core.on_world(&encode(&WorldMsg::Heard(Heard { tick: 0, histories: forged })), Instant::now(), &mut out);
+    assert_eq!(acts(&out), vec![0], "the world's delivery ends the wait, with nothing usable in it");
     let d = &core.stats().dropped;
-    assert_eq!((d["malformed_history"], d["unknown_sender"]), (1, 1));
+    assert_eq!((d["malformed_history"], d["unknown_sender"]), (1, 2));
+    assert_eq!(core.stats().histories_accepted, 0);
 }
 
 #[test]
@@ -338,36 +324,4 @@ fn the_core_runs_the_network_it_is_handed() {
         last.b[usize::from(preferred)] = 10.0;
         assert_eq!(actions(Some(Arc::new(net)))[0], preferred, "the handed network decides");
     }
-}
-
-#[test]
-fn a_flood_from_one_sender_leaves_the_other_senders_early_histories_intact() {
-    let mut core = ready_core(5);
-    let mut out = Vec::new();
-    let off_grid = encode(&HistoryMsg { sender: 2, tick: 0, history: CompactHistory::encode(&[Cell::new(200, 200)]) });
-    let too_long = encode(&HistoryMsg {
-        sender: 2,
-        tick: 0,
-        history: CompactHistory::encode(&[Cell::new(0, 3), Cell::new(0, 4)]),
-    });
-    core.on_history(&history(1, 0, Cell::new(0, 2)), &mut out);
-    for k in 0..1000 {
-        core.on_history(if k % 2 == 0 { &off_grid } else { &too_long }, &mut out);
-        if k == 500 {
-            core.on_history(&history(3, 0, Cell::new(0, 6)), &mut out);
-        }
-    }
-    core.on_history(&history(2, 0, Cell::new(0, 4)), &mut out);
-    for _ in 0..1000 {
-        core.on_history(&history(2, 0, Cell::new(0, 5)), &mut out);
-    }
-    core.on_history(&history(4, 0, Cell::new(0, 8)), &mut out);
-    core.on_world(&obs(0, Cell::new(0, 0), vec![1, 2, 3, 4]), Instant::now(), &mut out);
-    assert_eq!(acts(&out), vec![0], "every teammate's history was kept: tick 0 is decided at once");
-    let s = core.stats();
-    assert_eq!((s.histories_accepted, s.histories_missing), (4, 0));
-    assert_eq!(s.dropped["malformed_history"], 500, "off the grid: refused before the buffer");
-    assert_eq!(s.dropped["history_too_long"], 500, "two cells at tick 0: refused before the buffer");
-    assert_eq!(s.dropped["duplicate_history"], 1000, "robot 2's slot holds its first valid history");
-    assert!(!s.dropped.contains_key("early_buffer_full"), "{:?}", s.dropped);
 }

@@ -2,14 +2,13 @@
 //! callback forwards raw bytes into one channel, and one task owns the core, so the brain is
 //! driven in a single defined order and never shared between threads.
 //!
-//! Startup: load the policy file (`--policy`), subscribe to this robot's world key, its history
-//! key and every liveliness token of the run, then declare this robot's own token (the
+//! Startup: load the policy file (`--policy`), subscribe to this robot's world key (which also
+//! carries the teammates' histories the world hands it) and every liveliness token of the run, then declare this robot's own token (the
 //! coordinator sends the setup when it sees the token, so the subscriptions already exist when
 //! it arrives). A session that has seen neither the coordinator's token nor the setup
 //! [`JOIN_WAIT`] after it opened (then twice that, ...) is closed and a new one joins, within
 //! the startup deadline.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -40,7 +39,9 @@ pub struct AgentArgs {
     /// Policy weights for the marlas controller (default: the shipped policy)
     #[arg(long)]
     pub policy: Option<PathBuf>,
-    /// How long to wait for the linked teammates' histories before deciding without them
+    /// How long after its observation to wait for the world's delivery of the linked teammates'
+    /// histories before deciding without them (the world hands them out by its own
+    /// --history-wait-ms; this covers a delivery lost with a dropped connection)
     #[arg(long, default_value_t = 1000)]
     pub history_wait_ms: u64,
     /// How long to wait for the router and then for the setup before giving up
@@ -90,8 +91,6 @@ pub enum Outcome {
 
 enum Event {
     World(Vec<u8>),
-    /// A history and the key it came on (which names its sender).
-    History(String, Vec<u8>),
     Alive(String, bool),
 }
 
@@ -185,49 +184,15 @@ impl From<zenoh::Error> for DriveError {
     }
 }
 
-/// Peer mode: histories go straight to teammates, so one put before the peer link to a teammate
-/// exists would be lost (and that robot would decide its first tick without it, unlike in `sim`).
-/// Declares the history publisher to every teammate and waits, bounded by the startup deadline,
-/// until each has a matching subscriber; only then is the robot ready.
-async fn peer_links_up(
-    session: &zenoh::Session,
-    run: &str,
-    id: RobotId,
-    n: usize,
-    teammates: &mut BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>>,
-    until: tokio::time::Instant,
-) -> Result<(), DriveError> {
-    for j in (0..n as RobotId).filter(|&j| j != id) {
-        if let std::collections::btree_map::Entry::Vacant(e) = teammates.entry(j) {
-            let p = session
-                .declare_publisher(net::history(run, j, id))
-                .congestion_control(CongestionControl::Block)
-                .await?;
-            e.insert(p);
-        }
-    }
-    for (j, p) in teammates.iter() {
-        while !p.matching_status().await?.matching() {
-            if tokio::time::Instant::now() >= until {
-                tracing::warn!(robot = id, teammate = j, "no peer link to this teammate yet; going on without it");
-                break;
-            }
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
-    }
-    Ok(())
-}
-
-/// What the loop publishes with: the act and (opt-in) belief publishers, one history publisher
-/// per teammate (declared on first use) and the robot's liveliness token.
+/// What the loop publishes with: the act, history and (opt-in) belief publishers and the robot's
+/// liveliness token.
 struct Outlets<'a> {
     session: &'a zenoh::Session,
     run: &'a str,
     id: RobotId,
-    peer: bool,
     act: zenoh::pubsub::Publisher<'static>,
+    history: zenoh::pubsub::Publisher<'static>,
     beliefs: Option<zenoh::pubsub::Publisher<'static>>,
-    teammates: BTreeMap<RobotId, zenoh::pubsub::Publisher<'static>>,
     token: Option<zenoh::liveliness::LivelinessToken>,
 }
 
@@ -245,28 +210,21 @@ impl<'a> Outlets<'a> {
             session,
             run,
             id,
-            peer: args.net.mode == Some(Mode::Peer),
             act: session.declare_publisher(net::act(run, id)).congestion_control(CongestionControl::Block).await?,
+            history: session
+                .declare_publisher(net::history(run, id))
+                .congestion_control(CongestionControl::Block)
+                .await?,
             beliefs,
-            teammates: BTreeMap::new(),
             token: Some(session.liveliness().declare_token(net::alive(run, Member::Robot(id))).await?),
         })
     }
 
     /// Carries out one output of the core; `Some` ends the run.
-    async fn carry(
-        &mut self,
-        o: Out,
-        core: &AgentCore,
-        startup: tokio::time::Instant,
-    ) -> Result<Option<Outcome>, DriveError> {
+    async fn carry(&mut self, o: Out, core: &AgentCore) -> Result<Option<Outcome>, DriveError> {
         let (run, id) = (self.run, self.id);
         match o {
             Out::Ready => {
-                if self.peer {
-                    let n = core.team_size().unwrap_or(0);
-                    peer_links_up(self.session, run, id, n, &mut self.teammates, startup).await?;
-                }
                 self.act.put(encode(&AgentMsg::Ready { robot: id, build: marlas_shared::build_id() })).await?
             }
             Out::Act { tick, action } => {
@@ -278,20 +236,7 @@ impl<'a> Outlets<'a> {
                     p.put(encode(&frame)).await?;
                 }
             }
-            Out::History { to, bytes } => {
-                for j in to {
-                    let p = match self.teammates.entry(j) {
-                        std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
-                        std::collections::btree_map::Entry::Vacant(e) => e.insert(
-                            self.session
-                                .declare_publisher(net::history(run, j, id))
-                                .congestion_control(CongestionControl::Block)
-                                .await?,
-                        ),
-                    };
-                    p.put(bytes.clone()).await?;
-                }
-            }
+            Out::History(bytes) => self.history.put(bytes).await?,
             Out::Stop(reason) => {
                 if reason != StopReason::Failed {
                     send_stats(self.session, run, id, core.stats()).await?;
@@ -325,13 +270,6 @@ async fn drive(
         }
     };
     let _world = session.declare_subscriber(net::world_to(run, id)).callback(forward(Event::World)).await?;
-    let history_tx = tx.clone();
-    let _history = session
-        .declare_subscriber(net::history_to_me(run, id))
-        .callback(move |s| {
-            let _ = history_tx.send(Event::History(s.key_expr().to_string(), s.payload().to_bytes().into_owned()));
-        })
-        .await?;
     let alive_tx = tx.clone();
     let _alive = net::watch_alive(session, run, move |key, put| {
         let _ = alive_tx.send(Event::Alive(key, put));
@@ -354,7 +292,6 @@ async fn drive(
                 let now = Instant::now();
                 match ev.expect("the subscriptions hold a sender") {
                     Event::World(b) => core.on_world(&b, now, &mut out),
-                    Event::History(key, b) => core.on_history_from(net::parse_history_key(run, &key), &b, &mut out),
                     Event::Alive(key, put) => match net::parse_alive(run, &key) {
                         Some(m) => core.on_alive(m, put, now, &mut out),
                         None => tracing::debug!(robot = id, key, "foreign liveliness token"),
@@ -377,7 +314,7 @@ async fn drive(
             _ = sigint.recv() => return Ok(Outcome::Signal("SIGINT")),
         }
         for o in out.drain(..) {
-            if let Some(done) = outlets.carry(o, &core, startup_deadline).await? {
+            if let Some(done) = outlets.carry(o, &core).await? {
                 return Ok(done);
             }
         }

@@ -151,8 +151,11 @@ pub struct RuntimeReport {
     pub dropped: Counts,
     /// Sum over robots of the payloads they refused, by reason.
     pub agents_dropped: Counts,
+    /// Histories the robots put (one per robot and tick with a link) and their mean size.
     pub history_messages: u64,
     pub history_bytes_mean: Option<f64>,
+    /// Histories handed to receivers in their `Heard` messages (one per link and tick).
+    pub histories_relayed: u64,
     pub agent_vm_hwm_kib_max: Option<u64>,
     pub coordinator_vm_hwm_kib: Option<u64>,
     /// CPU time (user + system) of the coordinator process so far, in seconds (Linux `/proc`).

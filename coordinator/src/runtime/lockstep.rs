@@ -12,8 +12,9 @@
 //!   token goes before the start (a dropped session) is waited for again, and one not ready by the startup deadline is marked failed (cause `startup`) while
 //!   the rest start; with `strict`, a robot leaving or not ready in time aborts the run, as
 //!   does a Ready from another build or no robot ready at all;
-//! - ticks: each live robot gets its message of [`World::messages`]; the actions of this tick
-//!   are taken from the active robots until all arrived or the deadline passed (a robot that
+//! - ticks: each live robot gets its message of [`World::messages`]; the histories the robots
+//!   put are handed to their linked teammates by [`Relay`] (one `Heard` per receiver, by the
+//!   history wait at the latest); the actions of this tick are taken from the active robots until all arrived or the deadline passed (a robot that
 //!   misses it holds its cell); a stale or future act, a second act, a Ready after the start
 //!   are counted and dropped; lost robots are handled by [`Faults`];
 //! - the end: the robots still running are told `Stop(Finished)`, the failed ones still
@@ -38,6 +39,7 @@ use marlas_shared::{Action, RobotId};
 
 use super::faults::{Faults, Verdict};
 use super::intake::{self, Intake, Lost, RuntimeReport, TickTimes};
+use super::relay::Relay;
 use crate::plan::{FailureKind, FailurePlan};
 use crate::world::{TickRecord, World};
 use startup::Startup;
@@ -61,6 +63,9 @@ pub struct Settings {
     pub run: String,
     pub controller: String,
     pub deadline_ms: u64,
+    /// How long after a tick's start the robots' histories are waited for before each robot is
+    /// handed what arrived.
+    pub history_wait_ms: u64,
     pub startup_timeout_ms: u64,
     pub max_missed: u32,
     pub strict: bool,
@@ -110,6 +115,7 @@ struct Tick {
     until: Instant,
     waiting: Vec<bool>,
     actions: Vec<Option<Action>>,
+    relay: Relay,
 }
 
 enum Phase {
@@ -232,7 +238,7 @@ impl CoordinatorCore {
             Phase::Idle | Phase::Over => None,
             Phase::Startup(st) => Some(st.next_resend().map_or(st.until, |t| t.min(st.until))),
             Phase::Ticking(tk) if !tk.waiting.contains(&true) => Some(tk.started),
-            Phase::Ticking(tk) => Some(tk.until),
+            Phase::Ticking(tk) => Some(tk.relay.deadline().map_or(tk.until, |d| d.min(tk.until))),
             Phase::Finishing { until, .. } => {
                 Some(self.faults.next_retell(&self.alive).map_or(*until, |t| t.min(*until)))
             }
@@ -261,6 +267,16 @@ impl CoordinatorCore {
         self.settle(r, out);
     }
 
+    /// A payload on key `key` under the run's history keys.
+    pub fn on_history(&mut self, key: &str, bytes: &[u8], out: &mut Vec<Out>) {
+        let Phase::Ticking(tk) = &mut self.phase else {
+            return bump(&mut self.counts, "history_out_of_tick");
+        };
+        let mut heard = Vec::new();
+        tk.relay.on_payload(&self.s.run, key, bytes, &mut self.counts, &mut heard);
+        self.send_heard(heard, out);
+    }
+
     /// A payload on key `key` under the run's stats keys.
     pub fn on_stats(&mut self, key: &str, bytes: &[u8], out: &mut Vec<Out>) {
         if let Some(s) = intake::stats_payload(&self.s.run, key, bytes, self.n, &mut self.counts) {
@@ -283,6 +299,13 @@ impl CoordinatorCore {
                 Ok(())
             }
             Phase::Ticking(tk) if !tk.waiting.contains(&true) => self.step(now, out),
+            Phase::Ticking(tk) if tk.relay.deadline().is_some_and(|d| now >= d) => {
+                let mut heard = Vec::new();
+                tk.relay.give_up(&mut heard);
+                let late = now >= tk.until;
+                self.send_heard(heard, out);
+                if late { self.missed_deadline(now, out) } else { Ok(()) }
+            }
             Phase::Ticking(tk) if now >= tk.until => self.missed_deadline(now, out),
             Phase::Finishing { until, .. } if now >= *until => {
                 tracing::warn!("some robots did not report and leave within 3 s of the stop");
@@ -334,41 +357,7 @@ impl CoordinatorCore {
         }
     }
 
-    fn not_ready(&self) -> Fatal {
-        let Phase::Startup(st) = &self.phase else { unreachable!("only called in startup") };
-        Fatal::NotReady {
-            missing: (0..self.n).filter(|&i| !st.ready[i]).collect(),
-            agents: self.n,
-            millis: self.s.startup_timeout_ms,
-            connected: (0..self.n).filter(|&i| self.alive[i]).collect(),
-            run: self.s.run.clone(),
-        }
-    }
-
-    /// The startup deadline passed with robots not ready: with `strict`, or with none ready, the
-    /// run aborts; otherwise they fail at tick 0 (as if lost then) and the others start.
-    fn startup_deadline(&mut self, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
-        let Phase::Startup(st) = &self.phase else { return Ok(()) };
-        let missing: Vec<RobotId> = (0..self.n).filter(|&i| !st.ready[i]).map(|i| i as RobotId).collect();
-        if self.s.strict || missing.len() == self.n {
-            return Err(self.not_ready());
-        }
-        let connected: Vec<RobotId> = missing.iter().copied().filter(|&i| self.alive[usize::from(i)]).collect();
-        tracing::warn!(
-            ?missing,
-            ?connected,
-            millis = self.s.startup_timeout_ms,
-            "robots not ready by the startup deadline fail at tick 0; the others start"
-        );
-        for &i in &missing {
-            let lost = self.faults.not_ready(i);
-            self.world.mark_failed(i);
-            self.report.robots_lost.push(lost);
-        }
-        self.start_ticks(now, out)
-    }
-
-    fn start_ticks(&mut self, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
+    pub(super) fn start_ticks(&mut self, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
         let ready = (0..self.n).filter(|&i| self.world.is_active(i as RobotId)).count();
         tracing::info!(robots = ready, "every robot ready");
         self.report.startup_seconds = self.opened.map_or(0.0, |o| now.duration_since(o).as_secs_f64());
@@ -404,7 +393,7 @@ impl CoordinatorCore {
             }
             Phase::Ticking(tk) => {
                 tk.waiting[usize::from(i)] = false;
-                self.lose(i)?;
+                self.lose(i, out)?;
                 self.step_if_complete(now, out)
             }
             _ => Ok(()),
@@ -458,19 +447,23 @@ impl CoordinatorCore {
         }
         self.retell_failed(now, out);
         let waiting = (0..self.n).map(|i| self.world.is_active(i as RobotId)).collect();
+        let receives = |j: RobotId| self.alive[usize::from(j)] && self.world.is_active(j);
+        let wait = now + Duration::from_millis(self.s.history_wait_ms);
+        let relay = Relay::new(t, self.world.grid(), self.world.history_len(), self.world.links(), receives, wait);
         self.phase = Phase::Ticking(Tick {
             t,
             started: now,
             until: now + Duration::from_millis(self.s.deadline_ms),
             waiting,
             actions: vec![None; self.n],
+            relay,
         });
         // Robots already known to be gone are not waited for.
         for i in 0..self.n {
             let Phase::Ticking(tk) = &mut self.phase else { break };
             if tk.waiting[i] && !self.alive[i] {
                 tk.waiting[i] = false;
-                self.lose(i as RobotId)?;
+                self.lose(i as RobotId, out)?;
             }
         }
         Ok(())
@@ -510,10 +503,26 @@ impl CoordinatorCore {
         self.step(now, out)
     }
 
-    /// A robot's token vanished: it fails from this tick on (or, `--strict`, the run aborts).
-    fn lose(&mut self, robot: RobotId) -> Result<(), Fatal> {
+    /// A robot's token vanished: it fails from this tick on (or, `--strict`, the run aborts),
+    /// and its teammates stop waiting for its history.
+    fn lose(&mut self, robot: RobotId, out: &mut Vec<Out>) -> Result<(), Fatal> {
         let verdict = self.faults.token_gone(robot, self.world.tick(), self.world.is_active(robot));
-        self.apply(verdict, "its liveliness token disappeared")
+        self.apply(verdict, "its liveliness token disappeared")?;
+        if let Phase::Ticking(tk) = &mut self.phase {
+            let mut heard = Vec::new();
+            tk.relay.lost(robot, &mut heard);
+            self.send_heard(heard, out);
+        }
+        Ok(())
+    }
+
+    fn send_heard(
+        &mut self,
+        heard: Vec<(RobotId, marlas_shared::protocol::coordinator_to_agent::Heard)>,
+        out: &mut Vec<Out>,
+    ) {
+        self.report.histories_relayed += heard.iter().map(|(_, h)| h.histories.len() as u64).sum::<u64>();
+        out.extend(heard.into_iter().map(|(j, h)| Out::Send(j, WorldMsg::Heard(h))));
     }
 
     fn apply(&mut self, (verdict, lost): (Verdict, Option<Lost>), why: &'static str) -> Result<(), Fatal> {

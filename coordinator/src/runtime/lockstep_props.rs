@@ -72,6 +72,7 @@ fn core(n: usize, strict: bool) -> CoordinatorCore {
         run: RUN.into(),
         controller: "greedy".into(),
         deadline_ms: 100,
+        history_wait_ms: 100,
         startup_timeout_ms: 2000,
         max_missed: 2,
         strict,

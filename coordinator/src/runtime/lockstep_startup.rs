@@ -6,7 +6,7 @@ use std::time::Instant;
 use marlas_shared::RobotId;
 
 use super::intake::RuntimeReport;
-use super::{Out, RESEND_FIRST, SETUP_SENDS};
+use super::{CoordinatorCore, Fatal, Out, Phase, RESEND_FIRST, SETUP_SENDS};
 
 pub(super) struct Startup {
     pub(super) until: Instant,
@@ -39,5 +39,41 @@ impl Startup {
 
     pub(super) fn next_resend(&self) -> Option<Instant> {
         (0..self.sent.len()).filter(|&i| !self.ready[i]).filter_map(|i| self.resend_at[i]).min()
+    }
+}
+
+impl CoordinatorCore {
+    pub(super) fn not_ready(&self) -> Fatal {
+        let Phase::Startup(st) = &self.phase else { unreachable!("only called in startup") };
+        Fatal::NotReady {
+            missing: (0..self.n).filter(|&i| !st.ready[i]).collect(),
+            agents: self.n,
+            millis: self.s.startup_timeout_ms,
+            connected: (0..self.n).filter(|&i| self.alive[i]).collect(),
+            run: self.s.run.clone(),
+        }
+    }
+
+    /// The startup deadline passed with robots not ready: with `strict`, or with none ready, the
+    /// run aborts; otherwise they fail at tick 0 (as if lost then) and the others start.
+    pub(super) fn startup_deadline(&mut self, now: Instant, out: &mut Vec<Out>) -> Result<(), Fatal> {
+        let Phase::Startup(st) = &self.phase else { return Ok(()) };
+        let missing: Vec<RobotId> = (0..self.n).filter(|&i| !st.ready[i]).map(|i| i as RobotId).collect();
+        if self.s.strict || missing.len() == self.n {
+            return Err(self.not_ready());
+        }
+        let connected: Vec<RobotId> = missing.iter().copied().filter(|&i| self.alive[usize::from(i)]).collect();
+        tracing::warn!(
+            ?missing,
+            ?connected,
+            millis = self.s.startup_timeout_ms,
+            "robots not ready by the startup deadline fail at tick 0; the others start"
+        );
+        for &i in &missing {
+            let lost = self.faults.not_ready(i);
+            self.world.mark_failed(i);
+            self.report.robots_lost.push(lost);
+        }
+        self.start_ticks(now, out)
     }
 }

@@ -25,6 +25,7 @@ fn settings(strict: bool) -> Settings {
         run: RUN.into(),
         controller: "greedy".into(),
         deadline_ms: 100,
+        history_wait_ms: 100,
         startup_timeout_ms: 5000,
         max_missed: 3,
         strict,
@@ -448,3 +449,49 @@ fn with_every_robot_gone_the_core_applies_one_tick_per_call() {
 
 #[path = "lockstep_startup_tests.rs"]
 mod startup;
+
+fn heard(out: &[Out]) -> Vec<(RobotId, u32, Vec<RobotId>)> {
+    sent(out)
+        .into_iter()
+        .filter_map(|(i, m)| match m {
+            WorldMsg::Heard(h) => Some((i, h.tick, h.histories.iter().map(|x| x.sender).collect())),
+            _ => None,
+        })
+        .collect()
+}
+
+fn own_history(core: &CoordinatorCore, i: RobotId, tick: u32) -> Vec<u8> {
+    let at = core.world().positions()[usize::from(i)];
+    let history = marlas_shared::protocol::CompactHistory::encode(&[at]);
+    encode(&marlas_shared::protocol::agent_to_agent::HistoryMsg { sender: i, tick, history })
+}
+
+#[test]
+fn histories_reach_the_linked_teammates_in_one_message_each_after_the_observation() {
+    let t0 = Instant::now();
+    let (mut core, out) = running(3, 10, &FailurePlan::default(), false, t0);
+    assert_eq!(core.world().links()[0], vec![1, 2], "the test needs a team in range");
+    assert!(heard(&out).is_empty(), "nothing heard before the histories");
+    let mut out = Vec::new();
+    core.on_history(&net::history(RUN, 1), &own_history(&core, 1, 0), &mut out);
+    core.on_history(&net::history(RUN, 2), &own_history(&core, 2, 0), &mut out);
+    assert_eq!(heard(&out), vec![(0, 0, vec![1, 2])], "robot 0 heard both; 1 and 2 wait for 0");
+    out.clear();
+    // Robot 0 is lost before it sends: its teammates are handed what they have.
+    core.on_alive(&token(0), false, t0, &mut out);
+    assert_eq!(heard(&out), vec![(1, 0, vec![2]), (2, 0, vec![1])]);
+    assert_eq!(core.report().histories_relayed, 4);
+    core.on_history(&net::history(RUN, 0), &own_history(&core, 0, 0), &mut out);
+    assert_eq!(count(&core, "unlinked_history"), 1, "a lost robot's history goes nowhere");
+    // Tick 1: robot 2 never sends; at the history wait robot 1 is handed nothing.
+    let mut out = all_act(&mut core, &[1, 2], 0, t0);
+    assert_eq!(ticks(&out).len(), 1);
+    out.clear();
+    core.on_history(&net::history(RUN, 1), &own_history(&core, 1, 1), &mut out);
+    assert_eq!(heard(&out), vec![(2, 1, vec![1])], "robot 2 hears its one teammate at once");
+    out.clear();
+    let wait = t0 + Duration::from_millis(100);
+    assert_eq!(core.deadline(), Some(wait));
+    core.on_deadline(wait, &mut out);
+    assert_eq!(heard(&out), vec![(1, 1, vec![])], "at the wait robot 1 is handed what arrived");
+}

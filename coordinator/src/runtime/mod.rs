@@ -6,6 +6,7 @@
 pub mod faults;
 pub mod intake;
 pub mod lockstep;
+pub mod relay;
 #[cfg(feature = "net")]
 mod session;
 

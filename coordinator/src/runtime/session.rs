@@ -43,6 +43,10 @@ pub struct CoordinatorArgs {
     /// How long to wait for the robots' actions each tick; a robot that misses it holds its cell
     #[arg(long, default_value_t = 2000)]
     pub deadline_ms: u64,
+    /// How long after a tick starts the robots' histories are waited for; then each robot is
+    /// handed the ones that arrived (a teammate that is lost is not waited for)
+    #[arg(long, default_value_t = 1000)]
+    pub history_wait_ms: u64,
     /// How long to wait for every robot to connect and be ready
     #[arg(long, default_value_t = 30_000)]
     pub startup_timeout_ms: u64,
@@ -60,6 +64,7 @@ pub struct CoordinatorArgs {
 
 enum Event {
     Act(String, Vec<u8>),
+    History(String, Vec<u8>),
     Stats(String, Vec<u8>),
     Alive(String, bool),
 }
@@ -150,6 +155,7 @@ fn settings(args: &CoordinatorArgs, controller: &str) -> Settings {
         run: args.run.clone(),
         controller: controller.to_owned(),
         deadline_ms: args.deadline_ms,
+        history_wait_ms: args.history_wait_ms,
         startup_timeout_ms: args.startup_timeout_ms,
         max_missed: args.max_missed,
         strict: args.strict,
@@ -199,6 +205,7 @@ async fn drive(
             ev = rx.recv() => match ev.context("event channel closed")? {
                 Event::Alive(key, put) => core.on_alive(&key, put, Instant::now(), &mut out),
                 Event::Act(key, bytes) => core.on_act(&key, &bytes, Instant::now(), &mut out),
+                Event::History(key, bytes) => core.on_history(&key, &bytes, &mut out),
                 Event::Stats(key, bytes) => core.on_stats(&key, &bytes, &mut out),
             },
         }
@@ -310,6 +317,8 @@ impl Io {
             }
         };
         let acts = s.declare_subscriber(net::all_acts(run)).callback(forward(Event::Act)).await.map_err(z)?;
+        let histories =
+            s.declare_subscriber(net::all_histories(run)).callback(forward(Event::History)).await.map_err(z)?;
         let stats = s.declare_subscriber(net::all_stats(run)).callback(forward(Event::Stats)).await.map_err(z)?;
         let alive_tx = tx.clone();
         let alive = net::watch_alive(s, run, move |key, put| {
@@ -318,7 +327,7 @@ impl Io {
         .await
         .map_err(z)?;
         let token = s.liveliness().declare_token(net::alive(run, Member::World)).await.map_err(z)?;
-        Ok(Self { world, metrics, view, _subs: vec![acts, stats], _alive: alive, _token: token })
+        Ok(Self { world, metrics, view, _subs: vec![acts, histories, stats], _alive: alive, _token: token })
     }
 
     async fn send(&self, robot: RobotId, bytes: Vec<u8>) -> Result<()> {

@@ -29,6 +29,11 @@ use self::fleet::{LEAVE_AFTER_END, Watch, describe, kill_frozen, reap_agents};
 
 mod fleet;
 
+/// A robot waits this much longer than the world's history wait before it decides without the
+/// world's delivery of its teammates' histories (the world hands them out by its own wait; this
+/// only covers a delivery lost with a dropped connection).
+const ROBOT_WAIT_MARGIN_MS: u64 = 500;
+
 #[derive(Debug, Clone, Args)]
 pub struct RunCmdArgs {
     #[command(flatten)]
@@ -66,9 +71,9 @@ pub struct RunCmdArgs {
     /// this long (raise it for large teams on few cores, where a busy process can miss it)
     #[arg(long, default_value_t = 1000)]
     pub lease_ms: u64,
-    /// How long each robot waits for its linked teammates' histories before deciding without
-    /// them (a decision without one can differ from `marlas sim`; raise it with --deadline-ms
-    /// for large teams on few cores)
+    /// How long after a tick starts the world waits for the robots' histories before handing
+    /// each robot the ones that arrived (a decision without one can differ from `marlas sim`;
+    /// raise it with --deadline-ms for large teams on few cores)
     #[arg(long, default_value_t = 1000)]
     pub history_wait_ms: u64,
     /// Every robot publishes its beliefs each tick, for `marlas watch --robot I` (a debug
@@ -233,6 +238,7 @@ fn start_coordinator(
         .arg("--out")
         .arg(&args.out)
         .args(["--deadline-ms", &args.deadline_ms.to_string()])
+        .args(["--history-wait-ms", &args.history_wait_ms.to_string()])
         .args(args.gif.flags())
         .args(["--listen", c.endpoint, "--exit-on-stdin-eof"])
         .args(args.strict.then_some("--strict"))
@@ -389,7 +395,7 @@ fn start_agents(
         let mut a = Command::new(agent_bin);
         a.args(["--id", &i.to_string(), "--run", name, "--connect", tree.endpoint_of(i)])
             .args(["--lease-ms", &args.lease_ms.to_string()])
-            .args(["--history-wait-ms", &args.history_wait_ms.to_string()])
+            .args(["--history-wait-ms", &(args.history_wait_ms + ROBOT_WAIT_MARGIN_MS).to_string()])
             .stdin(Stdio::null())
             .stdout(Stdio::null());
         if args.agent_mode != Mode::Client {
