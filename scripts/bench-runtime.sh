@@ -6,10 +6,11 @@
 #
 #   scripts/bench-runtime.sh            # N = 5 on 30x30 and N = 20 on 80x80
 #   REPEAT=5 scripts/bench-runtime.sh   # best of 5 instead of 3
+#   NO_BUILD=1 BIN=dir scripts/bench-runtime.sh   # the binaries already built in dir
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --workspace --bins --quiet
-bin=target/release
+[ -n "${NO_BUILD:-}" ] || cargo build --release --workspace --bins --quiet
+bin=${BIN:-target/release}
 repeat=${REPEAT:-3}
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
