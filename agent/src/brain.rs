@@ -130,6 +130,8 @@ pub struct Brain {
     mates: Vec<Cell>,
     /// The decision-time search's buffers (`Rules::search`).
     search: crate::baselines::lookahead::Scratch,
+    /// The tracked teammates' beliefs on the planners' window, refilled each decision.
+    mates_on_window: crate::baselines::lookahead::MatesOnWindow,
 }
 
 impl Brain {
@@ -146,16 +148,8 @@ impl Brain {
         if usize::from(id) >= cfg.agents {
             return Err(SetupError::BadId { id, agents: cfg.agents });
         }
-        if setup.starts.len() != cfg.agents {
-            return Err(SetupError::Starts { starts: setup.starts.len(), agents: cfg.agents });
-        }
-        if let Some(&c) = setup.starts.iter().find(|c| !grid.contains(i64::from(c.row), i64::from(c.col))) {
-            return Err(SetupError::StartOutside(c));
-        }
         let walls = Walls::of(&setup.prior);
-        if let Some(&c) = setup.starts.iter().find(|&&c| !walls.passable(c)) {
-            return Err(SetupError::StartOnWall(c));
-        }
+        check_starts(&setup.starts, cfg.agents, &walls)?;
         let every = checkpoint_interval(cfg.history_len, cfg.agents.saturating_sub(1), grid.cells());
         let mate = |j: RobotId| Teammate::new(j, grid, setup.starts[usize::from(j)], cfg.history_len);
         let teammates = (0..cfg.agents as RobotId)
@@ -211,6 +205,7 @@ impl Brain {
             split: false,
             mates: Vec::new(),
             search: Default::default(),
+            mates_on_window: Default::default(),
         })
     }
 
@@ -449,13 +444,13 @@ impl Brain {
                 planned.unwrap_or_else(|| greedy(&self.walls, self.map.fhat(), self.own, &mut self.rng))
             }
             Controller::Lookahead(scratch) => {
-                let mates = tracked_beliefs(&self.teammates, self.grid, self.own, self.lookahead_depth);
+                self.mates_on_window.fill(&self.teammates, self.grid, self.own, self.lookahead_depth);
                 let planned = crate::baselines::lookahead::plan(
                     &self.walls,
                     self.map.fhat(),
                     self.own,
                     self.id,
-                    mates.iter().map(|(id, b)| (*id, b.as_slice())),
+                    self.mates_on_window.iter(),
                     self.lookahead_depth,
                     self.cfg.gamma,
                     scratch,
@@ -481,18 +476,18 @@ impl Brain {
         if !on {
             return *p;
         }
-        let mates = tracked_beliefs(&self.teammates, self.grid, self.own, self.cfg.rules.search_depth);
+        self.mates_on_window.fill(&self.teammates, self.grid, self.own, self.cfg.rules.search_depth);
         let values = crate::baselines::lookahead::first_values(
             &self.walls,
             self.map.fhat(),
             self.own,
             self.id,
-            mates.iter().map(|(id, b)| (*id, b.as_slice())),
+            self.mates_on_window.iter(),
             self.cfg.rules.search_depth,
             self.cfg.gamma,
             &mut self.search,
         );
-        let best = f64::from(self.map.fhat().iter().copied().fold(0.0f32, f32::max));
+        let best = f64::from(crate::guard::largest(self.map.fhat()));
         let scale = crate::search::value_cap(best, self.cfg.gamma, self.cfg.rules.search_depth);
         crate::search::reweight(p, &values, self.cfg.rules.search, scale)
     }
@@ -523,30 +518,19 @@ impl Brain {
     }
 }
 
-/// The beliefs of the teammates still tracked (the planners do not plan around the others) that
-/// a depth-`depth` plan from `own` can meet, each on the plan's window
-/// ([`crate::baselines::lookahead::window`]): a belief that is 0 on every cell within `2 depth`
-/// moves adds nothing to the plan, so it is not copied.
-fn tracked_beliefs(teammates: &[Teammate], grid: Grid, own: Cell, depth: u32) -> Vec<(RobotId, Vec<f32>)> {
-    let reach = 2 * depth.clamp(1, crate::baselines::lookahead::MAX_DEPTH) as usize;
-    let near = |at: u16, span: std::ops::Range<usize>| {
-        let at = usize::from(at);
-        span.start <= at + reach && at < span.end + reach
-    };
-    let (rows, cols) = crate::baselines::lookahead::window(grid, own, depth);
-    teammates
-        .iter()
-        .filter(|m| m.tracked())
-        .filter(|m| {
-            let (r, c) = m.support();
-            near(own.row, r) && near(own.col, c)
-        })
-        .map(|m| {
-            let mut b = Vec::new();
-            m.belief_on(rows.clone(), cols.clone(), &mut b);
-            (m.id, b)
-        })
-        .collect()
+/// One start cell per robot, each on the grid and off the walls.
+fn check_starts(starts: &[Cell], agents: usize, walls: &Walls) -> Result<(), SetupError> {
+    let grid = walls.grid();
+    if starts.len() != agents {
+        return Err(SetupError::Starts { starts: starts.len(), agents });
+    }
+    if let Some(&c) = starts.iter().find(|c| !grid.contains(i64::from(c.row), i64::from(c.col))) {
+        return Err(SetupError::StartOutside(c));
+    }
+    match starts.iter().find(|&&c| !walls.passable(c)) {
+        Some(&c) => Err(SetupError::StartOnWall(c)),
+        None => Ok(()),
+    }
 }
 
 /// The best-valued neighbouring cell of the belief map, ties broken at random; neighbours off

@@ -152,8 +152,6 @@ impl Corners {
 #[derive(Debug, Clone, Default)]
 pub struct FeatureScratch {
     corners: Corners,
-    /// Per cell, the least squared distance from any teammate ([`claim`]).
-    nearest: Nearest,
     /// F_hat weighted by who reaches each cell first ([`claim`], the territory weight).
     claimed: Vec<f32>,
 }
@@ -188,13 +186,13 @@ pub fn extract_territory(
     if teammates.is_empty() {
         return extract(grid, fhat, team, own, scratch, out);
     }
-    let FeatureScratch { corners, nearest, claimed } = scratch;
-    claim(grid, fhat, own, teammates, yielded, nearest, claimed);
+    let FeatureScratch { corners, claimed } = scratch;
+    claim(grid, fhat, own, teammates, yielded, claimed);
     extract_with(corners, grid, claimed, team, own, out);
     if grid.cells() > KEEP_CLAIM_CELLS {
         // Two full grids per robot: on a large survey area they are given back after every
         // decision (hundreds of brains in one process would otherwise hold them all).
-        (*nearest, *claimed) = (Nearest::default(), Vec::new());
+        *claimed = Vec::new();
     }
 }
 
@@ -223,99 +221,67 @@ fn extract_with(corners: &mut Corners, grid: Grid, fhat: &[f32], team: &[f32], o
 /// Fills `out` with F_hat weighted by who reaches each cell first: 1 where this robot at `own`
 /// is nearer in straight-line distance than every teammate in `teammates` (or none is known),
 /// `yielded` where a teammate is nearer, and halfway between the two on a tie. Distances ignore
-/// walls. O(N x cells). The key is the squared distance, one integer per cell, on u16 rows where
-/// it fits (grids whose squared diagonal is at most 65535, sides up to 181) so that the row
-/// loops vectorise best, on i32 rows otherwise.
-pub fn claim(
-    grid: Grid,
-    fhat: &[f32],
-    own: Cell,
-    teammates: &[Cell],
-    yielded: f32,
-    nearest: &mut Nearest,
-    out: &mut Vec<f32>,
-) {
-    let (y, Nearest { small, wide }) = (yielded, nearest);
-    let (h, w) = (grid.h as u32, grid.w as u32);
-    if (h - 1) * (h - 1) + (w - 1) * (w - 1) <= u32::from(u16::MAX) {
-        claim_by(grid, fhat, own, teammates, y, |dr: u16, dc| dr * dr + dc * dc, small, out)
-    } else {
-        claim_by(grid, fhat, own, teammates, y, |dr: i32, dc| dr * dr + dc * dc, wide, out)
-    }
-}
-
-/// Per cell, the least key from any teammate ([`claim`]): u16 rows where the key fits, i32 rows
-/// otherwise.
-#[derive(Debug, Clone, Default)]
-pub struct Nearest {
-    small: Vec<u16>,
-    wide: Vec<i32>,
-}
-
-/// A key type of [`claim`]'s rows: the row and column offsets of a cell, and "no teammate".
-trait Key: Copy + Ord {
-    const FAR: Self;
-    fn offset(a: u16, b: u16) -> Self;
-}
-
-impl Key for u16 {
-    const FAR: Self = u16::MAX;
-    #[inline(always)]
-    fn offset(a: u16, b: u16) -> Self {
-        a.abs_diff(b)
-    }
-}
-
-impl Key for i32 {
-    const FAR: Self = i32::MAX;
-    #[inline(always)]
-    fn offset(a: u16, b: u16) -> Self {
-        (i32::from(a) - i32::from(b)).abs()
-    }
-}
-
-/// [`claim`] with the key inlined into the row loops (one copy per key type).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn claim_by<K: Key>(
-    grid: Grid,
-    fhat: &[f32],
-    own: Cell,
-    teammates: &[Cell],
-    yielded: f32,
-    key: impl Fn(K, K) -> K,
-    nearest: &mut Vec<K>,
-    out: &mut Vec<f32>,
-) {
+/// walls.
+///
+/// O(N x rows + cells): teammate m is at least as near to cell (r, c) as the robot exactly when
+/// d_m^2 - d_own^2 <= 0, and along a row that difference is linear in c (the bisector of the two),
+/// so each teammate takes a half-line of the row (or all or none of it), the robot keeps the one
+/// interval where no teammate is nearer, and ties lie on its ends or fill it (a teammate on the
+/// robot's own column offset). Exact integer arithmetic: the same weights as comparing squared
+/// distances cell by cell.
+pub fn claim(grid: Grid, fhat: &[f32], own: Cell, teammates: &[Cell], yielded: f32, out: &mut Vec<f32>) {
     let (h, w) = (grid.h, grid.w);
-    nearest.clear();
-    nearest.resize(h * w, K::FAR);
-    for m in teammates {
-        for r in 0..h {
-            let dr = K::offset(r as u16, m.row);
-            let row = &mut nearest[r * w..(r + 1) * w];
-            for (c, n) in row.iter_mut().enumerate() {
-                *n = (*n).min(key(dr, K::offset(c as u16, m.col)));
-            }
-        }
-    }
     out.clear();
     out.resize(h * w, 0.0);
     let tie = 0.5 * (1.0 + yielded);
+    let (or, oc) = (i64::from(own.row), i64::from(own.col));
+    let mut zeros: Vec<usize> = Vec::with_capacity(teammates.len());
     for r in 0..h {
-        let dr = K::offset(r as u16, own.row);
-        let cells = r * w..(r + 1) * w;
-        let row = out[cells.clone()].iter_mut().zip(&fhat[cells.clone()]).zip(&nearest[cells]);
-        for (c, ((o, &f), &n)) in row.enumerate() {
-            let me = key(dr, K::offset(c as u16, own.col));
-            let weight = if me < n {
-                1.0
-            } else if me == n {
-                tie
-            } else {
-                yielded
-            };
-            *o = f * weight;
+        let ri = r as i64;
+        // Columns lo..=hi are where no teammate is nearer; `all_tie`: some teammate is exactly as
+        // near on the whole row; `zeros`: single columns where one is exactly as near.
+        let (mut lo, mut hi, mut all_tie) = (0i64, w as i64 - 1, false);
+        zeros.clear();
+        for m in teammates {
+            let (mr, mc) = (i64::from(m.row), i64::from(m.col));
+            // d_m^2 - d_own^2 = a + b c along this row.
+            let a = (ri - mr) * (ri - mr) - (ri - or) * (ri - or) + mc * mc - oc * oc;
+            let b = -2 * (mc - oc);
+            match b.cmp(&0) {
+                std::cmp::Ordering::Equal if a < 0 => lo = w as i64,
+                std::cmp::Ordering::Equal if a == 0 => all_tie = true,
+                std::cmp::Ordering::Equal => {}
+                // Nearer for c < -a / b: the robot's side starts at the ceiling.
+                std::cmp::Ordering::Greater => {
+                    lo = lo.max((-a).div_euclid(b) + i64::from((-a).rem_euclid(b) != 0));
+                    if a % b == 0 {
+                        zeros.push((-a / b).clamp(-1, w as i64) as usize);
+                    }
+                }
+                // Nearer for c > a / |b|: the robot's side ends at the floor.
+                std::cmp::Ordering::Less => {
+                    hi = hi.min(a.div_euclid(-b));
+                    if a % b == 0 {
+                        zeros.push((a / -b).clamp(-1, w as i64) as usize);
+                    }
+                }
+            }
+        }
+        let row = &mut out[r * w..(r + 1) * w];
+        let f = &fhat[r * w..(r + 1) * w];
+        for (o, &v) in row.iter_mut().zip(f) {
+            *o = v * yielded;
+        }
+        if lo > hi {
+            continue;
+        }
+        let (lo, hi) = (lo as usize, hi as usize);
+        let weight = if all_tie { tie } else { 1.0 };
+        for (o, &v) in row[lo..=hi].iter_mut().zip(&f[lo..=hi]) {
+            *o = v * weight;
+        }
+        for &c in zeros.iter().filter(|&&c| (lo..=hi).contains(&c)) {
+            row[c] = f[c] * tie;
         }
     }
 }
@@ -461,9 +427,9 @@ mod territory_tests {
         // A 1x9 row: columns 0-2 the robot's, 3 a tie, 4-8 the teammate's.
         let g = Grid::new(1, 9);
         let fhat: Vec<f32> = (1..=9).map(|v| v as f32).collect();
-        let (mut nearest, mut out) = (Nearest::default(), Vec::new());
+        let mut out = Vec::new();
         for yielded in [0.0f32, 0.25, 1.0] {
-            claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, &mut nearest, &mut out);
+            claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 6)], yielded, &mut out);
             let tie = (1.0 + yielded) / 2.0;
             let want: Vec<f32> = fhat
                 .iter()
@@ -473,7 +439,7 @@ mod territory_tests {
             assert_eq!(out, want, "yielded {yielded}");
         }
         // No teammate: the map itself.
-        claim(g, &fhat, Cell::new(0, 0), &[], 0.0, &mut nearest, &mut out);
+        claim(g, &fhat, Cell::new(0, 0), &[], 0.0, &mut out);
         assert_eq!(out, fhat);
     }
 
@@ -482,9 +448,9 @@ mod territory_tests {
         // 8x8 of value 1, the robot at (0,0), yielded 0 (so a tie reads 0.5).
         let g = Grid::new(8, 8);
         let fhat = vec![1.0f32; 64];
-        let (mut nearest, mut out) = (Nearest::default(), Vec::new());
+        let mut out = Vec::new();
         let mut weight = |mate: Cell, cell: Cell| {
-            claim(g, &fhat, Cell::new(0, 0), &[mate], 0.0, &mut nearest, &mut out);
+            claim(g, &fhat, Cell::new(0, 0), &[mate], 0.0, &mut out);
             out[g.index(cell)]
         };
         // (3,3): 3 moves and a line of sqrt(18) from the robot; 4 moves and a line of 4 from a
@@ -497,14 +463,12 @@ mod territory_tests {
     }
 
     #[test]
-    fn line_keys_on_wide_rows_split_at_the_midpoint() {
-        // A 1x300 row's squared diagonal (299^2) does not fit u16, so the keys take i32 rows;
-        // column 100 of a robot at 0 and a teammate at 200 is a tie.
+    fn a_long_row_splits_at_the_midpoint() {
+        // Column 100 of a robot at 0 and a teammate at 200 is a tie.
         let g = Grid::new(1, 300);
         let fhat: Vec<f32> = (0..300).map(|k| 1.0 + k as f32).collect();
-        let (mut nearest, mut out) = (Nearest::default(), Vec::new());
-        claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 200)], 0.25, &mut nearest, &mut out);
-        assert!(nearest.small.is_empty() && nearest.wide.len() == 300, "the wide rows were used");
+        let mut out = Vec::new();
+        claim(g, &fhat, Cell::new(0, 0), &[Cell::new(0, 200)], 0.25, &mut out);
         let want: Vec<f32> = fhat
             .iter()
             .enumerate()
@@ -519,5 +483,55 @@ mod territory_tests {
             })
             .collect();
         assert_eq!(out, want);
+    }
+
+    /// The definition, cell by cell: compare squared straight-line distances.
+    fn claim_by_cells(grid: Grid, fhat: &[f32], own: Cell, teammates: &[Cell], yielded: f32) -> Vec<f32> {
+        let d = |a: Cell, r: usize, c: usize| {
+            let (dr, dc) = (a.row as i64 - r as i64, a.col as i64 - c as i64);
+            dr * dr + dc * dc
+        };
+        let tie = 0.5 * (1.0 + yielded);
+        (0..grid.cells())
+            .map(|k| {
+                let (r, c) = (k / grid.w, k % grid.w);
+                let (me, n) = (d(own, r, c), teammates.iter().map(|&m| d(m, r, c)).min().unwrap_or(i64::MAX));
+                fhat[k]
+                    * if me < n {
+                        1.0
+                    } else if me == n {
+                        tie
+                    } else {
+                        yielded
+                    }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_row_intervals_give_the_cell_by_cell_weights_bit_for_bit() {
+        use rand::{Rng as _, SeedableRng};
+        let mut rng = marlas_shared::rng::Rng::seed_from_u64(11);
+        let mut out = Vec::new();
+        for case in 0..400 {
+            let (h, w) = [(1, 9), (9, 1), (2, 300), (7, 7), (30, 30), (80, 80), (13, 41)][case % 7];
+            let g = Grid::new(h, w);
+            let cell = |rng: &mut marlas_shared::rng::Rng| g.cell_of(rng.random_range(0..g.cells()));
+            let own = cell(&mut rng);
+            let k = rng.random_range(0..12);
+            let mut mates: Vec<Cell> = (0..k).map(|_| cell(&mut rng)).collect();
+            if case % 5 == 0 {
+                mates.push(own);
+            }
+            if case % 3 == 0 && !mates.is_empty() {
+                mates.push(mates[0]);
+            }
+            let fhat: Vec<f32> = (0..g.cells()).map(|k| 0.5 + (k % 17) as f32 * 0.37).collect();
+            let yielded = [0.0f32, 0.25, 1.0][case % 3];
+            claim(g, &fhat, own, &mates, yielded, &mut out);
+            let want = claim_by_cells(g, &fhat, own, &mates, yielded);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out), bits(&want), "case {case}: {h}x{w}, own {own:?}, teammates {mates:?}");
+        }
     }
 }

@@ -115,10 +115,27 @@ impl StallGuard {
     }
 }
 
+/// The largest value of a belief map (0 for an empty or all-zero one): the same as folding
+/// `f32::max` from 0 over values that are never NaN, in eight independent lanes, so it
+/// vectorises (a planner reads it once per decision).
+pub fn largest(fhat: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let chunks = fhat.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (m, &x) in lanes.iter_mut().zip(c) {
+            if x > *m {
+                *m = x;
+            }
+        }
+    }
+    lanes.iter().chain(rest).fold(0.0f32, |m, &x| if x > m { x } else { m })
+}
+
 /// The nearest cell (in 8-connected moves) other than `own` whose belief is at least
 /// [`TARGET_SHARE`] of the largest; ties to the higher value, then the lower index.
 pub fn nearest_value(grid: Grid, fhat: &[f32], own: Cell) -> Option<Cell> {
-    let max = fhat.iter().copied().fold(0.0, f32::max);
+    let max = largest(fhat);
     if max <= EMPTY {
         return None;
     }
@@ -235,5 +252,14 @@ mod tests {
         fhat[g.index(Cell::new(0, 1))] = 0.05; // adjacent, but 5% of the max
         fhat[g.index(Cell::new(0, 5))] = 1.0;
         assert_eq!(nearest_value(g, &fhat, Cell::new(0, 0)), Some(Cell::new(0, 5)));
+    }
+
+    #[test]
+    fn the_largest_value_is_the_plain_maximum() {
+        for n in [0usize, 1, 7, 8, 9, 64, 6401] {
+            let v: Vec<f32> = (0..n).map(|k| ((k * 37 % 101) as f32 * 0.013).sin().abs()).collect();
+            assert_eq!(largest(&v).to_bits(), v.iter().copied().fold(0.0f32, f32::max).to_bits(), "{n}");
+        }
+        assert_eq!(largest(&[0.0, 0.0, 3.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 7.25]), 7.25);
     }
 }

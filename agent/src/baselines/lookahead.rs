@@ -94,7 +94,7 @@ pub fn plan<'a>(
     scratch: &mut Scratch,
 ) -> Option<Action> {
     let found = search(walls, fhat, own, me, mates, depth, gamma, scratch);
-    let max = fhat.iter().copied().fold(0.0f32, f32::max);
+    let max = crate::guard::largest(fhat);
     if found.best > 1e-6 * f64::from(max) {
         return found.first;
     }
@@ -182,14 +182,16 @@ fn free_map<'a>(
         }
         s.cum.clear();
         s.cum.resize(n, 0.0);
+        let lower = id < me;
         for k in 1..=d {
             step(&s.moves, &s.q, &mut s.next);
             std::mem::swap(&mut s.q, &mut s.next);
-            for x in 0..n {
+            let free = &mut s.free[(k - 1) * n..k * n];
+            for ((f, cum), &q) in free.iter_mut().zip(s.cum.iter_mut()).zip(&s.q) {
                 // first_j(x, k): at x before step k, or at step k with the lower id.
-                let first = if id < me { s.cum[x] + s.q[x] } else { s.cum[x] };
-                s.free[(k - 1) * n + x] *= 1.0 - first.min(1.0);
-                s.cum[x] += s.q[x];
+                let first = if lower { *cum + q } else { *cum };
+                *f *= 1.0 - first.min(1.0);
+                *cum += q;
             }
         }
     }
@@ -203,6 +205,45 @@ fn moves(walls: &Walls, win: &Window, to: &mut Vec<u32>) {
     for x in 0..win.cells() {
         let cell = Cell::new((win.r0 + x / win.width()) as u16, (win.c0 + x % win.width()) as u16);
         to.extend(Action::ALL.iter().map(|&a| win.local(walls.step(cell, a)).map_or(OUTSIDE, |y| y as u32)));
+    }
+}
+
+/// The beliefs of the teammates still tracked (the planners do not plan around the others) that
+/// a depth-`depth` plan from `own` can meet, each on the plan's [`window`], in one buffer kept
+/// between decisions: a belief that is 0 on every cell within `2 depth` moves adds nothing to the
+/// plan, so it is not copied.
+#[derive(Debug, Clone, Default)]
+pub struct MatesOnWindow {
+    ids: Vec<RobotId>,
+    values: Vec<f32>,
+    one: Vec<f32>,
+    cells: usize,
+}
+
+impl MatesOnWindow {
+    pub fn fill(&mut self, teammates: &[crate::teammates::Teammate], grid: Grid, own: Cell, depth: u32) {
+        let reach = 2 * depth.clamp(1, MAX_DEPTH) as usize;
+        let near = |at: u16, span: std::ops::Range<usize>| {
+            let at = usize::from(at);
+            span.start <= at + reach && at < span.end + reach
+        };
+        let (rows, cols) = window(grid, own, depth);
+        self.cells = rows.len() * cols.len();
+        self.ids.clear();
+        self.values.clear();
+        for m in teammates.iter().filter(|m| m.tracked()) {
+            let (r, c) = m.support();
+            if near(own.row, r) && near(own.col, c) {
+                m.belief_on(rows.clone(), cols.clone(), &mut self.one);
+                self.values.extend_from_slice(&self.one);
+                self.ids.push(m.id);
+            }
+        }
+    }
+
+    /// Each teammate's id and its belief on the window.
+    pub fn iter(&self) -> impl Iterator<Item = (RobotId, &[f32])> {
+        self.ids.iter().copied().zip(self.values.chunks_exact(self.cells.max(1)))
     }
 }
 
