@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Checks that two builds of `marlas` give byte-identical trajectories.csv and summary.json on a
-# set of simulations (controllers, sizes, team sizes, l, the reef field with a corner start):
+# set of simulations (controllers, sizes, team sizes, l, the reef field with a corner start, two
+# rasters with nodata cells):
 #
 #   scripts/sim-identity.sh /path/to/old/marlas target/release/marlas
 #
@@ -37,5 +38,14 @@ if [ -f "$reef" ]; then
     run "40-80x80-reef-corner" --agents 40 --size 80x80 --field "$reef" --start corner --seed 3
     run "8-40x40-reef" --agents 8 --size 40x40 --field "$reef" --seed 5
 fi
+# Fields with nodata cells (walls), where the move rule and the planners' move tables matter.
+data=$(dirname "$reef")
+for f in meuse_rd.tif lux_elev_wgs84.tif; do
+    if [ -f "$data/$f" ]; then
+        for c in marlas lookahead; do
+            run "10-$f-$c" --agents 10 --field "$data/$f" --controller "$c" --seed 4
+        done
+    fi
+done
 echo "identical: $same of $total"
 [ "$same" -eq "$total" ]

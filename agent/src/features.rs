@@ -231,7 +231,7 @@ fn extract_with(corners: &mut Corners, grid: Grid, fhat: &[f32], team: &[f32], o
 /// distances cell by cell.
 pub fn claim(grid: Grid, fhat: &[f32], own: Cell, teammates: &[Cell], yielded: f32, out: &mut Vec<f32>) {
     let (h, w) = (grid.h, grid.w);
-    out.clear();
+    // Every cell is written below: no clearing pass.
     out.resize(h * w, 0.0);
     let tie = 0.5 * (1.0 + yielded);
     let (or, oc) = (i64::from(own.row), i64::from(own.col));
@@ -247,24 +247,31 @@ pub fn claim(grid: Grid, fhat: &[f32], own: Cell, teammates: &[Cell], yielded: f
             // d_m^2 - d_own^2 = a + b c along this row.
             let a = (ri - mr) * (ri - mr) - (ri - or) * (ri - or) + mc * mc - oc * oc;
             let b = -2 * (mc - oc);
-            match b.cmp(&0) {
-                std::cmp::Ordering::Equal if a < 0 => lo = w as i64,
-                std::cmp::Ordering::Equal if a == 0 => all_tie = true,
-                std::cmp::Ordering::Equal => {}
+            let zero = match b.cmp(&0) {
+                std::cmp::Ordering::Equal => {
+                    lo = if a < 0 { w as i64 } else { lo };
+                    all_tie |= a == 0;
+                    None
+                }
                 // Nearer for c < -a / b: the robot's side starts at the ceiling.
                 std::cmp::Ordering::Greater => {
-                    lo = lo.max((-a).div_euclid(b) + i64::from((-a).rem_euclid(b) != 0));
-                    if a % b == 0 {
-                        zeros.push((-a / b).clamp(-1, w as i64) as usize);
-                    }
+                    let (q, rem) = ((-a).div_euclid(b), (-a).rem_euclid(b));
+                    lo = lo.max(q + i64::from(rem != 0));
+                    (rem == 0).then_some(q)
                 }
                 // Nearer for c > a / |b|: the robot's side ends at the floor.
                 std::cmp::Ordering::Less => {
-                    hi = hi.min(a.div_euclid(-b));
-                    if a % b == 0 {
-                        zeros.push((a / -b).clamp(-1, w as i64) as usize);
-                    }
+                    let (q, rem) = (a.div_euclid(-b), a.rem_euclid(-b));
+                    hi = hi.min(q);
+                    (rem == 0).then_some(q)
                 }
+            };
+            if lo > hi {
+                // A teammate is nearer on the whole row: nothing else changes it.
+                break;
+            }
+            if let Some(c) = zero.filter(|&c| (0..w as i64).contains(&c)) {
+                zeros.push(c as usize);
             }
         }
         let row = &mut out[r * w..(r + 1) * w];

@@ -27,7 +27,7 @@ pub const MAX_DEPTH: u32 = 5;
 /// Reusable buffers for one robot's planning.
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
-    /// free[(k-1) * cells + x] over the window.
+    /// free[(k-1) * cells + x] over the window, then the gains of entering each cell ([`gains`]).
     free: Vec<f64>,
     q: Vec<f64>,
     next: Vec<f64>,
@@ -136,14 +136,12 @@ fn search<'a, 's>(
     let win = Window::around(grid, own, 2 * d);
     moves(walls, &win, &mut scratch.moves);
     free_map(&win, me, mates, d, scratch);
+    gains(grid, fhat, &win, d, gamma, &mut scratch.free);
     let own_at = win.local(own).expect("the window is centred on the robot") as u32;
     let mut search = Search {
-        grid,
-        fhat,
         win,
         own: own_at,
-        gamma,
-        free: &scratch.free,
+        gains: &scratch.free,
         moves: &scratch.moves,
         best: f64::NEG_INFINITY,
         first: None,
@@ -158,6 +156,22 @@ fn search<'a, 's>(
         }
     }
     search
+}
+
+/// Turns free(x, k) into the gain of entering window cell x at step k, gamma^(k-1) F_hat(x)
+/// free(x, k) (the same product a sequence's score adds, made once per cell and step).
+fn gains(grid: Grid, fhat: &[f32], win: &Window, d: usize, gamma: f64, free: &mut [f64]) {
+    let n = win.cells();
+    for k in 1..=d {
+        let g = gamma.powi(k as i32 - 1);
+        let mut x = (k - 1) * n;
+        for r in win.r0..win.r1 {
+            for &v in &fhat[r * grid.w + win.c0..r * grid.w + win.c1] {
+                free[x] *= g * f64::from(v);
+                x += 1;
+            }
+        }
+    }
 }
 
 /// Fills `scratch.free` with free(x, k) for k = 1..=d over the window.
@@ -202,9 +216,20 @@ fn free_map<'a>(
 /// [`OUTSIDE`]. Made once per decision and shared by every teammate's prediction.
 fn moves(walls: &Walls, win: &Window, to: &mut Vec<u32>) {
     to.clear();
-    for x in 0..win.cells() {
-        let cell = Cell::new((win.r0 + x / win.width()) as u16, (win.c0 + x % win.width()) as u16);
-        to.extend(Action::ALL.iter().map(|&a| win.local(walls.step(cell, a)).map_or(OUTSIDE, |y| y as u32)));
+    to.reserve(8 * win.cells());
+    let grid = walls.grid();
+    let (last_r, last_c) = (grid.h as i64 - 1, grid.w as i64 - 1);
+    let deltas = Action::ALL.map(|a| a.delta());
+    for r in win.r0..win.r1 {
+        for c in win.c0..win.c1 {
+            for &(dr, dc) in &deltas {
+                // `Walls::step`: the clamped move, or the cell itself when that is a wall.
+                let (tr, tc) = ((r as i64 + dr).clamp(0, last_r) as usize, (c as i64 + dc).clamp(0, last_c) as usize);
+                let (tr, tc) = if walls.passable_index(tr * grid.w + tc) { (tr, tc) } else { (r, c) };
+                let inside = (win.r0..win.r1).contains(&tr) && (win.c0..win.c1).contains(&tc);
+                to.push(if inside { ((tr - win.r0) * win.width() + (tc - win.c0)) as u32 } else { OUTSIDE });
+            }
+        }
     }
 }
 
@@ -255,26 +280,26 @@ const OUTSIDE: u32 = u32::MAX;
 fn step(to: &[u32], q: &[f64], out: &mut Vec<f64>) {
     out.clear();
     out.resize(q.len(), 0.0);
-    for (x, &m) in q.iter().enumerate() {
+    for (&m, moves) in q.iter().zip(to.chunks_exact(8)) {
         if m == 0.0 {
             continue;
         }
-        for &y in &to[8 * x..8 * x + 8] {
-            if y != OUTSIDE {
-                out[y as usize] += m / 8.0;
+        let share = m / 8.0;
+        // OUTSIDE is past every window index: one check drops it and bounds the index.
+        for &y in moves {
+            if let Some(o) = out.get_mut(y as usize) {
+                *o += share;
             }
         }
     }
 }
 
 struct Search<'a> {
-    grid: Grid,
-    fhat: &'a [f32],
     win: Window,
     /// The robot's cell, as a window index.
     own: u32,
-    gamma: f64,
-    free: &'a [f64],
+    /// gains[(k-1) * cells + x]: what entering window cell x at step k adds ([`gains`]).
+    gains: &'a [f64],
     /// The window's move table ([`moves`]).
     moves: &'a [u32],
     best: f64,
@@ -291,14 +316,7 @@ impl Search<'_> {
         let to = self.moves[8 * from as usize + a.index()];
         debug_assert_ne!(to, OUTSIDE, "a cell within depth moves of the robot is in its window");
         let fresh = to != self.own && !path.contains(&to);
-        let gain = if fresh && to != OUTSIDE {
-            let x = to as usize;
-            let (r, c) = (self.win.r0 + x / self.win.width(), self.win.c0 + x % self.win.width());
-            let v = f64::from(self.fhat[r * self.grid.w + c]);
-            self.gamma.powi(k as i32 - 1) * v * self.free[(k - 1) * self.win.cells() + x]
-        } else {
-            0.0
-        };
+        let gain = if fresh && to != OUTSIDE { self.gains[(k - 1) * self.win.cells() + to as usize] } else { 0.0 };
         let score = score + gain;
         if k == d {
             let v = &mut self.values[first.index()];
