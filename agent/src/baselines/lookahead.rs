@@ -19,6 +19,8 @@
 //! robot heads for the nearest cell its belief still values ([`crate::guard::nearest_value`]),
 //! so the planner never parks on consumed cells while value is left elsewhere.
 
+use std::ops::Range;
+
 use marlas_shared::{Action, Cell, Grid, RobotId, Walls};
 
 /// The largest depth accepted (8^depth sequences per decision).
@@ -32,8 +34,10 @@ pub struct Scratch {
     q: Vec<f64>,
     next: Vec<f64>,
     cum: Vec<f64>,
-    /// The window's move table ([`moves`]).
+    /// The window's move table ([`moves`]), and the window shape it was made for when the
+    /// grid has no walls.
     moves: Vec<u32>,
+    moves_for: Option<[usize; 6]>,
 }
 
 /// A rectangle of the grid, rows [r0, r1) and columns [c0, c1).
@@ -62,6 +66,13 @@ impl Window {
 
     fn cells(&self) -> usize {
         (self.r1 - self.r0) * self.width()
+    }
+
+    /// The window rows and columns (window coordinates) within `radius` moves of window cell
+    /// `x`.
+    fn within(&self, x: usize, radius: usize) -> (Range<usize>, Range<usize>) {
+        let (r, c, h, w) = (x / self.width(), x % self.width(), self.r1 - self.r0, self.width());
+        (r.saturating_sub(radius)..(r + radius + 1).min(h), c.saturating_sub(radius)..(c + radius + 1).min(w))
     }
 
     fn local(&self, cell: Cell) -> Option<usize> {
@@ -134,10 +145,23 @@ fn search<'a, 's>(
     let grid = walls.grid();
     let d = depth.clamp(1, MAX_DEPTH) as usize;
     let win = Window::around(grid, own, 2 * d);
-    moves(walls, &win, &mut scratch.moves);
-    free_map(&win, me, mates, d, scratch);
-    gains(grid, fhat, &win, d, gamma, &mut scratch.free);
+    // Without walls the table depends only on the window's size and which grid edges it
+    // touches (where moves clamp): most decisions reuse the last one.
+    let key = [
+        win.r1 - win.r0,
+        win.width(),
+        usize::from(win.r0 == 0),
+        usize::from(win.r1 == grid.h),
+        usize::from(win.c0 == 0),
+        usize::from(win.c1 == grid.w),
+    ];
+    if walls.any() || scratch.moves_for != Some(key) {
+        moves(walls, &win, &mut scratch.moves);
+        scratch.moves_for = (!walls.any()).then_some(key);
+    }
     let own_at = win.local(own).expect("the window is centred on the robot") as u32;
+    free_map(&win, own_at as usize, me, mates, d, scratch);
+    gains(grid, fhat, &win, d, gamma, &mut scratch.free);
     let mut search = Search {
         win,
         own: own_at,
@@ -174,9 +198,11 @@ fn gains(grid: Grid, fhat: &[f32], win: &Window, d: usize, gamma: f64, free: &mu
     }
 }
 
-/// Fills `scratch.free` with free(x, k) for k = 1..=d over the window.
+/// Fills `scratch.free` with free(x, k) for k = 1..=d over the window, where a plan from window
+/// cell `own` can read it (within k moves at step k; elsewhere the values are not used).
 fn free_map<'a>(
     win: &Window,
+    own: usize,
     me: RobotId,
     mates: impl Iterator<Item = (RobotId, &'a [f32])>,
     d: usize,
@@ -198,7 +224,10 @@ fn free_map<'a>(
         s.cum.resize(n, 0.0);
         let lower = id < me;
         for k in 1..=d {
-            step(&s.moves, &s.q, &mut s.next);
+            // Step k is read within 2d - k moves of the robot (step d itself within d), so its
+            // sources are the cells within 2d - k + 1.
+            let (rows, cols) = win.within(own, 2 * d + 1 - k);
+            step(&s.moves, &s.q, &mut s.next, win.width(), rows, cols);
             std::mem::swap(&mut s.q, &mut s.next);
             let free = &mut s.free[(k - 1) * n..k * n];
             for ((f, cum), &q) in free.iter_mut().zip(s.cum.iter_mut()).zip(&s.q) {
@@ -275,20 +304,24 @@ impl MatesOnWindow {
 /// A move that leaves the window ([`moves`]).
 const OUTSIDE: u32 = u32::MAX;
 
-/// One random-walk step inside the window by the move table `to` ([`moves`]); mass leaving the
-/// window is dropped (it cannot come back to a candidate cell in time).
-fn step(to: &[u32], q: &[f64], out: &mut Vec<f64>) {
+/// One random-walk step inside the window by the move table `to` ([`moves`]) from the cells of
+/// window rows `rows` and columns `cols` (a window `width` wide); mass leaving the window is
+/// dropped (it cannot come back to a candidate cell in time).
+fn step(to: &[u32], q: &[f64], out: &mut Vec<f64>, width: usize, rows: Range<usize>, cols: Range<usize>) {
     out.clear();
     out.resize(q.len(), 0.0);
-    for (&m, moves) in q.iter().zip(to.chunks_exact(8)) {
-        if m == 0.0 {
-            continue;
-        }
-        let share = m / 8.0;
-        // OUTSIDE is past every window index: one check drops it and bounds the index.
-        for &y in moves {
-            if let Some(o) = out.get_mut(y as usize) {
-                *o += share;
+    for r in rows {
+        let (a, b) = (r * width + cols.start, r * width + cols.end);
+        for (&m, moves) in q[a..b].iter().zip(to[8 * a..8 * b].chunks_exact(8)) {
+            if m == 0.0 {
+                continue;
+            }
+            let share = m / 8.0;
+            // OUTSIDE is past every window index: one check drops it and bounds the index.
+            for &y in moves {
+                if let Some(o) = out.get_mut(y as usize) {
+                    *o += share;
+                }
             }
         }
     }
@@ -473,16 +506,34 @@ mod tests {
         let far = local(&far);
         let mut s = Scratch::default();
         moves(&Walls::none(g), &win, &mut s.moves);
-        free_map(&win, 1, [(0u16, &far[..])].into_iter(), 3, &mut s);
+        let at = win.local(own).unwrap();
+        free_map(&win, at, 1, [(0u16, &far[..])].into_iter(), 3, &mut s);
         assert!(s.free.iter().all(|&v| v == 1.0));
         let mut near = flat(g, 0.0);
         near[g.index(Cell::new(12, 14))] = 1.0;
         let near = local(&near);
-        free_map(&win, 1, [(0u16, &near[..])].into_iter(), 3, &mut s);
+        free_map(&win, at, 1, [(0u16, &near[..])].into_iter(), 3, &mut s);
         let n = win.cells();
         let x = win.local(Cell::new(12, 13)).unwrap();
         // Lower id: at (12, 13) at step 1 with probability 1/8.
         assert!((s.free[x] - (1.0 - 0.125)).abs() < 1e-12);
         assert!(s.free[n + x] < s.free[x]);
+    }
+
+    #[test]
+    fn a_kept_move_table_scores_as_a_fresh_one_at_edges_corners_and_inside() {
+        let g = Grid::new(20, 17);
+        let walls = Walls::none(g);
+        let fhat: Vec<f32> = (0..g.cells()).map(|k| ((k * 7919) % 101) as f32 / 100.0).collect();
+        let mate: Vec<f32> = vec![0.01; 13 * 13];
+        let mut kept = Scratch::default();
+        for k in 0..g.cells() {
+            let own = g.cell_of((k * 37) % g.cells());
+            let (rows, cols) = window(g, own, 3);
+            let belief = &mate[..rows.len() * cols.len()];
+            let run = |s: &mut Scratch| first_values(&walls, &fhat, own, 1, [(0u16, belief)].into_iter(), 3, 0.9, s);
+            let (a, b) = (run(&mut kept), run(&mut Scratch::default()));
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "at {own:?}");
+        }
     }
 }
