@@ -160,7 +160,8 @@ fn search<'a, 's>(
         scratch.moves_for = (!walls.any()).then_some(key);
     }
     let own_at = win.local(own).expect("the window is centred on the robot") as u32;
-    free_map(&win, own_at as usize, me, mates, d, scratch);
+    let open = !walls.any() && win.r0 > 0 && win.c0 > 0 && win.r1 < grid.h && win.c1 < grid.w;
+    free_map(&win, own_at as usize, open, me, mates, d, scratch);
     gains(grid, fhat, &win, d, gamma, &mut scratch.free);
     let mut search = Search {
         win,
@@ -200,9 +201,13 @@ fn gains(grid: Grid, fhat: &[f32], win: &Window, d: usize, gamma: f64, free: &mu
 
 /// Fills `scratch.free` with free(x, k) for k = 1..=d over the window, where a plan from window
 /// cell `own` can read it (within k moves at step k; elsewhere the values are not used).
+/// `open`: the grid has no walls and the window lies 2d around the robot without touching a grid
+/// edge, so every move is to the neighbour it points at ([`gather_step`]).
+#[allow(clippy::too_many_arguments)]
 fn free_map<'a>(
     win: &Window,
     own: usize,
+    open: bool,
     me: RobotId,
     mates: impl Iterator<Item = (RobotId, &'a [f32])>,
     d: usize,
@@ -226,8 +231,13 @@ fn free_map<'a>(
         for k in 1..=d {
             // Step k is read within 2d - k moves of the robot (step d itself within d), so its
             // sources are the cells within 2d - k + 1.
-            let (rows, cols) = win.within(own, 2 * d + 1 - k);
-            step(&s.moves, &s.q, &mut s.next, win.width(), rows, cols);
+            if open {
+                let (rows, cols) = win.within(own, 2 * d - k);
+                gather_step(&s.q, &mut s.next, win.width(), rows, cols);
+            } else {
+                let (rows, cols) = win.within(own, 2 * d + 1 - k);
+                step(&s.moves, &s.q, &mut s.next, win.width(), rows, cols);
+            }
             std::mem::swap(&mut s.q, &mut s.next);
             let free = &mut s.free[(k - 1) * n..k * n];
             for ((f, cum), &q) in free.iter_mut().zip(s.cum.iter_mut()).zip(&s.q) {
@@ -327,6 +337,26 @@ fn step(to: &[u32], q: &[f64], out: &mut Vec<f64>, width: usize, rows: Range<usi
     }
 }
 
+/// [`step`] where every move goes to the neighbour it points at (no walls, no clamping), for the
+/// targets in window rows `rows` and columns `cols`, which lie at least one cell inside the
+/// window: each sums its eight neighbours' shares in the order the scatter adds them (row-major
+/// sources), so the values are the same bits; a zero share the scatter skips adds +0.
+fn gather_step(q: &[f64], out: &mut Vec<f64>, width: usize, rows: Range<usize>, cols: Range<usize>) {
+    out.clear();
+    out.resize(q.len(), 0.0);
+    for r in rows {
+        let (up, mid, down) =
+            (&q[(r - 1) * width..r * width], &q[r * width..(r + 1) * width], &q[(r + 1) * width..(r + 2) * width]);
+        for c in cols.clone() {
+            let mut acc = 0.0;
+            for v in [up[c - 1], up[c], up[c + 1], mid[c - 1], mid[c + 1], down[c - 1], down[c], down[c + 1]] {
+                acc += v / 8.0;
+            }
+            out[r * width + c] = acc;
+        }
+    }
+}
+
 struct Search<'a> {
     win: Window,
     /// The robot's cell, as a window index.
@@ -347,193 +377,46 @@ impl Search<'_> {
     #[allow(clippy::too_many_arguments)]
     fn descend(&mut self, a: Action, from: u32, k: usize, d: usize, score: f64, path: &mut Vec<u32>, first: Action) {
         let to = self.moves[8 * from as usize + a.index()];
-        debug_assert_ne!(to, OUTSIDE, "a cell within depth moves of the robot is in its window");
-        let fresh = to != self.own && !path.contains(&to);
-        let gain = if fresh && to != OUTSIDE { self.gains[(k - 1) * self.win.cells() + to as usize] } else { 0.0 };
-        let score = score + gain;
+        let score = score + self.gain(to, k, path);
         if k == d {
-            let v = &mut self.values[first.index()];
-            *v = v.max(score);
-            // Strictly better only: the first sequence met (in rotated order) wins ties.
-            if score > self.best + 1e-12 {
-                self.best = score;
-                self.first = Some(first);
-            }
-            return;
+            return self.finish(score, first);
         }
         path.push(to);
-        for b in Action::ALL {
-            self.descend(b, to, k + 1, d, score, path, first);
+        if k + 1 == d {
+            // The last step: its eight sequences in `Action::ALL` order, without the recursion.
+            for b in 0..8 {
+                let last = self.moves[8 * to as usize + b];
+                self.finish(score + self.gain(last, d, path), first);
+            }
+        } else {
+            for b in Action::ALL {
+                self.descend(b, to, k + 1, d, score, path, first);
+            }
         }
         path.pop();
+    }
+
+    /// What entering window cell `to` at step `k` adds, after the cells of `path`.
+    #[inline(always)]
+    fn gain(&self, to: u32, k: usize, path: &[u32]) -> f64 {
+        debug_assert_ne!(to, OUTSIDE, "a cell within depth moves of the robot is in its window");
+        let fresh = to != self.own && !path.contains(&to);
+        if fresh && to != OUTSIDE { self.gains[(k - 1) * self.win.cells() + to as usize] } else { 0.0 }
+    }
+
+    /// A whole sequence scored `score`, starting with `first`.
+    #[inline(always)]
+    fn finish(&mut self, score: f64, first: Action) {
+        let v = &mut self.values[first.index()];
+        *v = v.max(score);
+        // Strictly better only: the first sequence met (in rotated order) wins ties.
+        if score > self.best + 1e-12 {
+            self.best = score;
+            self.first = Some(first);
+        }
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn flat(grid: Grid, v: f32) -> Vec<f32> {
-        vec![v; grid.cells()]
-    }
-
-    #[test]
-    fn heads_for_the_best_three_step_value() {
-        let g = Grid::new(12, 12);
-        let mut f = flat(g, 0.01);
-        // A rich cell three steps east beats a modest neighbour to the west.
-        f[g.index(Cell::new(5, 8))] = 1.0;
-        f[g.index(Cell::new(5, 4))] = 0.2;
-        // Every shortest way there (E, NE or SE first) scores the same.
-        let a = plan(&Walls::none(g), &f, Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default());
-        assert_eq!(a.map(|a| a.delta().1), Some(1), "{a:?}");
-        // Depth 1 sees only the neighbour.
-        let a = plan(&Walls::none(g), &f, Cell::new(5, 5), 0, std::iter::empty(), 1, 0.9, &mut Scratch::default());
-        assert_eq!(a, Some(Action::W));
-    }
-
-    #[test]
-    fn first_values_score_each_first_move_as_plan_scores_sequences() {
-        let g = Grid::new(12, 12);
-        let mut f = flat(g, 0.0);
-        f[g.index(Cell::new(5, 6))] = 1.0; // one step east
-        f[g.index(Cell::new(5, 3))] = 0.5; // two steps west
-        let walls = Walls::none(g);
-        let own = Cell::new(5, 5);
-        let v = first_values(&walls, &f, own, 0, std::iter::empty(), 2, 0.9, &mut Scratch::default());
-        // East collects 1 at once; west collects 0.5 one step later; the others reach one of them
-        // on the second step at best.
-        assert!((v[Action::E.index()] - 1.0).abs() < 1e-12, "{v:?}");
-        assert!((v[Action::W.index()] - 0.45).abs() < 1e-12, "{v:?}");
-        assert!((v[Action::NE.index()] - 0.9).abs() < 1e-12, "{v:?}");
-        let planned = plan(&walls, &f, own, 0, std::iter::empty(), 2, 0.9, &mut Scratch::default());
-        assert_eq!(planned, Some(Action::E));
-    }
-
-    #[test]
-    fn yields_cells_a_teammate_reaches_first() {
-        let g = Grid::new(12, 12);
-        let mut f = flat(g, 0.0);
-        f[g.index(Cell::new(5, 7))] = 1.0; // two steps east of us
-        f[g.index(Cell::new(5, 3))] = 0.6; // two steps west
-        // A teammate sits right next to the eastern prize, certain.
-        let mut mate = flat(g, 0.0);
-        mate[g.index(Cell::new(5, 8))] = 1.0;
-        let east = |a: Option<Action>| a.map(|a| a.delta().1);
-        let alone = plan(&Walls::none(g), &f, Cell::new(5, 5), 1, std::iter::empty(), 2, 0.9, &mut Scratch::default());
-        assert_eq!(east(alone), Some(1));
-        let (rows, cols) = window(g, Cell::new(5, 5), 2);
-        let mate: Vec<f32> =
-            rows.flat_map(|r| cols.clone().map(move |c| (r, c))).map(|(r, c)| mate[r * g.w + c]).collect();
-        let mates = [(0u16, &mate[..])];
-        let a = plan(
-            &Walls::none(g),
-            &f,
-            Cell::new(5, 5),
-            1,
-            mates.iter().map(|(i, b)| (*i, *b)),
-            2,
-            0.9,
-            &mut Scratch::default(),
-        );
-        // A lower-id teammate one step from the prize: at it at step 1 with 1/8, at step 2 (the tie,
-        // which it wins) with 4/64, so free = 0.8125 and the prize is worth 0.8125 > 0.6.
-        assert_eq!(east(a), Some(1));
-        f[g.index(Cell::new(5, 3))] = 0.85;
-        let a = plan(
-            &Walls::none(g),
-            &f,
-            Cell::new(5, 5),
-            1,
-            mates.iter().map(|(i, b)| (*i, *b)),
-            2,
-            0.9,
-            &mut Scratch::default(),
-        );
-        assert_eq!(east(a), Some(-1), "0.8125 left of the eastern prize is less than the western 0.85");
-    }
-
-    #[test]
-    fn a_consumed_neighbourhood_heads_for_the_nearest_value() {
-        let g = Grid::new(20, 20);
-        let mut f = flat(g, 0.0);
-        f[g.index(Cell::new(5, 15))] = 0.5; // ten steps east, beyond depth 3
-        let a = plan(&Walls::none(g), &f, Cell::new(5, 5), 0, std::iter::empty(), 3, 0.9, &mut Scratch::default());
-        assert_eq!(a, Some(Action::E));
-        assert_eq!(
-            plan(
-                &Walls::none(g),
-                &flat(g, 0.0),
-                Cell::new(5, 5),
-                0,
-                std::iter::empty(),
-                3,
-                0.9,
-                &mut Scratch::default()
-            ),
-            None
-        );
-    }
-
-    #[test]
-    fn robots_sharing_a_cell_on_a_flat_map_fan_out() {
-        let g = Grid::new(30, 30);
-        let f = flat(g, 1.0);
-        let firsts: Vec<Option<Action>> = (0..4u16)
-            .map(|me| {
-                plan(&Walls::none(g), &f, Cell::new(15, 15), me, std::iter::empty(), 2, 0.9, &mut Scratch::default())
-            })
-            .collect();
-        let mut distinct = firsts.clone();
-        distinct.sort_by_key(|a| a.map(Action::index));
-        distinct.dedup();
-        assert_eq!(distinct.len(), 4, "{firsts:?}");
-    }
-
-    #[test]
-    fn the_window_prediction_is_the_full_random_walk_near_the_robot() {
-        // Mass far from the robot must not change free() near it; mass near it must.
-        let g = Grid::new(25, 25);
-        let own = Cell::new(12, 12);
-        let win = Window::around(g, own, 6);
-        let (rows, cols) = window(g, own, 3);
-        assert_eq!((rows.clone(), cols.clone()), (win.r0..win.r1, win.c0..win.c1));
-        let local = |full: &[f32]| -> Vec<f32> {
-            rows.clone().flat_map(|r| cols.clone().map(move |c| (r, c))).map(|(r, c)| full[r * g.w + c]).collect()
-        };
-        let mut far = flat(g, 0.0);
-        far[g.index(Cell::new(0, 0))] = 1.0;
-        let far = local(&far);
-        let mut s = Scratch::default();
-        moves(&Walls::none(g), &win, &mut s.moves);
-        let at = win.local(own).unwrap();
-        free_map(&win, at, 1, [(0u16, &far[..])].into_iter(), 3, &mut s);
-        assert!(s.free.iter().all(|&v| v == 1.0));
-        let mut near = flat(g, 0.0);
-        near[g.index(Cell::new(12, 14))] = 1.0;
-        let near = local(&near);
-        free_map(&win, at, 1, [(0u16, &near[..])].into_iter(), 3, &mut s);
-        let n = win.cells();
-        let x = win.local(Cell::new(12, 13)).unwrap();
-        // Lower id: at (12, 13) at step 1 with probability 1/8.
-        assert!((s.free[x] - (1.0 - 0.125)).abs() < 1e-12);
-        assert!(s.free[n + x] < s.free[x]);
-    }
-
-    #[test]
-    fn a_kept_move_table_scores_as_a_fresh_one_at_edges_corners_and_inside() {
-        let g = Grid::new(20, 17);
-        let walls = Walls::none(g);
-        let fhat: Vec<f32> = (0..g.cells()).map(|k| ((k * 7919) % 101) as f32 / 100.0).collect();
-        let mate: Vec<f32> = vec![0.01; 13 * 13];
-        let mut kept = Scratch::default();
-        for k in 0..g.cells() {
-            let own = g.cell_of((k * 37) % g.cells());
-            let (rows, cols) = window(g, own, 3);
-            let belief = &mate[..rows.len() * cols.len()];
-            let run = |s: &mut Scratch| first_values(&walls, &fhat, own, 1, [(0u16, belief)].into_iter(), 3, 0.9, s);
-            let (a, b) = (run(&mut kept), run(&mut Scratch::default()));
-            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "at {own:?}");
-        }
-    }
-}
+#[path = "lookahead_tests.rs"]
+mod tests;
