@@ -221,13 +221,15 @@ fn free_map<'a>(
         s.q.clear();
         s.q.extend(belief.iter().map(|&v| f64::from(v)));
         s.q.resize(n, 0.0);
-        let mass: f64 = s.q.iter().fold(0.0, |m, &v| m + v);
-        if mass < 1e-9 {
+        // The sum of non-negative values is at least each of them: the exact sum is needed
+        // only when every value is below the threshold.
+        if s.q.iter().all(|&v| v < 1e-9) && s.q.iter().fold(0.0, |m, &v| m + v) < 1e-9 {
             continue;
         }
         s.cum.clear();
         s.cum.resize(n, 0.0);
         let lower = id < me;
+        let near = win.within(own, d);
         for k in 1..=d {
             // Step k is read within 2d - k moves of the robot (step d itself within d), so its
             // sources are the cells within 2d - k + 1.
@@ -239,12 +241,16 @@ fn free_map<'a>(
                 step(&s.moves, &s.q, &mut s.next, win.width(), rows, cols);
             }
             std::mem::swap(&mut s.q, &mut s.next);
-            let free = &mut s.free[(k - 1) * n..k * n];
-            for ((f, cum), &q) in free.iter_mut().zip(s.cum.iter_mut()).zip(&s.q) {
-                // first_j(x, k): at x before step k, or at step k with the lower id.
-                let first = if lower { *cum + q } else { *cum };
-                *f *= 1.0 - first.min(1.0);
-                *cum += q;
+            // A plan reaches no cell beyond d moves: free and cum are kept within d.
+            for r in near.0.clone() {
+                let cells = r * win.width() + near.1.start..r * win.width() + near.1.end;
+                let free = &mut s.free[(k - 1) * n + cells.start..(k - 1) * n + cells.end];
+                for ((f, cum), &q) in free.iter_mut().zip(&mut s.cum[cells.clone()]).zip(&s.q[cells]) {
+                    // first_j(x, k): at x before step k, or at step k with the lower id.
+                    let first = if lower { *cum + q } else { *cum };
+                    *f *= 1.0 - first.min(1.0);
+                    *cum += q;
+                }
             }
         }
     }
