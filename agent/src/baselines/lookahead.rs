@@ -279,15 +279,14 @@ fn moves(walls: &Walls, win: &Window, to: &mut Vec<u32>) {
 }
 
 /// The beliefs of the teammates still tracked (the planners do not plan around the others) that
-/// a depth-`depth` plan from `own` can meet, each on the plan's [`window`], in one buffer kept
+/// a depth-`depth` plan from `own` can meet, each on the plan's [`window`], in buffers kept
 /// between decisions: a belief that is 0 on every cell within `2 depth` moves adds nothing to the
 /// plan, so it is not copied.
 #[derive(Debug, Clone, Default)]
 pub struct MatesOnWindow {
     ids: Vec<RobotId>,
-    values: Vec<f32>,
-    one: Vec<f32>,
-    cells: usize,
+    /// One buffer per teammate taken this decision (the first `ids.len()`), reused.
+    beliefs: Vec<Vec<f32>>,
 }
 
 impl MatesOnWindow {
@@ -298,14 +297,14 @@ impl MatesOnWindow {
             span.start <= at + reach && at < span.end + reach
         };
         let (rows, cols) = window(grid, own, depth);
-        self.cells = rows.len() * cols.len();
         self.ids.clear();
-        self.values.clear();
         for m in teammates.iter().filter(|m| m.tracked()) {
             let (r, c) = m.support();
             if near(own.row, r) && near(own.col, c) {
-                m.belief_on(rows.clone(), cols.clone(), &mut self.one);
-                self.values.extend_from_slice(&self.one);
+                if self.beliefs.len() == self.ids.len() {
+                    self.beliefs.push(Vec::new());
+                }
+                m.belief_on(rows.clone(), cols.clone(), &mut self.beliefs[self.ids.len()]);
                 self.ids.push(m.id);
             }
         }
@@ -313,7 +312,7 @@ impl MatesOnWindow {
 
     /// Each teammate's id and its belief on the window.
     pub fn iter(&self) -> impl Iterator<Item = (RobotId, &[f32])> {
-        self.ids.iter().copied().zip(self.values.chunks_exact(self.cells.max(1)))
+        self.ids.iter().copied().zip(self.beliefs.iter().map(Vec::as_slice))
     }
 }
 
