@@ -37,7 +37,8 @@ pub struct Scratch {
     /// The window's move table ([`moves`]), and the window shape it was made for when the
     /// grid has no walls.
     moves: Vec<u32>,
-    moves_for: Option<[usize; 6]>,
+    /// (height << 36 | width << 8 | the four edge flags).
+    moves_for: Option<u64>,
 }
 
 /// A rectangle of the grid, rows [r0, r1) and columns [c0, c1).
@@ -147,14 +148,10 @@ fn search<'a, 's>(
     let win = Window::around(grid, own, 2 * d);
     // Without walls the table depends only on the window's size and which grid edges it
     // touches (where moves clamp): most decisions reuse the last one.
-    let key = [
-        win.r1 - win.r0,
-        win.width(),
-        usize::from(win.r0 == 0),
-        usize::from(win.r1 == grid.h),
-        usize::from(win.c0 == 0),
-        usize::from(win.c1 == grid.w),
-    ];
+    let edges = [win.r0 == 0, win.r1 == grid.h, win.c0 == 0, win.c1 == grid.w];
+    let key = ((win.r1 - win.r0) as u64) << 36
+        | (win.width() as u64) << 8
+        | edges.iter().fold(0u64, |k, &e| k << 1 | u64::from(e));
     if walls.any() || scratch.moves_for != Some(key) {
         moves(walls, &win, &mut scratch.moves);
         scratch.moves_for = (!walls.any()).then_some(key);
