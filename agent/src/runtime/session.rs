@@ -41,8 +41,9 @@ pub struct AgentArgs {
     pub policy: Option<PathBuf>,
     /// How long after its observation to wait for the world's delivery of the linked teammates'
     /// histories before deciding without them (the world hands them out by its own
-    /// --history-wait-ms; this covers a delivery lost with a dropped connection)
-    #[arg(long, default_value_t = 1000)]
+    /// --history-wait-ms, 1000 by default; this covers a delivery lost with a dropped
+    /// connection)
+    #[arg(long, default_value_t = 1500)]
     pub history_wait_ms: u64,
     /// How long to wait for the router and then for the setup before giving up
     #[arg(long, default_value_t = 30_000)]
