@@ -192,7 +192,7 @@ pub async fn tokens_declared(
 ) -> (std::sync::Arc<std::sync::Mutex<Vec<String>>>, zenoh::pubsub::Subscriber<()>) {
     let tokens = std::sync::Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
     let t = tokens.clone();
-    let sub = marlas_shared::net::watch_alive(session, run, move |key, put| {
+    let sub = marlas_shared::net::watch_alive(session, marlas_shared::net::all_alive(run), move |key, put| {
         if put {
             t.lock().unwrap().push(key);
         }

@@ -51,32 +51,15 @@ fn yields_cells_a_teammate_reaches_first() {
     assert_eq!(east(alone), Some(1));
     let (rows, cols) = window(g, Cell::new(5, 5), 2);
     let mate: Vec<f32> = rows.flat_map(|r| cols.clone().map(move |c| (r, c))).map(|(r, c)| mate[r * g.w + c]).collect();
-    let mates = [(0u16, &mate[..])];
-    let a = plan(
-        &Walls::none(g),
-        &f,
-        Cell::new(5, 5),
-        1,
-        mates.iter().map(|(i, b)| (*i, *b)),
-        2,
-        0.9,
-        &mut Scratch::default(),
-    );
+    let with_mate = |f: &[f32]| {
+        let mates = [(0u16, &mate[..])].into_iter();
+        plan(&Walls::none(g), f, Cell::new(5, 5), 1, mates, 2, 0.9, &mut Scratch::default())
+    };
     // A lower-id teammate one step from the prize: at it at step 1 with 1/8, at step 2 (the tie,
     // which it wins) with 4/64, so free = 0.8125 and the prize is worth 0.8125 > 0.6.
-    assert_eq!(east(a), Some(1));
+    assert_eq!(east(with_mate(&f)), Some(1));
     f[g.index(Cell::new(5, 3))] = 0.85;
-    let a = plan(
-        &Walls::none(g),
-        &f,
-        Cell::new(5, 5),
-        1,
-        mates.iter().map(|(i, b)| (*i, *b)),
-        2,
-        0.9,
-        &mut Scratch::default(),
-    );
-    assert_eq!(east(a), Some(-1), "0.8125 left of the eastern prize is less than the western 0.85");
+    assert_eq!(east(with_mate(&f)), Some(-1), "0.8125 left of the eastern prize is less than the western 0.85");
 }
 
 #[test]

@@ -242,19 +242,12 @@ impl AgentCore {
         if self.pending.as_ref().is_none_or(|p| p.tick != heard.tick) {
             return bump(&mut self.stats.dropped, "wrong_tick_heard");
         }
-        let Some(view) = &self.view else { return };
-        let (mut ok, mut refused) = (Vec::new(), Vec::new());
         for msg in &heard.histories {
+            let Some(view) = &self.view else { return };
             match validate::history(view, msg) {
-                Ok(()) => ok.push(msg),
-                Err(e) => refused.push(e),
+                Ok(()) => self.accept(msg),
+                Err(e) => self.refuse("history", &e),
             }
-        }
-        for e in &refused {
-            self.refuse("history", e);
-        }
-        for msg in ok {
-            self.accept(msg);
         }
         self.decide(out);
     }
@@ -286,7 +279,8 @@ impl AgentCore {
                 out.push(Out::Fatal("the coordinator disappeared".into()));
             }
             Member::World => self.world_gone = self.world_gone.or(Some(now)),
-            // Teammates come and go through the world: it stops waiting for a lost one.
+            // Teammates come and go through the world, which stops waiting for a lost one (the
+            // session watches only the coordinator's token).
             Member::Robot(_) => {}
         }
     }

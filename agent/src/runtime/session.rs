@@ -3,7 +3,7 @@
 //! driven in a single defined order and never shared between threads.
 //!
 //! Startup: load the policy file (`--policy`), subscribe to this robot's world key (which also
-//! carries the teammates' histories the world hands it) and every liveliness token of the run, then declare this robot's own token (the
+//! carries the teammates' histories the world hands it) and the coordinator's liveliness token, then declare this robot's own token (the
 //! coordinator sends the setup when it sees the token, so the subscriptions already exist when
 //! it arrives). A session that has seen neither the coordinator's token nor the setup
 //! [`JOIN_WAIT`] after it opened (then twice that, ...) is closed and a new one joins, within
@@ -272,7 +272,7 @@ async fn drive(
     };
     let _world = session.declare_subscriber(net::world_to(run, id)).callback(forward(Event::World)).await?;
     let alive_tx = tx.clone();
-    let _alive = net::watch_alive(session, run, move |key, put| {
+    let _alive = net::watch_alive(session, net::alive(run, Member::World), move |key, put| {
         let _ = alive_tx.send(Event::Alive(key, put));
     })
     .await?;

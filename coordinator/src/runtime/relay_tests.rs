@@ -30,6 +30,11 @@ fn senders(h: &Heard) -> Vec<RobotId> {
     h.histories.iter().map(|m| m.sender).collect()
 }
 
+/// Each receiver with the senders of its `Heard`.
+fn heard_by(out: &[(RobotId, Heard)]) -> Vec<(RobotId, Vec<RobotId>)> {
+    out.iter().map(|(j, h)| (*j, senders(h))).collect()
+}
+
 #[test]
 fn a_receiver_hears_every_linked_teammate_in_one_message_once_all_are_in() {
     let now = Instant::now();
@@ -42,8 +47,7 @@ fn a_receiver_hears_every_linked_teammate_in_one_message_once_all_are_in() {
     assert_eq!((out[0].0, senders(&out[0].1), out[0].1.tick), (1, vec![0, 2], 1));
     assert_eq!(out[0].1.histories[0], msg(0, 1));
     let out = put(&mut r, 1, &msg(1, 1), &mut counts);
-    let got: Vec<(RobotId, Vec<RobotId>)> = out.iter().map(|(j, h)| (*j, senders(h))).collect();
-    assert_eq!(got, vec![(0, vec![1, 2]), (2, vec![0, 1])]);
+    assert_eq!(heard_by(&out), vec![(0, vec![1, 2]), (2, vec![0, 1])]);
     assert_eq!(r.deadline(), None, "robot 3 has no link and waits for nothing");
     assert!(counts.is_empty(), "{counts:?}");
 }
@@ -55,13 +59,11 @@ fn a_lost_teammate_is_not_waited_for_and_a_lost_receiver_gets_nothing() {
     put(&mut r, 0, &msg(0, 1), &mut counts);
     let mut out = Vec::new();
     r.lost(1, &mut out);
-    let got: Vec<(RobotId, Vec<RobotId>)> = out.iter().map(|(j, h)| (*j, senders(h))).collect();
-    assert_eq!(got, vec![(2, vec![0])], "robot 2 waited for 1 and 0 only; 0 still waits for 2");
+    assert_eq!(heard_by(&out), vec![(2, vec![0])], "robot 2 waited for 1 and 0 only; 0 still waits for 2");
     assert!(put(&mut r, 1, &msg(1, 1), &mut counts).is_empty());
     assert_eq!(counts.get("unlinked_history"), Some(&1), "a lost robot's late history goes nowhere");
     let out = put(&mut r, 2, &msg(2, 1), &mut counts);
-    let got: Vec<(RobotId, Vec<RobotId>)> = out.iter().map(|(j, h)| (*j, senders(h))).collect();
-    assert_eq!(got, vec![(0, vec![2])]);
+    assert_eq!(heard_by(&out), vec![(0, vec![2])]);
 }
 
 #[test]
@@ -71,8 +73,7 @@ fn at_the_history_wait_every_waiting_receiver_gets_what_arrived() {
     put(&mut r, 0, &msg(0, 1), &mut counts);
     let mut out = Vec::new();
     r.give_up(&mut out);
-    let got: Vec<(RobotId, Vec<RobotId>)> = out.iter().map(|(j, h)| (*j, senders(h))).collect();
-    assert_eq!(got, vec![(0, vec![]), (1, vec![0]), (2, vec![0])]);
+    assert_eq!(heard_by(&out), vec![(0, vec![]), (1, vec![0]), (2, vec![0])]);
     assert_eq!(r.deadline(), None);
     assert!(put(&mut r, 1, &msg(1, 1), &mut counts).is_empty(), "nobody waits any more");
 }

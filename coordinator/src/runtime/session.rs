@@ -321,7 +321,7 @@ impl Io {
             s.declare_subscriber(net::all_histories(run)).callback(forward(Event::History)).await.map_err(z)?;
         let stats = s.declare_subscriber(net::all_stats(run)).callback(forward(Event::Stats)).await.map_err(z)?;
         let alive_tx = tx.clone();
-        let alive = net::watch_alive(s, run, move |key, put| {
+        let alive = net::watch_alive(s, net::all_alive(run), move |key, put| {
             let _ = alive_tx.send(Event::Alive(key, put));
         })
         .await

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 
-use super::{NetError, PEER_LISTEN, all_alive, check_zid};
+use super::{NetError, PEER_LISTEN, check_zid};
 
 /// How a process joins the Zenoh network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -206,15 +206,16 @@ pub fn zenoh_runtime() -> std::io::Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()
 }
 
-/// Watches every liveliness token of the run (with the ones already alive): `on(key, alive)`.
+/// Watches the liveliness tokens under `key` (with the ones already alive): `on(key, alive)`.
+/// The run's tokens are [`crate::net::all_alive`]; one member's, [`crate::net::alive`].
 pub async fn watch_alive(
     session: &zenoh::Session,
-    run: &str,
+    key: String,
     on: impl Fn(String, bool) + Send + Sync + 'static,
 ) -> zenoh::Result<zenoh::pubsub::Subscriber<()>> {
     session
         .liveliness()
-        .declare_subscriber(all_alive(run))
+        .declare_subscriber(key)
         .history(true)
         .callback(move |s| on(s.key_expr().to_string(), s.kind() == zenoh::sample::SampleKind::Put))
         .await
